@@ -1,0 +1,39 @@
+"""The one place for graspscan's numerical tolerances and defaults.
+
+Every comparison against a small number in the package goes through ``tol``;
+no other module writes a literal like ``1e-9``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: The paper's friction cone half angle (§7.2): 10 degrees, so mu = tan(10°).
+DEFAULT_FRICTION_ANGLE_DEG = 10.0
+DEFAULT_MU = math.tan(math.radians(DEFAULT_FRICTION_ANGLE_DEG))
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Tolerances, each with what it means."""
+
+    #: A grasp is force closure iff rank(G) = 6 and its margin exceeds this
+    #: (design.md). The margin is t*/mu of the exact SOCP, in [0, 1].
+    margin: float = 1e-6
+
+    #: rank(G) = 6 iff the smallest singular value of the normalised grasp
+    #: matrix exceeds this times the largest one.
+    rank: float = 1e-9
+
+    #: In the positive-span filter, a dot or triple product of unit vectors
+    #: whose magnitude is at most this is treated as exactly zero (the vector
+    #: lies on the plane). Decisions at such ties lean towards "passes".
+    sign: float = 1e-9
+
+    #: Two contacts closer than this, relative to the grasp's size, are the
+    #: same point: the relative position is zero and its torque set is {0}.
+    coincident: float = 1e-9
+
+
+tol = Tolerances()

@@ -1,0 +1,31 @@
+"""graspscan's exception family.
+
+The library raises only these for bad input; the CLI catches
+``GraspscanError`` at its edge, prints one line and exits 1.
+"""
+
+from __future__ import annotations
+
+
+class GraspscanError(Exception):
+    """Base class of every error graspscan raises on purpose."""
+
+
+class InvalidInputError(GraspscanError, ValueError):
+    """An argument has the wrong shape, a non-finite value or is out of range."""
+
+
+class MeshError(GraspscanError):
+    """A mesh file is missing, unreadable, empty, non-finite or unusable."""
+
+
+class ContactsError(GraspscanError):
+    """A contacts file is missing, unreadable or malformed."""
+
+
+class OutputError(GraspscanError):
+    """An output path cannot be written, or an output file cannot be read."""
+
+
+class SolverError(GraspscanError):
+    """The conic solver failed on a grasp even after a fresh retry."""

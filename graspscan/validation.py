@@ -1,0 +1,58 @@
+"""``check_*`` validators: coerce once at the boundary, return clean arrays.
+
+Each raises ``InvalidInputError`` (a ``ValueError``) naming the parameter,
+the expected shape and what it received.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import InvalidInputError
+
+
+def check_mu(mu: float) -> float:
+    """Return ``mu`` as a float; it must be finite and > 0."""
+    try:
+        value = float(mu)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"mu must be a number, got {mu!r}") from None
+    if not math.isfinite(value) or value <= 0.0:
+        raise InvalidInputError(f"mu (friction coefficient) must be finite and > 0, got {mu!r}")
+    return value
+
+
+def check_grasps(points, normals) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Validate a batch of four-finger grasps.
+
+    Parameters
+    ----------
+    points : (K, 4, 3) or (4, 3) float
+        Contact positions.
+    normals : (K, 4, 3) or (4, 3) float
+        Inward contact normals; any positive length, normalised here.
+
+    Returns
+    -------
+    points : (K, 4, 3) float64
+    normals : (K, 4, 3) float64, unit length
+    single : bool
+        True when one grasp of shape (4, 3) was given (results are 0-d).
+    """
+    p = np.asarray(points, dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
+    single = p.ndim == 2
+    if p.ndim not in (2, 3) or p.shape[-2:] != (4, 3):
+        raise InvalidInputError(f"points must have shape (K, 4, 3) or (4, 3), got {p.shape}")
+    if n.shape != p.shape:
+        raise InvalidInputError(f"normals must have the shape of points {p.shape}, got {n.shape}")
+    if single:
+        p, n = p[None], n[None]
+    if not (np.isfinite(p).all() and np.isfinite(n).all()):
+        raise InvalidInputError("points and normals must be finite (found NaN or inf)")
+    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    if (length == 0.0).any():
+        raise InvalidInputError("normals must be non-zero vectors (found a zero normal)")
+    return p, n / length, single
