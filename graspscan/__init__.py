@@ -11,3 +11,7 @@ try:
     __version__ = version("graspscan")
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0"
+
+from .closure import force_closure_margin, is_force_closure
+
+__all__ = ["__version__", "force_closure_margin", "is_force_closure"]
