@@ -35,5 +35,13 @@ class Tolerances:
     #: same point: the relative position is zero and its torque set is {0}.
     coincident: float = 1e-9
 
+    #: In the force-space test, two unit normals whose cross product has
+    #: magnitude at most this are parallel (or antipodal). The tangent planes
+    #: and circle intersections between their cones are then too
+    #: ill-conditioned to use (a 1e-16 rounding of a normal moves them by about
+    #: 1e-16 / this, which must stay well below ``sign``); the test falls back
+    #: to a lenient bound for that pair.
+    parallel: float = 1e-6
+
 
 tol = Tolerances()
