@@ -13,6 +13,15 @@ from dataclasses import dataclass
 DEFAULT_FRICTION_ANGLE_DEG = 10.0
 DEFAULT_MU = math.tan(math.radians(DEFAULT_FRICTION_ANGLE_DEG))
 
+#: The paper's facet sampler (§7.2) redraws a point in a facet's bounding
+#: rectangle until it falls inside the facet. After this many rounds the few
+#: contacts still pending are drawn by the equivalent direct method (a triangle
+#: of the facet chosen by area, then a uniform barycentric point): the same
+#: distribution, but a bounded loop even for a facet that fills a tiny part of
+#: its rectangle. With every facet filling at least a third of its rectangle a
+#: contact is still pending after 64 rounds with probability below 1e-11.
+FACET_REJECTION_ROUNDS = 64
+
 
 @dataclass(frozen=True)
 class Tolerances:
@@ -42,6 +51,14 @@ class Tolerances:
     #: 1e-16 / this, which must stay well below ``sign``); the test falls back
     #: to a lenient bound for that pair.
     parallel: float = 1e-6
+
+    #: A mesh triangle whose height (twice its area over its longest edge) is at
+    #: most this times the mesh's bounding-box diagonal is degenerate: it is
+    #: dropped when the mesh is loaded, and never sampled.
+    degenerate_face: float = 1e-10
+
+    #: A contact normal is unit length iff | |n| - 1 | is at most this.
+    unit_normal: float = 1e-9
 
 
 tol = Tolerances()
