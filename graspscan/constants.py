@@ -18,8 +18,8 @@ DEFAULT_MU = math.tan(math.radians(DEFAULT_FRICTION_ANGLE_DEG))
 #: contacts still pending are drawn by the equivalent direct method (a triangle
 #: of the facet chosen by area, then a uniform barycentric point): the same
 #: distribution, but a bounded loop even for a facet that fills a tiny part of
-#: its rectangle. With every facet filling at least a third of its rectangle a
-#: contact is still pending after 64 rounds with probability below 1e-11.
+#: its rectangle. In a facet that fills a quarter of its rectangle a contact is
+#: still pending after 64 rounds with probability 1e-8.
 FACET_REJECTION_ROUNDS = 64
 
 
@@ -59,6 +59,13 @@ class Tolerances:
 
     #: A contact normal is unit length iff | |n| - 1 | is at most this.
     unit_normal: float = 1e-9
+
+    #: Two adjacent mesh faces lie in one planar facet when the far vertex of
+    #: each is within this times the mesh's bounding-box diagonal of the other's
+    #: plane, and a facet keeps its faces together only if all its vertices are
+    #: that close to its plane. Loose enough for float32 (STL) coordinates, tight
+    #: enough that a finely tessellated curved surface has no multi-face facets.
+    coplanar: float = 1e-6
 
 
 tol = Tolerances()
