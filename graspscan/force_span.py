@@ -66,8 +66,8 @@ with a threshold minus ``tol.sign``, a dot product with an inward plane
 normal counts as inside from ``-tol.sign`` on. Conditions that lead to a pass
 when true ("the enlarged pair spans R^3", "the axes do not fit in the cap")
 are likewise taken as true within ``tol.sign``. The vectorized dual form
-rejects only on a strict witness: ``v.n_i >= sin(2 theta) + tol.sign`` and
-``v.n4 >= tol.sign``. Two normals whose cross product is at most
+rejects only on a witness with a margin: ``v.n_i >= sin(2 theta) + tol.sign /
+2`` and ``v.n4 >= tol.sign / 2``. Two normals whose cross product is at most
 ``tol.parallel`` are parallel (or antipodal): the tangent planes and circle
 intersections between their cones are then too ill-conditioned to use, and
 both implementations fall back to a lenient bound. ``2 theta`` counts as 90
@@ -388,10 +388,9 @@ def force_test(normals, theta: float) -> np.ndarray:
     """The paper's force-space test (§3.1 test 1, §4), vectorized.
 
     Gives exactly ``force_test_reference``'s verdict, by the dual form of the
-    module docstring: a grasp is rejected iff some unit v has
-    v.n_i >= sin(2 theta) + tol.sign for i = 1, 2, 3 and v.n4 >= tol.sign,
-    i.e. iff the caps C_i = {v.n_i >= sin(2 theta) + tol.sign} have a common
-    point v with v.n4 >= tol.sign. The largest v.n4 over C_1 n C_2 n C_3 is
+    module docstring: a grasp is rejected iff some unit v lies in the caps
+    C_i = {v.n_i >= sin(2 theta) + tol.sign} (i = 1, 2, 3) with v.n4 > 0 (by
+    a margin, see the tie policy). The largest v.n4 over C_1 n C_2 n C_3 is
     reached at n4 itself, at the point of a circle dC_i nearest n4, or at an
     intersection point of two circles dC_i, dC_j; those candidates decide.
     Grasps decided by the cheap tests on the Gram matrix alone leave the
@@ -442,8 +441,15 @@ def _force_test_block(block: np.ndarray, cones: _EnlargedCones) -> np.ndarray:
 
     c12, c13, c23 = dot(0, 1), dot(0, 2), dot(1, 2)
     c14, c24, c34 = dot(0, 3), dot(1, 3), dot(2, 3)
-    cap = cones.sin_enlarged + tol.sign  # C_i = {v.n_i >= cap}
-    toward_n4 = tol.sign  # a witness needs v.n4 >= this
+    # Candidates are built on the circles v.n_i = cap; a candidate is a witness
+    # when it lies in every cap to within half the margin, v.n_i >= member,
+    # and has v.n4 >= toward_n4. The half margin keeps a candidate built on
+    # dC_i inside C_k when n_k repeats n_i (then it lies exactly on dC_k, and
+    # rounding must not throw it out); ties still pass, being tol.sign / 2
+    # outside every witness.
+    cap = cones.sin_enlarged + tol.sign
+    member = cones.sin_enlarged + 0.5 * tol.sign
+    toward_n4 = 0.5 * tol.sign
 
     # Cheap passes. An enlarged pair among n1..n3 spans R^3, so nothing is
     # left for a witness: C_i n C_j is empty. Or -n4 in int F'_i: then every
@@ -456,10 +462,10 @@ def _force_test_block(block: np.ndarray, cones: _EnlargedCones) -> np.ndarray:
     )
     # Cheap witnesses: n4 itself, or one of the axes n1..n3.
     decided_reject = ~decided_pass & (
-        ((c14 >= cap) & (c24 >= cap) & (c34 >= cap))
-        | ((c12 >= cap) & (c13 >= cap) & (c14 >= toward_n4))
-        | ((c12 >= cap) & (c23 >= cap) & (c24 >= toward_n4))
-        | ((c13 >= cap) & (c23 >= cap) & (c34 >= toward_n4))
+        ((c14 >= member) & (c24 >= member) & (c34 >= member))
+        | ((c12 >= member) & (c13 >= member) & (c14 >= toward_n4))
+        | ((c12 >= member) & (c23 >= member) & (c24 >= toward_n4))
+        | ((c13 >= member) & (c23 >= member) & (c34 >= toward_n4))
     )
     passes = ~decided_reject
     open_ = np.flatnonzero(~(decided_pass | decided_reject))
@@ -497,8 +503,8 @@ def _force_test_block(block: np.ndarray, cones: _EnlargedCones) -> np.ndarray:
             centre_k, centre_4 = a * ck_sum, a * c4_sum
             spread_k, spread_4 = b * det_k, b * det_4
             found |= usable & (
-                ((centre_k + spread_k >= cap) & (centre_4 + spread_4 >= toward_n4))
-                | ((centre_k - spread_k >= cap) & (centre_4 - spread_4 >= toward_n4))
+                ((centre_k + spread_k >= member) & (centre_4 + spread_4 >= toward_n4))
+                | ((centre_k - spread_k >= member) & (centre_4 - spread_4 >= toward_n4))
             )
         # The point of dC_i nearest n4: p = cap n_i + g (n4 - c_i4 n_i) / r_i,
         # g = sqrt(1 - cap^2), r_i = sqrt(1 - c_i4^2); p.n4 = cap c_i4 + g r_i.
@@ -513,8 +519,8 @@ def _force_test_block(block: np.ndarray, cones: _EnlargedCones) -> np.ndarray:
             found |= (
                 (c_i4 < cap)
                 & (cap * c_i4 + g * r >= toward_n4)
-                & (cap * c_ij + g * (c_j4 - c_i4 * c_ij) / r >= cap)
-                & (cap * c_ik + g * (c_k4 - c_i4 * c_ik) / r >= cap)
+                & (cap * c_ij + g * (c_j4 - c_i4 * c_ij) / r >= member)
+                & (cap * c_ik + g * (c_k4 - c_i4 * c_ik) / r >= member)
             )
     passes[open_[found]] = False
     return passes
