@@ -23,10 +23,11 @@ single predicate
 
 (the second line is the first by cone duality: the dual of ``F'_i`` is
 ``{v : v.n_i >= |v| sin(2 theta)}``). It is a sound necessary condition: such
-a ``v``, turned by ``theta`` towards ``n4``, has ``w.n_i >= sin(theta)`` for
-all four contacts, and by Proposition 3.3 the four true cones then do not span
-R^3. It is not exact (see "relaxation" below). The verdict depends on which
-contact is fourth, as in the paper.
+a ``v``, turned towards ``n4`` by ``theta`` (or onto ``n4`` if closer), is a
+``w`` with ``w.n_i >= sin(theta)`` for all four contacts, and by Proposition
+3.3 the four true cones then do not span R^3. It is not exact (see
+"relaxation" below). The verdict depends on which contact is fourth, as in
+the paper.
 
 Where the paper is wrong or silent (each pinned by tests/test_force_span.py)
 ---------------------------------------------------------------------------
@@ -40,10 +41,11 @@ Where the paper is wrong or silent (each pinned by tests/test_force_span.py)
   -theta, +theta") nor Figure 6 ("by -2 theta, +2 theta") is right. Vectors in
   the plane normal to ``r1`` are not where the common tangent planes touch
   ``F'1``; a plane through two of them cuts into both cones, so the paper's
-  pyramid misses part of the hull. The true touching generators are
-  ``t = n1 - sin(2 theta) m`` for the tangent-plane normals ``m`` (derived in
-  ``_pair_pyramid_planes``), and the left plane is the plane through
-  ``t1a, t1b`` (as the text says), whose normal is not ``r1``.
+  pyramid misses part of the hull, and the printed test rejects some grasps
+  whose true cones span R^3 (random grasps show them). The true touching
+  generators are ``t = n1 - sin(2 theta) m`` for the tangent-plane normals
+  ``m`` (derived in ``_pair_tangent_generators``), and the left plane is the
+  plane through ``t1a, t1b`` (as the text says), whose normal is not ``r1``.
 - §4.2 pointedness: the pyramid exists only when ``Psi(F'1 u F'2)`` is
   pointed. If ``angle(n1, -n2) < 4 theta`` the enlarged pair spans R^3 and
   everything is inside; if ``n1 = n2`` the region is ``F'1``.
@@ -54,9 +56,14 @@ Where the paper is wrong or silent (each pinned by tests/test_force_span.py)
   in a closed cap of angular radius ``90 deg - 2 theta``. Otherwise the three
   enlarged cones span R^3 and every ``-n4`` is inside. (Three side faces of a
   triangular prism: coplanar axes 120 degrees apart, the paper's orientation
-  of the axes pyramid is undefined and its literal test rejects a grasp whose
-  true cones span R^3.) When the axes are coplanar the axes pyramid has no
-  interior and the pair regions already cover its plane.
+  of the axes pyramid is undefined and the printed decomposition leaves out a
+  large part of a hull that is all of R^3; the true side cones alone span
+  R^3. In the whole test the prism grasp passes at §4.2 first.) When the axes
+  are coplanar the axes pyramid has no interior and the pair regions already
+  cover its plane. Without this case §4.3 rejects more grasps (about 1.7% of
+  random ones at 10 degrees); every one of them that we checked was truly
+  non-spanning, but we know no proof that this is always so, so we compute
+  the stated predicate.
 
 Tie policy
 ----------
@@ -495,11 +502,11 @@ def _force_test_block(block: np.ndarray, cones: _EnlargedCones) -> np.ndarray:
             (w13, c13, c12 + c23, c14 + c34, -d123, dot_with(w13, 3)),
             (w23, c23, c12 + c13, c24 + c34, d123, dot_with(w23, 3)),
         ):
-            sin2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+            sin_squared = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]  # |n_i x n_j|^2
             one_plus = 1.0 + c_ij
             a = cap / one_plus
-            b = np.sqrt((one_plus - 2.0 * cap * cap) / (one_plus * sin2))
-            usable = sin2 > tol.parallel * tol.parallel  # NaN b (no crossing) fails below
+            b = np.sqrt((one_plus - 2.0 * cap * cap) / (one_plus * sin_squared))
+            usable = sin_squared > tol.parallel * tol.parallel  # NaN b (no crossing) fails below
             centre_k, centre_4 = a * ck_sum, a * c4_sum
             spread_k, spread_4 = b * det_k, b * det_4
             found |= usable & (
@@ -508,7 +515,9 @@ def _force_test_block(block: np.ndarray, cones: _EnlargedCones) -> np.ndarray:
             )
         # The point of dC_i nearest n4: p = cap n_i + g (n4 - c_i4 n_i) / r_i,
         # g = sqrt(1 - cap^2), r_i = sqrt(1 - c_i4^2); p.n4 = cap c_i4 + g r_i.
-        # It matters only when n4 is outside C_i (c_i4 < cap), where r_i >= g.
+        # It matters only when n4 is outside C_i (c_i4 < cap) and p.n4 > 0;
+        # there r_i >= min(cap, g). Where r_i -> 0 (n4 near -n_i) the p.n4
+        # test fails, whatever the division gives.
         g = math.sqrt(1.0 - cap * cap)
         for c_i4, c_ij, c_j4, c_ik, c_k4 in (
             (c14, c12, c24, c13, c34),

@@ -719,8 +719,25 @@ def parallel_antipodal_normals(rng, count):
     return sign[..., None] * np.take_along_axis(base, pick[..., None], axis=1)
 
 
+def nearly_parallel_normals(rng, count):
+    """Random normals, one of them turned 1e-12 to 1e-3 rad from (or from minus) another.
+
+    Around tol.parallel the two implementations take different lenient
+    fallbacks for the pair; they must still agree away from exact ties.
+    """
+    normals = random_units(rng, (count, 4))
+    rows = np.arange(count)
+    source = rng.integers(0, 4, count)
+    target = (source + rng.integers(1, 4, count)) % 4
+    turn = 10.0 ** rng.uniform(-12, -3, (count, 1))
+    sign = np.where(rng.random((count, 1)) < 0.3, -1.0, 1.0)
+    normals[rows, target] = sign * unit(normals[rows, source] + turn * rng.normal(size=(count, 3)))
+    return normals
+
+
 FAMILIES = {
     "random": lambda rng, count: random_units(rng, (count, 4)),
+    "nearly_parallel": nearly_parallel_normals,
     "mixed": mixed_grasps,
     "box": box_normals,
     "rotated_box": rotated_box_normals,
@@ -742,16 +759,16 @@ def assert_agree(normals, theta):
 
 @pytest.mark.parametrize("family", sorted(FAMILIES))
 def test_vectorized_agrees_with_reference_at_ten_degrees(family):
-    """3,000 grasps per family (18,000 in all) at the paper's 10 degrees."""
+    """3,000 grasps per family (21,000 in all) at the paper's 10 degrees."""
     normals = FAMILIES[family](np.random.default_rng(sorted(FAMILIES).index(family)), 3_000)
     verdicts = assert_agree(normals, THETA_10)
-    assert 0 < verdicts.sum() < len(verdicts) or family == "parallel_antipodal"
+    assert 0 < verdicts.sum() < len(verdicts)  # both verdicts occur
 
 
 @pytest.mark.parametrize("theta_deg", OTHER_ANGLES_DEG + (15.0, 22.5))
 @pytest.mark.parametrize("family", sorted(FAMILIES))
 def test_vectorized_agrees_with_reference_at_other_angles(family, theta_deg):
-    """100 grasps per family and angle (3,600 in all), including the tie angles 15 and 22.5."""
+    """100 grasps per family and angle (4,200 in all), including the tie angles 15 and 22.5."""
     rng = np.random.default_rng(100 + sorted(FAMILIES).index(family))
     assert_agree(FAMILIES[family](rng, 100), math.radians(theta_deg))
 
