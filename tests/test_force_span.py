@@ -18,7 +18,6 @@ Hypothesis strategies stay in this file (tests/strategies.py is shared).
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -169,28 +168,27 @@ class DualGrid:
     def __init__(self, axes, half_angle, margin=GRID_COVER):
         dual_cos = grid_min_dot(axes)
         sin_half = math.sin(half_angle)
-        self.strict = GRID[dual_cos >= sin_half + margin]
-        self.loose = GRID[dual_cos >= sin_half - margin]
+        self.strict = dual_cos >= sin_half + margin  # (N,) bool masks of GRID
+        self.loose = dual_cos >= sin_half - margin
         self.margin = margin
 
+    @property
+    def has_dual_directions(self) -> bool:
+        """False: no unit v is near the dual cone, so the hull is R^3."""
+        return bool(self.loose.any())
+
     def certificate(self, x):
-        if (self.strict @ x <= -self.margin).any():
+        along = grid_dot(x)
+        if (self.strict & (along <= -self.margin)).any():
             return OUTSIDE
-        if not (self.loose @ x <= self.margin).any():
+        if not (self.loose & (along <= self.margin)).any():
             return INSIDE
         return UNKNOWN
 
 
 def hull_membership_certificate(x, axes, half_angle, margin=GRID_COVER):
-    """DualGrid(axes, half_angle, margin).certificate(x), for one query (without the copies)."""
-    dual_cos = grid_min_dot(axes)
-    along = grid_dot(x)
-    sin_half = math.sin(half_angle)
-    if ((dual_cos >= sin_half + margin) & (along <= -margin)).any():
-        return OUTSIDE
-    if not ((dual_cos >= sin_half - margin) & (along <= margin)).any():
-        return INSIDE
-    return UNKNOWN
+    """DualGrid(axes, half_angle, margin).certificate(x), for one query."""
+    return DualGrid(axes, half_angle, margin).certificate(x)
 
 
 def lp_positively_spans(generators):
@@ -234,6 +232,12 @@ def in_triple_hull(x, n1, n2, n3, theta):
 
 def random_units(rng, shape):
     return unit(rng.normal(size=shape + (3,)))
+
+
+def both(normals, theta=THETA_10):
+    """Verdicts of (reference, vectorized) on one grasp."""
+    normals = np.asarray(normals, dtype=np.float64)
+    return force_test_reference(normals, theta), bool(force_test(normals[None], theta)[0])
 
 
 def test_grid_covering_radius():
@@ -481,8 +485,7 @@ def test_triple_that_does_not_fit_in_the_cap_spans_everything():
     theta = THETA_10
     n1, n2, n3 = PRISM_DIRECTIONS[[0, 2, 4]]  # coplanar, 120 degrees apart
     assert not force_span._axes_fit_in_cap(n1, n2, n3, math.sin(2 * theta))
-    dual = DualGrid([n1, n2, n3], 2 * theta)
-    assert dual.loose.shape[0] == 0  # no dual direction at all: the hull is R^3
+    assert not DualGrid([n1, n2, n3], 2 * theta).has_dual_directions
     for x in np.concatenate([random_units(np.random.default_rng(9), (50,)), [Z, -Z]]):
         assert in_triple_hull(x, n1, n2, n3, theta)
 
@@ -592,7 +595,7 @@ def test_prism_side_faces_literal_decomposition_misses_most_of_the_hull():
     {x.z < 0}. The three enlarged (even the true) side cones span R^3.
     """
     n1, n2, n3 = PRISM_DIRECTIONS[[0, 2, 4]]
-    assert not DualGrid([n1, n2, n3], THETA_10).loose.shape[0]  # no dual direction: the true cones span
+    assert not DualGrid([n1, n2, n3], THETA_10).has_dual_directions  # the true side cones span R^3
     probes = np.concatenate([random_units(np.random.default_rng(19), (200,)), [Z, -Z]])
     literal = [paper_literal_triple_region(x, n1, n2, n3, THETA_10) for x in probes]
     assert not literal[-1] or not literal[-2]  # one of +-z is rejected
@@ -629,12 +632,6 @@ def test_paper_literal_test_rejects_spanning_grasps_that_we_pass():
 # --------------------------------------------------------------------------
 # known answers
 # --------------------------------------------------------------------------
-
-
-def both(normals, theta=THETA_10):
-    """Verdicts of (reference, vectorized) on one grasp."""
-    normals = np.asarray(normals, dtype=np.float64)
-    return force_test_reference(normals, theta), bool(force_test(normals[None], theta)[0])
 
 
 def test_box_pinched_on_four_side_faces_passes():
