@@ -587,8 +587,8 @@ def paper_literal_triple_region(x, n1, n2, n3, theta):
     return all(facet @ x > 0 for facet in (np.cross(a, b), np.cross(b, n3), np.cross(n3, a)))
 
 
-def test_prism_side_faces_literal_decomposition_misses_most_of_the_hull():
-    """§4.3 literal: coplanar axes 120 deg apart have no valid order; the hull is R^3 but ~half is missed.
+def test_prism_side_faces_literal_decomposition_misses_a_large_part_of_the_hull():
+    """§4.3 literal: coplanar axes 120 deg apart have no valid order; the hull is R^3, >10% is missed.
 
     The facet normal of (n1, n2) has zero dot with n3 in either order, so the
     printed rule picks one and the "pyramid" is the half space {x.z > 0} or
