@@ -1,0 +1,998 @@
+"""Torque-space positive span: tests 2 to 5 of the paper's necessary condition.
+
+Paper §3.1: put the origin at contact ``k``; the torque sets ``T_i`` of the
+other three contacts must positively span R^3, or the grasp is certainly not
+force closure. This module builds the torque sets (paper §5) and decides the
+spanning question twice:
+
+* ``torque_test_reference`` follows §5.1 and §5.2 case by case for one grasp,
+  readable first;
+* ``torque_test`` / ``torque_tests`` decide the same predicate for a batch
+  ``(K, 4, 3)`` with no Python loop over grasps, by an equivalent formulation
+  (a separating plane through two generators, below).
+
+Conventions
+-----------
+Normals are unit and point INTO the object. The friction cone of contact i is
+``F_i = {f : f.n_i >= |f| cos(theta)}`` with ``theta = arctan(mu)`` (the
+paper's "theta = tan(mu)" is a typo). About origin ``p_k`` contact i has lever
+arm ``r_i = p_i - p_k`` and torque set ``T_i = {r_i x f : f in F_i}``, which
+lies in the plane ``P_i`` perpendicular to ``r_i``. ``T_i`` is one of (§5):
+
+ZERO
+    ``|r_i| <= tol.coincident * size``: a repeated contact, ``T_i = {0}``.
+    The grasp *size* is the largest distance between two of its four
+    contacts. A lever arm that short can only balance torques with forces
+    ``1 / tol.coincident`` times larger than the other fingers', so a grasp
+    that needs it has a margin far below ``tol.margin``.
+PLANE
+    The line through ``r_i`` meets the interior of ``F_i``:
+    ``|r_hat . n| > cos(theta)``, i.e. ``r_i`` *or* ``-r_i`` is inside the
+    cone (the paper only names ``r_i``). When the line only touches the cone
+    the set is an open half plane plus {0}; it, and every lever arm within
+    ``tol.sign`` of touching, is taken as the whole plane: a superset, so the
+    test stays sound.
+FAN
+    Otherwise: the positive span of two boundary torques, an angle < pi.
+
+Tie policy
+----------
+A dot or triple product of unit vectors whose magnitude is at most
+``tol.sign`` is a tie: the vector lies on the plane. Every tie is resolved
+towards "passes": the sets are declared not to span (the grasp is rejected)
+only when no resolution of the ties could make them span. Precisely, with
+the fan boundary vectors as generators ``G``: reject iff there is a direction
+``v`` with ``v.g > 0`` for every ``g`` in ``G`` and, if a set is a plane,
+``v`` along that plane's normal -- i.e. iff 0 is not in the closed convex
+hull of ``G``. Boundary cases pass: a half space (§5.1.1), two fans whose
+union spans their common plane (§5.1.2), two parallel planes, a boundary
+vector lying on a plane set. Both implementations apply this identically.
+A duplicate or collinear generator is not a tie in this sense: no resolution
+of it makes the sets span, so it does not save a grasp.
+
+Deviations from the paper (each also marked where it happens)
+--------------------------------------------------------------
+* §5: a plane set whenever the LINE through ``r_i`` meets ``int(F_i)``.
+* §5, fan construction: the paper assumes ``p.n > 0``. When ``p.n < 0`` the
+  circle on the plane Pi belongs to ``-F``; its tangent points are the
+  negatives of the boundary forces (the torques flip sign). When ``p.n = 0``
+  Pi passes through the origin and the construction collapses; the limit
+  (every length divided by ``|p.n|``) is used.
+* §5.1: ZERO sets (repeated contacts) are not in the paper; they contribute
+  nothing. One fan alone, or no torque at all, never spans R^3.
+* §5.1, two planes: parallel normals are a tie, so two planes always pass.
+* §5.1.2: the paper's criterion for the union of two coplanar fans being the
+  whole plane ("each fan has the negatives of the other's boundary vectors
+  inside it") is too strict; the correct test is whether 0 is in their 2-D
+  convex hull. Under the tie policy that case, and the §5.1.1 half space,
+  pass (they are ties: a vector exactly on the other fan's plane).
+* §5.1.3, Lemma 5.1: with the tie policy the question is whether ``-T3``
+  meets the *closed* pyramid; case 3 (an edge of the pyramid inside
+  ``ri(-T3)``) is then contained in case 2 (that edge's facet meets
+  ``-T3``).
+* §5.2.1: the rule that orders the four hull vectors swaps p and q: the
+  order of ``p_1, p_2`` follows ``t^p`` (the side of the q's), and the order
+  of ``q_1, q_2`` follows ``t^q``. Checked against brute force in the tests.
+* Figure 6 caption vs §4.2 text (force cones, not this module) and the
+  ``n_f`` typo of Figure 8 do not matter here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from itertools import combinations
+
+import numpy as np
+
+from .constants import tol
+from .errors import InvalidInputError
+from .validation import check_grasps
+
+__all__ = [
+    "TorqueSet",
+    "TorqueSetKind",
+    "check_friction_angle",
+    "grasp_size",
+    "torque_fans_from_contacts",
+    "torque_set_reference",
+    "torque_sets_span_reference",
+    "torque_test",
+    "torque_test_reference",
+    "torque_tests",
+]
+
+# A grasp passes every torque test: the code returned by ``torque_tests``.
+ALL_TORQUE_TESTS_PASS = 0
+# The paper numbers the torque tests 2..5 (§3.1); test ``2 + k`` puts the
+# origin at contact k.
+FIRST_TORQUE_TEST = 2
+N_CONTACTS = 4
+
+
+class TorqueSetKind(IntEnum):
+    """Shape of a torque set ``T_i`` (paper §5)."""
+
+    ZERO = 0
+    PLANE = 1
+    FAN = 2
+
+
+@dataclass(frozen=True)
+class TorqueSet:
+    """The torque set of one contact about an origin (paper §5).
+
+    Attributes
+    ----------
+    kind : TorqueSetKind
+    axis : (3,) float
+        Unit ``r_hat``: the set lies in ``P = {tau : tau . axis = 0}``.
+        Zero for a ZERO set.
+    boundary : (2, 3) float, or (0, 3) unless kind is FAN
+        Unit boundary torques; the fan is their positive span.
+    """
+
+    kind: TorqueSetKind
+    axis: np.ndarray
+    boundary: np.ndarray
+
+
+# --------------------------------------------------------------------------
+# validation and shared small pieces
+
+
+def check_friction_angle(theta: float) -> float:
+    """Return the cone half angle ``theta`` (radians) as a float in (0, pi/2)."""
+    try:
+        value = float(theta)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"theta must be a number, got {theta!r}") from None
+    if not math.isfinite(value) or not 0.0 < value < math.pi / 2:
+        raise InvalidInputError(
+            f"theta (friction cone half angle, radians) must be in (0, pi/2), got {theta!r}"
+        )
+    return value
+
+
+def _check_origin(k) -> int:
+    if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
+        raise InvalidInputError(f"k (origin contact index) must be an integer, got {k!r}")
+    if not 0 <= int(k) < N_CONTACTS:
+        raise InvalidInputError(f"k (origin contact index) must be in 0..3, got {k!r}")
+    return int(k)
+
+
+def _other_contacts(k: int) -> tuple[int, int, int]:
+    return tuple(i for i in range(N_CONTACTS) if i != k)
+
+
+def _dot3(a, b):
+    """``a . b`` written out, so that one grasp and a batch round identically."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(a, b) -> np.ndarray:
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def _triple(x, y, z) -> float:
+    """``det(x, y, z) = (x x y) . z``."""
+    return _dot3(_cross3(x, y), z)
+
+
+def _sign(value: float) -> int:
+    """-1, 0 or +1; a magnitude at most ``tol.sign`` is a tie (0)."""
+    if value > tol.sign:
+        return 1
+    if value < -tol.sign:
+        return -1
+    return 0
+
+
+def _orient(x, y, z) -> int:
+    """Side of ``z`` relative to the plane of ``x, y`` (normal ``x x y``), with ties."""
+    return _sign(_triple(x, y, z))
+
+
+def _size_squared(points) -> float:
+    """Squared grasp size: the largest squared distance between two contacts.
+
+    points : (4, 3) float
+    """
+    best = 0.0
+    for i, j in combinations(range(N_CONTACTS), 2):
+        d = points[j] - points[i]
+        best = max(best, _dot3(d, d))
+    return best
+
+
+def grasp_size(points) -> float:
+    """Largest distance between two of the four contacts of one grasp.
+
+    points : (4, 3) float
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if p.shape != (N_CONTACTS, 3):
+        raise InvalidInputError(f"points must have shape (4, 3), got {p.shape}")
+    return math.sqrt(_size_squared(p))
+
+
+# --------------------------------------------------------------------------
+# reference: the torque set of one contact, paper §5
+
+
+def torque_set_reference(position, normal, theta: float, size: float) -> TorqueSet:
+    """Torque set of one contact about the origin, built the paper's way (§5).
+
+    Parameters
+    ----------
+    position : (3,) float
+        Lever arm ``r = p_i - p_k`` (the contact relative to the origin).
+    normal : (3,) float
+        Unit inward normal ``n_i``.
+    theta : float
+        Friction cone half angle, radians.
+    size : float
+        Grasp size (``grasp_size``), the scale for a repeated contact.
+
+    Returns
+    -------
+    TorqueSet
+    """
+    r = np.asarray(position, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    theta = check_friction_angle(theta)
+    # The kind is decided by the same expressions, in the same order, as in
+    # the batch code (``_fan_data``), so both round alike.
+    rr = _dot3(r, r)
+    if rr <= tol.coincident**2 * (size * size):
+        return TorqueSet(TorqueSetKind.ZERO, np.zeros(3), np.zeros((0, 3)))
+    r_hat = r * (1.0 / math.sqrt(rr))
+    if abs(_dot3(r_hat, n)) >= math.cos(theta) - tol.sign:
+        # The line through r meets int(F) (or touches F: a half plane, taken whole).
+        return TorqueSet(TorqueSetKind.PLANE, r_hat, np.zeros((0, 3)))
+
+    # §5, Figure 8b: the planes through the origin that contain r and touch
+    # the cone F touch it along the boundary forces f_a, f_b; their torques
+    # r x f_a, r x f_b bound the fan.
+    h = _dot3(r, n)  # signed distance of the plane Pi (normal n) from the origin
+    tan_theta = math.tan(theta)
+    if h != 0.0:
+        point_b = h * n  # B: the cone axis meets Pi
+        point_a = r  # A: the line through r meets Pi (r . n = h)
+        ab = point_a - point_b
+        ab_length = math.sqrt(_dot3(ab, ab))
+        # Radius of the circle F n Pi. The paper writes tan(theta) (p . n),
+        # assuming p . n > 0; for p . n < 0 the circle belongs to -F and
+        # its radius is tan(theta) |p . n|.
+        radius = tan_theta * abs(h)
+        phi = math.acos(radius / ab_length)  # angle at B between BA and a tangent point
+        u = ab / ab_length
+        v = _cross3(n, u)
+        tangent_points = [
+            point_b + radius * (math.cos(phi) * u + s * math.sin(phi) * v) for s in (1.0, -1.0)
+        ]
+        # For p . n < 0 the tangent points lie on -F: the forces are their negatives.
+        forces = [math.copysign(1.0, h) * g for g in tangent_points]
+    else:
+        # r _|_ n: Pi passes through the origin and the construction collapses.
+        # Divided by |h|, the tangent points tend to n +/- tan(theta) (n x r_hat).
+        v = _cross3(n, r_hat)
+        forces = [n + s * tan_theta * v for s in (1.0, -1.0)]
+    torques = [_cross3(r, f) for f in forces]
+    boundary = np.array([t / math.sqrt(_dot3(t, t)) for t in torques])
+    return TorqueSet(TorqueSetKind.FAN, r_hat, boundary)
+
+
+# --------------------------------------------------------------------------
+# reference: do three torque sets positively span R^3?  Paper §5.1, §5.2
+
+
+def _common_normal(vectors):
+    """Unit normal of the plane of (nearly) coplanar vectors; None if all parallel."""
+    best, best_norm = None, tol.sign
+    for x, y in combinations(vectors, 2):
+        c = _cross3(x, y)
+        norm = math.sqrt(_dot3(c, c))
+        if norm > best_norm:
+            best, best_norm = c / norm, norm
+    return best
+
+
+def _coplanar_vectors_span(vectors, normal) -> bool:
+    """Is 0 in the convex hull of coplanar unit vectors (the 2-D question)?
+
+    ``normal`` is the unit normal of their plane, or None when they are all
+    parallel. 0 is outside the hull iff one vector has every other one
+    strictly counterclockwise of it (about ``normal``) or along it.
+    """
+    if normal is None:
+        return any(_dot3(x, y) < 0.0 for x, y in combinations(vectors, 2))
+    for i, a in enumerate(vectors):
+        if all(
+            j == i
+            or _orient(a, c, normal) > 0
+            or (_orient(a, c, normal) == 0 and _dot3(a, c) > 0.0)
+            for j, c in enumerate(vectors)
+        ):
+            return False
+    return True
+
+
+def _coplanar_wedge(vectors, normal):
+    """The two extreme vectors of coplanar vectors lying in an open half plane."""
+    first = last = None
+    for i, a in enumerate(vectors):
+        others = [c for j, c in enumerate(vectors) if j != i]
+        sides = [_orient(a, c, normal) for c in others]
+        along = [_dot3(a, c) > 0.0 for c in others]  # used where the side is a tie
+        if all(side > 0 or (side == 0 and same) for side, same in zip(sides, along)):
+            first = a  # every other vector counterclockwise of a
+        if all(side < 0 or (side == 0 and same) for side, same in zip(sides, along)):
+            last = a  # every other vector clockwise of a
+    return first, last
+
+
+def _is_coplanar(w) -> bool:
+    """Every triple of the four vectors is a tie: they lie in one plane."""
+    return all(_orient(*(w[j] for j in range(4) if j != i)) == 0 for i in range(4))
+
+
+def _four_vectors_span(w) -> bool:
+    """Do four unit vectors positively span R^3, ties resolved towards yes?
+
+    Proposition 3.2: they span iff the negative of one of them lies in the
+    pyramid of the other three (§4.3 gives the pyramid test: facets oriented
+    so that the third vector is on their positive side). With the tie policy
+    the pyramid is closed, so this answers "is 0 in their convex hull".
+    When every triple is a tie the four vectors are coplanar and the question
+    is the 2-D one.
+    """
+    degenerate = 0
+    for i in range(4):
+        a, b, c = (w[j] for j in range(4) if j != i)
+        sigma = _orient(a, b, c)
+        if sigma == 0:  # a, b, c coplanar: no pyramid to test -w_i against
+            degenerate += 1
+            continue
+        neg = -w[i]
+        if all(sigma * _orient(x, y, neg) >= 0 for x, y in ((a, b), (b, c), (c, a))):
+            return True
+    if degenerate < 4:
+        return False
+    return _coplanar_vectors_span(w, _common_normal(w))
+
+
+def _pyramid_sequence(p1, p2, q1, q2) -> list:
+    """Boundary vectors of the pyramid Psi(P u Q) in order (paper §5.2).
+
+    P = fan(p1, p2), Q = fan(q1, q2), and 0 is not in the hull of the four.
+    Consecutive vectors ``v_i, v_{i+1}`` span a facet whose normal
+    ``v_i x v_{i+1}`` points into the pyramid.
+    """
+    tp = (_orient(p1, p2, q1), _orient(p1, p2, q2))  # sides of q1, q2 w.r.t. P's plane
+    tq = (_orient(q1, q2, p1), _orient(q1, q2, p2))  # sides of p1, p2 w.r.t. Q's plane
+    p, q = (p1, p2), (q1, q2)
+    if tp[0] == tp[1] and tq[0] == tq[1]:
+        # §5.2.1: the hull is P then Q. Deviation: the paper takes the order of
+        # p from t^q and of q from t^p; the facet (p_k, p_l) needs the q's on
+        # its positive side, so its order follows t^p (and Q's follows t^q).
+        first = (p1, p2) if tp[0] > 0 else (p2, p1)
+        second = (q1, q2) if tq[0] > 0 else (q2, q1)
+        return [*first, *second]
+    if tp[0] != tp[1] and tq[0] != tq[1]:
+        # §5.2.2: the fans cross; the hull interleaves them, q_m on the
+        # negative side of P's plane (t^p_m = -1) or q_n on its positive side.
+        m, n = (0, 1) if (tp[0] == -1 or tp[1] == 1) else (1, 0)
+        return [p1, q[m], p2, q[n]]
+    if tp[0] == tp[1]:
+        # §5.2.3: both q's on one side of P, the p's on both sides of Q: one q
+        # lies inside; keep q_m with t^q_m = -1 (resp. +1), else t^q_m = 0.
+        want = -1 if tp[0] > 0 else 1
+        m = tq.index(want) if want in tq else tq.index(0)
+        return [p1, p2, q[m]] if tp[0] > 0 else [p2, p1, q[m]]
+    # §5.2.3, the other way round: one p lies inside.
+    want = -1 if tq[0] > 0 else 1
+    m = tp.index(want) if want in tp else tp.index(0)
+    return [q1, q2, p[m]] if tq[0] > 0 else [q2, q1, p[m]]
+
+
+def _fan_meets_negative_pyramid(sequence, fan) -> bool:
+    """Lemma 5.1: does ``-T3`` meet the (closed) pyramid given by ``sequence``?
+
+    sequence : list of (3,) unit vectors, §5.2 order; fan : (2, 3) boundary of T3.
+    """
+    facets = [(sequence[i], sequence[(i + 1) % len(sequence)]) for i in range(len(sequence))]
+    # Case 1: the middle vector of -T3 lies in the pyramid.
+    middle = -(fan[0] + fan[1])
+    middle = middle / math.sqrt(_dot3(middle, middle))
+    if all(_orient(a, b, middle) >= 0 for a, b in facets):
+        return True
+    # Case 2: -T3 meets a facet B_i, i.e. B_i and T3 positively span R^3.
+    # Case 3 (an edge of the pyramid on ri(-T3)) is contained in case 2 once
+    # the pyramid is closed: the edge belongs to its two facets.
+    return any(_four_vectors_span([a, b, fan[0], fan[1]]) for a, b in facets)
+
+
+def _three_fans_span(t1, t2, t3) -> bool:
+    """§5.1 for three fans; each argument is a (2, 3) boundary."""
+    w = [t1[0], t1[1], t2[0], t2[1]]
+    # Do T1 and T2 positively span R^3 (Proposition 3.2 on their four
+    # boundary vectors)? With ties as zeros this also passes the §5.1.1
+    # half-space case (a boundary vector exactly on the other fan's plane,
+    # its negative inside that fan) and the §5.1.2 plane case: both are ties
+    # that a perturbation can turn into T1, T2 spanning R^3 by themselves.
+    if _four_vectors_span(w):
+        return True
+    if _is_coplanar(w):
+        # §5.1.2, fan case: Psi(T1 u T2) is the wedge of their common plane
+        # between its two extreme vectors; test it against T3 as two fans.
+        first, last = _coplanar_wedge(w, _common_normal(w))
+        return _four_vectors_span([first, last, t3[0], t3[1]])
+    # §5.1.3: Psi(T1 u T2) is a pyramid; §5.2 gives its facets.
+    return _fan_meets_negative_pyramid(_pyramid_sequence(*w), t3)
+
+
+def torque_sets_span_reference(sets) -> bool:
+    """Do three torque sets positively span R^3 (paper §5.1)? Ties pass.
+
+    Parameters
+    ----------
+    sets : sequence of 3 TorqueSet
+
+    Returns
+    -------
+    bool
+        False only when the sets fail to span robustly (module docstring).
+    """
+    live = [s for s in sets if s.kind is not TorqueSetKind.ZERO]  # {0} adds nothing
+    planes = [s for s in live if s.kind is TorqueSetKind.PLANE]
+    fans = [s.boundary for s in live if s.kind is TorqueSetKind.FAN]
+    if len(planes) >= 2:
+        # §5.1: two planes span R^3 iff their normals are not parallel. Parallel
+        # normals (the same plane: collinear contacts) are a tie: pass.
+        return True
+    if len(planes) == 1:
+        # §5.1: the other sets need vectors strictly on both sides of the
+        # plane; a vector on it (a tie) may be on either. With no other
+        # vectors (two repeated contacts) only the plane remains: no span.
+        m = planes[0].axis
+        sides = [_sign(_dot3(m, t)) for fan in fans for t in fan]
+        return not (all(s > 0 for s in sides) or all(s < 0 for s in sides))
+    if len(fans) <= 1:
+        # Not in the paper (repeated contacts): one fan spans at most a half
+        # plane, no fan at all only {0}.
+        return False
+    if len(fans) == 2:
+        # One ZERO set: the two fans must span R^3 by themselves (Prop. 3.2).
+        return _four_vectors_span([*fans[0], *fans[1]])
+    return _three_fans_span(*fans)
+
+
+def torque_test_reference(points, normals, theta: float, k: int) -> bool:
+    """Torque test about contact ``k`` for ONE grasp, the paper's way (§5, §5.1).
+
+    Parameters
+    ----------
+    points : (4, 3) float
+        Contact positions.
+    normals : (4, 3) float
+        Inward contact normals (normalised here).
+    theta : float
+        Friction cone half angle, radians.
+    k : int
+        Origin contact, 0..3 (paper §3.1 test ``2 + k``).
+
+    Returns
+    -------
+    bool
+        True when the test passes (the torque sets of the other three contacts
+        positively span R^3, ties resolved towards passing); False means the
+        grasp is certainly not force closure.
+    """
+    p, n, theta, single = _prepare(points, normals, theta)
+    if not single:
+        raise InvalidInputError(
+            f"torque_test_reference takes one grasp of shape (4, 3), got {np.shape(points)}"
+        )
+    k = _check_origin(k)
+    p = p[0]
+    n = _unit_normals(n[0].T.copy()).T
+    size = math.sqrt(_size_squared(p))
+    sets = [torque_set_reference(p[i] - p[k], n[i], theta, size) for i in _other_contacts(k)]
+    return torque_sets_span_reference(sets)
+
+
+# --------------------------------------------------------------------------
+# batch: the same predicate, vectorised
+#
+# A vector quantity of a batch of M grasps is a tuple of three contiguous
+# (M,) float arrays (components), or a (3, M) array, which indexes alike.
+
+#: Grasps per block in the batch functions: small enough that the few dozen
+#: working arrays of a block stay in cache (a speed setting, not a tolerance).
+BLOCK_SIZE = 16384
+#: ``torque_tests`` lays out this many blocks at a time, and regroups the
+#: grasps that survive one origin into full blocks for the next.
+CHUNK_BLOCKS = 4
+
+
+class _Fans:
+    """Torque sets of one contact about the origin, for a batch (paper §5).
+
+    zero, plane : (M,) bool -- ZERO and PLANE sets (a FAN otherwise)
+    r_hat : 3 x (M,) float -- unit lever arm, the normal of P (garbage if zero)
+    a, b : 3 x (M,) float -- unit boundary torques (garbage unless a fan)
+    sin_2alpha : (M,) float -- |a x b|, with a x b = sin_2alpha * r_hat
+    """
+
+    __slots__ = ("zero", "plane", "r_hat", "a", "b", "sin_2alpha")
+
+    def __init__(self, zero, plane, r_hat, a, b, sin_2alpha):
+        self.zero, self.plane, self.r_hat = zero, plane, r_hat
+        self.a, self.b, self.sin_2alpha = a, b, sin_2alpha
+
+    def take(self, idx):
+        """The same sets for the grasps ``idx`` only."""
+        return _Fans(
+            self.zero[idx],
+            self.plane[idx],
+            tuple(c[idx] for c in self.r_hat),
+            tuple(c[idx] for c in self.a),
+            tuple(c[idx] for c in self.b),
+            self.sin_2alpha[idx],
+        )
+
+
+def _vcross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _fan_data(p, origin, n, zero_limit, cos_theta, sin_theta) -> _Fans:
+    """Torque set of contact (p, n) about ``origin`` for a batch, the fast way.
+
+    p, origin, n : 3 x (M,) float -- contact, origin contact, unit normal
+    zero_limit : (M,) float -- ``tol.coincident**2 * size**2``
+    """
+    r = (p[0] - origin[0], p[1] - origin[1], p[2] - origin[2])
+    rr = _dot3(r, r)
+    zero = rr <= zero_limit
+    inv = 1.0 / np.sqrt(rr)
+    r_hat = (r[0] * inv, r[1] * inv, r[2] * inv)
+    d = _dot3(r_hat, n)
+    abs_d = np.abs(d)
+    plane = abs_d >= cos_theta - tol.sign
+    # The projection of F along r_hat onto P is a 2-D cone about the
+    # projection x = n - (r_hat . n) r_hat of n, of half angle alpha with
+    # sin(alpha) = sin(theta) / |r_hat x n|; the map f -> r x f turns it by
+    # 90 degrees about r_hat, so the fan is centred on w = r_hat x n. With
+    # s = |w| = |x|:  a, b = cos(alpha) w / s  +/-  sin(alpha) x / s
+    #                      = (q w +/- sin(theta) x) / s^2,
+    # q = s cos(alpha) = sqrt(cos^2 theta - d^2).
+    w = _vcross(r_hat, n)
+    inv_s2 = 1.0 / (1.0 - d * d)
+    q_scale = np.sqrt((cos_theta - abs_d) * (cos_theta + abs_d)) * inv_s2
+    x_scale = sin_theta * inv_s2
+    a, b = [], []
+    for c in range(3):
+        qw = w[c] * q_scale
+        sx = (n[c] - d * r_hat[c]) * x_scale
+        a.append(qw + sx)
+        b.append(qw - sx)
+    # a x b = 2 q sin(theta) / s^2 r_hat = sin(2 alpha) r_hat.
+    sin_2alpha = 2.0 * sin_theta * q_scale
+    return _Fans(zero, plane, r_hat, tuple(a), tuple(b), sin_2alpha)
+
+
+def torque_fans_from_contacts(positions, normals, theta: float, sizes):
+    """Torque sets of a batch of contacts about the origin, the fast way.
+
+    Parameters
+    ----------
+    positions : (M, 3) float
+        Lever arms ``r = p_i - p_k``.
+    normals : (M, 3) float
+        Unit inward normals.
+    theta : float
+        Friction cone half angle, radians.
+    sizes : (M,) float
+        Grasp sizes (scale of a repeated contact).
+
+    Returns
+    -------
+    kinds : (M,) int8
+        ``TorqueSetKind`` values.
+    axes : (M, 3) float
+        Unit lever arms (normals of the planes P); zero for ZERO sets.
+    boundaries : (M, 2, 3) float
+        Unit boundary torques of FAN sets; zero for the other kinds.
+    """
+    theta = check_friction_angle(theta)
+    r = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).T)
+    n = np.ascontiguousarray(np.asarray(normals, dtype=np.float64).T)
+    size = np.asarray(sizes, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zero_limit = tol.coincident**2 * (size * size)
+        fans = _fan_data(r, np.zeros_like(r), n, zero_limit, math.cos(theta), math.sin(theta))
+    kinds = np.full(size.shape, TorqueSetKind.FAN, dtype=np.int8)
+    kinds[fans.plane] = TorqueSetKind.PLANE
+    kinds[fans.zero] = TorqueSetKind.ZERO
+    axes = np.where(fans.zero, 0.0, np.array(fans.r_hat)).T
+    fan = kinds == TorqueSetKind.FAN
+    boundaries = np.where(fan, np.array([fans.a, fans.b]), 0.0).transpose(2, 0, 1)
+    return kinds, np.ascontiguousarray(axes), np.ascontiguousarray(boundaries)
+
+
+def _strict_signs(value, limit):
+    """int8 -1 / 0 / +1: ``value`` below ``-limit``, a tie, above ``limit``."""
+    return (value > limit).view(np.int8) - (value < -limit).view(np.int8)
+
+
+# The three-fan test below decides 15 candidate separating planes from 20
+# distinct triple products of the six boundary vectors g_i^e (fan i = 0, 1, 2;
+# e = 0 for a_i, 1 for b_i):
+#   ("d", i, j, e) = det(a_i, b_i, g_j^e) = sin(2 alpha_i) (r_hat_i . g_j^e), j != i,
+#   ("e", e0, e1, e2) = det(g_0^e0, g_1^e1, g_2^e2).
+# A candidate is a list of (sign, quantity): the triple products of its two
+# generators with each of the other four are sign * quantity.
+
+
+def _fan_plane_candidates():
+    """The plane P_i of each fan: the quantities (all with sign +1)."""
+    return [[("d", i, j, e) for j in range(3) if j != i for e in range(2)] for i in range(3)]
+
+
+def _cross_plane_candidates():
+    """The planes through g_i^ei and g_j^ej, i < j."""
+    candidates = []
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        (l,) = {0, 1, 2} - {i, j}
+        for ei in range(2):
+            for ej in range(2):
+                terms = [
+                    # det(g_i^ei, g_j^ej, g_i^other) = +det(a_i, b_i, g_j^ej) iff ei == 1
+                    (1 if ei == 1 else -1, ("d", i, j, ej)),
+                    # det(g_i^ei, g_j^ej, g_j^other) = +det(a_j, b_j, g_i^ei) iff ej == 0
+                    (1 if ej == 0 else -1, ("d", j, i, ei)),
+                ]
+                for el in range(2):
+                    picks = [(i, ei), (j, ej), (l, el)]
+                    even = [fan for fan, _ in picks] in ([0, 1, 2], [1, 2, 0], [2, 0, 1])
+                    terms.append((1 if even else -1, ("e", *(e for _, e in sorted(picks)))))
+                candidates.append(terms)
+    return candidates
+
+
+_FAN_PLANES = _fan_plane_candidates()
+_CROSS_PLANES = _cross_plane_candidates()
+
+
+def _all_strict(terms):
+    """(M,) bool: four int8 signs all +1 or all -1 (no tie)."""
+    total = terms[0] + terms[1]
+    for t in terms[2:]:
+        total += t
+    return np.abs(total) == len(terms)
+
+
+def _fan_plane_signs(fans):
+    """Signs of the ("d", i, j, e) products, and the fan-plane candidates.
+
+    fans : list of three _Fans over the same M grasps
+
+    Returns
+    -------
+    signs : dict of (M,) int8 -- -1, 0 (a tie) or +1 per quantity. For a
+        PLANE set i the sign is that of r_hat_i . g_j^e (its normal), with
+        the tie tolerance on that dot product of unit vectors.
+    plane_hits : list of three (M,) bool -- every boundary vector of the other
+        two sets strictly on one side of P_i. Where set i is a PLANE and the
+        others fans this is exactly the §5.1 plane test.
+    """
+    signs = {}
+    for i in range(3):
+        limit = np.where(fans[i].plane, tol.sign, tol.sign / fans[i].sin_2alpha)
+        for j in range(3):
+            if j != i:
+                for e, g in enumerate((fans[j].a, fans[j].b)):
+                    signs["d", i, j, e] = _strict_signs(_dot3(fans[i].r_hat, g), limit)
+    plane_hits = [_all_strict([signs[key] for key in keys]) for keys in _FAN_PLANES]
+    return signs, plane_hits
+
+
+def _cross_plane_rejects(gens, signs):
+    """The 12 candidates through boundary vectors of two different fans.
+
+    gens : list of three (a, b) pairs of 3 x (M,) float
+    signs : dict of (M,) int8 from ``_fan_plane_signs``; completed here
+
+    Returns
+    -------
+    reject : (M,) bool -- one of the 12 planes separates
+    tied : (M,) bool -- some of the 20 triple products is a tie
+    """
+    for e0 in range(2):
+        for e1 in range(2):
+            c01 = _vcross(gens[0][e0], gens[1][e1])
+            for e2 in range(2):
+                signs["e", e0, e1, e2] = _strict_signs(_dot3(c01, gens[2][e2]), tol.sign)
+    values = list(signs.values())
+    product = values[0] * values[1]
+    for v in values[2:]:
+        product *= v
+    tied = product == 0
+    negated = {}
+    reject = None
+    for terms in _CROSS_PLANES:
+        row = []
+        for sign, key in terms:
+            if sign < 0:
+                if key not in negated:
+                    negated[key] = -signs[key]
+                row.append(negated[key])
+            else:
+                row.append(signs[key])
+        hit = _all_strict(row)
+        reject = hit if reject is None else (reject | hit)
+    return reject, tied
+
+
+def _generic_rejects(gens, valid):
+    """Robust failure to span of up to six fan generators per grasp.
+
+    Parameters
+    ----------
+    gens : list of G vectors, each 3 x (M,) float -- unit generators
+    valid : list of G (M,) bool -- which generators exist (ZERO sets have none)
+
+    Returns
+    -------
+    (M,) bool
+        True iff 0 is outside the closed convex hull of the valid generators,
+        decided by a separating plane through two non-parallel generators:
+        every other generator strictly on one side of it, or on it (a tie)
+        and inside the wedge of the two. Also True when there are none.
+    """
+    reject = ~np.logical_or.reduce(valid)
+    for i, j in combinations(range(len(gens)), 2):
+        x, y = gens[i], gens[j]
+        normal = _vcross(x, y)
+        norm = np.sqrt(_dot3(normal, normal))
+        usable = valid[i] & valid[j] & (norm > tol.sign)  # parallel: no plane (a tie)
+        above = usable.copy()
+        below = usable.copy()
+        xy = _dot3(x, y)
+        for c in range(len(gens)):
+            if c in (i, j):
+                continue
+            z = gens[c]
+            det = _dot3(normal, z)
+            xz, yz = _dot3(x, z), _dot3(y, z)
+            # z on the plane of x, y lies in their wedge iff det(x, z, m) >= 0
+            # and det(z, y, m) >= 0, m = (x x y) / |x x y|; written with dots.
+            in_wedge = (yz - xz * xy >= -tol.sign * norm) & (xz - xy * yz >= -tol.sign * norm)
+            on_plane = (np.abs(det) <= tol.sign) & in_wedge
+            absent = ~valid[c]
+            above &= (det > tol.sign) | on_plane | absent
+            below &= (det < -tol.sign) | on_plane | absent
+        reject |= above | below
+    return reject
+
+
+def _special_rejects(fans):
+    """Torque test for grasps with a PLANE or ZERO set (§5.1), small batches.
+
+    fans : list of three _Fans over the same M grasps
+    """
+    n_plane = fans[0].plane.astype(np.int8) + fans[1].plane + fans[2].plane
+    is_fan = [~(f.zero | f.plane) for f in fans]
+    reject = np.zeros(n_plane.shape, dtype=bool)  # two or more planes: pass (§5.1, ties)
+    # Exactly one plane: reject iff every fan vector is strictly on one side.
+    for s in range(3):
+        sel = np.flatnonzero((n_plane == 1) & fans[s].plane)
+        if not sel.size:
+            continue
+        axis = tuple(c[sel] for c in fans[s].r_hat)
+        above = np.ones(sel.size, dtype=bool)
+        below = np.ones(sel.size, dtype=bool)
+        for o in range(3):
+            if o == s:
+                continue
+            present = is_fan[o][sel]
+            for g in (fans[o].a, fans[o].b):
+                side = _dot3(axis, tuple(c[sel] for c in g))
+                above &= (side > tol.sign) | ~present
+                below &= (side < -tol.sign) | ~present
+        reject[sel] = above | below
+    # No plane (some ZERO sets): the fans' generators alone.
+    sel = np.flatnonzero(n_plane == 0)
+    if sel.size:
+        gens = [tuple(c[sel] for c in g) for f in fans for g in (f.a, f.b)]
+        valid = [is_fan[i][sel] for i in range(3) for _ in range(2)]
+        reject[sel] = _generic_rejects(gens, valid)
+    return reject
+
+
+def _origin_rejects(pts, nrm, zero_limit, k, cos_theta, sin_theta):
+    """Torque test about contact k for a batch: True where it fails.
+
+    pts, nrm : (4, 3, M) float (component-major); zero_limit : (M,) float
+
+    Three fans, no tie: a separating plane through two boundary vectors,
+    tried in two stages (the planes of the fans, which reject most grasps,
+    then the 12 planes through vectors of two fans on the rest). Grasps with
+    a PLANE or ZERO set, or with a tie, are decided again afterwards.
+    """
+    fans = [
+        _fan_data(pts[i], pts[k], nrm[i], zero_limit, cos_theta, sin_theta) for i in _other_contacts(k)
+    ]
+    signs, plane_hits = _fan_plane_signs(fans)
+    reject = plane_hits[0] | plane_hits[1]
+    reject |= plane_hits[2]
+    plane = [f.plane & ~f.zero for f in fans]
+    any_zero = fans[0].zero | fans[1].zero | fans[2].zero
+    special = plane[0] | plane[1] | plane[2] | any_zero
+    if special.any():
+        n_plane = plane[0].view(np.int8) + plane[1].view(np.int8) + plane[2].view(np.int8)
+        # Two or more planes pass (§5.1, ties). One plane, two fans: the
+        # plane's candidate above is the §5.1 test.
+        one_plane = (n_plane == 1) & ~any_zero
+        reject &= ~special
+        for s in range(3):
+            reject |= one_plane & plane[s] & plane_hits[s]
+        redo = np.flatnonzero(any_zero & (n_plane <= 1))
+        if redo.size:
+            reject[redo] = _special_rejects([f.take(redo) for f in fans])
+    rest = np.flatnonzero(~(reject | special))
+    if rest.size:
+        gens = [(tuple(c[rest] for c in f.a), tuple(c[rest] for c in f.b)) for f in fans]
+        cross_reject, tied = _cross_plane_rejects(gens, {key: v[rest] for key, v in signs.items()})
+        reject[rest] = cross_reject
+        redo = rest[tied & ~cross_reject]
+        if redo.size:
+            sub = [f.take(redo) for f in fans]
+            flat = [g for f in sub for g in (f.a, f.b)]
+            reject[redo] = _generic_rejects(flat, [np.ones(redo.size, dtype=bool)] * len(flat))
+    return reject
+
+
+def _prepare(points, normals, theta):
+    """Validate like ``check_grasps``, cheaply when the input is good.
+
+    Returns the (K, 4, 3) float64 arrays (normals not yet normalised), the
+    validated theta and whether one grasp of shape (4, 3) was given.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
+    theta = check_friction_angle(theta)
+    single = p.ndim == 2
+    if single:
+        p, n = p[None], n[None]
+    if (
+        p.ndim != 3
+        or p.shape[1:] != (N_CONTACTS, 3)
+        or n.shape != p.shape
+        or not (np.isfinite(p).all() and np.isfinite(n).all())
+    ):
+        check_grasps(points, normals)  # raises the error that names the problem
+        raise InvalidInputError("points and normals must be finite arrays of shape (K, 4, 3)")
+    return p, n, theta, single
+
+
+def _layout(p, n, start, stop):
+    """Grasps [start, stop) component-major: (4, 3, M) points and unit normals.
+
+    Transposed one block at a time (cache-friendly); the normals are
+    normalised by ``_unit_normals``, the rounding ``torque_test_reference``
+    uses too.
+    """
+    m = min(stop, p.shape[0]) - start
+    pts = np.empty((N_CONTACTS, 3, m))
+    nrm = np.empty((N_CONTACTS, 3, m))
+    flat_p, flat_n = pts.reshape(3 * N_CONTACTS, m), nrm.reshape(3 * N_CONTACTS, m)
+    for b in range(0, m, BLOCK_SIZE):
+        rows = slice(start + b, start + min(b + BLOCK_SIZE, m))
+        np.copyto(flat_p[:, b : b + BLOCK_SIZE], p[rows].reshape(-1, 3 * N_CONTACTS).T)
+        np.copyto(flat_n[:, b : b + BLOCK_SIZE], n[rows].reshape(-1, 3 * N_CONTACTS).T)
+    for i in range(N_CONTACTS):
+        _unit_normals(nrm[i])
+    return pts, nrm
+
+
+def _unit_normals(n):
+    """Normalise normals in place; n : (3, M) float (or (3,) for one)."""
+    length_sq = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
+    if not np.all(length_sq):
+        raise InvalidInputError("normals must be non-zero vectors (found a zero normal)")
+    n /= np.sqrt(length_sq)
+    return n
+
+
+def _zero_limit(pts):
+    """``tol.coincident**2 * size**2`` per grasp; pts : (4, 3, M) float."""
+    size_sq = np.zeros(pts.shape[2])
+    for i, j in combinations(range(N_CONTACTS), 2):
+        d = (pts[j, 0] - pts[i, 0], pts[j, 1] - pts[i, 1], pts[j, 2] - pts[i, 2])
+        np.maximum(size_sq, _dot3(d, d), out=size_sq)
+    size = np.sqrt(size_sq)  # rounded as ``grasp_size`` in the reference
+    return tol.coincident**2 * (size * size)
+
+
+def torque_test(points, normals, theta: float, k: int):
+    """Torque test about contact ``k`` (paper §3.1 test ``2 + k``) for a batch.
+
+    The same predicate as ``torque_test_reference``, vectorised.
+
+    Parameters
+    ----------
+    points : (K, 4, 3) float
+        Contact positions of K grasps.
+    normals : (K, 4, 3) float
+        Inward contact normals (normalised here).
+    theta : float
+        Friction cone half angle, radians.
+    k : int
+        Origin contact, 0..3.
+
+    Returns
+    -------
+    (K,) bool
+        True where the test passes; a 0-d bool for one grasp of shape (4, 3).
+    """
+    k = _check_origin(k)
+    p, n, theta, single = _prepare(points, normals, theta)
+    cos_theta, sin_theta = math.cos(theta), math.sin(theta)
+    passed = np.empty(p.shape[0], dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for start in range(0, p.shape[0], BLOCK_SIZE):
+            bp, bn = _layout(p, n, start, start + BLOCK_SIZE)
+            rejected = _origin_rejects(bp, bn, _zero_limit(bp), k, cos_theta, sin_theta)
+            passed[start : start + BLOCK_SIZE] = ~rejected
+    return passed[0] if single else passed
+
+
+def torque_tests(points, normals, theta: float):
+    """All four torque tests (paper §3.1 tests 2 to 5) for a batch.
+
+    Origins are tried in the order 0, 1, 2, 3; a grasp rejected about one
+    origin is dropped before the next.
+
+    Parameters
+    ----------
+    points : (K, 4, 3) float
+    normals : (K, 4, 3) float
+    theta : float
+        Friction cone half angle, radians.
+
+    Returns
+    -------
+    (K,) int8
+        0 where all four pass, else ``2 + k`` for the first origin k whose
+        test fails (the paper's test number). 0-d for one grasp.
+    """
+    p, n, theta, single = _prepare(points, normals, theta)
+    cos_theta, sin_theta = math.cos(theta), math.sin(theta)
+    codes = np.full(p.shape[0], ALL_TORQUE_TESTS_PASS, dtype=np.int8)
+    chunk = CHUNK_BLOCKS * BLOCK_SIZE
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for start in range(0, p.shape[0], chunk):
+            cp, cn = _layout(p, n, start, start + chunk)
+            zero_limit = _zero_limit(cp)
+            alive = np.arange(start, start + cp.shape[2])
+            for k in range(N_CONTACTS):
+                rejected = np.empty(alive.size, dtype=bool)
+                for b in range(0, alive.size, BLOCK_SIZE):
+                    block = slice(b, b + BLOCK_SIZE)
+                    rejected[block] = _origin_rejects(
+                        cp[:, :, block], cn[:, :, block], zero_limit[block], k, cos_theta, sin_theta
+                    )
+                codes[alive[rejected]] = FIRST_TORQUE_TEST + k
+                # Keep the survivors only, packed into full blocks for the next origin.
+                kept = ~rejected
+                if not kept.any():
+                    break
+                alive, cp, cn, zero_limit = alive[kept], cp[:, :, kept], cn[:, :, kept], zero_limit[kept]
+    return codes[0] if single else codes
