@@ -172,10 +172,18 @@ def _dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _cross3(a, b) -> np.ndarray:
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+def _cross3(a, b) -> tuple:
+    """``a x b`` as a tuple of three components (floats, or arrays in a batch)."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _scaled(a, s) -> tuple:
+    return (a[0] * s, a[1] * s, a[2] * s)
+
+
+def _as_vector(a) -> tuple:
+    """A (3,) array as a tuple of Python floats: the same IEEE arithmetic, faster."""
+    return tuple(float(c) for c in a)
 
 
 def _triple(x, y, z) -> float:
@@ -271,7 +279,7 @@ def torque_set_reference(position, normal, theta: float, size: float) -> TorqueS
         radius = tan_theta * abs(h)
         phi = math.acos(radius / ab_length)  # angle at B between BA and a tangent point
         u = ab / ab_length
-        v = _cross3(n, u)
+        v = np.array(_cross3(n, u))
         tangent_points = [
             point_b + radius * (math.cos(phi) * u + s * math.sin(phi) * v) for s in (1.0, -1.0)
         ]
@@ -280,9 +288,9 @@ def torque_set_reference(position, normal, theta: float, size: float) -> TorqueS
     else:
         # r _|_ n: Pi passes through the origin and the construction collapses.
         # Divided by |h|, the tangent points tend to n +/- tan(theta) (n x r_hat).
-        v = _cross3(n, r_hat)
+        v = np.array(_cross3(n, r_hat))
         forces = [n + s * tan_theta * v for s in (1.0, -1.0)]
-    torques = [_cross3(r, f) for f in forces]
+    torques = [np.array(_cross3(r, f)) for f in forces]
     boundary = np.array([t / math.sqrt(_dot3(t, t)) for t in torques])
     return TorqueSet(TorqueSetKind.FAN, r_hat, boundary)
 
@@ -298,7 +306,7 @@ def _common_normal(vectors):
         c = _cross3(x, y)
         norm = math.sqrt(_dot3(c, c))
         if norm > best_norm:
-            best, best_norm = c / norm, norm
+            best, best_norm = _scaled(c, 1.0 / norm), norm
     return best
 
 
@@ -358,7 +366,7 @@ def _four_vectors_span(w) -> bool:
         if sigma == 0:  # a, b, c coplanar: no pyramid to test -w_i against
             degenerate += 1
             continue
-        neg = -w[i]
+        neg = _scaled(w[i], -1.0)
         if all(sigma * _orient(x, y, neg) >= 0 for x, y in ((a, b), (b, c), (c, a))):
             return True
     if degenerate < 4:
@@ -403,12 +411,12 @@ def _pyramid_sequence(p1, p2, q1, q2) -> list:
 def _fan_meets_negative_pyramid(sequence, fan) -> bool:
     """Lemma 5.1: does ``-T3`` meet the (closed) pyramid given by ``sequence``?
 
-    sequence : list of (3,) unit vectors, §5.2 order; fan : (2, 3) boundary of T3.
+    sequence : list of unit vectors, §5.2 order; fan : the two boundary vectors of T3.
     """
     facets = [(sequence[i], sequence[(i + 1) % len(sequence)]) for i in range(len(sequence))]
     # Case 1: the middle vector of -T3 lies in the pyramid.
-    middle = -(fan[0] + fan[1])
-    middle = middle / math.sqrt(_dot3(middle, middle))
+    middle = tuple(-(x + y) for x, y in zip(fan[0], fan[1]))
+    middle = _scaled(middle, 1.0 / math.sqrt(_dot3(middle, middle)))
     if all(_orient(a, b, middle) >= 0 for a, b in facets):
         return True
     # Case 2: -T3 meets a facet B_i, i.e. B_i and T3 positively span R^3.
@@ -418,7 +426,7 @@ def _fan_meets_negative_pyramid(sequence, fan) -> bool:
 
 
 def _three_fans_span(t1, t2, t3) -> bool:
-    """§5.1 for three fans; each argument is a (2, 3) boundary."""
+    """§5.1 for three fans; each argument is a fan's two unit boundary vectors."""
     w = [t1[0], t1[1], t2[0], t2[1]]
     # Do T1 and T2 positively span R^3 (Proposition 3.2 on their four
     # boundary vectors)? With ties as zeros this also passes the §5.1.1
@@ -449,8 +457,8 @@ def torque_sets_span_reference(sets) -> bool:
         False only when the sets fail to span robustly (module docstring).
     """
     live = [s for s in sets if s.kind is not TorqueSetKind.ZERO]  # {0} adds nothing
-    planes = [s for s in live if s.kind is TorqueSetKind.PLANE]
-    fans = [s.boundary for s in live if s.kind is TorqueSetKind.FAN]
+    planes = [_as_vector(s.axis) for s in live if s.kind is TorqueSetKind.PLANE]
+    fans = [[_as_vector(t) for t in s.boundary] for s in live if s.kind is TorqueSetKind.FAN]
     if len(planes) >= 2:
         # §5.1: two planes span R^3 iff their normals are not parallel. Parallel
         # normals (the same plane: collinear contacts) are a tie: pass.
@@ -459,7 +467,7 @@ def torque_sets_span_reference(sets) -> bool:
         # §5.1: the other sets need vectors strictly on both sides of the
         # plane; a vector on it (a tie) may be on either. With no other
         # vectors (two repeated contacts) only the plane remains: no span.
-        m = planes[0].axis
+        m = planes[0]
         sides = [_sign(_dot3(m, t)) for fan in fans for t in fan]
         return not (all(s > 0 for s in sides) or all(s < 0 for s in sides))
     if len(fans) <= 1:
@@ -547,10 +555,6 @@ class _Fans:
         )
 
 
-def _vcross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
 def _fan_data(p, origin, n, zero_limit, cos_theta, sin_theta) -> _Fans:
     """Torque set of contact (p, n) about ``origin`` for a batch, the fast way.
 
@@ -572,7 +576,7 @@ def _fan_data(p, origin, n, zero_limit, cos_theta, sin_theta) -> _Fans:
     # s = |w| = |x|:  a, b = cos(alpha) w / s  +/-  sin(alpha) x / s
     #                      = (q w +/- sin(theta) x) / s^2,
     # q = s cos(alpha) = sqrt(cos^2 theta - d^2).
-    w = _vcross(r_hat, n)
+    w = _cross3(r_hat, n)
     inv_s2 = 1.0 / (1.0 - d * d)
     q_scale = np.sqrt((cos_theta - abs_d) * (cos_theta + abs_d)) * inv_s2
     x_scale = sin_theta * inv_s2
@@ -716,7 +720,7 @@ def _cross_plane_rejects(gens, signs):
     """
     for e0 in range(2):
         for e1 in range(2):
-            c01 = _vcross(gens[0][e0], gens[1][e1])
+            c01 = _cross3(gens[0][e0], gens[1][e1])
             for e2 in range(2):
                 signs["e", e0, e1, e2] = _strict_signs(_dot3(c01, gens[2][e2]), tol.sign)
     values = list(signs.values())
@@ -759,7 +763,7 @@ def _generic_rejects(gens, valid):
     reject = ~np.logical_or.reduce(valid)
     for i, j in combinations(range(len(gens)), 2):
         x, y = gens[i], gens[j]
-        normal = _vcross(x, y)
+        normal = _cross3(x, y)
         norm = np.sqrt(_dot3(normal, normal))
         usable = valid[i] & valid[j] & (norm > tol.sign)  # parallel: no plane (a tie)
         above = usable.copy()
