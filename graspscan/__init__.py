@@ -13,5 +13,27 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0"
 
 from .closure import force_closure_margin, is_force_closure
+from .contacts import Contacts, read_contacts, write_contacts_parquet
+from .mesh import MeshWarning, load_mesh, mesh_sha256
+from .pipeline import Counts, GraspEnumeration, enumerate_grasps
+from .sampling import sample_contacts
+from .span import filter_reasons, filter_reasons_reference, positive_span_filter
 
-__all__ = ["__version__", "force_closure_margin", "is_force_closure"]
+__all__ = [
+    "__version__",
+    "Contacts",
+    "Counts",
+    "GraspEnumeration",
+    "MeshWarning",
+    "enumerate_grasps",
+    "filter_reasons",
+    "filter_reasons_reference",
+    "force_closure_margin",
+    "is_force_closure",
+    "load_mesh",
+    "mesh_sha256",
+    "positive_span_filter",
+    "read_contacts",
+    "sample_contacts",
+    "write_contacts_parquet",
+]

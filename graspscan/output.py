@@ -1,0 +1,99 @@
+"""The Parquet output of a run: grasp rows, the contacts beside them, metadata.
+
+``box.parquet`` holds one row per force-closure grasp (design.md schema) and
+the run's JSON metadata under the key ``graspscan``; ``box.contacts.parquet``
+holds the contacts. Rows are written as row groups while the run goes, into a
+temporary file beside the target; the file appears at its path only when
+complete (``os.replace``), so an interrupted or failed run leaves nothing at
+the output path and an existing file there is untouched until the new one is
+whole.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .contacts import Contacts, write_contacts_parquet
+from .errors import OutputError
+
+METADATA_KEY = "graspscan"
+
+
+def contacts_path_for(grasps_path: str | os.PathLike) -> Path:
+    """``box.parquet`` -> ``box.contacts.parquet`` (same folder)."""
+    path = Path(grasps_path)
+    stem = path.name[: -len(".parquet")] if path.name.endswith(".parquet") else path.name
+    return path.with_name(stem + ".contacts.parquet")
+
+
+class GraspFileWriter:
+    """Writes grasp record batches to ``path`` atomically.
+
+    Use as a context manager: on an exception (including KeyboardInterrupt)
+    the temporary file is removed and nothing appears at ``path``.
+    """
+
+    def __init__(self, path: str | os.PathLike, schema: pa.Schema):
+        self.path = Path(path)
+        folder = self.path.parent if str(self.path.parent) else Path(".")
+        if self.path.is_dir():
+            raise OutputError(f"output path {self.path} is a directory")
+        if not folder.is_dir():
+            raise OutputError(f"cannot write {self.path}: folder {folder} does not exist")
+        try:
+            handle, temporary = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=folder)
+        except OSError as error:
+            raise OutputError(f"cannot write {self.path}: {error.strerror}") from None
+        os.close(handle)
+        self.temporary = Path(temporary)
+        self.writer = pq.ParquetWriter(self.temporary, schema)
+
+    def write(self, batch: pa.RecordBatch) -> None:
+        if batch.num_rows:
+            self.writer.write_batch(batch)
+
+    def finish(self, metadata: dict, contacts: Contacts) -> None:
+        """Attach the metadata, write the contacts file, then move the grasps into place."""
+        self.writer.add_key_value_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
+        self.writer.close()
+        self.writer = None
+        try:
+            write_contacts_parquet(contacts, contacts_path_for(self.path))
+            os.replace(self.temporary, self.path)
+        except OSError as error:
+            raise OutputError(f"cannot write {self.path}: {error.strerror}") from None
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+        self.temporary.unlink(missing_ok=True)
+
+    def __enter__(self) -> GraspFileWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, traceback) -> None:
+        if exc_type is not None or self.writer is not None:
+            self.abort()
+
+
+def read_run_metadata(path: str | os.PathLike) -> dict:
+    """The ``graspscan`` metadata of a grasps file (with ``rows`` added)."""
+    try:
+        parquet = pq.ParquetFile(path)
+    except FileNotFoundError:
+        raise OutputError(f"no such file: {path}") from None
+    except (OSError, pa.ArrowInvalid) as error:
+        raise OutputError(f"cannot read {path} as Parquet: {error}") from None
+    raw = (parquet.metadata.metadata or {}).get(METADATA_KEY.encode())
+    if raw is None:
+        raise OutputError(f"{path} has no graspscan metadata (not written by graspscan enumerate?)")
+    metadata = json.loads(raw)
+    metadata["rows"] = parquet.metadata.num_rows
+    return metadata

@@ -1,0 +1,61 @@
+"""The enumeration pipeline as a library call."""
+
+import itertools
+import math
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+import graspscan
+from graspscan.contacts import Contacts
+from graspscan.pipeline import ChunkEvaluator, enumerate_grasps
+
+MU = math.tan(math.radians(10.0))
+MESHES = __import__("pathlib").Path(__file__).resolve().parent.parent / "meshes"
+
+
+@pytest.fixture(scope="module")
+def box_contacts():
+    return graspscan.sample_contacts(graspscan.load_mesh(MESHES / "box.stl"), 14, rng=3)
+
+
+def test_rows_are_every_force_closure_grasp_in_rank_order(box_contacts):
+    """Against a brute-force loop over itertools.combinations with the exact test alone."""
+    table = enumerate_grasps(box_contacts, MU, workers=1, chunk_size=97).table()
+    combos = np.array(list(itertools.combinations(range(len(box_contacts)), 4)))
+    margins = graspscan.force_closure_margin(box_contacts.points[combos], box_contacts.normals[combos], MU)
+    expected = combos[margins > graspscan.constants.tol.margin]
+    got = np.stack([table.column(c).to_numpy() for c in "ijkl"], axis=1)
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_allclose(table.column("margin").to_numpy(), margins[margins > 1e-6].astype(np.float32))
+    assert table.schema.field("i").type == pa.uint16() and table.schema.field("margin").type == pa.float32()
+
+
+def test_counts_add_up_and_filter_changes_nothing_but_the_work(box_contacts):
+    filtered = enumerate_grasps(box_contacts, MU, workers=1, chunk_size=200)
+    unfiltered = enumerate_grasps(box_contacts, MU, workers=1, chunk_size=200, use_filter=False)
+    assert filtered.table().equals(unfiltered.table())
+    c = filtered.counts
+    assert c.grasps == math.comb(14, 4) == c.rejected_force + c.rejected_torque + c.exact_checks
+    assert c.exact_checks >= c.force_closure > 0 and c.rejected_force + c.rejected_torque > 0
+    assert unfiltered.counts.exact_checks == unfiltered.counts.grasps
+
+
+def test_two_workers_give_the_rows_of_one(box_contacts):
+    one = enumerate_grasps(box_contacts, MU, workers=1, chunk_size=50).table()
+    two = enumerate_grasps(box_contacts, MU, workers=2, chunk_size=50).table()
+    assert one.equals(two)
+
+
+def test_chunk_evaluator_on_a_single_chunk_matches_the_whole(box_contacts):
+    evaluator = ChunkEvaluator(box_contacts, MU)
+    whole = evaluator(0, math.comb(14, 4))
+    parts = [evaluator(a, min(a + 123, math.comb(14, 4))) for a in range(0, math.comb(14, 4), 123)]
+    np.testing.assert_array_equal(whole.combinations, np.concatenate([p.combinations for p in parts]))
+
+
+def test_fewer_than_four_contacts_is_an_error():
+    contacts = Contacts(points=np.zeros((3, 3)), normals=np.tile([0, 0, 1.0], (3, 1)), faces=np.full(3, -1))
+    with pytest.raises(graspscan.errors.InvalidInputError, match="at least 4"):
+        enumerate_grasps(contacts, MU)
