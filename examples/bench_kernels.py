@@ -1,0 +1,109 @@
+"""Kernel benchmark: the vectorized filter and the exact test on one core.
+
+    python examples/bench_kernels.py [--grasps 200000] [--contacts 100] [--seed 0]
+
+Samples contacts on the bundled box with the paper's facet scheme, draws
+distinct random four-finger grasps, and prints
+  - filter throughput (grasps per second, one core),
+  - exact-test cost (microseconds per grasp, one core, setup included),
+  - the filter's specificity (non-force-closure grasps it rejects / all
+    non-force-closure grasps), from the exact verdict of every grasp,
+  - and checks soundness: no force-closure grasp was rejected.
+"""
+
+from __future__ import annotations
+
+import os
+
+# One core, one thread: pin before numpy loads its BLAS.
+for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(variable, "1")
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import platform  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import graspscan  # noqa: E402
+from graspscan.closure import MarginSolver, margins_of  # noqa: E402
+from graspscan.combinations import combinations_from_ranks, grasp_count  # noqa: E402
+from graspscan.constants import tol  # noqa: E402
+from graspscan.span import PASSED, friction_half_angle, reasons_of  # noqa: E402
+
+BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
+
+
+def cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def best_of(repeats: int, function) -> float:
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - started)
+    return min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--grasps", type=int, default=200_000)
+    parser.add_argument("--contacts", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--friction-angle", type=float, default=10.0)
+    args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+    mu = math.tan(math.radians(args.friction_angle))
+    theta = friction_half_angle(mu)
+    rng = np.random.default_rng(args.seed)
+    contacts = graspscan.sample_contacts(graspscan.load_mesh(BOX), args.contacts, rng=rng)
+    ranks = np.sort(rng.choice(grasp_count(args.contacts), size=args.grasps, replace=False))
+    combos = combinations_from_ranks(ranks, args.contacts)
+    points, normals = contacts.points[combos], contacts.normals[combos]
+
+    filter_seconds = best_of(3, lambda: reasons_of(points, normals, theta))
+    reasons = reasons_of(points, normals, theta)
+
+    exact_seconds = 0.0
+    margins = np.empty(len(points))
+    block = 20_000
+    for start in range(0, len(points), block):
+        stop = min(start + block, len(points))
+        started = time.perf_counter()
+        margins[start:stop] = margins_of(points[start:stop], normals[start:stop], MarginSolver(mu))
+        exact_seconds += time.perf_counter() - started
+
+    closure = margins > tol.margin
+    passed = reasons == PASSED
+    non_closure = ~closure
+    specificity = np.count_nonzero(~passed & non_closure) / max(np.count_nonzero(non_closure), 1)
+    unsound = np.count_nonzero(closure & ~passed)
+
+    print(f"machine: {cpu_name()}, {os.cpu_count()} cores visible, benchmark pinned to 1 core")
+    print(f"python {platform.python_version()}, numpy {np.__version__}, graspscan {graspscan.__version__}")
+    print(f"{args.grasps:,} random grasps of {args.contacts} facet-sampled contacts on {BOX.name}, "
+          f"mu = tan({args.friction_angle:g} deg)")
+    print(f"filter:      {args.grasps / filter_seconds:,.0f} grasps/s  ({filter_seconds:.3f} s, best of 3)")
+    print(f"exact test:  {exact_seconds / args.grasps * 1e6:.1f} us/grasp  (setup included, {exact_seconds:.1f} s)")
+    print(f"specificity: {specificity:.4f}  (force closure {np.count_nonzero(closure):,}, "
+          f"passed filter {np.count_nonzero(passed):,}, false positives {np.count_nonzero(passed & non_closure):,})")
+    print(f"rejected by force test {np.count_nonzero(reasons == 1):,}, by torque tests {np.count_nonzero(reasons >= 2):,}")
+    print(f"soundness: {unsound} force-closure grasps rejected by the filter")
+    if unsound:
+        raise SystemExit(1)
+
+
+if __name__ == "__main__":
+    main()
