@@ -1,0 +1,847 @@
+"""Tests of graspscan.torque_span: torque sets (paper §5) and torque tests 2-5 (§3.1).
+
+Three kinds of oracle, none of which uses the fan construction under test:
+
+* brute force on a torque set: sample forces in the friction cone, take r x f;
+* a generator-level LP: the sets fail to span robustly iff some v has v . g > 0
+  for every fan boundary vector g (v along the normal of a plane set);
+* a torque-level SOCP built from the cones alone: the sets about p_k fail to span
+  iff some v has v x r_i in the dual cone F_i* for every other contact i.
+
+The reference (paper §5.1, §5.2 case by case) and the vectorised test must give
+the same verdict on every grasp of every family below, degenerate ones included.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import clarabel
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import sparse
+from scipy.optimize import linprog, nnls
+
+from graspscan import torque_span as ts
+from graspscan.closure import force_closure_margin
+from graspscan.constants import tol
+from graspscan.errors import InvalidInputError
+from graspscan.torque_span import (
+    TorqueSet,
+    TorqueSetKind,
+    grasp_size,
+    torque_fans_from_contacts,
+    torque_set_reference,
+    torque_sets_span_reference,
+    torque_test,
+    torque_test_reference,
+    torque_tests,
+)
+
+THETA_10 = math.radians(10.0)
+THETAS_DEG = (10.0, 5.0, 20.0, 40.0)
+BOX_HALF_EXTENTS = np.array([1.0, 0.7, 0.5])  # the 2 x 1.4 x 1 box
+
+# Brute force: forces sampled in one cone, and the angles allowed.
+N_FORCE_SAMPLES = 10_000
+CONTAINMENT_ANGLE = 1e-7  # every sampled torque within this of the computed set
+TIGHTNESS_ANGLE = 2e-3  # every fan boundary reached within this by a sample
+PLANE_COVERAGE_GAP = 0.05  # a plane set's samples leave no angular gap wider
+# Spanning oracles: margins of a strict separating direction.
+LP_STRICT = 1e-9  # a reject has a separating v at least this strict
+NO_STRICT_MARGIN = 1e-7  # a pass has none stricter than this
+AGREE_PER_FAMILY = 280  # grasps per family and friction angle in the default run
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+# --------------------------------------------------------------------------
+# grasp families: (count, 4, 3) points and unit inward normals
+
+
+def _box_contacts(rng, count, grid=None):
+    """Uniform on the faces of the box (face chosen by area); inward normals."""
+    h = BOX_HALF_EXTENTS
+    areas = np.array([h[1] * h[2], h[0] * h[2], h[0] * h[1]])
+    axis = rng.choice(3, size=(count, 4), p=areas / areas.sum())
+    sign = rng.choice([-1.0, 1.0], size=(count, 4))
+    points = rng.uniform(-1.0, 1.0, (count, 4, 3)) * h
+    if grid:
+        points = np.round(points / h * grid) / grid * h
+    np.put_along_axis(points, axis[..., None], (sign * h[axis])[..., None], axis=-1)
+    normals = np.zeros((count, 4, 3))
+    np.put_along_axis(normals, axis[..., None], -sign[..., None], axis=-1)
+    return points, normals
+
+
+def _sphere(rng, count):
+    points = _unit(rng.normal(size=(count, 4, 3)))
+    return points, -points
+
+
+def _random(rng, count):
+    return rng.normal(size=(count, 4, 3)), _unit(rng.normal(size=(count, 4, 3)))
+
+
+def _coplanar(rng, count):
+    points, normals = _random(rng, count)
+    points[..., 2] = 0.0
+    return points, normals
+
+
+def _coplanar_in_plane_normals(rng, count):
+    points, normals = _coplanar(rng, count)
+    normals[..., 2] = 0.0
+    return points, _unit(normals)
+
+
+def _collinear(rng, count, n_on_line=4):
+    direction = _unit(rng.normal(size=(count, 1, 3)))
+    points = rng.normal(size=(count, 1, 3)) + rng.normal(size=(count, 4, 1)) * direction
+    points[:, n_on_line:] = rng.normal(size=(count, 4 - n_on_line, 3))
+    return points, _unit(rng.normal(size=(count, 4, 3)))
+
+
+def _collinear_on_axis(rng, count):
+    points = np.zeros((count, 4, 3))
+    points[..., 0] = rng.integers(-3, 4, size=(count, 4))
+    return points, _unit(rng.normal(size=(count, 4, 3)))
+
+
+def _parallel_normals(rng, count, flip=False):
+    normal = _unit(rng.normal(size=(count, 1, 3)))
+    normals = np.repeat(normal, 4, axis=1)
+    if flip:
+        normals = normals * rng.choice([-1.0, 1.0], size=(count, 4, 1))
+    return rng.normal(size=(count, 4, 3)), normals
+
+
+def _antipodal(rng, count, pairs=1):
+    points, normals = _random(rng, count)
+    for first in range(0, 2 * pairs, 2):
+        length = rng.uniform(0.5, 2.0, size=(count, 1))
+        points[:, first + 1] = points[:, first] + length * normals[:, first]
+        normals[:, first + 1] = -normals[:, first]
+    return points, normals
+
+
+def _repeated(rng, count, same_normal=False, copies=((2, 0),)):
+    points, normals = _random(rng, count)
+    for target, source in copies:
+        points[:, target] = points[:, source]
+        if same_normal:
+            normals[:, target] = normals[:, source]
+    return points, normals
+
+
+def _lever_arm_in_cone(rng, count):
+    """p_i - p_0 inside the cone of n_i or of -n_i (i = 1, 2): plane torque sets."""
+    points, normals = _random(rng, count)
+    for i in (1, 2):
+        length = rng.choice([-1.0, 1.0], size=(count, 1)) * rng.uniform(0.3, 2.0, size=(count, 1))
+        tilt = _unit(rng.normal(size=(count, 3))) * 0.05
+        points[:, i] = points[:, 0] + length * _unit(normals[:, i] + tilt)
+    return points, normals
+
+
+def _lever_arm_on_cone(rng, count, theta=THETA_10, offset=0.0):
+    """p_1 - p_0 at angle theta + offset from n_1 (the line touches the cone)."""
+    points, normals = _random(rng, count)
+    side = _unit(np.cross(normals[:, 1], rng.normal(size=(count, 3))))
+    angle = theta + offset
+    direction = math.cos(angle) * normals[:, 1] + math.sin(angle) * side
+    points[:, 1] = points[:, 0] + rng.uniform(0.5, 2.0, size=(count, 1)) * direction
+    return points, normals
+
+
+def _integer_axis_normals(rng, count):
+    points = rng.integers(-2, 3, size=(count, 4, 3)).astype(float)
+    normals = np.zeros((count, 4, 3))
+    axis = rng.integers(0, 3, size=(count, 4))
+    np.put_along_axis(normals, axis[..., None], rng.choice([-1.0, 1.0], size=(count, 4, 1)), axis=2)
+    return points, normals
+
+
+FAMILIES = {
+    "box": _box_contacts,
+    "box_grid": lambda rng, count: _box_contacts(rng, count, grid=4),
+    "sphere": _sphere,
+    "random": _random,
+    "coplanar": _coplanar,
+    "coplanar_in_plane_normals": _coplanar_in_plane_normals,
+    "collinear": _collinear,
+    "three_collinear": lambda rng, count: _collinear(rng, count, n_on_line=3),
+    "collinear_integer": _collinear_on_axis,
+    "parallel_normals": _parallel_normals,
+    "antiparallel_normals": lambda rng, count: _parallel_normals(rng, count, flip=True),
+    "antipodal_pair": _antipodal,
+    "two_antipodal_pairs": lambda rng, count: _antipodal(rng, count, pairs=2),
+    "repeated_contact": _repeated,
+    "repeated_contact_same_normal": lambda rng, count: _repeated(rng, count, same_normal=True),
+    "two_repeated_contacts": lambda rng, count: _repeated(rng, count, copies=((2, 0), (3, 1))),
+    "all_contacts_repeated": lambda rng, count: _repeated(rng, count, copies=((1, 0), (2, 0), (3, 0))),
+    "lever_arm_in_cone": _lever_arm_in_cone,
+    "lever_arm_on_cone": _lever_arm_on_cone,
+    "integer_points_axis_normals": _integer_axis_normals,
+}
+
+
+def _reference_codes(points, normals, theta):
+    """(K, 4) bool reference verdicts and the (K,) codes torque_tests must give."""
+    verdicts = np.array(
+        [[torque_test_reference(p, n, theta, k) for k in range(4)] for p, n in zip(points, normals)]
+    )
+    first_fail = np.argmin(verdicts, axis=1)
+    codes = np.where(verdicts.all(axis=1), 0, 2 + first_fail).astype(np.int8)
+    return verdicts, codes
+
+
+# --------------------------------------------------------------------------
+# brute force on one torque set (paper §5)
+
+
+def _forces_in_cone(n, theta, rng, count=N_FORCE_SAMPLES):
+    """Unit forces in the cone about n: half on its boundary (evenly), half inside."""
+    e1 = _unit(np.cross(n, rng.normal(size=3)))
+    e2 = np.cross(n, e1)
+    n_edge = count // 2
+    phi = np.concatenate([np.linspace(0.0, 2 * np.pi, n_edge, endpoint=False), rng.uniform(0, 2 * np.pi, count - n_edge)])
+    tilt = np.concatenate([np.full(n_edge, theta), theta * np.sqrt(rng.uniform(0, 1, count - n_edge))])
+    return (
+        np.cos(tilt)[:, None] * n
+        + np.sin(tilt)[:, None] * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+    )
+
+
+def _sampled_torques(r, n, theta, rng):
+    """Unit torques r x f of sampled forces (those along r give none)."""
+    torques = np.cross(r, _forces_in_cone(n, theta, rng))
+    length = np.linalg.norm(torques, axis=1)
+    keep = length > 1e-12 * np.linalg.norm(r)
+    return torques[keep] / length[keep, None]
+
+
+def _assert_fan_matches_brute_force(r, n, theta, boundary, rng):
+    torques = _sampled_torques(r, n, theta, rng)
+    a, b = boundary
+    axis = _unit(np.cross(a, b))
+    centre = _unit(a + b)
+    half_angle = math.acos(np.clip(a @ b, -1, 1)) / 2
+    assert np.abs(torques @ axis).max() < CONTAINMENT_ANGLE
+    angle = np.arccos(np.clip(torques @ centre, -1, 1))
+    assert angle.max() < half_angle + CONTAINMENT_ANGLE
+    for g in boundary:
+        assert math.acos(min(1.0, (torques @ g).max())) < TIGHTNESS_ANGLE
+
+
+def _forces_around_lever_arm(r, n, theta):
+    """Forces in the cone close to the line through r (when that line is inside it).
+
+    Their torques r x f sweep every direction of P; the cone samples alone do so
+    only sparsely when r is near the boundary of the cone.
+    """
+    r_hat = _unit(r)
+    along = r_hat if r_hat @ n > 0 else -r_hat
+    room = theta - math.acos(min(1.0, along @ n))  # angle from along to the cone's boundary
+    u = _unit(np.cross(r_hat, [1.0, 0.0, 0.0] if abs(r_hat[0]) < 0.9 else [0.0, 1.0, 0.0]))
+    v = np.cross(r_hat, u)
+    phi = np.linspace(0.0, 2 * np.pi, 2000, endpoint=False)
+    forces = along + 0.5 * math.tan(room) * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+    inside = forces @ n >= np.linalg.norm(forces, axis=1) * math.cos(theta)
+    assert inside.all()
+    return forces
+
+
+def _assert_plane_matches_brute_force(r, n, theta, axis, rng, covered=True):
+    torques = _sampled_torques(r, n, theta, rng)
+    assert np.abs(torques @ axis).max() < CONTAINMENT_ANGLE
+    if covered:
+        near = np.cross(r, _forces_around_lever_arm(r, n, theta))
+        torques = np.vstack([torques, _unit(near)])
+        assert np.abs(torques @ axis).max() < CONTAINMENT_ANGLE
+    if covered:
+        u = _unit(np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0]))
+        v = np.cross(axis, u)
+        angles = np.sort(np.arctan2(torques @ v, torques @ u))
+        gaps = np.diff(np.concatenate([angles, angles[:1] + 2 * np.pi]))
+        assert gaps.max() < PLANE_COVERAGE_GAP
+
+
+def _lever_arm_at(n, angle, rng, length=1.3):
+    """A lever arm at ``angle`` from the normal n."""
+    side = _unit(np.cross(n, rng.normal(size=3)))
+    return length * (math.cos(angle) * n + math.sin(angle) * side)
+
+
+TORQUE_SET_CASES = {
+    # name: (angle between r and n as a function of theta, expected kind)
+    "p.n > 0": (lambda t: math.radians(60), TorqueSetKind.FAN),
+    "p.n < 0": (lambda t: math.radians(120), TorqueSetKind.FAN),
+    "p.n = 0": (lambda t: math.pi / 2, TorqueSetKind.FAN),
+    "nearly along the normal, fan": (lambda t: t + 1e-3, TorqueSetKind.FAN),
+    "nearly against the normal, fan": (lambda t: math.pi - t - 1e-3, TorqueSetKind.FAN),
+    "r inside the cone": (lambda t: t / 2, TorqueSetKind.PLANE),
+    "-r inside the cone": (lambda t: math.pi - t / 2, TorqueSetKind.PLANE),
+    "r just inside the cone": (lambda t: t - 1e-4, TorqueSetKind.PLANE),
+}
+
+
+@pytest.mark.parametrize("theta_deg", [10.0, 40.0])
+@pytest.mark.parametrize("case", sorted(TORQUE_SET_CASES))
+def test_torque_set_contains_sampled_torques_and_is_tight(case, theta_deg):
+    """Reference and fast sets contain every r x f of 10,000 sampled forces, and fans are tight."""
+    rng = np.random.default_rng(sorted(TORQUE_SET_CASES).index(case))
+    theta = math.radians(theta_deg)
+    angle, kind = TORQUE_SET_CASES[case]
+    n = _unit(rng.normal(size=3))
+    r = _lever_arm_at(n, angle(theta), rng)
+    if case == "p.n = 0":
+        n, r = np.array([0.0, 0.0, 1.0]), np.array([1.3, -0.4, 0.0])  # exactly perpendicular
+        assert r @ n == 0.0
+    reference = torque_set_reference(r, n, theta, size=1.0)
+    kinds, axes, boundaries = torque_fans_from_contacts(r[None], n[None], theta, np.ones(1))
+    assert reference.kind is kind and kinds[0] == kind
+    assert np.allclose(reference.axis, _unit(r)) and np.allclose(axes[0], _unit(r))
+    if kind is TorqueSetKind.FAN:
+        _assert_fan_matches_brute_force(r, n, theta, reference.boundary, rng)
+        _assert_fan_matches_brute_force(r, n, theta, boundaries[0], rng)
+    else:
+        _assert_plane_matches_brute_force(r, n, theta, reference.axis, rng)
+
+
+@pytest.mark.parametrize("offset", [-1e-12, 0.0, 1e-12])
+def test_lever_arm_touching_the_cone_gives_a_plane_superset(offset):
+    """The line through r touching the cone (within tol.sign) is a half plane, taken as the plane."""
+    rng = np.random.default_rng(7)
+    n = _unit(rng.normal(size=3))
+    r = _lever_arm_at(n, THETA_10 + offset, rng)
+    reference = torque_set_reference(r, n, THETA_10, size=1.0)
+    assert reference.kind is TorqueSetKind.PLANE
+    assert torque_fans_from_contacts(r[None], n[None], THETA_10, np.ones(1))[0][0] == TorqueSetKind.PLANE
+    _assert_plane_matches_brute_force(r, n, THETA_10, reference.axis, rng, covered=False)
+
+
+def test_repeated_contact_is_a_zero_set():
+    """A lever arm at most tol.coincident times the grasp size is the torque set {0}."""
+    n = np.array([0.0, 0.0, 1.0])
+    for r, kind in [
+        (np.zeros(3), TorqueSetKind.ZERO),
+        (np.array([0.5e-9, 0.0, 0.0]), TorqueSetKind.ZERO),
+        (np.array([2e-9, 0.0, 0.0]), TorqueSetKind.FAN),
+    ]:
+        assert torque_set_reference(r, n, THETA_10, size=1.0).kind is kind
+        assert torque_fans_from_contacts(r[None], n[None], THETA_10, np.ones(1))[0][0] == kind
+
+
+@settings(max_examples=settings.default.max_examples)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    theta_deg=st.sampled_from(THETAS_DEG),
+    scale=st.sampled_from([1e-3, 1.0, 1e3]),
+)
+def test_fast_fan_formula_equals_paper_construction(seed, theta_deg, scale):
+    """2-D cone turned by 90 degrees (sin alpha = sin theta / |r x n|) = the paper's A, B, phi construction."""
+    rng = np.random.default_rng(seed)
+    theta = math.radians(theta_deg)
+    r = rng.normal(size=(64, 3)) * scale
+    n = _unit(rng.normal(size=(64, 3)))
+    kinds, axes, boundaries = torque_fans_from_contacts(r, n, theta, np.full(64, scale))
+    for i in range(64):
+        reference = torque_set_reference(r[i], n[i], theta, size=scale)
+        assert kinds[i] == reference.kind
+        if reference.kind is TorqueSetKind.FAN:
+            got, want = boundaries[i], reference.boundary
+            assert min(np.abs(got - want).max(), np.abs(got[::-1] - want).max()) < 1e-9
+
+
+@settings(max_examples=max(10, settings.default.max_examples // 3))
+@given(seed=st.integers(0, 2**32 - 1), theta_deg=st.sampled_from(THETAS_DEG))
+def test_random_torque_sets_match_brute_force(seed, theta_deg):
+    """Random lever arms and normals: the reference set contains the sampled torques, fans tight."""
+    rng = np.random.default_rng(seed)
+    theta = math.radians(theta_deg)
+    r, n = rng.normal(size=3), _unit(rng.normal(size=3))
+    s = torque_set_reference(r, n, theta, size=1.0)
+    if s.kind is TorqueSetKind.FAN:
+        _assert_fan_matches_brute_force(r, n, theta, s.boundary, rng)
+    else:
+        _assert_plane_matches_brute_force(r, n, theta, s.axis, rng)
+
+
+def test_fan_flips_with_the_sign_of_p_dot_n():
+    """p.n < 0 (not covered by the paper): the torques are the negatives of the paper's formula."""
+    rng = np.random.default_rng(3)
+    n = _unit(rng.normal(size=3))
+    r = _lever_arm_at(n, math.radians(120), rng)
+    s = torque_set_reference(r, n, THETA_10, size=1.0)
+    # The paper's formula taken literally (radius tan(theta) p.n, forces = the
+    # tangent points) gives the negated fan, which misses every sampled torque.
+    torques = _sampled_torques(r, n, THETA_10, rng)
+    centre = _unit(s.boundary[0] + s.boundary[1])
+    assert (torques @ centre).min() > 0.0
+    assert (torques @ -centre).max() < 0.0
+
+
+# --------------------------------------------------------------------------
+# the spanning question against a generator-level LP (independent of §5.1)
+
+
+def _plane_basis(m):
+    e = np.eye(3)[np.argmin(np.abs(m))]
+    b1 = _unit(np.cross(m, e))
+    return b1, np.cross(m, b1)
+
+
+def _lp_separation(sets):
+    """max t s.t. v . g >= t for fan vectors g, v _|_ every plane set's plane, |v|_inf <= 1.
+
+    Positive iff the sets fail to span robustly (the module's tie policy).
+    """
+    fans = [s.boundary for s in sets if s.kind is TorqueSetKind.FAN]
+    planes = [s.axis for s in sets if s.kind is TorqueSetKind.PLANE]
+    gens = np.concatenate(fans) if fans else np.zeros((0, 3))
+    a_eq = [np.r_[b, 0.0] for m in planes for b in _plane_basis(m)]
+    res = linprog(
+        [0.0, 0.0, 0.0, -1.0],
+        A_ub=np.hstack([-gens, np.ones((len(gens), 1))]) if len(gens) else None,
+        b_ub=np.zeros(len(gens)) if len(gens) else None,
+        A_eq=np.array(a_eq) if a_eq else None,
+        b_eq=np.zeros(len(a_eq)) if a_eq else None,
+        bounds=[(-1, 1)] * 3 + [(None, 1)],
+        method="highs",
+    )
+    assert res.status == 0
+    return -res.fun
+
+
+_LATTICE = [_unit(np.array(v, dtype=float)) for v in itertools.product([-1, 0, 1, 2], repeat=3) if any(v)]
+
+
+def _lattice_set(rng):
+    """A torque set with lattice directions: exact coplanarity, repeats and opposites are common."""
+    u = rng.random()
+    if u < 0.05:
+        return TorqueSet(TorqueSetKind.ZERO, np.zeros(3), np.zeros((0, 3)))
+    if u < 0.15:
+        return TorqueSet(TorqueSetKind.PLANE, _LATTICE[rng.integers(len(_LATTICE))], np.zeros((0, 3)))
+    while True:
+        a, b = (_LATTICE[i] for i in rng.integers(len(_LATTICE), size=2))
+        if np.linalg.norm(np.cross(a, b)) > 1e-6:
+            return TorqueSet(TorqueSetKind.FAN, _unit(np.cross(a, b)), np.array([a, b]))
+
+
+def _check_against_lp(sets):
+    verdict = torque_sets_span_reference(sets)
+    if sum(s.kind is TorqueSetKind.PLANE for s in sets) >= 2:
+        assert verdict  # two planes pass (parallel normals are a tie)
+        return verdict
+    margin = _lp_separation(sets)
+    if verdict:
+        assert margin < NO_STRICT_MARGIN, "passed although a strictly separating direction exists"
+    else:
+        assert margin > LP_STRICT, "rejected without a strictly separating direction"
+    return verdict
+
+
+@pytest.mark.parametrize("count", [3000, pytest.param(100_000, marks=pytest.mark.long)])
+def test_spanning_reference_matches_lp_on_lattice_sets(count):
+    """Exact degeneracies (coplanar, repeated, opposite boundary vectors): reference = LP oracle."""
+    rng = np.random.default_rng(2024)
+    verdicts = [_check_against_lp([_lattice_set(rng) for _ in range(3)]) for _ in range(count)]
+    assert 0.15 < np.mean(verdicts) < 0.9  # both outcomes well represented
+
+
+def test_spanning_reference_is_independent_of_set_order():
+    """§5.1 picks T1, T2 arbitrarily: every order of the three sets gives the same verdict."""
+    rng = np.random.default_rng(5)
+    for _ in range(1500):
+        sets = [_lattice_set(rng) for _ in range(3)]
+        flipped = [TorqueSet(s.kind, s.axis, s.boundary[::-1]) for s in sets]
+        verdicts = {torque_sets_span_reference(list(p)) for p in itertools.permutations(sets)}
+        verdicts |= {torque_sets_span_reference(list(p)) for p in itertools.permutations(flipped)}
+        assert len(verdicts) == 1
+
+
+@pytest.mark.parametrize("family", ["box", "box_grid", "random", "collinear", "lever_arm_in_cone", "repeated_contact"])
+def test_spanning_reference_matches_lp_on_grasps(family):
+    """Torque sets of real grasps: every reject has a strict separating v, no pass has one."""
+    rng = np.random.default_rng(11)
+    points, normals = FAMILIES[family](rng, 120)
+    for p, n in zip(points, normals):
+        size = grasp_size(p)
+        for k in range(4):
+            _check_against_lp([torque_set_reference(p[i] - p[k], n[i], THETA_10, size) for i in range(4) if i != k])
+
+
+# --------------------------------------------------------------------------
+# the whole torque test against a torque-space SOCP built from the cones only
+
+
+def _torque_space_margin(points, normals, theta, k):
+    """max t s.t. |v| <= 1 and (v x r_i) . n_i - sin(theta) |v x r_i| >= t for each fan contact.
+
+    v . (r x f) = f . (v x r) >= 0 for every f in F_i iff v x r_i lies in the
+    dual cone F_i* (half angle pi/2 - theta about n_i). For a contact whose
+    lever-arm line meets the cone only v along r_i qualifies (an equality);
+    a repeated contact imposes nothing. Positive iff the torque sets about p_k
+    fail to span robustly. None when two contacts give planes (always a pass).
+    """
+    r = points - points[k]
+    size = max(np.linalg.norm(points[i] - points[j]) for i, j in itertools.combinations(range(4), 2))
+    rows, cones, b = [], [], []
+    # x = (v, t); Clarabel: b - A x in K.
+    rows.append(np.r_[np.zeros(3), 1.0])  # t <= 1
+    b.append(1.0)
+    cones.append(clarabel.NonnegativeConeT(1))
+    planes = 0
+    for i in range(4):
+        if i == k or np.linalg.norm(r[i]) <= tol.coincident * size:
+            continue
+        r_hat = r[i] / np.linalg.norm(r[i])
+        b1, b2 = _plane_basis(r_hat)
+        if abs(r_hat @ normals[i]) >= math.cos(theta):
+            planes += 1
+            rows += [np.r_[b1, 0.0], np.r_[b2, 0.0]]  # v _|_ P_i
+            b += [0.0, 0.0]
+            cones.append(clarabel.ZeroConeT(2))
+            continue
+        axis = np.cross(r_hat, normals[i])  # (v x r) . n = v . (r x n)
+        # (axis . v - t, sin(theta) b1 . v, sin(theta) b2 . v) in SOC
+        rows += [-np.r_[axis, -1.0], -np.r_[math.sin(theta) * b1, 0.0], -np.r_[math.sin(theta) * b2, 0.0]]
+        b += [0.0, 0.0, 0.0]
+        cones.append(clarabel.SecondOrderConeT(3))
+    if planes >= 2:
+        return None
+    rows += [np.zeros(4)] + [-np.r_[e, 0.0] for e in np.eye(3)]  # (1, v) in SOC: |v| <= 1
+    b += [1.0, 0.0, 0.0, 0.0]
+    cones.append(clarabel.SecondOrderConeT(4))
+    settings_ = clarabel.DefaultSettings()
+    settings_.verbose = False
+    solver = clarabel.DefaultSolver(
+        sparse.csc_matrix((4, 4)),
+        np.array([0.0, 0.0, 0.0, -1.0]),
+        sparse.csc_matrix(np.array(rows)),
+        np.array(b),
+        cones,
+        settings_,
+    )
+    solution = solver.solve()
+    assert solution.status == clarabel.SolverStatus.Solved
+    return solution.x[3]
+
+
+@pytest.mark.parametrize("family", ["box", "sphere", "random", "coplanar", "three_collinear", "lever_arm_in_cone", "antipodal_pair"])
+def test_torque_test_matches_torque_space_socp(family):
+    """Every reject has a direction v separating all torque sets; no pass has one with a strict margin."""
+    rng = np.random.default_rng(17)
+    points, normals = FAMILIES[family](rng, 80)
+    for theta_deg in (10.0, 40.0):
+        theta = math.radians(theta_deg)
+        for k in range(4):
+            verdicts = torque_test(points, normals, theta, k)
+            for g, passed in enumerate(verdicts):
+                margin = _torque_space_margin(points[g], normals[g], theta, k)
+                if margin is None:
+                    assert passed
+                elif passed:
+                    assert margin < NO_STRICT_MARGIN, (g, k, margin)
+                else:
+                    assert margin > LP_STRICT, (g, k, margin)
+
+
+# --------------------------------------------------------------------------
+# reference (looped) vs vectorised: the same verdict on every grasp
+
+
+def _assert_agreement(points, normals, theta):
+    verdicts, codes = _reference_codes(points, normals, theta)
+    for k in range(4):
+        batch = torque_test(points, normals, theta, k)
+        bad = np.flatnonzero(batch != verdicts[:, k])
+        assert not bad.size, f"origin {k}: grasps {bad[:5]} differ"
+    np.testing.assert_array_equal(torque_tests(points, normals, theta), codes)
+    return verdicts
+
+
+@pytest.mark.parametrize("theta_deg", THETAS_DEG)
+@pytest.mark.parametrize("family", sorted(FAMILIES))
+def test_reference_and_vectorised_agree(family, theta_deg):
+    """Looped reference = vectorised test (each origin) and torque_tests codes, on every family."""
+    rng = np.random.default_rng([sorted(FAMILIES).index(family), int(theta_deg)])
+    points, normals = FAMILIES[family](rng, AGREE_PER_FAMILY)
+    verdicts = _assert_agreement(points, normals, math.radians(theta_deg))
+    if family == "all_contacts_repeated":
+        assert not verdicts.any()
+
+
+@pytest.mark.long
+@pytest.mark.parametrize("theta_deg", THETAS_DEG)
+@pytest.mark.parametrize("family", sorted(FAMILIES))
+def test_reference_and_vectorised_agree_soak(family, theta_deg):
+    """The agreement test on 5,000 grasps per family and angle."""
+    rng = np.random.default_rng([99, sorted(FAMILIES).index(family), int(theta_deg)])
+    points, normals = FAMILIES[family](rng, 5_000)
+    _assert_agreement(points, normals, math.radians(theta_deg))
+
+
+coordinate = st.sampled_from([-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0])
+axis_normal = st.sampled_from([tuple(v) for v in np.vstack([np.eye(3), -np.eye(3)])])
+lattice_normal = st.sampled_from([tuple(v) for v in _LATTICE])
+
+
+@settings(max_examples=3 * settings.default.max_examples)  # scales with the hypothesis profile
+@given(
+    points=st.lists(st.tuples(coordinate, coordinate, coordinate), min_size=4, max_size=4),
+    normals=st.lists(st.one_of(axis_normal, lattice_normal), min_size=4, max_size=4),
+    theta_deg=st.sampled_from(THETAS_DEG + (45.0,)),
+)
+def test_reference_and_vectorised_agree_on_lattice_grasps(points, normals, theta_deg):
+    """Lattice points and normals: repeated contacts, exact zeros, exact ties everywhere."""
+    p, n = np.array(points), np.array(normals)
+    theta = math.radians(theta_deg)
+    want = [torque_test_reference(p, n, theta, k) for k in range(4)]
+    got = [bool(torque_test(p, n, theta, k)) for k in range(4)]
+    assert got == want
+
+
+def test_degenerate_families_reach_every_branch(monkeypatch):
+    """The agreement families exercise the tie and ZERO paths of the vectorised test."""
+    calls = []
+    original = ts._generic_rejects
+
+    def spy(gens, valid):
+        calls.append(len(valid[0]))
+        return original(gens, valid)
+
+    monkeypatch.setattr(ts, "_generic_rejects", spy)
+    rng = np.random.default_rng(0)
+    for family in ("box_grid", "repeated_contact", "integer_points_axis_normals"):
+        points, normals = FAMILIES[family](rng, AGREE_PER_FAMILY)
+        torque_tests(points, normals, THETA_10)
+    assert sum(calls) > 50
+
+
+# --------------------------------------------------------------------------
+# soundness against the exact SOCP (graspscan.closure)
+
+
+@pytest.mark.parametrize(
+    "family,theta_deg", [("sphere", 10.0), ("sphere", 40.0), ("box", 20.0), ("box", 40.0), ("random", 40.0)]
+)
+@pytest.mark.parametrize("count", [600, pytest.param(20_000, marks=pytest.mark.long)])
+def test_rejected_grasps_are_not_force_closure(family, theta_deg, count):
+    """Never reject a grasp whose exact margin exceeds tol.margin (closure.py's SOCP)."""
+    rng = np.random.default_rng([23, count])
+    points, normals = FAMILIES[family](rng, count)
+    theta = math.radians(theta_deg)
+    rejected = torque_tests(points, normals, theta) != 0
+    assert 0 < rejected.sum() < rejected.size
+    margins = force_closure_margin(points[rejected], normals[rejected], math.tan(theta))
+    assert margins.max() <= tol.margin
+
+
+def test_force_closure_grasps_pass_every_torque_test():
+    """Sphere grasps at 40 degrees: many are force closure, and every one of those passes."""
+    points, normals = _sphere(np.random.default_rng(29), 400)
+    theta = math.radians(40.0)
+    closure = force_closure_margin(points, normals, math.tan(theta)) > tol.margin
+    assert closure.sum() > 50
+    assert (torque_tests(points[closure], normals[closure], theta) == 0).all()
+
+
+# --------------------------------------------------------------------------
+# the paper's special cases and where it is wrong
+
+
+def _fan(a, b):
+    a, b = _unit(np.asarray(a, float)), _unit(np.asarray(b, float))
+    return TorqueSet(TorqueSetKind.FAN, _unit(np.cross(a, b)), np.array([a, b]))
+
+
+def _plane(m):
+    return TorqueSet(TorqueSetKind.PLANE, _unit(np.asarray(m, float)), np.zeros((0, 3)))
+
+
+ZERO = TorqueSet(TorqueSetKind.ZERO, np.zeros(3), np.zeros((0, 3)))
+
+
+def _at(deg, z=0.0):
+    return [math.cos(math.radians(deg)), math.sin(math.radians(deg)), z]
+
+
+def test_half_space_case_passes_as_a_tie():
+    """§5.1.1: Psi(T1 u T2) a half space (a boundary vector exactly on P2) passes: a tie."""
+    t1 = _fan(_at(0), [0, 0, 1])  # a = x on P2 (z = 0), -a strictly inside T2
+    t2 = _fan(_at(150), _at(210))
+    t3 = _fan([0.2, 0.3, 1], [-0.3, 0.2, 1])  # strictly above z = 0
+    assert torque_sets_span_reference([t1, t2, t3])
+    assert _lp_separation([t1, t2, t3]) < NO_STRICT_MARGIN
+
+
+def test_coplanar_fans_spanning_their_plane_pass_though_the_paper_test_says_fan():
+    """§5.1.2: T1 = [0, 100] deg, T2 = [170, 300] deg span the plane; the paper's "vice versa" fails."""
+    t1, t2 = _fan(_at(0), _at(100)), _fan(_at(170), _at(300))
+    t3 = _fan([0.2, 0.3, 1], [-0.3, 0.2, 1])
+    # The paper's criterion: both negatives of T1's boundary in T2 (180, 280: yes)
+    # and vice versa (-170 = 350 deg in [0, 100]: no) -> "a fan"; wrong.
+    assert torque_sets_span_reference([t1, t2, t3])
+
+
+def test_coplanar_fans_forming_a_wedge_reject_a_third_fan_on_one_side():
+    """§5.1.2, fan case: the wedge [0, 150] deg and a fan strictly above z = 0 do not span."""
+    t1, t2 = _fan(_at(0), _at(100)), _fan(_at(60), _at(150))
+    above = _fan([0.2, 0.3, 1], [-0.3, 0.2, 1])
+    crossing = _fan([-1, -0.5, 1], [-1, -0.5, -1])  # through the gap (150, 360) deg
+    assert not torque_sets_span_reference([t1, t2, above])
+    assert torque_sets_span_reference([t1, t2, crossing])
+
+
+def test_planes_and_repeated_contacts():
+    """§5.1 with planes; ZERO sets (repeated contacts, not in the paper) add nothing."""
+    above = _fan([0.2, 0.3, 1], [-0.3, 0.2, 1])
+    crossing = _fan([0.2, 0.3, 1], [-0.3, 0.2, -1])
+    touching = _fan([1, 0, 0], [0.3, 0.2, 1])  # one boundary vector on z = 0: a tie
+    z_plane = _plane([0, 0, 1])
+    assert not torque_sets_span_reference([z_plane, above, above])
+    assert torque_sets_span_reference([z_plane, above, crossing])
+    assert torque_sets_span_reference([z_plane, above, touching])
+    assert not torque_sets_span_reference([z_plane, ZERO, above])
+    assert not torque_sets_span_reference([z_plane, ZERO, ZERO])
+    assert torque_sets_span_reference([z_plane, _plane([1, 0, 0]), ZERO])
+    assert torque_sets_span_reference([z_plane, _plane([0, 0, -1]), above])  # parallel planes: a tie
+    assert not torque_sets_span_reference([ZERO, ZERO, ZERO])
+    assert not torque_sets_span_reference([above, ZERO, ZERO])
+    assert not torque_sets_span_reference([above, ZERO, _fan([0.2, 0.3, 1.2], [-0.3, 0.2, 0.9])])
+    # 2 a + 2 b + c + d = 0 with a, b, c, d the boundary vectors: two fans span R^3.
+    assert torque_sets_span_reference([_fan([1, 0, 0], [0, 1, 0]), ZERO, _fan([-1, -1, 1], [-1, -1, -1])])
+
+
+def test_repeated_boundary_vectors_do_not_save_a_grasp():
+    """A duplicate generator is no tie: three fans sharing a vector, all above a plane, reject."""
+    t1 = _fan([1, 0, 0.2], [0, 1, 0.2])
+    t2 = _fan([1, 0, 0.2], [-0.5, 0.5, 1])
+    t3 = _fan([0, 1, 0.2], [0.3, 0.3, 1])
+    assert not torque_sets_span_reference([t1, t2, t3])
+    assert _lp_separation([t1, t2, t3]) > LP_STRICT
+
+
+def _valid_sequence(sequence, vectors):
+    for i in range(len(sequence)):
+        normal = np.cross(sequence[i], sequence[(i + 1) % len(sequence)])
+        if min(normal @ v for v in vectors) < -1e-12:
+            return False
+    return True
+
+
+def test_pyramid_sequence_orders_p_by_t_p_not_t_q():
+    """§5.2.1: the paper's rule orders p by t^q and q by t^p; that gives outward facets."""
+    p1, p2 = _unit(np.array([1.0, 0.0, 1.0])), _unit(np.array([0.0, 1.0, 1.0]))
+    q1, q2 = _unit(np.array([0.2, -1.0, 1.0])), _unit(np.array([-1.0, 0.2, 1.0]))
+    tp = [np.sign(np.cross(p1, p2) @ q) for q in (q1, q2)]
+    tq = [np.sign(np.cross(q1, q2) @ p) for p in (p1, p2)]
+    assert tp[0] == tp[1] and tq[0] == tq[1] and tp[0] != tq[0]  # §5.2.1, signs differ
+    paper = [*((p1, p2) if tq[0] > 0 else (p2, p1)), *((q1, q2) if tp[0] > 0 else (q2, q1))]
+    assert not _valid_sequence(paper, [p1, p2, q1, q2])
+    assert _valid_sequence(ts._pyramid_sequence(p1, p2, q1, q2), [p1, p2, q1, q2])
+
+
+def test_pyramid_sequence_is_a_valid_hull_on_lattice_vectors():
+    """§5.2 on two pointed fans (degenerate ones included): every facet has all four vectors inside."""
+    rng = np.random.default_rng(8)
+    checked = 0
+    for _ in range(4000):
+        vectors = [_LATTICE[i] for i in rng.integers(len(_LATTICE), size=4)]
+        if np.linalg.norm(np.cross(*vectors[:2])) < 1e-9 or np.linalg.norm(np.cross(*vectors[2:])) < 1e-9:
+            continue
+        sets = [TorqueSet(TorqueSetKind.FAN, np.zeros(3), np.array(vectors[:2])), TorqueSet(TorqueSetKind.FAN, np.zeros(3), np.array(vectors[2:])), ZERO]
+        if torque_sets_span_reference(sets) or ts._is_coplanar(vectors):
+            continue  # not a pyramid
+        checked += 1
+        sequence = ts._pyramid_sequence(*vectors)
+        assert _valid_sequence(sequence, vectors)
+        for v in vectors:  # an extreme vector of the four is in the sequence
+            others = [w for w in vectors if np.linalg.norm(w - v) > 1e-12]
+            _, residual = nnls(np.array(others).T, v)
+            assert residual < 1e-9 or any(np.allclose(v, s) for s in sequence)
+    assert checked > 800
+
+
+# --------------------------------------------------------------------------
+# interface
+
+
+def test_torque_tests_code_is_the_first_failing_origin():
+    """torque_tests gives 0, or 2 + the first k whose torque_test fails."""
+    rng = np.random.default_rng(1)
+    points, normals = _box_contacts(rng, 4000)
+    codes = torque_tests(points, normals, THETA_10)
+    passes = np.array([torque_test(points, normals, THETA_10, k) for k in range(4)]).T
+    want = np.where(passes.all(axis=1), 0, 2 + np.argmin(passes, axis=1))
+    np.testing.assert_array_equal(codes, want)
+    assert codes.dtype == np.int8 and set(np.unique(codes)) <= {0, 2, 3, 4, 5}
+
+
+def test_one_grasp_gives_0d_results():
+    points, normals = _box_contacts(np.random.default_rng(2), 1)
+    assert np.ndim(torque_test(points[0], normals[0], THETA_10, 1)) == 0
+    assert np.ndim(torque_tests(points[0], normals[0], THETA_10)) == 0
+    assert torque_tests(points[0], normals[0], THETA_10) == torque_tests(points, normals, THETA_10)[0]
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.int64])
+def test_inputs_are_computed_in_float64(dtype):
+    """Any real dtype is converted once; the verdict is that of the float64 values."""
+    rng = np.random.default_rng(4)
+    points, normals = _integer_axis_normals(rng, 500)
+    points, normals = points.astype(dtype), (normals * 3).astype(dtype)  # normals of length 3
+    want = torque_tests(points.astype(np.float64), normals.astype(np.float64) / 3, THETA_10)
+    np.testing.assert_array_equal(torque_tests(points, normals, THETA_10), want)
+
+
+def test_empty_batch():
+    assert torque_tests(np.zeros((0, 4, 3)), np.zeros((0, 4, 3)), THETA_10).shape == (0,)
+    assert torque_test(np.zeros((0, 4, 3)), np.zeros((0, 4, 3)), THETA_10, 0).shape == (0,)
+
+
+def test_verdicts_invariant_under_rigid_motion_scaling_and_order():
+    """Rotating, translating, scaling the grasp or reordering its contacts changes no verdict."""
+    rng = np.random.default_rng(6)
+    points, normals = _sphere(rng, 2000)
+    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    moved = (points @ rotation.T) * 3.7 + np.array([5.0, -2.0, 1.0])
+    order = [2, 0, 3, 1]
+    for k in range(4):
+        want = torque_test(points, normals, THETA_10, k)
+        np.testing.assert_array_equal(torque_test(moved, normals @ rotation.T, THETA_10, k), want)
+        np.testing.assert_array_equal(torque_test(points[:, order], normals[:, order], THETA_10, order.index(k)), want)
+
+
+@pytest.mark.parametrize(
+    "points,normals,theta,k,message",
+    [
+        (np.zeros((5, 3, 3)), np.zeros((5, 3, 3)), THETA_10, 0, "shape"),
+        (np.zeros((5, 4, 3)), np.ones((5, 4, 2)), THETA_10, 0, "shape"),
+        (np.full((5, 4, 3), np.nan), np.ones((5, 4, 3)), THETA_10, 0, "finite"),
+        (np.zeros((5, 4, 3)), np.zeros((5, 4, 3)), THETA_10, 0, "non-zero"),
+        (np.zeros((5, 4, 3)), np.ones((5, 4, 3)), 0.0, 0, "theta"),
+        (np.zeros((5, 4, 3)), np.ones((5, 4, 3)), math.pi / 2, 0, "theta"),
+        (np.zeros((5, 4, 3)), np.ones((5, 4, 3)), THETA_10, 4, "k"),
+        (np.zeros((5, 4, 3)), np.ones((5, 4, 3)), THETA_10, 1.0, "k"),
+    ],
+)
+def test_bad_input_raises_invalid_input_error(points, normals, theta, k, message):
+    with pytest.raises(InvalidInputError, match=message):
+        torque_test(points, normals, theta, k)
+    if message != "k":
+        with pytest.raises(InvalidInputError, match=message):
+            torque_tests(points, normals, theta)
+
+
+def test_reference_takes_one_grasp():
+    with pytest.raises(InvalidInputError, match="one grasp"):
+        torque_test_reference(np.zeros((2, 4, 3)), np.ones((2, 4, 3)), THETA_10, 0)
