@@ -1,0 +1,46 @@
+"""graspscan bench: the Table 1 experiment's JSON has every figure, consistent."""
+
+import json
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from graspscan.cli import app
+
+BOX = Path(__file__).resolve().parent.parent / "meshes" / "l_prism.stl"
+
+OBJECT_FIELDS = {
+    "name", "grasps", "unfiltered_s", "filtered_s", "speedup", "solutions", "false_positives",
+    "specificity", "filter_us_per_query", "exact_us_per_query", "mismatches",
+}
+
+
+def test_bench_json_and_markdown_hold_consistent_figures(tmp_path):
+    report_path, table_path = tmp_path / "bench.json", tmp_path / "bench.md"
+    result = CliRunner().invoke(
+        app,
+        ["bench", str(BOX), "-n", "24", "--grasps", "3000", "--workers", "2", "--seed", "4",
+         "--json", str(report_path), "--markdown", str(table_path)],
+    )
+    assert result.exit_code == 0, result.output
+    assert "mismatches between the pipelines: 0" in result.output
+    report = json.loads(report_path.read_text())
+    assert set(report["machine"]) >= {"cpu", "cores", "python", "numpy", "clarabel", "graspscan"}
+    assert report["parameters"]["grasps"] == 3000 and report["parameters"]["n"] == 24
+    (row,) = report["objects"]
+    assert OBJECT_FIELDS <= set(row) and OBJECT_FIELDS - {"name"} <= set(report["average"])
+    assert row["name"] == "l_prism" and row["grasps"] == 3000 and row["mismatches"] == 0
+    assert row["solutions"] + row["false_positives"] == row["filtered_exact_checks"]
+    assert row["solutions"] == row["unfiltered_solutions"]
+    non_closure = row["grasps"] - row["solutions"]
+    assert abs(row["specificity"] - row["rejected_by_filter"] / non_closure) < 1e-12
+    assert row["rejected_by_filter"] + row["filtered_exact_checks"] == row["grasps"]
+    assert abs(row["speedup"] - row["unfiltered_s"] / row["filtered_s"]) < 1e-9
+    assert row["filter_us_per_query"] > 0 and row["exact_us_per_query"] > 0
+    markdown = table_path.read_text()
+    assert markdown.startswith("| Object |") and "| l_prism |" in markdown and "| Avg. |" in markdown
+
+
+def test_bench_rejects_grasps_and_full_together():
+    result = CliRunner().invoke(app, ["bench", str(BOX), "--grasps", "10", "--full"])
+    assert result.exit_code == 2
