@@ -377,6 +377,41 @@ def info(path: Annotated[Path, typer.Argument(help="A grasps Parquet written by 
     out.print(table)
 
 
+@app.command()
+def show(
+    grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")],
+    rank: Annotated[Optional[int], typer.Option("--rank", help="The grasp of this margin rank, 0 = largest \\[default: 0].")] = None,
+    grasp: Annotated[
+        Optional[tuple[int, int, int, int]], typer.Option("--grasp", help="The grasp of these four contact ids (in the file or not).")
+    ] = None,
+    output: Annotated[
+        Optional[Path], typer.Option("-o", "--output", help="glTF binary scene \\[default: ./STEM.rankR.glb if no picture is asked for].")
+    ] = None,
+    mesh: Annotated[Optional[Path], typer.Option("--mesh", help="The object's mesh \\[default: the one the run recorded].")] = None,
+    png: Annotated[Optional[Path], typer.Option("--png", help="A picture of the grasp (needs graspscan\\[viz]).")] = None,
+    summary_png: Annotated[
+        Optional[Path], typer.Option("--summary-png", help="Margins histogram and contact use of all grasps (needs graspscan\\[viz]).")
+    ] = None,
+) -> None:
+    """See a grasp: the mesh, its four contacts and their friction cones as a glTF scene or a picture.
+
+    Cones have their apex at the contact and open outward, along the line of
+    the inward normal, with the run's half angle arctan(mu).
+    """
+    from rich.markup import escape
+
+    from .show import describe_grasp, show_run
+
+    try:
+        result = show_run(grasps, rank=rank, ids=grasp, scene=output, mesh=mesh, png=png, summary_png=summary_png)
+    except GraspscanError as error:  # escaped: fail() reads rich markup, which would eat "[viz]"
+        raise fail(GraspscanError(escape(str(error)))) from None
+    if result.view is not None:
+        out.print(describe_grasp(result.view), highlight=False)
+    for path in result.written:
+        out.print(f"wrote {path}", highlight=False, markup=False)
+
+
 def run() -> None:  # pragma: no cover - console entry for python -m
     sys.exit(app())
 

@@ -29,3 +29,7 @@ class OutputError(GraspscanError):
 
 class SolverError(GraspscanError):
     """The conic solver failed on a grasp even after a fresh retry."""
+
+
+class MissingExtraError(GraspscanError, ImportError):
+    """An optional extra (e.g. ``graspscan[viz]`` for pictures) is not installed."""
