@@ -30,8 +30,8 @@ PLANE
     ``|r_hat . n| > cos(theta)``, i.e. ``r_i`` *or* ``-r_i`` is inside the
     cone (the paper only names ``r_i``). When the line only touches the cone
     the set is an open half plane plus {0}; it, and every lever arm within
-    ``tol.sign`` of touching, is taken as the whole plane: a superset, so the
-    test stays sound.
+    ``tol.sign`` of touching (``|r_hat . n| >= cos(theta) - tol.sign``), is
+    taken as the whole plane: a superset, so the test stays sound.
 FAN
     Otherwise: the positive span of two boundary torques, an angle < pi.
 
@@ -40,15 +40,25 @@ Tie policy
 A dot or triple product of unit vectors whose magnitude is at most
 ``tol.sign`` is a tie: the vector lies on the plane. Every tie is resolved
 towards "passes": the sets are declared not to span (the grasp is rejected)
-only when no resolution of the ties could make them span. Precisely, with
-the fan boundary vectors as generators ``G``: reject iff there is a direction
-``v`` with ``v.g > 0`` for every ``g`` in ``G`` and, if a set is a plane,
-``v`` along that plane's normal -- i.e. iff 0 is not in the closed convex
-hull of ``G``. Boundary cases pass: a half space (§5.1.1), two fans whose
-union spans their common plane (§5.1.2), two parallel planes, a boundary
-vector lying on a plane set. Both implementations apply this identically.
-A duplicate or collinear generator is not a tie in this sense: no resolution
-of it makes the sets span, so it does not save a grasp.
+only when no resolution of the ties could make them span, i.e. when they
+fail to span robustly. Precisely, with the fan boundary vectors as
+generators ``g``, the test rejects iff some direction ``v`` has ``v . g > 0``
+for every generator and lies along the normal of the plane set if there is
+one (with no plane set: iff 0 is outside the closed convex hull of the
+generators). Boundary cases therefore pass: a half space (§5.1.1), two
+coplanar fans whose union spans their plane (§5.1.2), two parallel planes, a
+boundary vector on a plane set or on another fan's plane. A repeated or
+collinear generator is not such a case (no resolution of it makes the sets
+span) and does not save a grasp. Both implementations apply this identically;
+the tests bind them on degenerate families where exact zeros are common.
+
+Batch formulation
+-----------------
+With no plane set, the generators fail to span robustly iff some plane
+through two non-parallel generators has every other generator strictly on one
+side of it, or on it (a tie) inside the wedge of the two: 15 candidate planes
+for three fans, decided by 20 triple products. With one plane set the
+candidate is that plane; with two the sets pass.
 
 Deviations from the paper (each also marked where it happens)
 --------------------------------------------------------------
@@ -168,13 +178,25 @@ def _other_contacts(k: int) -> tuple[int, int, int]:
 
 
 def _dot3(a, b):
-    """``a . b`` written out, so that one grasp and a batch round identically."""
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    """``a . b`` written out, so that one grasp and a batch round identically.
+
+    ``a``, ``b``: three floats, or three (M,) arrays (accumulated in place).
+    """
+    total = a[0] * b[0]
+    total += a[1] * b[1]
+    total += a[2] * b[2]
+    return total
 
 
 def _cross3(a, b) -> tuple:
     """``a x b`` as a tuple of three components (floats, or arrays in a batch)."""
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    c0 = a[1] * b[2]
+    c0 -= a[2] * b[1]
+    c1 = a[2] * b[0]
+    c1 -= a[0] * b[2]
+    c2 = a[0] * b[1]
+    c2 -= a[1] * b[0]
+    return (c0, c1, c2)
 
 
 def _scaled(a, s) -> tuple:
@@ -526,6 +548,9 @@ BLOCK_SIZE = 16384
 #: ``torque_tests`` lays out this many blocks at a time, and regroups the
 #: grasps that survive one origin into full blocks for the next.
 CHUNK_BLOCKS = 4
+#: size^2 <= 4 max_i |p_i - p_k|^2 (triangle inequality); the extra half
+#: keeps rounding on the safe side when ``_zero_sets`` skips the exact test.
+_SIZE_BOUND = 4.5
 
 
 class _Fans:
@@ -555,17 +580,19 @@ class _Fans:
         )
 
 
-def _fan_data(p, origin, n, zero_limit, cos_theta, sin_theta) -> _Fans:
-    """Torque set of contact (p, n) about ``origin`` for a batch, the fast way.
+def _fan_data(r, rr, zero, n, cos_theta, sin_theta) -> _Fans:
+    """Torque set of one contact about the origin for a batch, the fast way.
 
-    p, origin, n : 3 x (M,) float -- contact, origin contact, unit normal
-    zero_limit : (M,) float -- ``tol.coincident**2 * size**2``
+    r : 3 x (M,) float -- lever arms (consumed: scaled to unit in place)
+    rr : (M,) float -- ``r . r``
+    zero : (M,) bool -- ZERO sets (``_zero_sets``)
+    n : 3 x (M,) float -- unit normals
     """
-    r = (p[0] - origin[0], p[1] - origin[1], p[2] - origin[2])
-    rr = _dot3(r, r)
-    zero = rr <= zero_limit
-    inv = 1.0 / np.sqrt(rr)
-    r_hat = (r[0] * inv, r[1] * inv, r[2] * inv)
+    inv = np.sqrt(rr)
+    np.divide(1.0, inv, out=inv)
+    r_hat = r
+    for c in range(3):
+        r_hat[c] *= inv
     d = _dot3(r_hat, n)
     abs_d = np.abs(d)
     plane = abs_d >= cos_theta - tol.sign
@@ -582,10 +609,14 @@ def _fan_data(p, origin, n, zero_limit, cos_theta, sin_theta) -> _Fans:
     x_scale = sin_theta * inv_s2
     a, b = [], []
     for c in range(3):
-        qw = w[c] * q_scale
-        sx = (n[c] - d * r_hat[c]) * x_scale
+        qw = w[c]
+        qw *= q_scale
+        sx = d * r_hat[c]
+        np.subtract(n[c], sx, out=sx)
+        sx *= x_scale
         a.append(qw + sx)
-        b.append(qw - sx)
+        qw -= sx
+        b.append(qw)
     # a x b = 2 q sin(theta) / s^2 r_hat = sin(2 alpha) r_hat.
     sin_2alpha = 2.0 * sin_theta * q_scale
     return _Fans(zero, plane, r_hat, tuple(a), tuple(b), sin_2alpha)
@@ -615,12 +646,13 @@ def torque_fans_from_contacts(positions, normals, theta: float, sizes):
         Unit boundary torques of FAN sets; zero for the other kinds.
     """
     theta = check_friction_angle(theta)
-    r = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).T)
+    r = np.array(np.asarray(positions, dtype=np.float64).T, order="C")  # a copy: scaled in place
     n = np.ascontiguousarray(np.asarray(normals, dtype=np.float64).T)
     size = np.asarray(sizes, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
-        zero_limit = tol.coincident**2 * (size * size)
-        fans = _fan_data(r, np.zeros_like(r), n, zero_limit, math.cos(theta), math.sin(theta))
+        rr = _dot3(r, r)
+        zero = rr <= tol.coincident**2 * (size * size)
+        fans = _fan_data(r, rr, zero, n, math.cos(theta), math.sin(theta))
     kinds = np.full(size.shape, TorqueSetKind.FAN, dtype=np.int8)
     kinds[fans.plane] = TorqueSetKind.PLANE
     kinds[fans.zero] = TorqueSetKind.ZERO
@@ -820,18 +852,43 @@ def _special_rejects(fans):
     return reject
 
 
-def _origin_rejects(pts, nrm, zero_limit, k, cos_theta, sin_theta):
+def _zero_sets(pts, k, rr):
+    """Which lever arms about contact k are ZERO (a repeated contact).
+
+    pts : (4, 3, M) float; rr : list of three (M,) float, ``|p_i - p_k|^2``.
+    The exact test ``rr <= tol.coincident**2 * size**2`` (as in the reference)
+    runs only where it can hold: size^2 <= 4 max_i rr_i by the triangle
+    inequality.
+    """
+    longest = np.maximum(rr[0], rr[1])
+    np.maximum(longest, rr[2], out=longest)
+    longest *= _SIZE_BOUND * tol.coincident**2
+    maybe = (rr[0] <= longest) | (rr[1] <= longest) | (rr[2] <= longest)
+    zero = [np.zeros(longest.shape, dtype=bool) for _ in range(3)]
+    idx = np.flatnonzero(maybe)
+    if idx.size:
+        limit = _zero_limit(pts[:, :, idx])
+        for j in range(3):
+            zero[j][idx] = rr[j][idx] <= limit
+    return zero
+
+
+def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
     """Torque test about contact k for a batch: True where it fails.
 
-    pts, nrm : (4, 3, M) float (component-major); zero_limit : (M,) float
+    pts, nrm : (4, 3, M) float (component-major)
 
     Three fans, no tie: a separating plane through two boundary vectors,
     tried in two stages (the planes of the fans, which reject most grasps,
     then the 12 planes through vectors of two fans on the rest). Grasps with
     a PLANE or ZERO set, or with a tie, are decided again afterwards.
     """
+    others = _other_contacts(k)
+    arms = [[pts[i, c] - pts[k, c] for c in range(3)] for i in others]
+    rr = [_dot3(r, r) for r in arms]
+    zero = _zero_sets(pts, k, rr)
     fans = [
-        _fan_data(pts[i], pts[k], nrm[i], zero_limit, cos_theta, sin_theta) for i in _other_contacts(k)
+        _fan_data(arms[j], rr[j], zero[j], nrm[i], cos_theta, sin_theta) for j, i in enumerate(others)
     ]
     signs, plane_hits = _fan_plane_signs(fans)
     reject = plane_hits[0] | plane_hits[1]
@@ -953,7 +1010,7 @@ def torque_test(points, normals, theta: float, k: int):
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, p.shape[0], BLOCK_SIZE):
             bp, bn = _layout(p, n, start, start + BLOCK_SIZE)
-            rejected = _origin_rejects(bp, bn, _zero_limit(bp), k, cos_theta, sin_theta)
+            rejected = _origin_rejects(bp, bn, k, cos_theta, sin_theta)
             passed[start : start + BLOCK_SIZE] = ~rejected
     return passed[0] if single else passed
 
@@ -984,19 +1041,16 @@ def torque_tests(points, normals, theta: float):
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, p.shape[0], chunk):
             cp, cn = _layout(p, n, start, start + chunk)
-            zero_limit = _zero_limit(cp)
             alive = np.arange(start, start + cp.shape[2])
             for k in range(N_CONTACTS):
                 rejected = np.empty(alive.size, dtype=bool)
                 for b in range(0, alive.size, BLOCK_SIZE):
                     block = slice(b, b + BLOCK_SIZE)
-                    rejected[block] = _origin_rejects(
-                        cp[:, :, block], cn[:, :, block], zero_limit[block], k, cos_theta, sin_theta
-                    )
+                    rejected[block] = _origin_rejects(cp[:, :, block], cn[:, :, block], k, cos_theta, sin_theta)
                 codes[alive[rejected]] = FIRST_TORQUE_TEST + k
                 # Keep the survivors only, packed into full blocks for the next origin.
                 kept = ~rejected
                 if not kept.any():
                     break
-                alive, cp, cn, zero_limit = alive[kept], cp[:, :, kept], cn[:, :, kept], zero_limit[kept]
+                alive, cp, cn = alive[kept], cp[:, :, kept], cn[:, :, kept]
     return codes[0] if single else codes
