@@ -199,6 +199,9 @@ def _write_atomically(path: Path, write) -> Path:
     directory = path.parent
     if not directory.is_dir():
         raise OutputError(f"cannot write {path}: directory {directory} does not exist")
+    if path.exists() and not path.is_file():
+        # os.replace would swap a device, fifo or folder for our file
+        raise OutputError(f"cannot write {path}: it exists and is not a regular file")
     temporary = directory / f".{path.name}.{uuid.uuid4().hex[:12]}.tmp"
     try:
         # os.open with mode 0o666 lets the umask decide the final permissions

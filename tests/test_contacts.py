@@ -346,3 +346,13 @@ def test_missing_contacts_file(tmp_path):
 def test_contacts_path_is_a_directory(tmp_path):
     with pytest.raises(ContactsError, match="directory"):
         read_contacts(tmp_path)
+
+
+def test_writing_over_a_non_regular_file_is_refused_and_leaves_it(tmp_path):
+    """Regression: os.replace swapped a device node (/dev/full) for the written file."""
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    contacts = Contacts(points=np.zeros((4, 3)), normals=np.tile([0.0, 0.0, 1.0], (4, 1)))
+    with pytest.raises(OutputError, match="not a regular file"):
+        write_contacts_parquet(contacts, fifo)
+    assert fifo.is_fifo() and sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
