@@ -38,27 +38,34 @@ FAN
 Tie policy
 ----------
 A dot or triple product of unit vectors whose magnitude is at most
-``tol.sign`` is a tie: the vector lies on the plane. Every tie is resolved
-towards "passes": the sets are declared not to span (the grasp is rejected)
-only when no resolution of the ties could make them span, i.e. when they
-fail to span robustly. Precisely, with the fan boundary vectors as
-generators ``g``, the test rejects iff some direction ``v`` has ``v . g > 0``
-for every generator and lies along the normal of the plane set if there is
-one (with no plane set: iff 0 is outside the closed convex hull of the
-generators). Boundary cases therefore pass: a half space (§5.1.1), two
-coplanar fans whose union spans their plane (§5.1.2), two parallel planes, a
-boundary vector on a plane set or on another fan's plane. A repeated or
-collinear generator is not such a case (no resolution of it makes the sets
-span) and does not save a grasp. Both implementations apply this identically;
-the tests bind them on degenerate families where exact zeros are common.
+``tol.sign`` is a tie: the vector lies on the plane (the product is taken as
+0). Every tie is resolved towards "passes": at each decision of the case
+analysis a tie counts for the outcome "the sets span". On exactly degenerate
+input (collinear or coplanar contacts, repeated contacts, axis-aligned
+normals...: the products that vanish do so together, up to rounding) this is
+the robust predicate: reject iff some direction ``v`` has ``v . g > 0`` for
+every fan boundary vector ``g`` and lies along the normal of the plane set
+if there is one -- so a half space (§5.1.1), two coplanar fans whose union
+spans their plane (§5.1.2), two parallel planes, a boundary vector on a plane
+set all pass, while a repeated or collinear boundary vector (no resolution
+of which makes the sets span) does not save a grasp. On NEARLY degenerate
+input (e.g. three contacts collinear to 1e-8) some of the products that
+vanish together in the limit fall below ``tol.sign`` and others not; the
+case analysis then passes some grasps whose sets do not span (specificity
+lost, not soundness) and may reject sets that span by a margin of order
+``tol.sign`` (far below what ``tol.margin`` calls force closure). Both
+implementations take exactly the same decisions there too.
 
 Batch formulation
 -----------------
-With no plane set, the generators fail to span robustly iff some plane
-through two non-parallel generators has every other generator strictly on one
-side of it, or on it (a tie) inside the wedge of the two: 15 candidate planes
-for three fans, decided by 20 triple products. With one plane set the
-candidate is that plane; with two the sets pass.
+Where none of the 20 triple products of the six boundary vectors is a tie,
+the three fans fail to span iff some plane through two boundary vectors has
+the other four strictly on one side: the 3 planes of the fans and the 12
+through vectors of two fans, decided from those 20 signs. The few grasps with
+a tie, or with a ZERO set, go through a vectorised copy of the reference's
+case analysis (``_batch_fans_rejects``), so that a tie is resolved as the
+reference resolves it. With one plane set the test is that plane's; with two
+the sets pass.
 
 Deviations from the paper (each also marked where it happens)
 --------------------------------------------------------------
@@ -140,7 +147,8 @@ class TorqueSet:
         Unit ``r_hat``: the set lies in ``P = {tau : tau . axis = 0}``.
         Zero for a ZERO set.
     boundary : (2, 3) float, or (0, 3) unless kind is FAN
-        Unit boundary torques; the fan is their positive span.
+        Unit boundary torques; the fan is their positive span. Ordered so
+        that ``boundary[0] x boundary[1]`` points along ``axis``.
     """
 
     kind: TorqueSetKind
@@ -314,6 +322,8 @@ def torque_set_reference(position, normal, theta: float, size: float) -> TorqueS
         forces = [n + s * tan_theta * v for s in (1.0, -1.0)]
     torques = [np.array(_cross3(r, f)) for f in forces]
     boundary = np.array([t / math.sqrt(_dot3(t, t)) for t in torques])
+    if _triple(boundary[0], boundary[1], r_hat) < 0.0:
+        boundary = boundary[::-1].copy()  # one order in both implementations: a x b along +r_hat
     return TorqueSet(TorqueSetKind.FAN, r_hat, boundary)
 
 
@@ -353,7 +363,10 @@ def _coplanar_vectors_span(vectors, normal) -> bool:
 
 
 def _coplanar_wedge(vectors, normal):
-    """The two extreme vectors of coplanar vectors lying in an open half plane."""
+    """The two extreme vectors of coplanar vectors lying in an open half plane.
+
+    Either is None when no vector qualifies (only with inconsistent ties).
+    """
     first = last = None
     for i, a in enumerate(vectors):
         others = [c for j, c in enumerate(vectors) if j != i]
@@ -460,7 +473,10 @@ def _three_fans_span(t1, t2, t3) -> bool:
     if _is_coplanar(w):
         # §5.1.2, fan case: Psi(T1 u T2) is the wedge of their common plane
         # between its two extreme vectors; test it against T3 as two fans.
-        first, last = _coplanar_wedge(w, _common_normal(w))
+        normal = _common_normal(w)
+        first, last = _coplanar_wedge(w, normal) if normal is not None else (None, None)
+        if first is None or last is None:
+            return True  # ties that no exact configuration has: pass
         return _four_vectors_span([first, last, t3[0], t3[1]])
     # §5.1.3: Psi(T1 u T2) is a pyramid; §5.2 gives its facets.
     return _fan_meets_negative_pyramid(_pyramid_sequence(*w), t3)
@@ -596,6 +612,7 @@ def _fan_data(r, rr, zero, n, cos_theta, sin_theta) -> _Fans:
     d = _dot3(r_hat, n)
     abs_d = np.abs(d)
     plane = abs_d >= cos_theta - tol.sign
+    plane &= ~zero  # a ZERO set's direction means nothing
     # The projection of F along r_hat onto P is a 2-D cone about the
     # projection x = n - (r_hat . n) r_hat of n, of half angle alpha with
     # sin(alpha) = sin(theta) / |r_hat x n|; the map f -> r x f turns it by
@@ -776,54 +793,200 @@ def _cross_plane_rejects(gens, signs):
     return reject, tied
 
 
-def _generic_rejects(gens, valid):
-    """Robust failure to span of up to six fan generators per grasp.
+# --------------------------------------------------------------------------
+# batch: the reference's case analysis (§5.1, §5.2), vectorised, for the few
+# grasps where some triple product is a tie. With a tie the separating-plane
+# formulation and the case analysis can resolve it differently (a near-
+# degenerate grasp can have some of the products that vanish together in
+# the exact limit above tol.sign and others below), so these grasps are
+# decided exactly as the reference decides them: the same questions on the
+# same products, one mask per branch. Each function mirrors the scalar one
+# above of the same name without ``_batch``.
 
-    Parameters
-    ----------
-    gens : list of G vectors, each 3 x (M,) float -- unit generators
-    valid : list of G (M,) bool -- which generators exist (ZERO sets have none)
 
-    Returns
-    -------
-    (M,) bool
-        True iff 0 is outside the closed convex hull of the valid generators,
-        decided by a separating plane through two non-parallel generators:
-        every other generator strictly on one side of it, or on it (a tie)
-        and inside the wedge of the two. Also True when there are none.
+def _select(mask, x, y) -> tuple:
+    """Per grasp, vector ``x`` where ``mask`` else ``y``."""
+    return tuple(np.where(mask, xc, yc) for xc, yc in zip(x, y))
+
+
+def _batch_orient(x, y, z):
+    return _strict_signs(_triple(x, y, z), tol.sign)
+
+
+def _batch_common_normal(vectors):
+    """Unit normal of the best-conditioned pair, and where one exists."""
+    best = tuple(np.zeros(vectors[0][0].shape) for _ in range(3))
+    best_norm = np.full(vectors[0][0].shape, tol.sign)
+    for x, y in combinations(vectors, 2):
+        c = _cross3(x, y)
+        norm = np.sqrt(_dot3(c, c))
+        better = norm > best_norm
+        best = _select(better, _scaled(c, 1.0 / norm), best)
+        best_norm = np.where(better, norm, best_norm)
+    return best, best_norm > tol.sign
+
+
+def _batch_coplanar_vectors_span(vectors, normal, found):
+    some_opposite = np.zeros(found.shape, dtype=bool)
+    for x, y in combinations(vectors, 2):
+        some_opposite |= _dot3(x, y) < 0.0
+    outside = np.zeros(found.shape, dtype=bool)
+    for i, a in enumerate(vectors):
+        extreme = np.ones(found.shape, dtype=bool)
+        for j, c in enumerate(vectors):
+            if j != i:
+                side = _batch_orient(a, c, normal)
+                extreme &= (side > 0) | ((side == 0) & (_dot3(a, c) > 0.0))
+        outside |= extreme
+    return np.where(found, ~outside, some_opposite)
+
+
+def _batch_coplanar_wedge(vectors, normal):
+    """(first, last, found): the extreme vectors, where both exist."""
+    first, last = vectors[0], vectors[0]
+    has_first = np.zeros(vectors[0][0].shape, dtype=bool)
+    has_last = has_first.copy()
+    for i, a in enumerate(vectors):
+        is_first = np.ones(has_first.shape, dtype=bool)
+        is_last = is_first.copy()
+        for j, c in enumerate(vectors):
+            if j != i:
+                side = _batch_orient(a, c, normal)
+                along = (side == 0) & (_dot3(a, c) > 0.0)
+                is_first &= (side > 0) | along
+                is_last &= (side < 0) | along
+        first, last = _select(is_first, a, first), _select(is_last, a, last)
+        has_first |= is_first
+        has_last |= is_last
+    return first, last, has_first & has_last
+
+
+def _batch_is_coplanar(w):
+    flat = np.ones(w[0][0].shape, dtype=bool)
+    for i in range(4):
+        flat &= _batch_orient(*(w[j] for j in range(4) if j != i)) == 0
+    return flat
+
+
+def _batch_four_vectors_span(w):
+    spans = np.zeros(w[0][0].shape, dtype=bool)
+    degenerate = np.zeros(w[0][0].shape, dtype=np.int8)
+    for i in range(4):
+        a, b, c = (w[j] for j in range(4) if j != i)
+        sigma = _batch_orient(a, b, c)
+        neg = _scaled(w[i], -1.0)
+        inside = sigma != 0
+        for x, y in ((a, b), (b, c), (c, a)):
+            inside &= sigma * _batch_orient(x, y, neg) >= 0
+        spans |= inside
+        degenerate += sigma == 0
+    flat = np.flatnonzero((degenerate == 4) & ~spans)
+    if flat.size:
+        sub = [tuple(c[flat] for c in v) for v in w]
+        normal, found = _batch_common_normal(sub)
+        spans[flat] = _batch_coplanar_vectors_span(sub, normal, found)
+    return spans
+
+
+def _batch_pyramid_sequence(p1, p2, q1, q2):
+    """(v0, v1, v2, v3, four): the §5.2 sequence; v3 is used where ``four``."""
+    tp = (_batch_orient(p1, p2, q1), _batch_orient(p1, p2, q2))
+    tq = (_batch_orient(q1, q2, p1), _batch_orient(q1, q2, p2))
+
+    def first_index(t, want):  # index of want in t, else of 0 (as tuple.index)
+        return np.where(t[0] == want, 0, np.where(t[1] == want, 1, np.where(t[0] == 0, 0, 1)))
+
+    def pick(index, pair):
+        return _select(index == 0, pair[0], pair[1])
+
+    same_p, same_q = tp[0] == tp[1], tq[0] == tq[1]
+    # §5.2.1 (with the order of p following t^p, of q following t^q)
+    up_p, up_q = tp[0] > 0, tq[0] > 0
+    s1 = [_select(up_p, p1, p2), _select(up_p, p2, p1), _select(up_q, q1, q2), _select(up_q, q2, q1)]
+    # §5.2.2
+    m = np.where((tp[0] == -1) | (tp[1] == 1), 0, 1)
+    s2 = [p1, pick(m, (q1, q2)), p2, pick(1 - m, (q1, q2))]
+    # §5.2.3, t^p equal: keep one q
+    q_kept = pick(first_index(tq, np.where(up_p, -1, 1)), (q1, q2))
+    s3 = [_select(up_p, p1, p2), _select(up_p, p2, p1), q_kept]
+    # §5.2.3, t^q equal: keep one p
+    p_kept = pick(first_index(tp, np.where(up_q, -1, 1)), (p1, p2))
+    s4 = [_select(up_q, q1, q2), _select(up_q, q2, q1), p_kept]
+    case1, case2 = same_p & same_q, ~same_p & ~same_q
+    four = case1 | case2
+    three = np.where(same_p, 0, 1)  # which 3-vector case applies where not four
+    sequence = []
+    for slot in range(3):
+        three_vec = _select(three == 0, s3[slot], s4[slot])
+        sequence.append(_select(case1, s1[slot], _select(case2, s2[slot], three_vec)))
+    sequence.append(_select(case1, s1[3], s2[3]))
+    return (*sequence, four)
+
+
+def _batch_fan_meets_negative_pyramid(sequence, e, f):
+    v0, v1, v2, v3, four = sequence
+    facets = [(v0, v1), (v1, v2), (v2, _select(four, v3, v0)), (v3, v0)]
+    in_use = [None, None, None, four]  # the fourth facet exists for four vectors only
+    middle = tuple(-(x + y) for x, y in zip(e, f))
+    middle = _scaled(middle, 1.0 / np.sqrt(_dot3(middle, middle)))
+    inside = np.ones(four.shape, dtype=bool)
+    meets = np.zeros(four.shape, dtype=bool)
+    for (a, b), use in zip(facets, in_use):
+        side_ok = _batch_orient(a, b, middle) >= 0
+        crossing = _batch_four_vectors_span([a, b, e, f])
+        if use is not None:
+            side_ok |= ~use
+            crossing &= use
+        inside &= side_ok
+        meets |= crossing
+    return inside | meets
+
+
+def _batch_three_fans_span(t1, t2, t3):
+    w = [t1[0], t1[1], t2[0], t2[1]]
+    spans = _batch_four_vectors_span(w)
+    coplanar = _batch_is_coplanar(w) & ~spans
+    idx = np.flatnonzero(coplanar)
+    if idx.size:
+        sub = [tuple(c[idx] for c in v) for v in w]
+        e, f = (tuple(c[idx] for c in v) for v in t3)
+        normal, found = _batch_common_normal(sub)
+        first, last, has_both = _batch_coplanar_wedge(sub, normal)
+        # Without a normal or both extremes the ties are inconsistent: pass.
+        spans[idx] = ~(found & has_both) | _batch_four_vectors_span([first, last, e, f])
+    idx = np.flatnonzero(~spans & ~coplanar)
+    if idx.size:
+        sub = [tuple(c[idx] for c in v) for v in w]
+        e, f = (tuple(c[idx] for c in v) for v in t3)
+        spans[idx] = _batch_fan_meets_negative_pyramid(_batch_pyramid_sequence(*sub), e, f)
+    return spans
+
+
+def _batch_fans_rejects(fans):
+    """The reference's verdict for grasps without a PLANE set (§5.1), vectorised.
+
+    fans : list of three _Fans (ZERO allowed) over the same M grasps
     """
-    reject = ~np.logical_or.reduce(valid)
-    for i, j in combinations(range(len(gens)), 2):
-        x, y = gens[i], gens[j]
-        normal = _cross3(x, y)
-        norm = np.sqrt(_dot3(normal, normal))
-        usable = valid[i] & valid[j] & (norm > tol.sign)  # parallel: no plane (a tie)
-        above = usable.copy()
-        below = usable.copy()
-        xy = _dot3(x, y)
-        for c in range(len(gens)):
-            if c in (i, j):
-                continue
-            z = gens[c]
-            det = _dot3(normal, z)
-            xz, yz = _dot3(x, z), _dot3(y, z)
-            # z on the plane of x, y lies in their wedge iff det(x, z, m) >= 0
-            # and det(z, y, m) >= 0, m = (x x y) / |x x y|; written with dots.
-            in_wedge = (yz - xz * xy >= -tol.sign * norm) & (xz - xy * yz >= -tol.sign * norm)
-            on_plane = (np.abs(det) <= tol.sign) & in_wedge
-            absent = ~valid[c]
-            above &= (det > tol.sign) | on_plane | absent
-            below &= (det < -tol.sign) | on_plane | absent
-        reject |= above | below
+    n_zero = fans[0].zero.view(np.int8) + fans[1].zero.view(np.int8) + fans[2].zero.view(np.int8)
+    reject = n_zero >= 2  # one fan or none: no span
+    idx = np.flatnonzero(n_zero == 0)
+    if idx.size:
+        sub = [f.take(idx) for f in fans]
+        reject[idx] = ~_batch_three_fans_span(*((f.a, f.b) for f in sub))
+    for z in range(3):  # one ZERO set: the other two fans alone, in order
+        idx = np.flatnonzero((n_zero == 1) & fans[z].zero)
+        if idx.size:
+            sub = [fans[i].take(idx) for i in range(3) if i != z]
+            reject[idx] = ~_batch_four_vectors_span([sub[0].a, sub[0].b, sub[1].a, sub[1].b])
     return reject
 
 
 def _special_rejects(fans):
-    """Torque test for grasps with a PLANE or ZERO set (§5.1), small batches.
+    """Torque test for grasps with a ZERO set (§5.1), small batches.
 
     fans : list of three _Fans over the same M grasps
     """
-    n_plane = fans[0].plane.astype(np.int8) + fans[1].plane + fans[2].plane
+    n_plane = fans[0].plane.view(np.int8) + fans[1].plane.view(np.int8) + fans[2].plane.view(np.int8)
     is_fan = [~(f.zero | f.plane) for f in fans]
     reject = np.zeros(n_plane.shape, dtype=bool)  # two or more planes: pass (§5.1, ties)
     # Exactly one plane: reject iff every fan vector is strictly on one side.
@@ -843,12 +1006,9 @@ def _special_rejects(fans):
                 above &= (side > tol.sign) | ~present
                 below &= (side < -tol.sign) | ~present
         reject[sel] = above | below
-    # No plane (some ZERO sets): the fans' generators alone.
     sel = np.flatnonzero(n_plane == 0)
     if sel.size:
-        gens = [tuple(c[sel] for c in g) for f in fans for g in (f.a, f.b)]
-        valid = [is_fan[i][sel] for i in range(3) for _ in range(2)]
-        reject[sel] = _generic_rejects(gens, valid)
+        reject[sel] = _batch_fans_rejects([f.take(sel) for f in fans])
     return reject
 
 
@@ -878,10 +1038,9 @@ def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
 
     pts, nrm : (4, 3, M) float (component-major)
 
-    Three fans, no tie: a separating plane through two boundary vectors,
-    tried in two stages (the planes of the fans, which reject most grasps,
-    then the 12 planes through vectors of two fans on the rest). Grasps with
-    a PLANE or ZERO set, or with a tie, are decided again afterwards.
+    Three fans, no tie: a separating plane through two boundary vectors (the
+    planes of the fans, then the 12 planes through vectors of two fans).
+    Grasps with a PLANE or ZERO set, or with a tie, are decided again.
     """
     others = _other_contacts(k)
     arms = [[pts[i, c] - pts[k, c] for c in range(3)] for i in others]
@@ -893,7 +1052,7 @@ def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
     signs, plane_hits = _fan_plane_signs(fans)
     reject = plane_hits[0] | plane_hits[1]
     reject |= plane_hits[2]
-    plane = [f.plane & ~f.zero for f in fans]
+    plane = [f.plane for f in fans]
     any_zero = fans[0].zero | fans[1].zero | fans[2].zero
     special = plane[0] | plane[1] | plane[2] | any_zero
     if special.any():
@@ -907,16 +1066,17 @@ def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
         redo = np.flatnonzero(any_zero & (n_plane <= 1))
         if redo.size:
             reject[redo] = _special_rejects([f.take(redo) for f in fans])
-    rest = np.flatnonzero(~(reject | special))
+    # Three fans: the 12 planes through boundary vectors of two fans. A grasp
+    # with a tie among the 20 triple products is decided by the reference's
+    # case analysis instead (``_batch_fans_rejects``).
+    rest = np.flatnonzero(~special)
     if rest.size:
         gens = [(tuple(c[rest] for c in f.a), tuple(c[rest] for c in f.b)) for f in fans]
         cross_reject, tied = _cross_plane_rejects(gens, {key: v[rest] for key, v in signs.items()})
-        reject[rest] = cross_reject
-        redo = rest[tied & ~cross_reject]
+        reject[rest] |= cross_reject
+        redo = rest[tied]
         if redo.size:
-            sub = [f.take(redo) for f in fans]
-            flat = [g for f in sub for g in (f.a, f.b)]
-            reject[redo] = _generic_rejects(flat, [np.ones(redo.size, dtype=bool)] * len(flat))
+            reject[redo] = _batch_fans_rejects([f.take(redo) for f in fans])
     return reject
 
 

@@ -139,6 +139,22 @@ def _repeated(rng, count, same_normal=False, copies=((2, 0),)):
     return points, normals
 
 
+def _nearly_repeated(rng, count, distance):
+    """Contact 2 at ``distance`` (relative to the grasp) from contact 0: ZERO below tol.coincident."""
+    points, normals = _random(rng, count)
+    size = np.linalg.norm(points[:, 1] - points[:, 0], axis=1, keepdims=True)
+    points[:, 2] = points[:, 0] + distance * size * _unit(rng.normal(size=(count, 3)))
+    return points, normals
+
+
+def _nearly_collinear(rng, count):
+    """Contacts 0, 1, 2 on a line but contact 1 off it by 1e-10 .. 1e-7: partial ties."""
+    points, normals = _collinear(rng, count, n_on_line=3)
+    offset = 10.0 ** rng.uniform(-10, -7, size=(count, 1))
+    points[:, 1] += offset * _unit(rng.normal(size=(count, 3)))
+    return points, normals
+
+
 def _lever_arm_in_cone(rng, count):
     """p_i - p_0 inside the cone of n_i or of -n_i (i = 1, 2): plane torque sets."""
     points, normals = _random(rng, count)
@@ -185,6 +201,10 @@ FAMILIES = {
     "repeated_contact_same_normal": lambda rng, count: _repeated(rng, count, same_normal=True),
     "two_repeated_contacts": lambda rng, count: _repeated(rng, count, copies=((2, 0), (3, 1))),
     "all_contacts_repeated": lambda rng, count: _repeated(rng, count, copies=((1, 0), (2, 0), (3, 0))),
+    "nearly_repeated_contact": lambda rng, count: _nearly_repeated(rng, count, 1e-10),
+    "nearly_repeated_1e-8": lambda rng, count: _nearly_repeated(rng, count, 1e-8),
+    "barely_separate_contacts": lambda rng, count: _nearly_repeated(rng, count, 1e-7),
+    "nearly_collinear": _nearly_collinear,
     "lever_arm_in_cone": _lever_arm_in_cone,
     "lever_arm_on_cone": _lever_arm_on_cone,
     "integer_points_axis_normals": _integer_axis_normals,
@@ -609,21 +629,37 @@ def test_reference_and_vectorised_agree_on_lattice_grasps(points, normals, theta
     assert got == want
 
 
-def test_degenerate_families_reach_every_branch(monkeypatch):
-    """The agreement families exercise the tie and ZERO paths of the vectorised test."""
-    calls = []
-    original = ts._generic_rejects
+def test_degenerate_families_reach_the_case_analysis(monkeypatch):
+    """The agreement families send grasps with ties and ZERO sets through the batch case analysis."""
+    reached = []
+    original = ts._batch_fans_rejects
 
-    def spy(gens, valid):
-        calls.append(len(valid[0]))
-        return original(gens, valid)
+    def spy(fans):
+        reached.append(fans[0].zero.size)
+        return original(fans)
 
-    monkeypatch.setattr(ts, "_generic_rejects", spy)
+    monkeypatch.setattr(ts, "_batch_fans_rejects", spy)
     rng = np.random.default_rng(0)
-    for family in ("box_grid", "repeated_contact", "integer_points_axis_normals"):
+    for family in ("box_grid", "repeated_contact", "integer_points_axis_normals", "nearly_collinear"):
         points, normals = FAMILIES[family](rng, AGREE_PER_FAMILY)
         torque_tests(points, normals, THETA_10)
-    assert sum(calls) > 50
+    assert sum(reached) > 100
+
+
+@pytest.mark.parametrize("family", ["nearly_collinear", "nearly_repeated_1e-8", "barely_separate_contacts"])
+def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family):
+    """Partial ties (products that vanish together, some above tol.sign): no reject spans by more than ~tol.sign."""
+    rng = np.random.default_rng(31)
+    points, normals = FAMILIES[family](rng, 150)
+    for theta_deg in (5.0, 10.0, 20.0):
+        theta = math.radians(theta_deg)
+        for p, n in zip(points, normals):
+            size = grasp_size(p)
+            for k in range(4):
+                sets = [torque_set_reference(p[i] - p[k], n[i], theta, size) for i in range(4) if i != k]
+                if torque_sets_span_reference(sets):
+                    continue
+                assert _lp_separation(sets) > -10 * tol.sign
 
 
 # --------------------------------------------------------------------------
