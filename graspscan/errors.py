@@ -33,3 +33,7 @@ class SolverError(GraspscanError):
 
 class MissingExtraError(GraspscanError, ImportError):
     """An optional extra (e.g. ``graspscan[viz]`` for pictures) is not installed."""
+
+
+class CheckpointError(GraspscanError):
+    """A run cannot resume from its checkpoint (other parameters, another mesh)."""

@@ -32,20 +32,44 @@ def contacts_path_for(grasps_path: str | os.PathLike) -> Path:
     return path.with_name(stem + ".contacts.parquet")
 
 
+def check_output_path(path: str | os.PathLike) -> Path:
+    """``path`` as a Path, if a file can be written there (its folder exists, it is no folder).
+
+    Raises
+    ------
+    OutputError
+        ``path`` is a directory or its folder does not exist.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise OutputError(f"output path {path} is a directory")
+    if not folder.is_dir():
+        raise OutputError(f"cannot write {path}: folder {folder} does not exist")
+    return path
+
+
 class GraspFileWriter:
     """Writes grasp record batches to ``path`` atomically.
 
     Use as a context manager: on an exception (including KeyboardInterrupt)
     the temporary file is removed and nothing appears at ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+        The grasps file to write.
+    schema : pyarrow.Schema
+        The rows' schema (``pipeline.grasp_schema``).
+    temporary_folder : path-like, optional
+        Where the file grows until it is complete; default ``path``'s folder.
+        Must be on the same file system (a resumable run uses its checkpoint
+        folder, so a killed run leaves nothing beside the output).
     """
 
-    def __init__(self, path: str | os.PathLike, schema: pa.Schema):
-        self.path = Path(path)
-        folder = self.path.parent if str(self.path.parent) else Path(".")
-        if self.path.is_dir():
-            raise OutputError(f"output path {self.path} is a directory")
-        if not folder.is_dir():
-            raise OutputError(f"cannot write {self.path}: folder {folder} does not exist")
+    def __init__(self, path: str | os.PathLike, schema: pa.Schema, temporary_folder: str | os.PathLike | None = None):
+        self.path = check_output_path(path)
+        folder = Path(temporary_folder) if temporary_folder is not None else self.path.parent
         try:
             handle, temporary = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=folder)
         except OSError as error:

@@ -6,7 +6,8 @@ the chunk's (K, 4, 3) points and normals, runs the positive-span filter
 (``span``), sends the survivors to the exact test (``closure``) and returns
 the force-closure rows with the chunk's counts. Executors run chunks and hand
 results back in rank order, so the output never depends on the number of
-workers.
+workers. ``dask_executor.DaskExecutor`` (optional extra) runs them on a Dask
+cluster under the same ``Executor`` protocol.
 """
 
 from __future__ import annotations
@@ -256,7 +257,9 @@ class GraspEnumeration:
     ``counts`` grows as chunks arrive. ``table()`` collects everything.
     """
 
-    def __init__(self, contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None):
+    def __init__(
+        self, contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None
+    ):
         n = len(contacts)
         if n < FINGERS:
             raise InvalidInputError(f"need at least 4 contacts for a four-finger grasp, got n = {n}")
@@ -268,6 +271,13 @@ class GraspEnumeration:
         if self.workers < 1:
             raise InvalidInputError(f"workers must be >= 1, got {workers}")
         self.chunk_size = DEFAULT_CHUNK_SIZE if chunk_size is None else int(chunk_size)
+        if self.chunk_size < 1:
+            raise InvalidInputError(f"chunk size must be >= 1, got {chunk_size}")
+        if scheduler is not None:
+            from .dask_executor import check_scheduler_address  # dask is an optional extra
+
+            check_scheduler_address(scheduler)
+        self.scheduler = scheduler
         if ranks is None:
             self.total = grasp_count(n)
             self.tasks: list[Task] = chunk_ranges(self.total, self.chunk_size)
@@ -279,27 +289,51 @@ class GraspEnumeration:
         self.counts = Counts()
         self.timing = Timing()
 
-    def executor(self) -> Executor:
-        """A fresh executor for this run (the pool starts here)."""
-        if self.workers == 1 or len(self.tasks) <= 1:
-            return InProcessExecutor(ChunkEvaluator(self.contacts, self.mu, self.use_filter))
-        return ProcessPoolExecutor(self.contacts, self.mu, self.use_filter, min(self.workers, len(self.tasks)))
+    def executor(self, task_count: int | None = None) -> Executor:
+        """A fresh executor for ``task_count`` chunks (default all): the pool or the cluster connection starts here."""
+        task_count = len(self.tasks) if task_count is None else task_count
+        if self.scheduler is not None:
+            from .dask_executor import DaskExecutor  # dask is an optional extra
 
-    def __iter__(self) -> Iterator[pa.RecordBatch]:
-        executor = self.executor()
+            return DaskExecutor(self.scheduler, self.contacts, self.mu, self.use_filter)
+        if self.workers == 1 or task_count <= 1:
+            return InProcessExecutor(ChunkEvaluator(self.contacts, self.mu, self.use_filter))
+        return ProcessPoolExecutor(self.contacts, self.mu, self.use_filter, min(self.workers, task_count))
+
+    def results(self, first_chunk: int = 0) -> Iterator[tuple[int, ChunkResult]]:
+        """``(chunk index, result)`` for chunks ``first_chunk, first_chunk + 1, ...`` in order.
+
+        ``counts`` and ``timing`` grow as results arrive. Skipping the first
+        chunks is how a resumed run continues; with nothing left to run, no
+        executor starts.
+        """
+        tasks = self.tasks[first_chunk:]
+        if not tasks:
+            return
+        executor = self.executor(len(tasks))
         try:
-            for result in executor.run(self.tasks):
+            for index, result in enumerate(executor.run(tasks), start=first_chunk):
                 self.counts.add(result.counts)
                 self.timing.add(result.timing)
-                yield record_batch(result, self.schema)
+                yield index, result
         finally:
             executor.close()
+
+    def __iter__(self) -> Iterator[pa.RecordBatch]:
+        results = self.results()
+        try:
+            for _, result in results:
+                yield record_batch(result, self.schema)
+        finally:
+            results.close()  # stops the executor now, not when garbage-collected
 
     def table(self) -> pa.Table:
         return pa.Table.from_batches(list(self), schema=self.schema)
 
 
-def enumerate_grasps(contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None):
+def enumerate_grasps(
+    contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None
+):
     """All force-closure grasps of ``contacts``, for planners.
 
     Parameters
@@ -317,6 +351,10 @@ def enumerate_grasps(contacts: Contacts, mu: float, *, workers=None, use_filter=
     ranks : (K,) int, optional
         Evaluate only the grasps of these lexicographic ranks (deduplicated
         and sorted); default all C(n, 4).
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://HOST:PORT``): run
+        the chunks on that cluster instead of local processes (``workers``
+        is then unused). Needs ``pip install 'graspscan[dask]'``.
 
     Returns
     -------
@@ -324,4 +362,6 @@ def enumerate_grasps(contacts: Contacts, mu: float, *, workers=None, use_filter=
         Iterable of record batches ``i, j, k, l, margin`` in rank order,
         with ``counts`` and ``table()``.
     """
-    return GraspEnumeration(contacts, mu, workers=workers, use_filter=use_filter, chunk_size=chunk_size, ranks=ranks)
+    return GraspEnumeration(
+        contacts, mu, workers=workers, use_filter=use_filter, chunk_size=chunk_size, ranks=ranks, scheduler=scheduler
+    )
