@@ -116,12 +116,19 @@ def _progress_hooks(progress: Progress) -> dict:
         nonlocal task
         task = progress.add_task("enumerate", total=total, found=0, rate="")
 
+    resumed = 0
+
+    def on_resume(counts) -> None:  # grasps taken from a checkpoint: not part of this run's rate
+        nonlocal resumed
+        resumed = counts.grasps
+        progress.update(task, completed=counts.grasps, found=counts.force_closure)
+
     def on_chunk(counts) -> None:
         elapsed = progress.tasks[task].elapsed or 0.0
-        rate = f"{counts.grasps / elapsed:,.0f}/s" if elapsed > 0 else ""
+        rate = f"{(counts.grasps - resumed) / elapsed:,.0f}/s" if elapsed > 0 else ""
         progress.update(task, completed=counts.grasps, found=counts.force_closure, rate=rate)
 
-    return {"on_start": on_start, "on_chunk": on_chunk}
+    return {"on_start": on_start, "on_chunk": on_chunk, "on_resume": on_resume}
 
 
 def _progress() -> Progress:
@@ -137,6 +144,15 @@ def _progress() -> Progress:
         console=err,
         transient=True,
     )
+
+
+def _resume_hint(request) -> str:
+    """How to continue a run that stopped with finished chunks in its checkpoint ('' if none)."""
+    from .checkpoint import checkpoint_path_for
+
+    if request is None or not request.checkpoint or not any(checkpoint_path_for(request.output).glob("chunks-*")):
+        return ""
+    return f"; finished chunks kept in {checkpoint_path_for(request.output)}: the same command with --resume continues"
 
 
 @app.command("enumerate")
@@ -155,6 +171,29 @@ def enumerate_command(
     workers: Annotated[Optional[int], typer.Option("--workers", help="Worker processes [default: all cores].")] = None,
     chunk_size: Annotated[Optional[int], typer.Option("--chunk-size", help="Grasps per chunk.")] = None,
     no_filter: Annotated[bool, typer.Option("--no-filter", help="Send every grasp to the exact test.")] = False,
+    scheduler: Annotated[
+        Optional[str],
+        typer.Option(
+            "--scheduler",
+            help="Run the chunks on this Dask scheduler's cluster (tcp://HOST:PORT) instead of local workers; "
+            "needs pip install 'graspscan\\[dask]'.",
+        ),
+    ] = None,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            "--resume",
+            help="Continue an interrupted run of the same command from its checkpoint (refused if any parameter "
+            "or the mesh changed); with no checkpoint, start fresh.",
+        ),
+    ] = False,
+    no_checkpoint: Annotated[
+        bool, typer.Option("--no-checkpoint", help="Keep no checkpoint (a killed run cannot resume; no extra disk).")
+    ] = False,
+    checkpoint_interval: Annotated[
+        Optional[float],
+        typer.Option("--checkpoint-interval", help="Seconds of finished chunks per checkpoint write \\[default: 10]."),
+    ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")] = False,
 ) -> None:
     """Find every force-closure grasp of n sampled contacts and write them to Parquet.
@@ -162,11 +201,26 @@ def enumerate_command(
     Writes OUT (one row per force-closure grasp: i, j, k, l, margin, in rank
     order) and OUT's .contacts.parquet beside it. The files appear only when
     the run is complete.
+
+    While it runs, finished chunks are recorded in the hidden folder
+    .OUT.checkpoint beside OUT; after Ctrl-C, SIGTERM or a kill, the same
+    command with --resume continues from them and writes the same file an
+    uninterrupted run would. The folder is removed when the run finishes.
+    A run without --resume replaces a leftover checkpoint (with a warning).
     """
+    from rich.markup import escape
+
+    from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S
+    from .errors import CheckpointError
     from .runs import EnumerateRequest, default_output_path, run_enumerate
 
     if mesh is None and contacts is None:
         raise typer.BadParameter("give a MESH or --contacts FILE")
+    if scheduler is not None and workers is not None:
+        raise typer.BadParameter("give --workers or --scheduler, not both")
+    if no_checkpoint and (resume or checkpoint_interval is not None):
+        raise typer.BadParameter("--no-checkpoint leaves nothing to resume from or to write")
+    request = None
     try:
         friction = resolve_mu(mu, friction_angle)
         source = contacts if contacts is not None else mesh
@@ -182,19 +236,26 @@ def enumerate_command(
             workers=workers,
             chunk_size=chunk_size,
             use_filter=not no_filter,
+            scheduler=scheduler,
+            checkpoint=not no_checkpoint,
+            checkpoint_interval_s=DEFAULT_CHECKPOINT_INTERVAL_S if checkpoint_interval is None else checkpoint_interval,
+            resume=resume,
         )
         progress = None if quiet else _progress()
         with _TerminateAsInterrupt(), progress or contextlib.nullcontext():
             summary = run_enumerate(request, **(_progress_hooks(progress) if progress else {}))
     except KeyboardInterrupt:
-        err.print("[red]interrupted:[/] workers stopped, no output written", highlight=False)
+        err.print(f"[red]interrupted:[/] workers stopped, no output written{escape(_resume_hint(request))}", highlight=False)
         raise typer.Exit(code=130) from None
-    except GraspscanError as error:
-        raise fail(error) from None
+    except CheckpointError as error:
+        raise fail(GraspscanError(escape(str(error)))) from None
+    except GraspscanError as error:  # escaped: fail() reads rich markup, which would eat "[dask]"
+        raise fail(GraspscanError(escape(f"{error}{_resume_hint(request)}"))) from None
     if not quiet:
         counts = summary.counts
+        resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
         out.print(
-            f"{summary.total:,} grasps: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
+            f"{summary.total:,} grasps{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
             f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
             f"[green]{counts.force_closure:,} force closure[/] in {summary.elapsed_s:.2f} s "
             f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",

@@ -153,8 +153,8 @@ def test_interrupt_stops_workers_and_leaves_no_output(tmp_path, signum):
                "--workers", "2", "--no-filter", "--quiet"]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     deadline = time.monotonic() + 60
-    while not list(tmp_path.glob(".big.parquet.*")) and time.monotonic() < deadline:
-        time.sleep(0.1)  # wait until the run is under way (its temporary file exists)
+    while not list(tmp_path.glob(".big.parquet.checkpoint/.big.parquet.*.tmp")) and time.monotonic() < deadline:
+        time.sleep(0.1)  # wait until the run is under way (its temporary file exists, in its checkpoint)
     assert process.poll() is None, process.communicate()
     time.sleep(1.0)
     os.killpg(process.pid, signum) if signum == signal.SIGINT else process.send_signal(signum)
@@ -164,4 +164,6 @@ def test_interrupt_stops_workers_and_leaves_no_output(tmp_path, signum):
     assert process.returncode != 0
     assert b"interrupted" in stderr and b"Traceback" not in stderr
     assert not out.exists() and not (tmp_path / "big.contacts.parquet").exists()
-    assert list(tmp_path.iterdir()) == []
+    left = list(tmp_path.iterdir())  # at most the checkpoint, if a chunk finished: no temporary file
+    assert left in ([], [tmp_path / ".big.parquet.checkpoint"])
+    assert all(p.name == "manifest.json" or p.name.startswith("chunks-") for folder in left for p in folder.iterdir())

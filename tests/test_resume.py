@@ -1,0 +1,179 @@
+"""Resumable runs: a killed or interrupted enumerate continues from its checkpoint."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from graspscan.checkpoint import CheckpointWarning, checkpoint_path_for
+from graspscan.cli import app
+from graspscan.constants import DEFAULT_MU
+from graspscan.runs import EnumerateRequest, run_enumerate
+
+MESHES = Path(__file__).resolve().parent.parent / "meshes"
+BOX = MESHES / "box.stl"
+runner = CliRunner()
+
+#: A run of about 150 chunks that takes a few seconds: long enough to be
+#: stopped part-way, short enough for the default test run.
+RUN = ["-n", "45", "--seed", "4", "--chunk-size", "1000"]
+CHUNKS = 149  # ceil(C(45, 4) / 1000)
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+def metadata(path: Path) -> dict:
+    return json.loads(pq.ParquetFile(path).metadata.metadata[b"graspscan"])
+
+
+def segments(output: Path) -> list[Path]:
+    return sorted(checkpoint_path_for(output).glob("chunks-*.parquet"))
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> Path:
+    """The reference: the same run, never interrupted."""
+    out = tmp_path_factory.mktemp("reference") / "box.parquet"
+    result = invoke("enumerate", BOX, *RUN, "-o", out, "--workers", 2, "--quiet")
+    assert result.exit_code == 0, result.output
+    assert not checkpoint_path_for(out).exists()
+    return out
+
+
+def assert_same_run(path: Path, reference: Path) -> None:
+    """Same rows, same row groups (one per non-empty chunk), same counts."""
+    assert pq.read_table(path).equals(pq.read_table(reference))
+    assert pq.ParquetFile(path).num_row_groups == pq.ParquetFile(reference).num_row_groups
+    counts = metadata(path)["counts"]
+    assert counts == metadata(reference)["counts"]
+    assert counts["grasps"] == counts["rejected_force"] + counts["rejected_torque"] + counts["exact_checks"]
+
+
+def interrupt_after(chunks: int):
+    """An ``on_chunk`` hook that raises KeyboardInterrupt (a Ctrl-C) after ``chunks`` chunks."""
+    seen = 0
+
+    def on_chunk(counts) -> None:
+        nonlocal seen
+        seen += 1
+        if seen == chunks:
+            raise KeyboardInterrupt
+
+    return on_chunk
+
+
+def interrupted_request(out: Path, mesh: Path = BOX, chunks: int = 5, **changes) -> EnumerateRequest:
+    """Run part-way in this process, stopped by a Ctrl-C after ``chunks`` chunks; return the request."""
+    request = EnumerateRequest(output=out, mu=DEFAULT_MU, mesh_path=mesh, n=45, seed=4, chunk_size=1000, workers=1, **changes)
+    with pytest.raises(KeyboardInterrupt):
+        run_enumerate(request, on_chunk=interrupt_after(chunks))
+    return request
+
+
+def test_sigkill_of_the_process_group_then_resume_gives_the_uninterrupted_file(tmp_path, uninterrupted):
+    """SIGKILL part-way (after some chunks are checkpointed); --resume finishes it; no checkpoint remains."""
+    out = tmp_path / "box.parquet"
+    command = [sys.executable, "-m", "graspscan.cli", "enumerate", str(BOX), *RUN, "-o", str(out),
+               "--workers", "2", "--checkpoint-interval", "0", "--quiet"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while len(segments(out)) < 3 and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert process.poll() is None, process.communicate()  # still running: the kill is part-way
+    os.killpg(process.pid, signal.SIGKILL)  # the driver and its pool workers, with no chance to clean up
+    process.communicate(timeout=30)
+    assert process.returncode == -signal.SIGKILL
+    kept = segments(out)
+    assert 3 <= len(kept) < CHUNKS and not out.exists()
+
+    result = invoke("enumerate", BOX, *RUN, "-o", out, "--workers", 2, "--resume")
+    assert result.exit_code == 0, result.output
+    assert "from the checkpoint" in result.output
+    assert_same_run(out, uninterrupted)
+    assert 0 < metadata(out)["resumed_grasps"] < metadata(out)["counts"]["grasps"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["box.contacts.parquet", "box.parquet"]
+
+
+def test_ctrl_c_keeps_the_finished_chunks_and_resume_completes_the_run(tmp_path, uninterrupted):
+    out = tmp_path / "box.parquet"
+    request = interrupted_request(out, chunks=7)
+    assert not out.exists()
+    folder = checkpoint_path_for(out)
+    assert sorted(p.name for p in folder.iterdir()) == ["chunks-000000000-000000007.parquet", "manifest.json"]
+    summary = run_enumerate(EnumerateRequest(**{**request.__dict__, "resume": True}))
+    assert summary.resumed == 7000
+    assert_same_run(out, uninterrupted)
+    assert not folder.exists()
+
+
+def test_resume_with_a_different_mu_is_refused_and_keeps_the_checkpoint(tmp_path):
+    out = tmp_path / "box.parquet"
+    interrupted_request(out)
+    before = sorted(p.name for p in checkpoint_path_for(out).iterdir())
+    result = invoke("enumerate", BOX, *RUN, "-o", out, "--mu", 0.3, "--resume")
+    assert result.exit_code == 1
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: cannot resume") and "mu" in lines[0], result.output
+    assert "without --resume" in lines[0]
+    assert sorted(p.name for p in checkpoint_path_for(out).iterdir()) == before and not out.exists()
+
+
+def test_resume_after_the_mesh_changed_is_refused(tmp_path):
+    mesh = tmp_path / "object.stl"
+    mesh.write_bytes(BOX.read_bytes())
+    out = tmp_path / "object.parquet"
+    interrupted_request(out, mesh=mesh)
+    mesh.write_bytes((MESHES / "triangular_prism.stl").read_bytes())  # same path, other bytes
+    result = invoke("enumerate", mesh, *RUN, "-o", out, "--workers", 1, "--resume")
+    assert result.exit_code == 1
+    assert "cannot resume" in result.output and "mesh_sha256" in result.output, result.output
+
+
+def test_resume_with_no_checkpoint_starts_fresh(tmp_path, uninterrupted):
+    out = tmp_path / "box.parquet"
+    result = invoke("enumerate", BOX, *RUN, "-o", out, "--workers", 2, "--resume", "--quiet")
+    assert result.exit_code == 0, result.output
+    assert_same_run(out, uninterrupted)
+    assert metadata(out)["resumed_grasps"] == 0
+
+
+def test_a_run_without_resume_replaces_a_stale_checkpoint_with_a_warning(tmp_path, uninterrupted):
+    out = tmp_path / "box.parquet"
+    request = interrupted_request(out)
+    with pytest.warns(CheckpointWarning, match="5,000 of 148,995 grasps"):
+        summary = run_enumerate(request)
+    assert summary.resumed == 0
+    assert_same_run(out, uninterrupted)
+    assert not checkpoint_path_for(out).exists()
+
+
+def test_a_damaged_last_segment_is_recomputed(tmp_path, uninterrupted):
+    """A segment that cannot be read (e.g. a disk fault) and those after it are dropped and evaluated again."""
+    out = tmp_path / "box.parquet"
+    request = interrupted_request(out, chunks=6, checkpoint_interval_s=0.0)
+    kept = segments(out)
+    assert len(kept) == 6
+    kept[-2].write_bytes(kept[-2].read_bytes()[:100])
+    summary = run_enumerate(EnumerateRequest(**{**request.__dict__, "resume": True}))
+    assert summary.resumed == 4000
+    assert_same_run(out, uninterrupted)
+
+
+def test_no_checkpoint_writes_no_folder(tmp_path, uninterrupted):
+    out = tmp_path / "box.parquet"
+    request = EnumerateRequest(output=out, mu=DEFAULT_MU, mesh_path=BOX, n=45, seed=4, chunk_size=1000, workers=1, checkpoint=False)
+    with pytest.raises(KeyboardInterrupt):
+        run_enumerate(request, on_chunk=interrupt_after(5))
+    assert list(tmp_path.iterdir()) == []
+    assert invoke("enumerate", BOX, *RUN, "-o", out, "--no-checkpoint", "--resume").exit_code == 2  # contradictory
