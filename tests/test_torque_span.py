@@ -376,7 +376,7 @@ def test_fast_fan_formula_equals_paper_construction(seed, theta_deg, scale):
         assert kinds[i] == reference.kind
         if reference.kind is TorqueSetKind.FAN:
             got, want = boundaries[i], reference.boundary
-            assert min(np.abs(got - want).max(), np.abs(got[::-1] - want).max()) < 1e-9
+            assert np.abs(got - want).max() < 1e-9  # the same vectors, in the same order
 
 
 @settings(max_examples=max(10, settings.default.max_examples // 3))
