@@ -17,6 +17,7 @@ from typing import Annotated, Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
@@ -28,6 +29,7 @@ app = typer.Typer(
     name="graspscan",
     help="Every four-finger force-closure grasp of an object: the positive-span filter, then an exact SOCP test.",
     context_settings={"help_option_names": ["-h", "--help"]},
+    rich_markup_mode=None,  # help texts are plain: "[default: ...]" must not be read as markup
     pretty_exceptions_show_locals=False,
     no_args_is_help=True,
     add_completion=False,
@@ -67,7 +69,8 @@ def main(
 
 
 def fail(error: Exception) -> typer.Exit:
-    err.print(f"[red]error:[/] {error}", highlight=False)
+    """One red line on stderr (the message is not read as markup) and exit status 1."""
+    err.print(f"[red]error:[/] {escape(str(error))}", highlight=False, soft_wrap=True)
     return typer.Exit(code=1)
 
 
@@ -208,8 +211,6 @@ def enumerate_command(
     uninterrupted run would. The folder is removed when the run finishes.
     A run without --resume replaces a leftover checkpoint (with a warning).
     """
-    from rich.markup import escape
-
     from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S
     from .errors import CheckpointError
     from .runs import EnumerateRequest, default_output_path, run_enumerate
@@ -248,9 +249,9 @@ def enumerate_command(
         err.print(f"[red]interrupted:[/] workers stopped, no output written{escape(_resume_hint(request))}", highlight=False)
         raise typer.Exit(code=130) from None
     except CheckpointError as error:
-        raise fail(GraspscanError(escape(str(error)))) from None
-    except GraspscanError as error:  # escaped: fail() reads rich markup, which would eat "[dask]"
-        raise fail(GraspscanError(escape(f"{error}{_resume_hint(request)}"))) from None
+        raise fail(error) from None
+    except GraspscanError as error:
+        raise fail(GraspscanError(f"{error}{_resume_hint(request)}")) from None
     if not quiet:
         counts = summary.counts
         resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
@@ -459,14 +460,12 @@ def show(
     Cones have their apex at the contact and open outward, along the line of
     the inward normal, with the run's half angle arctan(mu).
     """
-    from rich.markup import escape
-
     from .show import describe_grasp, show_run
 
     try:
         result = show_run(grasps, rank=rank, ids=grasp, scene=output, mesh=mesh, png=png, summary_png=summary_png)
-    except GraspscanError as error:  # escaped: fail() reads rich markup, which would eat "[viz]"
-        raise fail(GraspscanError(escape(str(error)))) from None
+    except GraspscanError as error:
+        raise fail(error) from None
     if result.view is not None:
         out.print(describe_grasp(result.view), highlight=False)
     for path in result.written:
