@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from .force_span import force_test, force_test_reference
-from .torque_span import torque_test, torque_test_reference
+from .torque_span import torque_test_reference, torque_tests
 from .validation import check_grasps, check_mu
 
 PASSED = 0
@@ -51,16 +51,12 @@ def reasons_of(points: np.ndarray, normals: np.ndarray, theta: float) -> np.ndar
     (K,) int8
         The reason codes of the module docstring.
     """
-    reasons = np.zeros(points.shape[0], dtype=np.int8)
+    reasons = np.full(points.shape[0], REJECTED_BY_FORCE, dtype=np.int8)
     alive = np.flatnonzero(force_test(normals, theta))
-    reasons[:] = REJECTED_BY_FORCE
-    reasons[alive] = PASSED
-    for origin, code in enumerate(REJECTED_BY_TORQUE_ABOUT):
-        if alive.size == 0:
-            break
-        passes = torque_test(points[alive], normals[alive], theta, origin)
-        reasons[alive[~passes]] = code
-        alive = alive[passes]
+    if alive.size:
+        # torque_tests runs the four origins in order, dropping rejected grasps
+        # as it goes, and returns 0 or 2 + the first failing origin.
+        reasons[alive] = torque_tests(points[alive], normals[alive], theta)
     return reasons
 
 
