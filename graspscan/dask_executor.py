@@ -39,7 +39,7 @@ from . import __version__
 from .checkpoint import contacts_sha256
 from .contacts import Contacts
 from .errors import GraspscanError, MissingExtraError
-from .pipeline import LOOKAHEAD_PER_WORKER, ChunkEvaluator, ChunkResult, Task, evaluate_task
+from .pipeline import LOOKAHEAD_PER_WORKER, ChunkEvaluator, ChunkResult, Task, evaluate_task, grasp_schema
 
 #: A task that raises is run again this many times before the run fails
 #: (a lost worker does not count: the scheduler reschedules its tasks itself,
@@ -103,8 +103,16 @@ def _worker_evaluator(token: str, problem: tuple[Contacts, float, bool]) -> Chun
 
 
 def run_dask_chunk(token: str, problem: tuple[Contacts, float, bool], task: Task) -> ChunkResult:
-    """A Dask task: evaluate one chunk with this worker's cached evaluator."""
-    return evaluate_task(_worker_evaluator(token, problem), task)
+    """A Dask task: evaluate one chunk with this worker's cached evaluator.
+
+    The rows travel back with the contact ids in the output's own integer
+    type (``grasp_schema``: uint16 up to 65536 contacts), a quarter of the
+    int64 bytes on the network; the values, and so the output, are unchanged.
+    """
+    result = evaluate_task(_worker_evaluator(token, problem), task)
+    index_type = grasp_schema(len(problem[0])).field("i").type.to_pandas_dtype()
+    result.combinations = result.combinations.astype(index_type)
+    return result
 
 
 def worker_graspscan_version() -> str:

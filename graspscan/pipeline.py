@@ -82,7 +82,8 @@ class Timing:
 class ChunkResult:
     """The force-closure grasps of ranks [start, stop).
 
-    combinations : (m, 4) int64, rows i < j < k < l in rank order
+    combinations : (m, 4) int64, rows i < j < k < l in rank order (the Dask
+        executor's come back in the output's uint16/uint32, to travel light)
     margins : (m,) float32
     """
 
