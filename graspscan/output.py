@@ -46,7 +46,17 @@ def check_output_path(path: str | os.PathLike) -> Path:
         raise OutputError(f"output path {path} is a directory")
     if not folder.is_dir():
         raise OutputError(f"cannot write {path}: folder {folder} does not exist")
+    if path.exists() and not path.is_file():
+        # os.replace at the end would swap a device or fifo for the grasps file
+        raise OutputError(f"cannot write {path}: it exists and is not a regular file")
     return path
+
+
+def _permissions_from_umask() -> int:
+    """The mode a plain ``open()`` would give a new file (mkstemp's is 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 class GraspFileWriter:
@@ -75,6 +85,7 @@ class GraspFileWriter:
         except OSError as error:
             raise OutputError(f"cannot write {self.path}: {error.strerror}") from None
         os.close(handle)
+        os.chmod(temporary, _permissions_from_umask())
         self.temporary = Path(temporary)
         self.writer = pq.ParquetWriter(self.temporary, schema)
 

@@ -167,3 +167,22 @@ def test_interrupt_stops_workers_and_leaves_no_output(tmp_path, signum):
     left = list(tmp_path.iterdir())  # at most the checkpoint, if a chunk finished: no temporary file
     assert left in ([], [tmp_path / ".big.parquet.checkpoint"])
     assert all(p.name == "manifest.json" or p.name.startswith("chunks-") for folder in left for p in folder.iterdir())
+
+
+def test_output_files_get_the_umask_permissions_not_0600(tmp_path):
+    """Regression: the grasps file inherited mkstemp's private 0600 mode."""
+    previous = os.umask(0o022)
+    try:
+        out = tmp_path / "box.parquet"
+        assert invoke("enumerate", BOX, "-n", 6, "-o", out, "--quiet", "--workers", 1).exit_code == 0
+    finally:
+        os.umask(previous)
+    assert out.stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "box.contacts.parquet").stat().st_mode & 0o777 == 0o644
+
+
+def test_output_over_a_fifo_is_refused(tmp_path):
+    fifo = tmp_path / "pipe.parquet"
+    os.mkfifo(fifo)
+    result = runner.invoke(app, ["enumerate", str(BOX), "-n", "6", "-o", str(fifo), "--workers", "1"])
+    assert result.exit_code == 1 and "not a regular file" in result.output and fifo.is_fifo()
