@@ -2,17 +2,19 @@
 
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pytest
 
 import graspscan
+from graspscan.constants import tol
 from graspscan.contacts import Contacts
 from graspscan.pipeline import ChunkEvaluator, enumerate_grasps
 
 MU = math.tan(math.radians(10.0))
-MESHES = __import__("pathlib").Path(__file__).resolve().parent.parent / "meshes"
+MESHES = Path(__file__).resolve().parent.parent / "meshes"
 
 
 @pytest.fixture(scope="module")
@@ -25,10 +27,11 @@ def test_rows_are_every_force_closure_grasp_in_rank_order(box_contacts):
     table = enumerate_grasps(box_contacts, MU, workers=1, chunk_size=97).table()
     combos = np.array(list(itertools.combinations(range(len(box_contacts)), 4)))
     margins = graspscan.force_closure_margin(box_contacts.points[combos], box_contacts.normals[combos], MU)
-    expected = combos[margins > graspscan.constants.tol.margin]
+    closure = margins > tol.margin
+    expected = combos[closure]
     got = np.stack([table.column(c).to_numpy() for c in "ijkl"], axis=1)
     np.testing.assert_array_equal(got, expected)
-    np.testing.assert_allclose(table.column("margin").to_numpy(), margins[margins > 1e-6].astype(np.float32))
+    np.testing.assert_allclose(table.column("margin").to_numpy(), margins[closure].astype(np.float32))
     assert table.schema.field("i").type == pa.uint16() and table.schema.field("margin").type == pa.float32()
 
 
