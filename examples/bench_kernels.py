@@ -21,29 +21,19 @@ for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import math  # noqa: E402
-import platform  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 import graspscan  # noqa: E402
+from graspscan.bench import machine_info  # noqa: E402
 from graspscan.closure import MarginSolver, margins_of  # noqa: E402
 from graspscan.combinations import combinations_from_ranks, grasp_count  # noqa: E402
 from graspscan.constants import tol  # noqa: E402
 from graspscan.span import PASSED, friction_half_angle, reasons_of  # noqa: E402
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def best_of(repeats: int, function) -> float:
@@ -91,8 +81,9 @@ def main() -> None:
     specificity = np.count_nonzero(~passed & non_closure) / max(np.count_nonzero(non_closure), 1)
     unsound = np.count_nonzero(closure & ~passed)
 
-    print(f"machine: {cpu_name()}, {os.cpu_count()} cores visible, benchmark pinned to 1 core")
-    print(f"python {platform.python_version()}, numpy {np.__version__}, graspscan {graspscan.__version__}")
+    machine = machine_info(workers=1)
+    print(f"machine: {machine['cpu']}, {machine['cores']} cores visible, benchmark pinned to 1 core")
+    print(f"python {machine['python']}, numpy {machine['numpy']}, clarabel {machine['clarabel']}, graspscan {machine['graspscan']}")
     print(f"{args.grasps:,} random grasps of {args.contacts} facet-sampled contacts on {BOX.name}, "
           f"mu = tan({args.friction_angle:g} deg)")
     print(f"filter:      {args.grasps / filter_seconds:,.0f} grasps/s  ({filter_seconds:.3f} s, best of 3)")

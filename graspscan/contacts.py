@@ -168,8 +168,7 @@ def write_contacts_parquet(contacts: Contacts, path: str | os.PathLike) -> Path:
     OutputError
         The file cannot be written.
     """
-    if not isinstance(contacts, Contacts):
-        raise InvalidInputError(f"contacts must be a Contacts, got {type(contacts).__name__}")
+    _check_is_contacts(contacts)
     table = contacts_table(contacts)
     return _write_atomically(Path(path), lambda handle: pq.write_table(table, handle))
 
@@ -185,13 +184,17 @@ def write_contacts_text(contacts: Contacts, path: str | os.PathLike) -> Path:
     OutputError
         The file cannot be written.
     """
-    if not isinstance(contacts, Contacts):
-        raise InvalidInputError(f"contacts must be a Contacts, got {type(contacts).__name__}")
+    _check_is_contacts(contacts)
     rows = np.hstack((contacts.points, contacts.normals))
     lines = ["# x y z nx ny nz (normals point into the object)\n"]
     lines += [" ".join(f"{value:.17g}" for value in row) + "\n" for row in rows.tolist()]
     text = "".join(lines).encode("utf-8")
     return _write_atomically(Path(path), lambda handle: handle.write(text))
+
+
+def _check_is_contacts(contacts) -> None:
+    if not isinstance(contacts, Contacts):
+        raise InvalidInputError(f"contacts must be a Contacts, got {type(contacts).__name__}")
 
 
 def _write_atomically(path: Path, write) -> Path:
