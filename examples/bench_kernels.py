@@ -5,7 +5,9 @@
 Samples contacts on the bundled box with the paper's facet scheme, draws
 distinct random four-finger grasps, and prints
   - filter throughput (grasps per second, one core),
-  - exact-test cost (microseconds per grasp, one core, setup included),
+  - exact-stage cost (microseconds per grasp, one core, setup included), on
+    all the random grasps and on the filter's survivors alone, with margins
+    and verdicts only (--no-margin), and how many were undecided,
   - the filter's specificity (non-force-closure grasps it rejects / all
     non-force-closure grasps), from the exact verdict of every grasp,
   - and checks soundness: no force-closure grasp was rejected.
@@ -28,9 +30,8 @@ import numpy as np  # noqa: E402
 
 import graspscan  # noqa: E402
 from graspscan.bench import machine_info  # noqa: E402
-from graspscan.closure import MarginSolver, margins_of  # noqa: E402
+from graspscan.exact import FORCE_CLOSURE, UNDECIDED, ExactStage  # noqa: E402
 from graspscan.combinations import combinations_from_ranks, grasp_count  # noqa: E402
-from graspscan.constants import tol  # noqa: E402
 from graspscan.span import PASSED, friction_half_angle, reasons_of  # noqa: E402
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
@@ -51,6 +52,7 @@ def main() -> None:
     parser.add_argument("--contacts", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--friction-angle", type=float, default=10.0)
+    parser.add_argument("--exact", choices=["auto", "clarabel"], default="auto")
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -67,16 +69,23 @@ def main() -> None:
     reasons = reasons_of(points, normals, theta)
 
     exact_seconds = 0.0
-    margins = np.empty(len(points))
+    verdicts = np.empty(len(points), dtype=np.int8)
     block = 20_000
     for start in range(0, len(points), block):
         stop = min(start + block, len(points))
         started = time.perf_counter()
-        margins[start:stop] = margins_of(points[start:stop], normals[start:stop], MarginSolver(mu))
+        verdicts[start:stop] = ExactStage(mu, method=args.exact).decide(points[start:stop], normals[start:stop]).verdict
         exact_seconds += time.perf_counter() - started
 
-    closure = margins > tol.margin
+    closure = verdicts == FORCE_CLOSURE
     passed = reasons == PASSED
+    survivors = {}
+    for want_margin in (True, False):
+        started = time.perf_counter()
+        decided = ExactStage(mu, want_margin=want_margin, method=args.exact).decide(points[passed], normals[passed])
+        survivors[want_margin] = (time.perf_counter() - started) / max(np.count_nonzero(passed), 1), decided
+    if not np.array_equal(survivors[True][1].verdict, survivors[False][1].verdict):
+        raise SystemExit("verdicts with and without margins differ")
     non_closure = ~closure
     specificity = np.count_nonzero(~passed & non_closure) / max(np.count_nonzero(non_closure), 1)
     unsound = np.count_nonzero(closure & ~passed)
@@ -87,7 +96,10 @@ def main() -> None:
     print(f"{args.grasps:,} random grasps of {args.contacts} facet-sampled contacts on {BOX.name}, "
           f"mu = tan({args.friction_angle:g} deg)")
     print(f"filter:      {args.grasps / filter_seconds:,.0f} grasps/s  ({filter_seconds:.3f} s, best of 3)")
-    print(f"exact test:  {exact_seconds / args.grasps * 1e6:.1f} us/grasp  (setup included, {exact_seconds:.1f} s)")
+    print(f"exact stage: {exact_seconds / args.grasps * 1e6:.1f} us/grasp on all grasps  (--exact {args.exact}, setup "
+          f"included, {exact_seconds:.1f} s; undecided {np.count_nonzero(verdicts == UNDECIDED)})")
+    print(f"exact stage per filter survivor: {survivors[True][0] * 1e6:.1f} us with margins, "
+          f"{survivors[False][0] * 1e6:.1f} us verdicts only (--no-margin)")
     print(f"specificity: {specificity:.4f}  (force closure {np.count_nonzero(closure):,}, "
           f"passed filter {np.count_nonzero(passed):,}, false positives {np.count_nonzero(passed & non_closure):,})")
     print(f"rejected by force test {np.count_nonzero(reasons == 1):,}, by torque tests {np.count_nonzero(reasons >= 2):,}")

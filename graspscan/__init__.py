@@ -12,7 +12,7 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0"
 
-from .closure import force_closure_margin, is_force_closure
+from .exact import decide, force_closure_margin, is_force_closure, verify_certificates
 from .contacts import Contacts, read_contacts, write_contacts_parquet
 from .mesh import MeshWarning, load_mesh, mesh_sha256
 from .pipeline import Counts, GraspEnumeration, enumerate_grasps
@@ -25,6 +25,7 @@ __all__ = [
     "Counts",
     "GraspEnumeration",
     "MeshWarning",
+    "decide",
     "enumerate_grasps",
     "filter_reasons",
     "filter_reasons_reference",
@@ -35,5 +36,6 @@ __all__ = [
     "positive_span_filter",
     "read_contacts",
     "sample_contacts",
+    "verify_certificates",
     "write_contacts_parquet",
 ]

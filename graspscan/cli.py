@@ -48,6 +48,11 @@ class NormalsMode(str, Enum):
     smooth = "smooth"
 
 
+class ExactMethod(str, Enum):
+    auto = "auto"
+    clarabel = "clarabel"
+
+
 def _version(value: bool) -> None:
     if value:
         out.print(f"graspscan {__version__}")
@@ -197,6 +202,18 @@ def enumerate_command(
         Optional[float],
         typer.Option("--checkpoint-interval", help="Seconds of finished chunks per checkpoint write \\[default: 10]."),
     ] = None,
+    no_margin: Annotated[
+        bool, typer.Option("--no-margin", help="Verdicts only: no margin column (the fastest run).")
+    ] = False,
+    certificates: Annotated[
+        bool,
+        typer.Option(
+            "--certificates", help="Store each row's proof: a forces column (12 float64); graspscan verify re-checks it."
+        ),
+    ] = False,
+    exact: Annotated[
+        ExactMethod, typer.Option("--exact", help="Exact stage solver: auto (today Clarabel) or clarabel.")
+    ] = ExactMethod.auto,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")] = False,
 ) -> None:
     """Find every force-closure grasp of n sampled contacts and write them to Parquet.
@@ -241,6 +258,9 @@ def enumerate_command(
             checkpoint=not no_checkpoint,
             checkpoint_interval_s=DEFAULT_CHECKPOINT_INTERVAL_S if checkpoint_interval is None else checkpoint_interval,
             resume=resume,
+            margin=not no_margin,
+            certificates=certificates,
+            exact_method=exact.value,
         )
         progress = None if quiet else _progress()
         with _TerminateAsInterrupt(), progress or contextlib.nullcontext():
@@ -255,10 +275,11 @@ def enumerate_command(
     if not quiet:
         counts = summary.counts
         resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
+        undecided = f" ({counts.undecided:,} undecided, not written)" if counts.undecided else ""
         out.print(
             f"{summary.total:,} grasps{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
             f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
-            f"[green]{counts.force_closure:,} force closure[/] in {summary.elapsed_s:.2f} s "
+            f"[green]{counts.force_closure:,} force closure[/]{undecided} in {summary.elapsed_s:.2f} s "
             f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",
             highlight=False,
         )
@@ -390,9 +411,8 @@ def check(
     friction_angle: AngleOption = None,
 ) -> None:
     """One grasp: the outcome of each of the paper's five tests, the margin and the verdict."""
-    from .closure import force_closure_margin
-    from .constants import tol
     from .contacts import read_contacts
+    from .exact import FORCE_CLOSURE, UNDECIDED, decide
     from .span import five_test_outcomes, friction_half_angle
 
     try:
@@ -403,7 +423,8 @@ def check(
             raise InvalidInputError(f"contact ids must be 4 distinct ids in 0..{len(table) - 1}, got {ids}")
         points, normals = table.points[ids], table.normals[ids]
         outcomes = five_test_outcomes(points, normals, friction_half_angle(friction))
-        margin = float(force_closure_margin(points, normals, friction))
+        decided = decide(points[None], normals[None], friction)
+        margin, code = float(decided.margin[0]), int(decided.verdict[0])
     except GraspscanError as error:
         raise fail(error) from None
     names = ["force space (§4)"] + [f"torque space about contact {c} (§5)" for c in ids]
@@ -413,10 +434,12 @@ def check(
     for name, passed in zip(names, outcomes):
         report.add_row(name, "[green]passes[/]" if passed else "[red]rejects[/]")
     out.print(report)
-    verdict = "force closure" if margin > tol.margin else "not force closure"
+    verdict = {FORCE_CLOSURE: "force closure"}.get(code, "not force closure")
+    if code == UNDECIDED:
+        verdict += " (undecided: float64 proves neither)"
     filter_word = "passes" if all(outcomes) else "rejects"
     out.print(f"filter {filter_word}; exact margin {margin:.6g}; verdict: {verdict}", highlight=False)
-    if not all(outcomes) and margin > tol.margin:  # would be a soundness bug: say so loudly
+    if not all(outcomes) and code == FORCE_CLOSURE:  # would be a soundness bug: say so loudly
         err.print("[red]filter rejected a force-closure grasp: please report this[/]")
         raise typer.Exit(code=1)
 

@@ -28,12 +28,35 @@ class Tolerances:
     """Tolerances, each with what it means."""
 
     #: A grasp is force closure iff rank(G) = 6 and its margin exceeds this
-    #: (design.md). The margin is t*/mu of the exact SOCP, in [0, 1].
+    #: (design.md), both PROVED (``exact.certificate``). The margin is t*/mu
+    #: of the exact SOCP, in [0, 1].
     margin: float = 1e-6
 
-    #: rank(G) = 6 iff the smallest singular value of the normalised grasp
-    #: matrix exceeds this times the largest one.
-    rank: float = 1e-9
+    #: rank(G) = 6 iff sigma_min of the normalised grasp matrix exceeds this
+    #: (its sigma_max is always in [2, 4.5], so this is a relative threshold
+    #: too). Far above what float64 can blur: the rigorous bracket on sigma_min
+    #: is ~1e-14 wide, and a solver's equilibrium residual (~1e-9) divided by
+    #: sigma_min stays below the slack it must not erase. At 1e-9 (the old
+    #: value) the grasps of issue 9 had sigma_min/sigma_max ~1.2e-9, of the
+    #: size of Clarabel's residual, and got wrong verdicts.
+    rank: float = 1e-6
+
+    #: Clarabel's duality-gap and feasibility tolerances (absolute and
+    #: relative) for the margin run's solve, ...
+    solver_gap: float = 1e-8
+
+    #: ... for the verdict-only run's first solve (--no-margin: a proof of a
+    #: verdict needs far less than a margin to 1e-8) ...
+    solver_gap_loose: float = 1e-4
+
+    #: A force-closure margin is written as t_lo/mu once the proved bracket
+    #: t_lo <= t* <= t_hi is at most this times mu wide (the float32 margin's
+    #: resolution near 1); a wider bracket sends the grasp to the next solver.
+    margin_gap: float = 1e-7
+
+    #: ... and for the one retry, on a fresh solver with iterative refinement,
+    #: of a grasp whose first solve proved no verdict.
+    solver_gap_tight: float = 1e-12
 
     #: In the positive-span filter, a dot or triple product of unit vectors
     #: whose magnitude is at most this is treated as exactly zero (the vector

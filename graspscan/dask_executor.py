@@ -11,7 +11,7 @@ How the work travels:
   once, with ``broadcast=True``; each task carries only a rank range and a
   token naming that contact set;
 - each worker thread keeps the ``ChunkEvaluator`` of the latest token, so the
-  Clarabel ``MarginSolver`` is built once per worker (per thread: a solver is
+  Clarabel solver (``exact.ExactStage``) is built once per worker (per thread: a solver is
   not shared between threads), not once per chunk;
 - chunks are submitted with bounded look-ahead (``LOOKAHEAD_PER_WORKER`` per
   worker thread), so the driver holds only a window of futures and the
@@ -94,7 +94,7 @@ def contacts_token(contacts: Contacts, mu: float, use_filter: bool) -> str:
 _worker_cache = threading.local()
 
 
-def _worker_evaluator(token: str, problem: tuple[Contacts, float, bool]) -> ChunkEvaluator:
+def _worker_evaluator(token: str, problem: tuple[Contacts, float, bool, object]) -> ChunkEvaluator:
     """This worker thread's evaluator for ``token``, built on first use."""
     if getattr(_worker_cache, "token", None) != token:
         _worker_cache.evaluator = ChunkEvaluator(*problem)
@@ -102,7 +102,7 @@ def _worker_evaluator(token: str, problem: tuple[Contacts, float, bool]) -> Chun
     return _worker_cache.evaluator
 
 
-def run_dask_chunk(token: str, problem: tuple[Contacts, float, bool], task: Task) -> ChunkResult:
+def run_dask_chunk(token: str, problem: tuple[Contacts, float, bool, object], task: Task) -> ChunkResult:
     """A Dask task: evaluate one chunk with this worker's cached evaluator.
 
     The rows travel back with the contact ids in the output's own integer
@@ -129,13 +129,15 @@ class DaskExecutor:
     ----------
     scheduler : str
         The scheduler's address, e.g. ``tcp://10.0.0.5:8786``.
-    contacts, mu, use_filter
+    contacts, mu, use_filter, exact
         As for ``ChunkEvaluator``; scattered to the workers once.
     retries : int
         Times a task that raises is run again.
     """
 
-    def __init__(self, scheduler: str, contacts: Contacts, mu: float, use_filter: bool, *, retries: int = TASK_RETRIES):
+    def __init__(
+        self, scheduler: str, contacts: Contacts, mu: float, use_filter: bool, *, retries: int = TASK_RETRIES, exact=None
+    ):
         distributed = import_distributed()
         from dask.config import get as dask_setting
         from dask.utils import parse_timedelta
@@ -157,9 +159,9 @@ class DaskExecutor:
                     f"no Dask worker joined the scheduler at {scheduler} within {connect_timeout_s:g} s"
                 ) from None
             self._check_worker_versions()
-            self.token = contacts_token(contacts, mu, use_filter)
+            self.token = contacts_token(contacts, mu, use_filter) + repr(exact)
             self.run_id = uuid.uuid4().hex[:12]
-            self.problem = self.client.scatter((contacts, mu, use_filter), broadcast=True, hash=False)
+            self.problem = self.client.scatter((contacts, mu, use_filter, exact), broadcast=True, hash=False)
         except BaseException as error:
             self.client.close()
             if isinstance(error, (GraspscanError, KeyboardInterrupt)):

@@ -3,7 +3,7 @@
 One chunk is the unit of work everywhere: ranks [a, b) of the C(n, 4)
 four-finger grasps in lexicographic order (``combinations``). A worker gathers
 the chunk's (K, 4, 3) points and normals, runs the positive-span filter
-(``span``), sends the survivors to the exact test (``closure``) and returns
+(``span``), sends the survivors to the exact stage (``exact.decide``) and returns
 the force-closure rows with the chunk's counts. Executors run chunks and hand
 results back in rank order, so the output never depends on the number of
 workers. ``dask_executor.DaskExecutor`` (optional extra) runs them on a Dask
@@ -24,11 +24,10 @@ from typing import Protocol
 import numpy as np
 import pyarrow as pa
 
-from .closure import MarginSolver, margins_of
 from .combinations import FINGERS, chunk_ranges, combinations_from_ranks, grasp_count
-from .constants import tol
 from .contacts import Contacts
 from .errors import InvalidInputError
+from .exact import FORCE_CLOSURE, UNDECIDED, ExactStage
 from .span import PASSED, REJECTED_BY_FORCE, friction_half_angle, reasons_of
 
 #: Grasps per chunk unless told otherwise: large enough for the vectorized
@@ -49,7 +48,9 @@ class Counts:
     """What a run (or a chunk) did with its grasps.
 
     grasps = rejected_force + rejected_torque + exact_checks, and
-    exact_checks >= force_closure.
+    exact_checks >= force_closure + undecided. ``undecided``: grasps the exact
+    stage could prove neither force closure nor not (``exact.certificate``);
+    they are not written (treated as not force closure).
     """
 
     grasps: int = 0
@@ -57,6 +58,7 @@ class Counts:
     rejected_torque: int = 0
     exact_checks: int = 0
     force_closure: int = 0
+    undecided: int = 0
 
     def add(self, other: Counts) -> None:
         for name, value in asdict(other).items():
@@ -85,6 +87,8 @@ class ChunkResult:
     combinations : (m, 4) int64, rows i < j < k < l in rank order (the Dask
         executor's come back in the output's uint16/uint32, to travel light)
     margins : (m,) float32
+    forces : (m, 12) float64 or None
+        The force-closure certificates (``ExactOptions.certificates``).
     """
 
     start: int
@@ -93,6 +97,24 @@ class ChunkResult:
     margins: np.ndarray
     counts: Counts = field(default_factory=Counts)
     timing: Timing = field(default_factory=Timing)
+    forces: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class ExactOptions:
+    """How the exact stage runs and what it returns.
+
+    margin : bool
+        False: verdicts only (no margin column; the stage stops at a proof).
+    certificates : bool
+        Return each force-closure grasp's forces (its proof) for the output.
+    method : {"auto", "clarabel"}
+        ``exact.decide``'s solver choice.
+    """
+
+    margin: bool = True
+    certificates: bool = False
+    method: str = "auto"
 
 
 class ChunkEvaluator:
@@ -106,15 +128,17 @@ class ChunkEvaluator:
         Coulomb friction coefficient.
     use_filter : bool
         False sends every grasp to the exact test.
+    exact : ExactOptions, optional
     """
 
-    def __init__(self, contacts: Contacts, mu: float, use_filter: bool = True):
+    def __init__(self, contacts: Contacts, mu: float, use_filter: bool = True, exact: ExactOptions | None = None):
         self.points = np.ascontiguousarray(contacts.points, dtype=np.float64)
         self.normals = np.ascontiguousarray(contacts.normals, dtype=np.float64)
         self.n = len(self.points)
         self.theta = friction_half_angle(mu)
         self.use_filter = use_filter
-        self.solver = MarginSolver(mu)
+        self.exact = ExactOptions() if exact is None else exact
+        self.stage = ExactStage(mu, want_margin=self.exact.margin, method=self.exact.method)
 
     def __call__(self, start: int, stop: int) -> ChunkResult:
         """Evaluate the grasps of ranks [start, stop)."""
@@ -140,12 +164,15 @@ class ChunkEvaluator:
             survivors = np.arange(len(ranks))
         filtered = time.perf_counter()
         counts.exact_checks = int(survivors.size)
-        margins = margins_of(points[survivors], normals[survivors], self.solver)
-        closure = margins > tol.margin
+        decided = self.stage.decide(points[survivors], normals[survivors])
+        closure = decided.verdict == FORCE_CLOSURE
         counts.force_closure = int(np.count_nonzero(closure))
+        counts.undecided = int(np.count_nonzero(decided.verdict == UNDECIDED))
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
-        return ChunkResult(first, last, combos[survivors[closure]], margins[closure].astype(np.float32), counts, timing)
+        forces = decided.forces[closure] if self.exact.certificates else None
+        margins = decided.margin[closure].astype(np.float32)
+        return ChunkResult(first, last, combos[survivors[closure]], margins, counts, timing, forces)
 
 
 class Executor(Protocol):
@@ -173,7 +200,7 @@ class InProcessExecutor:
 _worker_evaluator: ChunkEvaluator | None = None
 
 
-def _init_worker(contacts: Contacts, mu: float, use_filter: bool) -> None:
+def _init_worker(contacts: Contacts, mu: float, use_filter: bool, exact: ExactOptions | None = None) -> None:
     """Pool initializer: each worker receives the contacts once."""
     global _worker_evaluator
     # Ctrl-C reaches the whole process group; the driver alone handles it
@@ -182,7 +209,7 @@ def _init_worker(contacts: Contacts, mu: float, use_filter: bool) -> None:
     # A forked worker inherits the driver's SIGTERM handler; the pool stops
     # workers with SIGTERM, which must simply end them.
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _worker_evaluator = ChunkEvaluator(contacts, mu, use_filter)
+    _worker_evaluator = ChunkEvaluator(contacts, mu, use_filter, exact)
 
 
 def _run_chunk(task: Task) -> ChunkResult:
@@ -208,11 +235,11 @@ class ProcessPoolExecutor:
         Number of worker processes (>= 1).
     """
 
-    def __init__(self, contacts: Contacts, mu: float, use_filter: bool, workers: int):
+    def __init__(self, contacts: Contacts, mu: float, use_filter: bool, workers: int, exact: ExactOptions | None = None):
         methods = multiprocessing.get_all_start_methods()
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         self.workers = workers
-        self.pool = context.Pool(workers, initializer=_init_worker, initargs=(contacts, mu, use_filter))
+        self.pool = context.Pool(workers, initializer=_init_worker, initargs=(contacts, mu, use_filter, exact))
 
     def run(self, tasks: Iterable[Task]) -> Iterator[ChunkResult]:
         pending: deque = deque()
@@ -237,17 +264,30 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def grasp_schema(n: int) -> pa.Schema:
-    """design.md's grasp rows: contact ids (uint16, uint32 past 65535) and margin."""
+#: The certificate column: the 12 float64 forces (contact frames, normal
+#: component first, contact by contact) that prove a row force closure.
+FORCES_TYPE = pa.list_(pa.float64(), 12)
+
+
+def grasp_schema(n: int, margin: bool = True, certificates: bool = False) -> pa.Schema:
+    """design.md's grasp rows: contact ids (uint16, uint32 past 65535), margin, and optionally forces."""
     index_type = pa.uint16() if n <= 65536 else pa.uint32()
-    return pa.schema([(name, index_type) for name in "ijkl"] + [("margin", pa.float32())])
+    fields = [(name, index_type) for name in "ijkl"]
+    fields += [("margin", pa.float32())] if margin else []
+    fields += [("forces", FORCES_TYPE)] if certificates else []
+    return pa.schema(fields)
 
 
 def record_batch(result: ChunkResult, schema: pa.Schema) -> pa.RecordBatch:
     """A chunk's rows as a record batch of ``schema``."""
     index_dtype = schema.field("i").type.to_pandas_dtype()
     columns = [pa.array(result.combinations[:, c].astype(index_dtype)) for c in range(FINGERS)]
-    return pa.RecordBatch.from_arrays(columns + [pa.array(result.margins)], schema=schema)
+    if "margin" in schema.names:
+        columns.append(pa.array(result.margins))
+    if "forces" in schema.names:
+        forces = np.ascontiguousarray(result.forces, dtype=np.float64).reshape(-1)
+        columns.append(pa.FixedSizeListArray.from_arrays(pa.array(forces), 12))
+    return pa.RecordBatch.from_arrays(columns, schema=schema)
 
 
 class GraspEnumeration:
@@ -259,7 +299,16 @@ class GraspEnumeration:
     """
 
     def __init__(
-        self, contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None
+        self,
+        contacts: Contacts,
+        mu: float,
+        *,
+        workers=None,
+        use_filter=True,
+        chunk_size=None,
+        ranks=None,
+        scheduler=None,
+        exact: ExactOptions | None = None,
     ):
         n = len(contacts)
         if n < FINGERS:
@@ -268,6 +317,8 @@ class GraspEnumeration:
         self.contacts = contacts
         self.mu = mu
         self.use_filter = use_filter
+        self.exact = ExactOptions() if exact is None else exact
+        ExactStage(mu, method=self.exact.method)  # validate the method before any worker starts
         self.workers = default_workers() if workers is None else int(workers)
         if self.workers < 1:
             raise InvalidInputError(f"workers must be >= 1, got {workers}")
@@ -286,7 +337,7 @@ class GraspEnumeration:
             ranks = np.unique(np.asarray(ranks, dtype=np.int64))
             self.total = len(ranks)
             self.tasks = [ranks[a:b] for a, b in chunk_ranges(self.total, self.chunk_size)]
-        self.schema = grasp_schema(n)
+        self.schema = grasp_schema(n, margin=self.exact.margin, certificates=self.exact.certificates)
         self.counts = Counts()
         self.timing = Timing()
 
@@ -296,10 +347,10 @@ class GraspEnumeration:
         if self.scheduler is not None:
             from .dask_executor import DaskExecutor  # dask is an optional extra
 
-            return DaskExecutor(self.scheduler, self.contacts, self.mu, self.use_filter)
+            return DaskExecutor(self.scheduler, self.contacts, self.mu, self.use_filter, exact=self.exact)
         if self.workers == 1 or task_count <= 1:
-            return InProcessExecutor(ChunkEvaluator(self.contacts, self.mu, self.use_filter))
-        return ProcessPoolExecutor(self.contacts, self.mu, self.use_filter, min(self.workers, task_count))
+            return InProcessExecutor(ChunkEvaluator(self.contacts, self.mu, self.use_filter, self.exact))
+        return ProcessPoolExecutor(self.contacts, self.mu, self.use_filter, min(self.workers, task_count), self.exact)
 
     def results(self, first_chunk: int = 0) -> Iterator[tuple[int, ChunkResult]]:
         """``(chunk index, result)`` for chunks ``first_chunk, first_chunk + 1, ...`` in order.
@@ -333,7 +384,15 @@ class GraspEnumeration:
 
 
 def enumerate_grasps(
-    contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None
+    contacts: Contacts,
+    mu: float,
+    *,
+    workers=None,
+    use_filter=True,
+    chunk_size=None,
+    ranks=None,
+    scheduler=None,
+    exact: ExactOptions | None = None,
 ):
     """All force-closure grasps of ``contacts``, for planners.
 
@@ -356,6 +415,9 @@ def enumerate_grasps(
         Address of a Dask distributed scheduler (``tcp://HOST:PORT``): run
         the chunks on that cluster instead of local processes (``workers``
         is then unused). Needs ``pip install 'graspscan[dask]'``.
+    exact : ExactOptions, optional
+        Verdicts only (``margin=False``), certificates in the rows
+        (``certificates=True``), the exact stage's method.
 
     Returns
     -------
@@ -364,5 +426,12 @@ def enumerate_grasps(
         with ``counts`` and ``table()``.
     """
     return GraspEnumeration(
-        contacts, mu, workers=workers, use_filter=use_filter, chunk_size=chunk_size, ranks=ranks, scheduler=scheduler
+        contacts,
+        mu,
+        workers=workers,
+        use_filter=use_filter,
+        chunk_size=chunk_size,
+        ranks=ranks,
+        scheduler=scheduler,
+        exact=exact,
     )

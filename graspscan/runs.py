@@ -20,7 +20,7 @@ from .contacts import Contacts, read_contacts
 from .errors import InvalidInputError
 from .mesh import load_mesh, mesh_sha256
 from .output import GraspFileWriter, check_output_path, contacts_path_for
-from .pipeline import Counts, GraspEnumeration, record_batch
+from .pipeline import Counts, ExactOptions, GraspEnumeration, record_batch
 from .sampling import sample_contacts
 from .validation import check_mu
 
@@ -38,6 +38,10 @@ class EnumerateRequest:
     chunks beside the output (``checkpoint.py``) every
     ``checkpoint_interval_s`` seconds; ``resume`` continues from such a
     record if one exists (same parameters only), else starts fresh.
+
+    ``margin`` False writes verdicts only (no margin column);
+    ``certificates`` adds each row's proof (a ``forces`` column);
+    ``exact_method`` is ``exact.decide``'s method.
     """
 
     output: Path
@@ -55,6 +59,13 @@ class EnumerateRequest:
     checkpoint: bool = True
     checkpoint_interval_s: float = DEFAULT_CHECKPOINT_INTERVAL_S
     resume: bool = False
+    margin: bool = True
+    certificates: bool = False
+    exact_method: str = "auto"
+
+    @property
+    def exact_options(self) -> ExactOptions:
+        return ExactOptions(margin=self.margin, certificates=self.certificates, method=self.exact_method)
 
 
 @dataclass(frozen=True)
@@ -110,6 +121,8 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         "sampler": None if from_file else request.sampler,
         "normals": None if from_file else request.normals,
         "filter": request.use_filter,
+        "margin": request.margin,
+        "certificates": request.certificates,
         "chunk_size": enumeration.chunk_size,
         "grasps": enumeration.total,
         "mesh_sha256": None if from_file else mesh_sha256(request.mesh_path),
@@ -135,6 +148,9 @@ def run_metadata(
         "sampler": None if request.contacts_path else request.sampler,
         "normals": None if request.contacts_path else request.normals,
         "filter": request.use_filter,
+        "margin": request.margin,
+        "certificates": request.certificates,
+        "exact": request.exact_method,
         "counts": counts.as_dict(),
         "elapsed_s": round(elapsed_s, 3),
         "resumed_grasps": resumed,
@@ -173,6 +189,7 @@ def run_enumerate(
         use_filter=request.use_filter,
         chunk_size=request.chunk_size,
         scheduler=request.scheduler,
+        exact=request.exact_options,
     )
     checkpoint = None
     if request.checkpoint:

@@ -43,7 +43,7 @@ import trimesh
 from trimesh.visual import TextureVisuals
 from trimesh.visual.material import PBRMaterial
 
-from .closure import contact_frames, force_closure_margin
+from .exact import contact_frames, force_closure_margin
 from .combinations import FINGERS
 from .contacts import Contacts, _write_atomically, read_contacts
 from .errors import InvalidInputError, MeshError, MissingExtraError, OutputError

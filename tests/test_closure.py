@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 import graspscan
-from graspscan.closure import grasp_matrices, normalized_positions
+from graspscan.exact import grasp_matrices, normalized_positions
 from graspscan.constants import tol
 
 MU = math.tan(math.radians(10.0))

@@ -16,7 +16,7 @@ import trimesh
 from typer.testing import CliRunner
 
 from graspscan.cli import app
-from graspscan.closure import force_closure_margin
+from graspscan.exact import force_closure_margin
 from graspscan.contacts import Contacts, read_contacts
 from graspscan.errors import InvalidInputError
 from graspscan.mesh import MeshWarning, load_mesh

@@ -26,7 +26,7 @@ from scipy import sparse
 from scipy.optimize import linprog, nnls
 
 from graspscan import torque_span as ts
-from graspscan.closure import force_closure_margin
+from graspscan.exact import force_closure_margin
 from graspscan.constants import tol
 from graspscan.errors import InvalidInputError
 from graspscan.torque_span import (
@@ -671,7 +671,7 @@ def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family):
 )
 @pytest.mark.parametrize("count", [600, pytest.param(20_000, marks=pytest.mark.long)])
 def test_rejected_grasps_are_not_force_closure(family, theta_deg, count):
-    """Never reject a grasp whose exact margin exceeds tol.margin (closure.py's SOCP)."""
+    """Never reject a grasp whose exact margin exceeds tol.margin (the exact stage's SOCP)."""
     rng = np.random.default_rng([23, count])
     points, normals = FAMILIES[family](rng, count)
     theta = math.radians(theta_deg)

@@ -1,0 +1,240 @@
+"""The exact stage: a proved verdict (and margin) for each grasp that reaches it.
+
+``decide`` is what the pipeline calls on a chunk's filter survivors. For a
+block of grasps it builds the normalised grasp matrices, proves rank
+deficiency where it can (``certificate.sigma_upper_bounds``), then asks a
+solver for candidate proofs -- equilibrium forces f and a dual wrench w -- and
+checks them (``certificate``). A grasp whose candidates prove nothing goes
+once more to a fresh Clarabel solver with iterative refinement and tight
+tolerances; if that proves nothing either, the grasp is UNDECIDED (counted,
+written as not force closure).
+
+The solvers, in order, for ``method``:
+
+- ``"clarabel"``: Clarabel on every grasp (the solver of record).
+- ``"auto"``: today the same as ``"clarabel"``. The seam for the batched
+  solver is ``_batched_candidates``: once ``graspscan/batched_socp.py`` lands it
+  returns candidate (forces, wrenches) for the whole block, they are checked
+  here exactly like Clarabel's, and only the grasps they do not settle go on
+  to Clarabel.
+
+Blocks of ``EXACT_BLOCK`` grasps bound the memory of a call of any size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constants import tol
+from ..errors import InvalidInputError
+from ..validation import check_grasps, check_mu
+from .certificate import (
+    dual_upper_bounds,
+    gamma,
+    model_error,
+    polished_forces,
+    primal_lower_bounds,
+    sigma_lower_bounds,
+    sigma_upper_bounds,
+)
+from .clarabel_socp import ClarabelSOCP
+from .grasp_matrix import contact_frames, grasp_matrices, normalized_positions
+
+#: Verdict codes of ``ExactResult.verdict``.
+NOT_FORCE_CLOSURE, FORCE_CLOSURE, UNDECIDED = 0, 1, 2
+
+#: ``decide``'s methods (the CLI's ``--exact``).
+METHODS = ("auto", "clarabel")
+
+#: Grasps per block inside ``decide``: its arrays stay a few megabytes
+#: whatever the number of grasps (issue 10, item 5).
+EXACT_BLOCK = 4096
+
+
+@dataclass
+class ExactResult:
+    """The exact stage's answer for K grasps.
+
+    verdict : (K,) int8
+        ``FORCE_CLOSURE`` (proved), ``NOT_FORCE_CLOSURE`` (proved: rank
+        deficiency or a dual certificate) or ``UNDECIDED``.
+    margin : (K,) float64
+        t_lo/mu in [0, 1] where rank(G) = 6 is proved, else 0: a proved lower
+        bound on the margin, > tol.margin exactly where force closure is proved.
+    forces : (K, 12) float64
+        The primal certificate (forces in contact frames) where force
+        closure is proved; NaN elsewhere.
+    t_lo, t_hi : (K,) float64
+        Proved bounds t_lo <= t* <= t_hi (t_lo = -inf where nothing is proved).
+    """
+
+    verdict: np.ndarray
+    margin: np.ndarray
+    forces: np.ndarray
+    t_lo: np.ndarray
+    t_hi: np.ndarray
+
+    @classmethod
+    def empty(cls, count: int) -> ExactResult:
+        return cls(
+            np.full(count, UNDECIDED, dtype=np.int8),
+            np.zeros(count),
+            np.full((count, 12), np.nan),
+            np.full(count, -np.inf),
+            np.full(count, np.inf),
+        )
+
+    def __getitem__(self, rows) -> ExactResult:
+        return ExactResult(self.verdict[rows], self.margin[rows], self.forces[rows], self.t_lo[rows], self.t_hi[rows])
+
+    def __setitem__(self, rows, other: ExactResult) -> None:
+        for name in ("verdict", "margin", "forces", "t_lo", "t_hi"):
+            getattr(self, name)[rows] = getattr(other, name)
+
+
+def _batched_candidates(grasp_matrix: np.ndarray, mu: float):
+    """The seam for ``graspscan/batched_socp.py`` (not wired yet: returns None).
+
+    The batched solver must provide, in plain numpy,
+
+        forces, wrenches = solve(grasp_matrix, mu)
+        grasp_matrix : (K, 6, 12) float64, normalised (``grasp_matrix.grasp_matrices``)
+        forces       : (K, 12) float64, x[:12] of the design.md SOCP (contact frames)
+        wrenches     : (K, 6) float64, the dual of G f = 0 in the sign of
+                       ``clarabel_socp`` (t* <= mu + sum g_n / c(w), g = G'w)
+
+    Any rows may be NaN or poor: ``certificate`` decides what they prove.
+    """
+    return None
+
+
+class ExactStage:
+    """Reusable exact stage for one mu: Clarabel solvers are built once.
+
+    Parameters
+    ----------
+    mu : float
+    want_margin : bool
+        False: a verdict is enough (the first solve uses loose tolerances,
+        a margin is not refined).
+    method : {"auto", "clarabel"}
+    """
+
+    def __init__(self, mu: float, want_margin: bool = True, method: str = "auto"):
+        if method not in METHODS:
+            raise InvalidInputError(f"exact method must be one of {', '.join(METHODS)}, got {method!r}")
+        self.mu = check_mu(mu)
+        self.want_margin = bool(want_margin)
+        self.method = method
+        self.threshold = self.mu * tol.margin  # tau: force closure iff t* > tau
+        profiles = ("fast",) if want_margin else ("loose", "fast")
+        self.solvers = [ClarabelSOCP(self.mu, profile) for profile in profiles]
+        self.retry = ClarabelSOCP(self.mu, "tight")
+
+    def decide(self, points: np.ndarray, normals: np.ndarray) -> ExactResult:
+        """Verdicts for validated grasps.
+
+        Parameters
+        ----------
+        points, normals : (K, 4, 3) float64
+            Finite; unit normals (``validation.check_grasps``).
+
+        Returns
+        -------
+        ExactResult
+        """
+        result = ExactResult.empty(points.shape[0])
+        for start in range(0, points.shape[0], EXACT_BLOCK):
+            stop = min(start + EXACT_BLOCK, points.shape[0])
+            result[start:stop] = self._decide_block(points[start:stop], normals[start:stop])
+        return result
+
+    def _decide_block(self, points: np.ndarray, normals: np.ndarray) -> ExactResult:
+        count = points.shape[0]
+        result = ExactResult.empty(count)
+        if count == 0:
+            return result
+        positions = normalized_positions(points)
+        frames = contact_frames(normals)
+        g = grasp_matrices(positions, normals, frames)
+        errors = model_error(positions, frames)
+        eps_g = np.sqrt(np.sum(errors * errors, axis=-1)) * (1 + gamma(4))
+        sigma_lo, gram = sigma_lower_bounds(g)
+        full_rank = sigma_lo - eps_g > tol.rank
+        deficient = np.zeros(count, dtype=bool)
+        unsure = np.flatnonzero(~full_rank)
+        if unsure.size:
+            sigma_hi = sigma_upper_bounds(g[unsure], gram[unsure]) + eps_g[unsure]
+            deficient[unsure] = sigma_hi <= tol.rank
+        result.verdict[deficient] = NOT_FORCE_CLOSURE
+        result.t_hi[deficient] = self.mu  # rank decides; t* itself may be large
+        pending = np.flatnonzero(~deficient)
+        context = (g, gram, errors, sigma_lo, full_rank)
+        candidates = _batched_candidates(g[pending], self.mu) if self.method == "auto" and pending.size else None
+        if candidates is not None:
+            pending = self._settle(result, pending, *candidates, context)
+        for solver in self.solvers:
+            if not pending.size:
+                break
+            _, forces, wrenches, _ = solver.solve(g[pending])
+            pending = self._settle(result, pending, forces, wrenches, context)
+        if pending.size:
+            _, forces, wrenches, _ = self.retry.solve(g[pending])
+            self._settle(result, pending, forces, wrenches, context)
+        return result
+
+    def _settle(self, result: ExactResult, rows: np.ndarray, forces, wrenches, context) -> np.ndarray:
+        """Check candidate proofs for ``rows``, keep the best bounds; return the rows still unsettled."""
+        g, gram, errors, sigma_lo, full_rank = context
+        forces = np.where(np.isfinite(forces), forces, 0.0)
+        wrenches = np.where(np.isfinite(wrenches), wrenches, 0.0)
+        invertible = full_rank[rows]
+        if invertible.any():  # onto the null space of G~: the residual drops to rounding
+            forces[invertible] = polished_forces(g[rows[invertible]], gram[rows[invertible]], forces[invertible])
+        t_lo = primal_lower_bounds(g[rows], errors[rows], sigma_lo[rows], forces, self.mu)
+        t_lo = np.where(invertible, t_lo, -np.inf)  # force closure needs rank(G) = 6 proved
+        t_hi = dual_upper_bounds(g[rows], errors[rows], wrenches, self.mu)
+        better = t_lo > result.t_lo[rows]
+        result.t_lo[rows] = np.where(better, t_lo, result.t_lo[rows])
+        result.forces[rows] = np.where(better[:, None], forces, result.forces[rows])
+        result.t_hi[rows] = np.minimum(t_hi, result.t_hi[rows])
+        low, high = result.t_lo[rows], result.t_hi[rows]
+        closure, not_closure = low > self.threshold, high <= self.threshold
+        # Both at once would mean a wrong proof: leave such a grasp undecided, never guess.
+        verdict = np.where(closure & ~not_closure, FORCE_CLOSURE, np.where(not_closure & ~closure, NOT_FORCE_CLOSURE, UNDECIDED))
+        result.verdict[rows] = verdict
+        result.margin[rows] = np.where(invertible, np.clip(low / self.mu, 0.0, 1.0), 0.0)
+        result.forces[rows[verdict != FORCE_CLOSURE]] = np.nan
+        settled = verdict != UNDECIDED
+        if self.want_margin:  # a margin known to tol.margin_gap, or the next solver tries
+            settled &= (verdict == NOT_FORCE_CLOSURE) | (high - low <= tol.margin_gap * self.mu)
+        return rows[~settled]
+
+
+def decide(points, normals, mu: float, want_margin: bool = True, method: str = "auto") -> ExactResult:
+    """Proved force-closure verdicts (and margins) of four-finger grasps.
+
+    Parameters
+    ----------
+    points : (K, 4, 3) float
+        Contact positions.
+    normals : (K, 4, 3) float
+        Inward contact normals (normalised here).
+    mu : float
+        Coulomb friction coefficient, > 0.
+    want_margin : bool
+        False: stop at a proved verdict (faster; margins less tight).
+    method : {"auto", "clarabel"}
+        Which solver proposes the proofs first (module docstring).
+
+    Returns
+    -------
+    ExactResult
+        ``verdict`` (K,) int8, ``margin`` (K,), ``forces`` (K, 12), ``t_lo``, ``t_hi`` (K,).
+    """
+    p, n, single = check_grasps(points, normals)
+    if single:
+        raise InvalidInputError("decide takes a batch of shape (K, 4, 3); use force_closure_margin for one grasp")
+    return ExactStage(mu, want_margin, method).decide(p, n)
