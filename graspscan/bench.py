@@ -25,7 +25,7 @@ from . import __version__
 from .combinations import grasp_count, ranks_from_combinations
 from .errors import InvalidInputError
 from .mesh import load_mesh
-from .pipeline import Counts, GraspEnumeration
+from .pipeline import Counts, ExactOptions, GraspEnumeration
 from .sampling import sample_contacts
 
 #: Grasps per object in a default run: the whole six-object run then takes
@@ -111,15 +111,19 @@ def bench_object(
     workers: int | None,
     on_start: Callable[[str, int], None] | None = None,
     on_chunk: Callable[[Counts], None] | None = None,
+    exact: ExactOptions | None = None,
 ) -> ObjectResult:
-    """Both pipelines on the same grasps of one object (``grasps=None``: all C(n, 4))."""
+    """Both pipelines on the same grasps of one object (``grasps=None``: all C(n, 4)).
+
+    ``exact``: the exact stage's options for both (e.g. verdicts only, ``margin=False``).
+    """
     rng = np.random.default_rng(seed)
     contacts = sample_contacts(load_mesh(item.path), n, rng=rng, sampler="facet", normals=item.normals)
     total = grasp_count(n)
     ranks = None if grasps is None or grasps >= total else np.sort(rng.choice(total, size=grasps, replace=False))
     runs = {}
     for label, use_filter in (("unfiltered", False), ("filtered", True)):
-        enumeration = GraspEnumeration(contacts, mu, workers=workers, use_filter=use_filter, ranks=ranks)
+        enumeration = GraspEnumeration(contacts, mu, workers=workers, use_filter=use_filter, ranks=ranks, exact=exact)
         if on_start:
             on_start(f"{item.name} {label}", enumeration.total)
         found, seconds = _run(enumeration, on_chunk)

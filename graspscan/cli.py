@@ -302,6 +302,10 @@ def bench(
     normals: Annotated[
         str, typer.Option("--normals", help="auto (smooth for the bundled torus), face or smooth.")
     ] = "auto",
+    no_margin: Annotated[bool, typer.Option("--no-margin", help="Verdicts only, as enumerate --no-margin.")] = False,
+    exact: Annotated[
+        ExactMethod, typer.Option("--exact", help="Exact stage solver: auto (today Clarabel) or clarabel.")
+    ] = ExactMethod.auto,
 ) -> None:
     """The paper's Table 1 experiment: unfiltered vs filtered pipeline on the same grasps."""
     import json
@@ -316,7 +320,7 @@ def bench(
         object_for_path,
         table_rows,
     )
-    from .pipeline import default_workers
+    from .pipeline import ExactOptions, default_workers
 
     if full and grasps is not None:
         raise typer.BadParameter("give --grasps or --full, not both")
@@ -339,11 +343,13 @@ def bench(
                     bench_object(
                         item, n=n, mu=friction, seed=seed, grasps=sample, workers=worker_count,
                         on_start=lambda label, total: hooks["on_start"](total), on_chunk=hooks["on_chunk"],
+                        exact=ExactOptions(margin=not no_margin, method=exact.value),
                     )
                 )
         parameters = {
             "n": n, "mu": friction, "friction_angle_deg": math.degrees(math.atan(friction)), "seed": seed,
             "grasps": "full" if full else sample, "meshes": [str(o.path) for o in objects],
+            "margin": not no_margin, "exact": exact.value,
         }
         report = bench_report(results, parameters, worker_count)
         if json_path:
@@ -460,6 +466,30 @@ def info(path: Annotated[Path, typer.Argument(help="A grasps Parquet written by 
     for key, value in counts.items():
         table.add_row(f"count: {key}", f"{value:,}")
     out.print(table)
+
+
+@app.command()
+def verify(
+    grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate --certificates.")],
+) -> None:
+    """Re-check every row's force-closure proof against the contacts file beside it (mu from the metadata).
+
+    Prints each row that fails and exits 1 if any does.
+    """
+    from .verification import verify_file
+
+    try:
+        report = verify_file(grasps)
+    except GraspscanError as error:
+        raise fail(error) from None
+    for failure in report.failures:
+        err.print(f"row {failure.row} {failure.ids}: {failure.reason}", highlight=False, markup=False)
+    if report.failed > len(report.failures):
+        err.print(f"... and {report.failed - len(report.failures):,} more", highlight=False, markup=False)
+    if not report.ok:
+        err.print(f"{report.failed:,} of {report.rows:,} rows failed", highlight=False, markup=False)
+        raise typer.Exit(code=1)
+    out.print(f"{grasps}: all {report.rows:,} certificates prove force closure", highlight=False, markup=False)
 
 
 @app.command()

@@ -107,7 +107,7 @@ class GraspRun:
     ids : (m, 4) int64
         Contact ids of each force-closure grasp, in file order.
     margins : (m,) float64
-        Their margins.
+        Their margins (NaN for a ``--no-margin`` run: ranks are then row order).
     contacts : Contacts
         The run's n contacts (the ``.contacts.parquet`` beside ``path``).
     mesh_path : Path or None
@@ -188,11 +188,15 @@ def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = Non
     path = Path(path)
     metadata = read_run_metadata(path)
     try:
-        table = pq.read_table(path, columns=list(_GRASP_COLUMNS))
+        names = pq.ParquetFile(path).schema_arrow.names
+        table = pq.read_table(path, columns=[c for c in _GRASP_COLUMNS if c in names])
     except (OSError, pa.ArrowException) as error:
         raise OutputError(f"cannot read the grasps of {path}: {' '.join(str(error).split())}") from None
     ids = np.column_stack([table.column(c).to_numpy().astype(np.int64) for c in "ijkl"]).reshape(-1, FINGERS)
-    margins = table.column("margin").to_numpy().astype(np.float64)
+    if "margin" in table.column_names:
+        margins = table.column("margin").to_numpy().astype(np.float64)
+    else:  # a --no-margin run: verdicts only
+        margins = np.full(len(ids), np.nan)
     contacts = read_contacts(contacts_path_for(path))
     if ids.size and ids.max() >= len(contacts):
         raise OutputError(
@@ -298,6 +302,8 @@ def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, rank: int | N
 def describe_grasp(view: GraspView) -> str:
     """One line: the contact ids, the margin and where the grasp stands."""
     ids = ", ".join(str(c) for c in view.ids)
+    if view.in_file and math.isnan(view.margin):
+        return f"grasp ({ids}): force closure (margin not recorded: --no-margin run), row {view.rank} of {view.total}"
     if view.in_file:
         return f"grasp ({ids}): margin {view.margin:.4g}, rank {view.rank} of {view.total}"
     return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}"
@@ -587,7 +593,9 @@ def render_summary_png(run: GraspRun, path: str | os.PathLike, dpi: int = 100) -
     fig = mpl.Figure(figsize=(11.0, 4.8))
     total = len(run.margins)
     hist = fig.add_subplot(121)
-    if total:
+    if total and np.isnan(run.margins).all():
+        hist.text(0.5, 0.5, "margins not recorded (--no-margin run)", ha="center", va="center", transform=hist.transAxes)
+    elif total:
         hist.hist(run.margins, bins=40, color=np.asarray(FINGER_COLORS[1]) / 255.0)
     else:
         hist.text(0.5, 0.5, "no force-closure grasps", ha="center", va="center", transform=hist.transAxes)
