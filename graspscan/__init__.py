@@ -5,17 +5,12 @@ rejects most grasps cheaply; an exact second-order-cone test on the true
 quadratic Coulomb cones (Clarabel) decides the rest.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("graspscan")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0"
-
+from ._version import __version__
 from .closure import force_closure_margin, is_force_closure
 from .contacts import Contacts, read_contacts, write_contacts_parquet
+from .enumeration import GraspEnumeration, enumerate_grasps
 from .mesh import MeshWarning, load_mesh, mesh_sha256
-from .pipeline import Counts, GraspEnumeration, enumerate_grasps
+from .pipeline import Counts
 from .sampling import sample_contacts
 from .span import filter_reasons, filter_reasons_reference, positive_span_filter
 

@@ -23,9 +23,10 @@ import numpy as np
 
 from . import __version__
 from .combinations import grasp_count, ranks_from_combinations
+from .enumeration import GraspEnumeration
 from .errors import InvalidInputError
 from .mesh import load_mesh
-from .pipeline import Counts, GraspEnumeration
+from .pipeline import Counts
 from .sampling import sample_contacts
 
 #: Grasps per object in a default run: the whole six-object run then takes

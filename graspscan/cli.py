@@ -131,7 +131,10 @@ def _progress_hooks(progress: Progress) -> dict:
         rate = f"{(counts.grasps - resumed) / elapsed:,.0f}/s" if elapsed > 0 else ""
         progress.update(task, completed=counts.grasps, found=counts.force_closure, rate=rate)
 
-    return {"on_start": on_start, "on_chunk": on_chunk, "on_resume": on_resume}
+    def on_estimate(estimate) -> None:  # before the first chunk: the size of the run and how long it takes here
+        progress.console.print(estimate.describe(), highlight=False, markup=False)
+
+    return {"on_start": on_start, "on_chunk": on_chunk, "on_resume": on_resume, "on_estimate": on_estimate}
 
 
 def _progress() -> Progress:
@@ -147,6 +150,19 @@ def _progress() -> Progress:
         console=err,
         transient=True,
     )
+
+
+def _rank_range(text: str | None) -> tuple[int | None, int | None] | None:
+    """``--ranks A:B`` as (A, B); an empty side is open (``A:`` to the last grasp, ``:B`` from the first)."""
+    if text is None:
+        return None
+    start, colon, stop = text.partition(":")
+    try:
+        if not colon:
+            raise ValueError
+        return (int(start) if start.strip() else None, int(stop) if stop.strip() else None)
+    except ValueError:
+        raise typer.BadParameter(f"--ranks takes A:B (grasps of ranks A to B - 1), got {text!r}") from None
 
 
 def _resume_hint(request) -> str:
@@ -197,6 +213,16 @@ def enumerate_command(
         Optional[float],
         typer.Option("--checkpoint-interval", help="Seconds of finished chunks per checkpoint write \\[default: 10]."),
     ] = None,
+    ranks: Annotated[
+        Optional[str],
+        typer.Option(
+            "--ranks",
+            help="Only the grasps of lexicographic ranks A to B - 1, given as A:B (A: or :B leave one end open).",
+        ),
+    ] = None,
+    yes: Annotated[
+        bool, typer.Option("--yes", help="Start a run of more than 1e12 grasps (refused without it).")
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")] = False,
 ) -> None:
     """Find every force-closure grasp of n sampled contacts and write them to Parquet.
@@ -210,6 +236,10 @@ def enumerate_command(
     command with --resume continues from them and writes the same file an
     uninterrupted run would. The folder is removed when the run finishes.
     A run without --resume replaces a leftover checkpoint (with a warning).
+
+    Before the first chunk it prints the number of grasps and how long they
+    take at this machine's rate (from a short timed sample). C(n, 4) grows
+    as n^4: a run of more than 1e12 grasps starts only with --yes.
     """
     from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S
     from .errors import CheckpointError
@@ -221,6 +251,7 @@ def enumerate_command(
         raise typer.BadParameter("give --workers or --scheduler, not both")
     if no_checkpoint and (resume or checkpoint_interval is not None):
         raise typer.BadParameter("--no-checkpoint leaves nothing to resume from or to write")
+    rank_range = _rank_range(ranks)
     request = None
     try:
         friction = resolve_mu(mu, friction_angle)
@@ -241,6 +272,8 @@ def enumerate_command(
             checkpoint=not no_checkpoint,
             checkpoint_interval_s=DEFAULT_CHECKPOINT_INTERVAL_S if checkpoint_interval is None else checkpoint_interval,
             resume=resume,
+            ranks=rank_range,
+            yes=yes,
         )
         progress = None if quiet else _progress()
         with _TerminateAsInterrupt(), progress or contextlib.nullcontext():
@@ -295,7 +328,7 @@ def bench(
         object_for_path,
         table_rows,
     )
-    from .pipeline import default_workers
+    from .executors import default_workers
 
     if full and grasps is not None:
         raise typer.BadParameter("give --grasps or --full, not both")

@@ -9,6 +9,9 @@ the order, and colex rank is C(d, 4) + C(c, 3) + C(b, 2) + C(a, 1).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from dataclasses import dataclass
+from functools import lru_cache
 from math import comb
 
 import numpy as np
@@ -17,15 +20,35 @@ from .errors import InvalidInputError
 
 FINGERS = 4
 
+#: Ranks are int64 (numpy), so C(n, 4) must fit in int64 (below 2**63): at most
+#: this many contacts (C(121_977, 4) ~ 9.22e18). Unranking is integer
+#: arithmetic throughout (binomial tables built with Python ints, a search
+#: with ``searchsorted``), so it is exact up to here.
+MAX_CONTACTS = 121_977
+
 
 def grasp_count(n: int) -> int:
     """C(n, 4): the number of four-finger grasps of n contacts."""
     return comb(n, FINGERS)
 
 
+def check_rank_space(n: int) -> int:
+    """C(n, 4) if its ranks fit int64, else a one-line ``InvalidInputError``."""
+    if n > MAX_CONTACTS:
+        raise InvalidInputError(
+            f"n = {n:,} contacts give {grasp_count(n):.2e} grasps: graspscan numbers grasps with 64-bit ranks, "
+            f"so at most {MAX_CONTACTS:,} contacts"
+        )
+    return grasp_count(n)
+
+
+@lru_cache(maxsize=4)
 def _binomial_table(n: int) -> np.ndarray:
-    """(FINGERS + 1, n + 1) int64 with table[m, x] = C(x, m)."""
-    return np.array([[comb(x, m) for x in range(n + 1)] for m in range(FINGERS + 1)], dtype=np.int64)
+    """(FINGERS + 1, n + 1) int64 with table[m, x] = C(x, m), built once per n (exact Python ints)."""
+    check_rank_space(n)
+    table = np.array([[comb(x, m) for x in range(n + 1)] for m in range(FINGERS + 1)], dtype=np.int64)
+    table.flags.writeable = False  # shared by every call for this n
+    return table
 
 
 def combinations_from_ranks(ranks: np.ndarray, n: int) -> np.ndarray:
@@ -78,8 +101,47 @@ def ranks_from_combinations(combinations: np.ndarray, n: int) -> np.ndarray:
     return (grasp_count(n) - 1) - colex
 
 
-def chunk_ranges(total: int, chunk_size: int) -> list[tuple[int, int]]:
-    """Split ranks [0, total) into consecutive ranges of at most chunk_size."""
-    if chunk_size < 1:
-        raise InvalidInputError(f"chunk size must be >= 1, got {chunk_size}")
-    return [(start, min(start + chunk_size, total)) for start in range(0, total, chunk_size)]
+@dataclass(frozen=True)
+class ChunkPlan:
+    """Ranks [start, stop) cut into consecutive chunks of ``chunk_size`` (the last may be shorter).
+
+    Chunk c is [start + c * chunk_size, min(start + (c + 1) * chunk_size, stop)):
+    any chunk is computed from its index, so no list of chunks is ever built
+    (C(3000, 4) / 50,000 is 67 million chunks) and a resumed run starts at
+    its first unfinished chunk in constant time.
+    """
+
+    start: int
+    stop: int
+    chunk_size: int
+
+    def __post_init__(self):
+        if self.chunk_size < 1:
+            raise InvalidInputError(f"chunk size must be >= 1, got {self.chunk_size}")
+        if not 0 <= self.start <= self.stop:
+            raise InvalidInputError(f"a rank range needs 0 <= start <= stop, got {self.start}:{self.stop}")
+
+    @property
+    def grasps(self) -> int:
+        return self.stop - self.start
+
+    def __len__(self) -> int:
+        """The number of chunks."""
+        return -(-self.grasps // self.chunk_size)
+
+    def chunk(self, index: int) -> tuple[int, int]:
+        """Ranks [a, b) of chunk ``index``."""
+        if not 0 <= index < len(self):
+            raise IndexError(f"chunk {index} of {len(self)}")
+        first = self.start + index * self.chunk_size
+        return first, min(first + self.chunk_size, self.stop)
+
+    def ranges(self, first_chunk: int = 0) -> Iterator[tuple[int, int]]:
+        """Chunks ``first_chunk``, ``first_chunk + 1``, ... as rank ranges, made one at a time."""
+        for first in range(self.start + first_chunk * self.chunk_size, self.stop, self.chunk_size):
+            yield first, min(first + self.chunk_size, self.stop)
+
+
+def chunk_ranges(total: int, chunk_size: int) -> Iterator[tuple[int, int]]:
+    """Ranks [0, total) as consecutive ranges of at most chunk_size, generated lazily."""
+    return ChunkPlan(0, total, chunk_size).ranges()

@@ -2,8 +2,11 @@
 
 The optional extra ``graspscan[dask]`` brings ``distributed``; nothing else in
 graspscan imports it, and this module imports it only when an executor is
-made. The executor keeps the ``Executor`` protocol of ``pipeline``: results
-come back in rank order, so the driver writes exactly what a local run writes.
+made (``executors.make_executor`` imports this module only for a run that
+names a scheduler). The executor keeps the ``Executor`` protocol of
+``executors``: results come back in rank order, so the driver writes exactly
+what a local run writes. It depends on the chunk worker (``pipeline``), never
+the other way round.
 
 How the work travels:
 
@@ -35,7 +38,7 @@ import uuid
 from collections import deque
 from collections.abc import Iterable, Iterator
 
-from . import __version__
+from ._version import __version__
 from .checkpoint import contacts_sha256
 from .contacts import Contacts
 from .errors import GraspscanError, MissingExtraError

@@ -1,34 +1,28 @@
-"""The chunk worker, the executors that run chunks, and ``enumerate_grasps``.
+"""The chunk worker: one chunk of grasps in, its force-closure rows and counts out.
 
 One chunk is the unit of work everywhere: ranks [a, b) of the C(n, 4)
 four-finger grasps in lexicographic order (``combinations``). A worker gathers
 the chunk's (K, 4, 3) points and normals, runs the positive-span filter
 (``span``), sends the survivors to the exact test (``closure``) and returns
-the force-closure rows with the chunk's counts. Executors run chunks and hand
-results back in rank order, so the output never depends on the number of
-workers. ``dask_executor.DaskExecutor`` (optional extra) runs them on a Dask
-cluster under the same ``Executor`` protocol.
+the force-closure rows with the chunk's counts.
+
+This module depends on no executor: the executors that run chunks
+(``executors``: in process, a local pool; ``dask_executor``: a Dask cluster)
+depend on it, and ``enumeration`` plans the chunks and hands them to one.
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-import signal
 import time
-from collections import deque
-from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, field
-from typing import Protocol
 
 import numpy as np
 import pyarrow as pa
 
 from .closure import MarginSolver, margins_of
-from .combinations import FINGERS, chunk_ranges, combinations_from_ranks, grasp_count
+from .combinations import FINGERS, combinations_from_ranks
 from .constants import tol
 from .contacts import Contacts
-from .errors import InvalidInputError
 from .span import PASSED, REJECTED_BY_FORCE, friction_half_angle, reasons_of
 
 #: Grasps per chunk unless told otherwise: large enough for the vectorized
@@ -148,93 +142,11 @@ class ChunkEvaluator:
         return ChunkResult(first, last, combos[survivors[closure]], margins[closure].astype(np.float32), counts, timing)
 
 
-class Executor(Protocol):
-    """Runs chunks and yields their results in the order the ranges were given."""
-
-    def run(self, tasks: Iterable[Task]) -> Iterator[ChunkResult]: ...
-
-    def close(self) -> None: ...
-
-
-class InProcessExecutor:
-    """Runs every chunk in the calling process (``workers=1``)."""
-
-    def __init__(self, evaluator: ChunkEvaluator):
-        self.evaluator = evaluator
-
-    def run(self, ranges: Iterable[Task]) -> Iterator[ChunkResult]:
-        for task in ranges:
-            yield evaluate_task(self.evaluator, task)
-
-    def close(self) -> None:
-        pass
-
-
-_worker_evaluator: ChunkEvaluator | None = None
-
-
-def _init_worker(contacts: Contacts, mu: float, use_filter: bool) -> None:
-    """Pool initializer: each worker receives the contacts once."""
-    global _worker_evaluator
-    # Ctrl-C reaches the whole process group; the driver alone handles it
-    # and terminates the pool, so workers ignore it instead of printing.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # A forked worker inherits the driver's SIGTERM handler; the pool stops
-    # workers with SIGTERM, which must simply end them.
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _worker_evaluator = ChunkEvaluator(contacts, mu, use_filter)
-
-
-def _run_chunk(task: Task) -> ChunkResult:
-    assert _worker_evaluator is not None, "worker not initialised"
-    return evaluate_task(_worker_evaluator, task)
-
-
 def evaluate_task(evaluator: ChunkEvaluator, task: Task) -> ChunkResult:
     """A task is a rank range (start, stop) or an ascending array of ranks."""
     if isinstance(task, np.ndarray):
         return evaluator.evaluate(task)
     return evaluator(*task)
-
-
-class ProcessPoolExecutor:
-    """Runs chunks on a multiprocessing pool with bounded look-ahead.
-
-    Parameters
-    ----------
-    contacts, mu, use_filter
-        As for ``ChunkEvaluator``; sent to each worker once.
-    workers : int
-        Number of worker processes (>= 1).
-    """
-
-    def __init__(self, contacts: Contacts, mu: float, use_filter: bool, workers: int):
-        methods = multiprocessing.get_all_start_methods()
-        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        self.workers = workers
-        self.pool = context.Pool(workers, initializer=_init_worker, initargs=(contacts, mu, use_filter))
-
-    def run(self, tasks: Iterable[Task]) -> Iterator[ChunkResult]:
-        pending: deque = deque()
-        limit = LOOKAHEAD_PER_WORKER * self.workers
-        for task in tasks:
-            pending.append(self.pool.apply_async(_run_chunk, (task,)))
-            if len(pending) >= limit:
-                yield pending.popleft().get()
-        while pending:
-            yield pending.popleft().get()
-
-    def close(self) -> None:
-        self.pool.terminate()
-        self.pool.join()
-
-
-def default_workers() -> int:
-    """All cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def grasp_schema(n: int) -> pa.Schema:
@@ -248,121 +160,3 @@ def record_batch(result: ChunkResult, schema: pa.Schema) -> pa.RecordBatch:
     index_dtype = schema.field("i").type.to_pandas_dtype()
     columns = [pa.array(result.combinations[:, c].astype(index_dtype)) for c in range(FINGERS)]
     return pa.RecordBatch.from_arrays(columns + [pa.array(result.margins)], schema=schema)
-
-
-class GraspEnumeration:
-    """Every four-finger grasp of a contact set, evaluated chunk by chunk.
-
-    Iterate to get one ``pyarrow.RecordBatch`` per chunk (possibly empty) of
-    the force-closure grasps ``i, j, k, l, margin`` in rank order;
-    ``counts`` grows as chunks arrive. ``table()`` collects everything.
-    """
-
-    def __init__(
-        self, contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None
-    ):
-        n = len(contacts)
-        if n < FINGERS:
-            raise InvalidInputError(f"need at least 4 contacts for a four-finger grasp, got n = {n}")
-        friction_half_angle(mu)  # validate mu before any worker starts
-        self.contacts = contacts
-        self.mu = mu
-        self.use_filter = use_filter
-        self.workers = default_workers() if workers is None else int(workers)
-        if self.workers < 1:
-            raise InvalidInputError(f"workers must be >= 1, got {workers}")
-        self.chunk_size = DEFAULT_CHUNK_SIZE if chunk_size is None else int(chunk_size)
-        if self.chunk_size < 1:
-            raise InvalidInputError(f"chunk size must be >= 1, got {chunk_size}")
-        if scheduler is not None:
-            from .dask_executor import check_scheduler_address  # dask is an optional extra
-
-            check_scheduler_address(scheduler)
-        self.scheduler = scheduler
-        if ranks is None:
-            self.total = grasp_count(n)
-            self.tasks: list[Task] = chunk_ranges(self.total, self.chunk_size)
-        else:  # a subset of the grasp space, e.g. the random sample of graspscan bench
-            ranks = np.unique(np.asarray(ranks, dtype=np.int64))
-            self.total = len(ranks)
-            self.tasks = [ranks[a:b] for a, b in chunk_ranges(self.total, self.chunk_size)]
-        self.schema = grasp_schema(n)
-        self.counts = Counts()
-        self.timing = Timing()
-
-    def executor(self, task_count: int | None = None) -> Executor:
-        """A fresh executor for ``task_count`` chunks (default all): the pool or the cluster connection starts here."""
-        task_count = len(self.tasks) if task_count is None else task_count
-        if self.scheduler is not None:
-            from .dask_executor import DaskExecutor  # dask is an optional extra
-
-            return DaskExecutor(self.scheduler, self.contacts, self.mu, self.use_filter)
-        if self.workers == 1 or task_count <= 1:
-            return InProcessExecutor(ChunkEvaluator(self.contacts, self.mu, self.use_filter))
-        return ProcessPoolExecutor(self.contacts, self.mu, self.use_filter, min(self.workers, task_count))
-
-    def results(self, first_chunk: int = 0) -> Iterator[tuple[int, ChunkResult]]:
-        """``(chunk index, result)`` for chunks ``first_chunk, first_chunk + 1, ...`` in order.
-
-        ``counts`` and ``timing`` grow as results arrive. Skipping the first
-        chunks is how a resumed run continues; with nothing left to run, no
-        executor starts.
-        """
-        tasks = self.tasks[first_chunk:]
-        if not tasks:
-            return
-        executor = self.executor(len(tasks))
-        try:
-            for index, result in enumerate(executor.run(tasks), start=first_chunk):
-                self.counts.add(result.counts)
-                self.timing.add(result.timing)
-                yield index, result
-        finally:
-            executor.close()
-
-    def __iter__(self) -> Iterator[pa.RecordBatch]:
-        results = self.results()
-        try:
-            for _, result in results:
-                yield record_batch(result, self.schema)
-        finally:
-            results.close()  # stops the executor now, not when garbage-collected
-
-    def table(self) -> pa.Table:
-        return pa.Table.from_batches(list(self), schema=self.schema)
-
-
-def enumerate_grasps(
-    contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None
-):
-    """All force-closure grasps of ``contacts``, for planners.
-
-    Parameters
-    ----------
-    contacts : Contacts
-        n >= 4 contacts.
-    mu : float
-        Coulomb friction coefficient, > 0.
-    workers : int, optional
-        Worker processes; default all cores.
-    use_filter : bool
-        False sends every grasp to the exact test (same rows, slower).
-    chunk_size : int, optional
-        Grasps per chunk (default ``DEFAULT_CHUNK_SIZE``).
-    ranks : (K,) int, optional
-        Evaluate only the grasps of these lexicographic ranks (deduplicated
-        and sorted); default all C(n, 4).
-    scheduler : str, optional
-        Address of a Dask distributed scheduler (``tcp://HOST:PORT``): run
-        the chunks on that cluster instead of local processes (``workers``
-        is then unused). Needs ``pip install 'graspscan[dask]'``.
-
-    Returns
-    -------
-    GraspEnumeration
-        Iterable of record batches ``i, j, k, l, margin`` in rank order,
-        with ``counts`` and ``table()``.
-    """
-    return GraspEnumeration(
-        contacts, mu, workers=workers, use_filter=use_filter, chunk_size=chunk_size, ranks=ranks, scheduler=scheduler
-    )

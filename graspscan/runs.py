@@ -15,14 +15,19 @@ from pathlib import Path
 
 from . import __version__
 from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S, Checkpoint, checkpoint_path_for, contacts_sha256, file_sha256
-from .combinations import FINGERS
+from .combinations import FINGERS, grasp_count
 from .contacts import Contacts, read_contacts
+from .enumeration import GraspEnumeration, RunEstimate
 from .errors import InvalidInputError
 from .mesh import load_mesh, mesh_sha256
 from .output import GraspFileWriter, check_output_path, contacts_path_for
-from .pipeline import Counts, GraspEnumeration, record_batch
+from .pipeline import Counts, record_batch
 from .sampling import sample_contacts
 from .validation import check_mu
+
+#: A run of more grasps than this starts only when confirmed (``yes``, the
+#: CLI's ``--yes``): C(1000, 4) ~ 4e10 takes days on two cores, 1e12 months.
+LARGE_RUN_GRASPS = 10**12
 
 
 @dataclass(frozen=True)
@@ -38,6 +43,10 @@ class EnumerateRequest:
     chunks beside the output (``checkpoint.py``) every
     ``checkpoint_interval_s`` seconds; ``resume`` continues from such a
     record if one exists (same parameters only), else starts fresh.
+
+    ``ranks`` = (A, B) evaluates only the grasps of lexicographic ranks
+    [A, B) (None for an open end: 0 or C(n, 4)). A run of more than
+    ``LARGE_RUN_GRASPS`` grasps needs ``yes``.
     """
 
     output: Path
@@ -55,6 +64,8 @@ class EnumerateRequest:
     checkpoint: bool = True
     checkpoint_interval_s: float = DEFAULT_CHECKPOINT_INTERVAL_S
     resume: bool = False
+    ranks: tuple[int | None, int | None] | None = None
+    yes: bool = False
 
 
 @dataclass(frozen=True)
@@ -93,6 +104,23 @@ def request_contacts(request: EnumerateRequest) -> Contacts:
     return sample_contacts(mesh, request.n, rng=request.seed, sampler=request.sampler, normals=request.normals)
 
 
+def request_ranks(request: EnumerateRequest, contacts: Contacts) -> range | None:
+    """The request's rank range [A, B) with open ends filled in (None: all grasps)."""
+    if request.ranks is None:
+        return None
+    start, stop = request.ranks
+    return range(0 if start is None else start, grasp_count(len(contacts)) if stop is None else stop)
+
+
+def check_run_size(enumeration: GraspEnumeration, yes: bool, estimate: RunEstimate | None) -> None:
+    """Refuse, in one line, a run of more than ``LARGE_RUN_GRASPS`` grasps that was not confirmed."""
+    if enumeration.total <= LARGE_RUN_GRASPS or yes:
+        return
+    what = estimate.describe() if estimate else f"{enumeration.total:.1e} grasps"
+    limit = f"{LARGE_RUN_GRASPS:.0e}".replace("e+", "e")
+    raise InvalidInputError(f"{what}: more than {limit} grasps, so give --yes to start it (or --ranks A:B for a part)")
+
+
 def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumeration: GraspEnumeration) -> dict:
     """What decides a run's rows and counts: a checkpoint resumes only under equal values.
 
@@ -112,6 +140,7 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         "filter": request.use_filter,
         "chunk_size": enumeration.chunk_size,
         "grasps": enumeration.total,
+        "ranks": list(enumeration.rank_range) if request.ranks is not None else None,
         "mesh_sha256": None if from_file else mesh_sha256(request.mesh_path),
         "contacts_file_sha256": file_sha256(request.contacts_path) if from_file else None,
         "contacts_sha256": contacts_sha256(contacts),
@@ -121,8 +150,12 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
 def run_metadata(
     request: EnumerateRequest, contacts: Contacts, counts: Counts, elapsed_s: float, resumed: int = 0
 ) -> dict:
-    """design.md's ``graspscan`` metadata of a finished run (``resumed_grasps``: taken from a checkpoint)."""
+    """design.md's ``graspscan`` metadata of a finished run (``resumed_grasps``: taken from a checkpoint).
+
+    ``ranks`` is [A, B] for a run of the grasps of ranks [A, B) only, else None.
+    """
     mesh = request.mesh_path
+    ranks = request_ranks(request, contacts)
     return {
         "version": __version__,
         "mesh": str(mesh.resolve()) if mesh else None,
@@ -135,6 +168,7 @@ def run_metadata(
         "sampler": None if request.contacts_path else request.sampler,
         "normals": None if request.contacts_path else request.normals,
         "filter": request.use_filter,
+        "ranks": [ranks.start, ranks.stop] if ranks else None,
         "counts": counts.as_dict(),
         "elapsed_s": round(elapsed_s, 3),
         "resumed_grasps": resumed,
@@ -146,11 +180,15 @@ def run_enumerate(
     on_start: Callable[[int], None] | None = None,
     on_chunk: Callable[[Counts], None] | None = None,
     on_resume: Callable[[Counts], None] | None = None,
+    on_estimate: Callable[[RunEstimate], None] | None = None,
 ) -> RunSummary:
     """Enumerate every grasp of the request's contacts and write the Parquet files.
 
-    ``on_start(total)`` is called once the grasp count is known,
-    ``on_resume(counts)`` once the chunks of a checkpoint are in (only when
+    ``on_estimate(estimate)`` is called before the first chunk with the
+    grasps still to evaluate and their time from a short timed sample
+    (``GraspEnumeration.estimate``, taken only when asked for or to say how
+    long a refused large run would take). ``on_start(total)`` is called
+    once the grasp count is known, ``on_resume(counts)`` once the chunks of a checkpoint are in (only when
     resuming), and ``on_chunk(counts)`` after every chunk (for a progress
     bar). On any exception, KeyboardInterrupt included, the workers are
     stopped, the finished chunks stay in the checkpoint, and nothing appears
@@ -161,6 +199,9 @@ def run_enumerate(
     CheckpointError
         ``request.resume`` and the checkpoint is of a run with other
         parameters.
+    InvalidInputError
+        More than ``LARGE_RUN_GRASPS`` grasps without ``request.yes``
+        (refused before any checkpoint or output is touched).
     """
     started = time.perf_counter()
     check_mu(request.mu)
@@ -172,8 +213,12 @@ def run_enumerate(
         workers=request.workers,
         use_filter=request.use_filter,
         chunk_size=request.chunk_size,
+        ranks=request_ranks(request, contacts),
         scheduler=request.scheduler,
     )
+    large = enumeration.total > LARGE_RUN_GRASPS and not request.yes
+    estimate = enumeration.estimate() if on_estimate or large else None
+    check_run_size(enumeration, request.yes, estimate)
     checkpoint = None
     if request.checkpoint:
         checkpoint = Checkpoint.start(
@@ -195,6 +240,8 @@ def run_enumerate(
             resumed = enumeration.counts.grasps
             if on_resume:
                 on_resume(enumeration.counts)
+        if on_estimate:
+            on_estimate(estimate.for_grasps(enumeration.total - resumed))
         results = enumeration.results(first_chunk=checkpoint.next_chunk if checkpoint else 0)
         try:
             for index, result in results:

@@ -34,7 +34,7 @@ def test_out_of_range_ranks_are_rejected():
 
 
 def test_chunk_ranges_cover_the_space_once():
-    ranges = chunk_ranges(grasp_count(10), 37)
+    ranges = list(chunk_ranges(grasp_count(10), 37))
     assert ranges[0][0] == 0 and ranges[-1][1] == grasp_count(10)
     assert all(a < b <= a + 37 for a, b in ranges)
     assert all(ranges[i][1] == ranges[i + 1][0] for i in range(len(ranges) - 1))
