@@ -1,10 +1,26 @@
 #!/usr/bin/env bash
 # Peak resident memory of a command and all its child processes, summed.
 #   examples/peak_memory.sh graspscan enumerate meshes/box.stl -n 200 --quiet
-# Samples /proc every 0.2 s; prints the peak of the summed RSS in MiB at the end.
+#   timeout -s INT 30 examples/peak_memory.sh graspscan enumerate meshes/box.stl -n 3000 --yes
+# Samples /proc every 0.2 s; prints the peak of the summed RSS in MiB at the end
+# and exits with the command's status.
+#
+# Signals reach the command: Ctrl-C, SIGTERM or SIGHUP sent to this script is
+# passed on to the command's process group (the command and the workers it
+# forked), and the script waits for the command to stop before it reports.
+# (A plain `cmd &` in a script would not do: the command would start with
+# SIGINT ignored, and killing the script would leave it running.)
 set -u
+set -m           # job control for this one job: the command gets its own process group, SIGINT not ignored
 "$@" &
 root=$!
+set +m           # the rest (sleep, cat) runs in the script's group, in the terminal's foreground
+forward() {
+    kill -s "$1" -- "-$root" 2>/dev/null || kill -s "$1" "$root" 2>/dev/null
+}
+trap 'forward INT' INT
+trap 'forward TERM' TERM
+trap 'forward HUP' HUP
 peak=0
 tree_rss() {
     local pids="$1" all="$1" children
@@ -20,7 +36,13 @@ while kill -0 "$root" 2>/dev/null; do
     [ "$rss" -gt "$peak" ] && peak=$rss
     sleep 0.2
 done
-wait "$root"
-status=$?
+# A trapped signal interrupts `wait` (status > 128) before the command has
+# stopped; wait again until it really has, so its own status is the one reported.
+status=0
+while :; do
+    wait "$root"
+    status=$?
+    kill -0 "$root" 2>/dev/null || break
+done
 echo "peak resident memory (all processes): $((peak / 1024)) MiB" >&2
 exit $status

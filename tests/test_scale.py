@@ -1,0 +1,357 @@
+"""Runs of any size: chunks made lazily, exact 64-bit unranking, --ranks, --yes, uint32 ids, no import circle."""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import tracemalloc
+from collections.abc import Iterator
+from math import comb
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from graspscan.cli import app
+from graspscan.combinations import (
+    MAX_CONTACTS,
+    ChunkPlan,
+    chunk_ranges,
+    combinations_from_ranks,
+    grasp_count,
+    ranks_from_combinations,
+)
+from graspscan.constants import DEFAULT_MU
+from graspscan.contacts import Contacts, write_contacts_parquet
+from graspscan.enumeration import GraspEnumeration, RunEstimate, duration_text, enumerate_grasps, grasps_text
+from graspscan.errors import InvalidInputError
+from graspscan.runs import LARGE_RUN_GRASPS
+
+ROOT = Path(__file__).resolve().parent.parent
+BOX = ROOT / "meshes" / "box.stl"
+runner = CliRunner()
+
+
+def sphere_contacts(n: int, seed: int = 0) -> Contacts:
+    """n random contacts on the unit sphere, normals pointing to its centre."""
+    points = np.random.default_rng(seed).normal(size=(n, 3))
+    points /= np.linalg.norm(points, axis=1, keepdims=True)
+    return Contacts(points, -points)
+
+
+def unrank_reference(rank: int, n: int) -> tuple[int, ...]:
+    """The lexicographic rank-th 4-combination of range(n), in Python integers: each contact by bisection.
+
+    With ``left`` contacts still to choose from first..n-1, the combinations
+    whose next contact is below x number C(n - first, left) - C(n - x, left).
+    """
+    combo, first = [], 0
+    for left in range(4, 0, -1):
+        lo, hi = first, n - left  # the largest x whose earlier combinations number at most rank
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            if comb(n - first, left) - comb(n - mid, left) <= rank:
+                lo = mid
+            else:
+                hi = mid - 1
+        rank -= comb(n - first, left) - comb(n - lo, left)
+        combo.append(lo)
+        first = lo + 1
+    return tuple(combo)
+
+
+# --- chunks are made, never listed --------------------------------------------
+
+
+def test_chunk_ranges_is_an_iterator_even_for_4e18_grasps():
+    chunks = chunk_ranges(grasp_count(100_000), 50_000)
+    assert isinstance(chunks, Iterator)
+    assert next(chunks) == (0, 50_000) and next(chunks) == (50_000, 100_000)
+
+
+def test_a_chunk_plan_computes_any_chunk_from_its_index():
+    plan = ChunkPlan(7, 7 + 1000, 64)
+    listed = list(plan.ranges())
+    assert len(listed) == len(plan) == 16 and listed[0] == (7, 71) and listed[-1] == (967, 1007)
+    assert all(a < b == c for (a, b), (c, _) in zip(listed, listed[1:]))
+    assert [plan.chunk(i) for i in range(len(plan))] == listed
+    assert list(plan.ranges(13)) == listed[13:]
+    huge = ChunkPlan(0, grasp_count(100_000), 50_000)
+    last = len(huge) - 1
+    assert next(huge.ranges(last)) == huge.chunk(last) and huge.chunk(last)[1] == grasp_count(100_000)
+
+
+def test_a_full_space_run_is_planned_in_constant_memory():
+    """C(1000, 4) / 50,000 = 828,343 chunks: planned without listing one (a list of them was ~100 MB)."""
+    contacts = sphere_contacts(1000)
+    tracemalloc.start()
+    try:
+        enumeration = GraspEnumeration(contacts, DEFAULT_MU, workers=2)
+        tasks = enumeration.tasks()
+        first = next(tasks)
+        last = next(enumeration.tasks(enumeration.chunk_count - 1))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert isinstance(tasks, Iterator) and enumeration.chunk_count == 828_343
+    assert first == (0, 50_000) and last[1] == grasp_count(1000)
+    assert peak < 2_000_000, f"planning took {peak / 1e6:.1f} MB"
+
+
+def test_a_huge_n_run_over_a_small_rank_range_uses_little_memory_and_writes_uint32_ids():
+    """n = 70,000 (C(n, 4) ~ 1e18) over ranks [A, A + 1000): the chunks of that range only, uint32 ids."""
+    contacts = sphere_contacts(70_000)
+    start = grasp_count(70_000) - 1_000_000  # near the end: every contact id is above 65,535
+    tracemalloc.start()
+    try:
+        run = enumerate_grasps(contacts, DEFAULT_MU, workers=1, chunk_size=400, ranks=range(start, start + 1000))
+        table = run.table()
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20_000_000, f"peak {peak / 1e6:.1f} MB"
+    assert run.counts.grasps == 1000 and run.chunk_count == 3 and table.num_rows == run.counts.force_closure > 0
+    assert all(str(table.schema.field(c).type) == "uint32" for c in "ijkl")
+    combos = np.stack([table.column(c).to_numpy().astype(np.int64) for c in "ijkl"], axis=1)
+    ranks = ranks_from_combinations(combos, 70_000)
+    assert (np.diff(ranks) > 0).all() and ranks.min() >= start and ranks.max() < start + 1000
+    assert combos.min() > 65_535
+
+
+def test_a_resumed_rank_range_run_evaluates_only_the_chunks_left():
+    run = enumerate_grasps(sphere_contacts(30), DEFAULT_MU, workers=1, chunk_size=100, ranks=range(250, 700))
+    assert run.chunk_count == 5
+    indices = [(index, result.start, result.stop) for index, result in run.results(first_chunk=3)]
+    assert indices == [(3, 550, 650), (4, 650, 700)] and run.counts.grasps == 150
+
+
+@pytest.mark.parametrize("ranks", [range(5, 5), range(0, 10, 2), range(0, grasp_count(30) + 1), range(-1, 3)])
+def test_a_bad_rank_range_is_refused(ranks):
+    with pytest.raises(InvalidInputError, match="rank range"):
+        GraspEnumeration(sphere_contacts(30), DEFAULT_MU, workers=1, ranks=ranks)
+
+
+def test_more_contacts_than_64_bit_ranks_can_number_are_refused_in_one_line():
+    with pytest.raises(InvalidInputError, match=f"at most {MAX_CONTACTS:,} contacts"):
+        GraspEnumeration(sphere_contacts(MAX_CONTACTS + 1), DEFAULT_MU, workers=1)
+    assert grasp_count(MAX_CONTACTS) < 2**63 <= grasp_count(MAX_CONTACTS + 1)
+
+
+# --- exact unranking up to 100,000 contacts -----------------------------------
+
+
+@pytest.mark.parametrize("n", [65_537, 100_000, MAX_CONTACTS])
+def test_unranking_is_exact_for_large_n(n):
+    """Against Python-integer unranking, at both ends, near block boundaries and at random ranks."""
+    total = grasp_count(n)
+    rng = np.random.default_rng(n)
+    boundaries = [total - comb(n - x, 4) for x in (1, 2, n // 2, n - 5)]  # first ranks of i = 1, 2, ...
+    ranks = [0, 1, total - 2, total - 1] + [b + d for b in boundaries for d in (-1, 0, 1)]
+    ranks += [int(r) for r in rng.integers(0, total, 20, dtype=np.int64)]
+    got = combinations_from_ranks(np.array(ranks, dtype=np.int64), n)
+    assert [tuple(map(int, row)) for row in got] == [unrank_reference(r, n) for r in ranks]
+    assert ranks_from_combinations(got, n).tolist() == ranks
+
+
+# --- the estimate and the --yes refusal -----------------------------------------
+
+
+def test_estimate_scales_a_timed_sample_to_the_run():
+    enumeration = GraspEnumeration(sphere_contacts(60), DEFAULT_MU, workers=2, chunk_size=1000)
+    estimate = enumeration.estimate(sample=500)
+    assert estimate.grasps == grasp_count(60) and 0 < estimate.sampled <= 500 and estimate.workers == 2
+    assert estimate.seconds == pytest.approx(estimate.grasps * estimate.seconds_per_grasp / 2)
+    assert estimate.describe().startswith(f"{grasps_text(grasp_count(60))} grasps, about ")
+    assert estimate.describe().endswith("on 2 workers at this machine's rate")
+
+
+def test_estimate_text_reads_like_the_issue():
+    estimate = RunEstimate(grasps=3_374_999_250_000, seconds_per_grasp=14.8e-6, sampled=4000, workers=2)
+    assert estimate.describe() == "3.4e12 grasps, about 290 days on 2 workers at this machine's rate"
+    assert [duration_text(s) for s in (0.42, 12.3, 2280, 11_880, 5e13)] == [
+        "0.42 s", "12 s", "38 min", "3.3 h", "1,600,000 years"
+    ]
+    assert grasps_text(3_921_225) == "3,921,225" and grasps_text(4_166_416_671_249_975_000) == "4.2e18"
+
+
+def test_a_run_over_1e12_grasps_is_refused_in_one_line_without_yes(tmp_path):
+    out = tmp_path / "big.parquet"
+    result = runner.invoke(app, ["enumerate", str(BOX), "-n", "3000", "-o", str(out), "--workers", "1"])
+    assert result.exit_code == 1
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and "3.4e12 grasps, about" in lines[0] and "--yes" in lines[0], result.output
+    assert list(tmp_path.iterdir()) == []  # no output, no checkpoint
+    assert grasp_count(3000) > LARGE_RUN_GRASPS >= grasp_count(1000)
+
+
+def test_yes_lets_a_large_run_past_the_size_check(monkeypatch):
+    from graspscan import runs
+
+    big = GraspEnumeration(sphere_contacts(3000), DEFAULT_MU, workers=1)
+    runs.check_run_size(big, True, None)  # confirmed: no error
+    with pytest.raises(InvalidInputError, match="give --yes"):
+        runs.check_run_size(big, False, None)
+
+
+def test_ranks_option_runs_part_of_a_large_space_and_records_it(tmp_path):
+    """-n 3000 --ranks A:B needs no --yes (3000 grasps); the estimate line comes before the first chunk."""
+    out = tmp_path / "part.parquet"
+    start = grasp_count(3000) // 2
+    result = runner.invoke(
+        app, ["enumerate", str(BOX), "-n", "3000", "--ranks", f"{start}:{start + 3000}", "-o", str(out), "--workers", "1"]
+    )
+    assert result.exit_code == 0, result.output
+    assert "3,000 grasps, about" in result.output and "on 1 worker at this machine's rate" in result.output
+    meta = json.loads(pq.ParquetFile(out).metadata.metadata[b"graspscan"])
+    assert meta["ranks"] == [start, start + 3000] and meta["counts"]["grasps"] == 3000
+
+
+@pytest.mark.parametrize("text", ["12", "a:b", "1:2:3"])
+def test_a_malformed_ranks_option_is_a_usage_error(text):
+    result = runner.invoke(app, ["enumerate", str(BOX), "-n", "10", "--ranks", text])
+    assert result.exit_code == 2 and "--ranks takes A:B" in result.output
+
+
+def test_a_contacts_file_of_70000_writes_uint32_ids(tmp_path):
+    source = tmp_path / "c70k.parquet"
+    write_contacts_parquet(sphere_contacts(70_000), source)
+    out = tmp_path / "g.parquet"
+    result = runner.invoke(
+        app, ["enumerate", "--contacts", str(source), "--ranks", "0:2000", "-o", str(out), "--workers", "1", "-q"]
+    )
+    assert result.exit_code == 0, result.output
+    grasps = pq.read_table(out)
+    assert grasps.num_rows > 0 and all(str(grasps.schema.field(c).type) == "uint32" for c in "ijkl")
+    assert str(pq.read_schema(tmp_path / "g.contacts.parquet").field("id").type) == "uint32"
+
+
+# --- the import graph ---------------------------------------------------------
+
+
+def import_graph() -> dict[str, set[str]]:
+    """graspscan module -> the graspscan modules it imports anywhere (also inside functions)."""
+    package = ROOT / "graspscan"
+    modules = {}
+    for path in package.rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        modules[name] = (path, path.name == "__init__.py")
+    graph = {}
+    for name, (path, is_package) in modules.items():
+        here = name if is_package else name.rpartition(".")[0]
+        edges = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    anchor = here.rsplit(".", node.level - 1)[0] if node.level > 1 else here
+                    base = f"{anchor}.{base}" if base else anchor
+                # ``from . import x`` imports the submodule x if there is one, else a name of the package
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+            else:
+                continue
+            edges |= {t for t in targets if t in modules and t != name}
+        graph[name] = edges
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}  # 1 on the path, 2 done
+    path: list[str] = []
+
+    def visit(node):
+        state[node] = 1
+        path.append(node)
+        for target in sorted(graph[node]):
+            if state.get(target) == 1:
+                return path[path.index(target):] + [target]
+            if target not in state and (cycle := visit(target)):
+                return cycle
+        state[node] = 2
+        path.pop()
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (cycle := visit(node)):
+            return cycle
+    return None
+
+
+def reachable(graph, start):
+    seen, todo = set(), [start]
+    while todo:
+        for target in graph[todo.pop()] - seen:
+            seen.add(target)
+            todo.append(target)
+    return seen
+
+
+def test_graspscan_modules_import_each_other_without_a_circle():
+    graph = import_graph()
+    assert {"graspscan.pipeline", "graspscan.dask_executor", "graspscan.checkpoint"} <= set(graph)
+    assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
+    # the chunk worker knows no executor: the executors depend on it
+    assert not reachable(graph, "graspscan.pipeline") & {"graspscan.dask_executor", "graspscan.executors"}
+    assert "graspscan.pipeline" in graph["graspscan.dask_executor"] and "graspscan.pipeline" in graph["graspscan.executors"]
+
+
+def test_the_cycle_finder_finds_a_circle():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
+
+
+def test_the_core_imports_and_runs_with_dask_unimportable():
+    script = (
+        "import sys; sys.modules['dask'] = None; sys.modules['distributed'] = None\n"
+        "import graspscan.pipeline, graspscan.enumeration, graspscan.runs, graspscan.checkpoint, graspscan\n"
+        "import numpy as np\n"
+        "p = np.random.default_rng(0).normal(size=(8, 3)); p /= np.linalg.norm(p, axis=1, keepdims=True)\n"
+        "table = graspscan.enumerate_grasps(graspscan.Contacts(p, -p), 0.3, workers=1).table()\n"
+        "print(table.num_rows, sorted(m for m in sys.modules if m.startswith('graspscan.dask')))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert result.returncode == 0, result.stderr
+    rows, loaded = result.stdout.split(" ", 1)
+    assert int(rows) >= 0 and loaded.strip() == "[]"
+
+
+# --- examples/peak_memory.sh passes signals on -------------------------------------
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_peak_memory_script_passes_signals_to_the_command(tmp_path, signum):
+    """A signal to the script stops the command it runs (which, started plainly in the background, it would not)."""
+    marker = tmp_path / "pid"
+    child = f"import os, time; open({str(marker)!r}, 'w').write(str(os.getpid())); time.sleep(60)"
+    script = subprocess.Popen(
+        ["bash", str(ROOT / "examples" / "peak_memory.sh"), sys.executable, "-c", child],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as started from a terminal
+    )
+    deadline = time.monotonic() + 30
+    while not (marker.exists() and marker.read_text()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    pid = int(marker.read_text())
+    script.send_signal(signum)
+    try:
+        _, stderr = script.communicate(timeout=20)
+    finally:
+        if script.poll() is None:
+            script.kill()
+    alive = True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        alive = False
+    if alive:
+        os.kill(pid, signal.SIGKILL)
+    assert not alive, "the command outlived the script"
+    assert script.returncode == 128 + signum and "peak resident memory" in stderr
