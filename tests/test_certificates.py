@@ -21,7 +21,8 @@ from graspscan.constants import tol
 from graspscan.contacts import Contacts
 from graspscan.exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, certificate, clarabel_socp, decide, stage
 from graspscan.exact.grasp_matrix import contact_frames, grasp_matrices, normalized_positions
-from graspscan.pipeline import ExactOptions, enumerate_grasps
+from graspscan.enumeration import enumerate_grasps
+from graspscan.pipeline import ExactOptions
 
 MU = math.tan(math.radians(10.0))
 MESHES = Path(__file__).resolve().parent.parent / "meshes"
