@@ -3,13 +3,17 @@
 While ``graspscan enumerate -o box.parquet`` runs, the hidden folder
 ``.box.parquet.checkpoint/`` beside the output holds
 
-- ``manifest.json``: the parameters that decide the rows and the counts (mu,
-  n, seed, sampler, normals, filter, chunk size, grasp count, the sha256 of
-  the mesh or contacts file, a sha256 of the contacts themselves, the
-  graspscan version). A run resumes only under the same parameters;
-- segments ``chunks-FIRST-STOP.parquet``: the rows of chunks FIRST..STOP-1,
-  one row group per non-empty chunk (as in the output), their counts in the
-  file's key-value metadata. A segment is written under a temporary name and
+- ``manifest.json``: the run's identity (``run_id``, a random token drawn
+  when the checkpoint is made; a resumed run keeps it) and the parameters
+  that decide the rows and the counts (mu, n, seed, sampler, normals,
+  filter, chunk size, grasp count, the sha256 of the mesh or contacts file, a
+  sha256 of the contacts themselves, the graspscan version). A run resumes
+  only under the same parameters;
+- segments ``chunks-RUNID-FIRST-STOP.parquet``: the rows of chunks
+  FIRST..STOP-1, one row group per non-empty chunk (as in the output), their
+  counts and the run id in the file's key-value metadata. Only segments of
+  the manifest's run id are resumed from: a segment another run renamed into
+  the folder is deleted, never trusted. A segment is written under a temporary name and
   renamed once complete and synced, so every segment that exists is whole.
   Chunks reach the driver in rank order, so the segments cover consecutive
   chunks from chunk 0;
@@ -33,6 +37,7 @@ import re
 import shutil
 import tempfile
 import time
+import uuid
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -53,11 +58,11 @@ DEFAULT_CHECKPOINT_INTERVAL_S = 10.0
 
 #: Bumped whenever the folder's layout changes; a checkpoint of another
 #: format is refused, like one of other parameters.
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2
 
 MANIFEST_NAME = "manifest.json"
 SEGMENT_METADATA_KEY = "graspscan_checkpoint"
-_SEGMENT_NAME = re.compile(r"chunks-(\d+)-(\d+)\.parquet")
+_SEGMENT_NAME = re.compile(r"chunks-([0-9a-f]{32})-(\d+)-(\d+)\.parquet")
 
 
 class CheckpointWarning(UserWarning):
@@ -106,8 +111,9 @@ class Checkpoint:
     once its output is in place.
     """
 
-    def __init__(self, folder: Path, schema: pa.Schema, interval_s: float, segments: list[Segment]):
+    def __init__(self, folder: Path, schema: pa.Schema, interval_s: float, segments: list[Segment], run_id: str):
         self.folder = folder
+        self.run_id = run_id
         self.schema = schema
         self.interval_s = float(interval_s)
         self.segments = segments
@@ -165,16 +171,18 @@ class Checkpoint:
             if manifest is not None:
                 _check_same_parameters(folder, manifest, parameters)
                 _remove_temporaries(folder)
-                return cls(folder, schema, interval_s, _finished_segments(folder, schema))
+                run_id = manifest["run_id"]
+                return cls(folder, schema, interval_s, _finished_segments(folder, schema, run_id), run_id)
         if folder.exists():
             _discard(folder, schema)
+        run_id = uuid.uuid4().hex
         try:
             folder.mkdir()
-            manifest = {"format": CHECKPOINT_FORMAT, "parameters": parameters}
+            manifest = {"format": CHECKPOINT_FORMAT, "run_id": run_id, "parameters": parameters}
             _write_atomically(folder / MANIFEST_NAME, json.dumps(manifest, indent=1, sort_keys=True).encode())
         except OSError as error:
             raise OutputError(f"cannot write the checkpoint {folder}: {error.strerror or error}") from None
-        return cls(folder, schema, interval_s, [])
+        return cls(folder, schema, interval_s, [], run_id)
 
     @property
     def finished_counts(self) -> Counts:
@@ -212,11 +220,13 @@ class Checkpoint:
         """Close the open segment (if any): sync it and rename it into place."""
         if self._writer is None:
             return
-        record = {"first": self._open_first, "stop": self.next_chunk, "counts": self._open_counts.as_dict()}
+        record = {
+            "run_id": self.run_id, "first": self._open_first, "stop": self.next_chunk, "counts": self._open_counts.as_dict()
+        }
         self._writer.add_key_value_metadata({SEGMENT_METADATA_KEY: json.dumps(record)})
         self._writer.close()
         self._writer = None
-        final = self.folder / f"chunks-{self._open_first:09d}-{self.next_chunk:09d}.parquet"
+        final = self.folder / f"chunks-{self.run_id}-{self._open_first:09d}-{self.next_chunk:09d}.parquet"
         try:
             _sync_file(self._open_path)
             os.replace(self._open_path, final)
@@ -284,6 +294,8 @@ def _read_manifest(folder: Path) -> dict | None:
         raise CheckpointError(f"cannot resume: {path} is unreadable ({error}); run without --resume to start over") from None
     if not isinstance(manifest, dict) or not isinstance(manifest.get("parameters"), dict):
         raise CheckpointError(f"cannot resume: {path} is not a graspscan checkpoint manifest; run without --resume to start over")
+    if manifest.get("format") == CHECKPOINT_FORMAT and not _is_run_id(manifest.get("run_id")):
+        raise CheckpointError(f"cannot resume: {path} names no run id; run without --resume to start over")
     return manifest
 
 
@@ -323,17 +335,28 @@ def _check_same_parameters(folder: Path, manifest: dict, parameters: dict) -> No
         )
 
 
-def _finished_segments(folder: Path, schema: pa.Schema) -> list[Segment]:
-    """The readable segments covering chunks 0, 1, ... without a gap; any others are deleted."""
+def _is_run_id(value) -> bool:
+    return isinstance(value, str) and re.fullmatch(r"[0-9a-f]{32}", value) is not None
+
+
+def _finished_segments(folder: Path, schema: pa.Schema, run_id: str) -> list[Segment]:
+    """Run ``run_id``'s readable segments covering chunks 0, 1, ... without a gap; any others are deleted.
+
+    A segment of another run (renamed into this folder by a run that lost
+    its own checkpoint) is deleted whatever its chunks.
+    """
     named = []
     for path in folder.iterdir():
         match = _SEGMENT_NAME.fullmatch(path.name)
-        if match:
-            named.append((int(match[1]), int(match[2]), path))
+        if match and match[1] == run_id:
+            named.append((int(match[2]), int(match[3]), path))
+        elif match or path.name.startswith("chunks-"):
+            path.unlink(missing_ok=True)
     named.sort()
     segments: list[Segment] = []
     for first, stop, path in named:
-        segment = _read_segment(path, schema, first, stop) if first == (segments[-1].stop if segments else 0) else None
+        follows = first == (segments[-1].stop if segments else 0)
+        segment = _read_segment(path, schema, first, stop, run_id) if follows else None
         if segment is None:  # a gap or damage: nothing from here on can be trusted
             for _, _, unusable in named[len(segments):]:
                 unusable.unlink(missing_ok=True)
@@ -342,14 +365,16 @@ def _finished_segments(folder: Path, schema: pa.Schema) -> list[Segment]:
     return segments
 
 
-def _read_segment(path: Path, schema: pa.Schema, first: int, stop: int) -> Segment | None:
+def _read_segment(path: Path, schema: pa.Schema, first: int, stop: int, run_id: str) -> Segment | None:
     try:
         parquet = pq.ParquetFile(path)
         record = json.loads((parquet.metadata.metadata or {})[SEGMENT_METADATA_KEY.encode()])
         counts = Counts(**record["counts"])
     except (OSError, pa.ArrowException, KeyError, TypeError, ValueError):
         return None
-    if record.get("first") != first or record.get("stop") != stop or not parquet.schema_arrow.equals(schema):
+    if record.get("run_id") != run_id or record.get("first") != first or record.get("stop") != stop:
+        return None
+    if not parquet.schema_arrow.equals(schema):
         return None
     return Segment(first, stop, path, counts)
 
@@ -366,7 +391,8 @@ def _discard(folder: Path, schema: pa.Schema) -> None:
         manifest = _read_manifest(folder)
     except CheckpointError:
         manifest = None
-    done = sum(segment.counts.grasps for segment in _finished_segments(folder, schema)) if manifest else 0
+    run_id = manifest.get("run_id") if manifest else None
+    done = sum(s.counts.grasps for s in _finished_segments(folder, schema, run_id)) if _is_run_id(run_id) else 0
     if done:
         total = manifest["parameters"].get("grasps")
         of_total = f" of {total:,}" if isinstance(total, int) else ""
@@ -383,11 +409,18 @@ def _discard(folder: Path, schema: pa.Schema) -> None:
 
 def _write_atomically(path: Path, data: bytes) -> None:
     temporary = path.with_name(f".{path.name}.tmp")
-    with open(temporary, "wb") as handle:
-        handle.write(data)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(temporary, path)
+    try:
+        with open(temporary, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        try:
+            temporary.unlink()
+        except OSError:  # a read-only folder: nothing was created
+            pass
+        raise
     _sync_folder(path.parent)
 
 

@@ -24,6 +24,7 @@ from rich.table import Table
 from . import __version__
 from .constants import DEFAULT_FRICTION_ANGLE_DEG
 from .errors import GraspscanError, InvalidInputError
+from .validation import check_mu
 
 app = typer.Typer(
     name="graspscan",
@@ -79,11 +80,11 @@ def resolve_mu(mu: float | None, friction_angle: float | None) -> float:
     if mu is not None and friction_angle is not None:
         raise typer.BadParameter("give --mu or --friction-angle, not both")
     if mu is not None:
-        return mu
+        return check_mu(mu)
     angle = DEFAULT_FRICTION_ANGLE_DEG if friction_angle is None else friction_angle
     if not 0.0 < angle < 90.0:
         raise InvalidInputError(f"--friction-angle must be between 0 and 90 degrees, got {angle}")
-    return math.tan(math.radians(angle))
+    return check_mu(math.tan(math.radians(angle)))
 
 
 MuOption = Annotated[Optional[float], typer.Option("--mu", help="Coulomb friction coefficient (> 0).")]
@@ -97,12 +98,21 @@ NormalsOption = Annotated[
 ]
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like a Ctrl-C (so the same clean-up runs)."""
+
+
+def _interrupt_exit_code(error: KeyboardInterrupt) -> int:
+    """128 + the signal's number, the shell's convention: 143 for SIGTERM, 130 for Ctrl-C."""
+    return 128 + (signal.SIGTERM if isinstance(error, Terminated) else signal.SIGINT)
+
+
 class _TerminateAsInterrupt:
-    """SIGTERM raises KeyboardInterrupt in the main thread, like Ctrl-C."""
+    """SIGTERM raises ``Terminated`` (a KeyboardInterrupt) in the main thread, like Ctrl-C."""
 
     def __enter__(self):
         def handler(signum, frame):
-            raise KeyboardInterrupt
+            raise Terminated
 
         self.previous = signal.signal(signal.SIGTERM, handler)
         return self
@@ -153,14 +163,18 @@ def _resume_hint(request) -> str:
     """How to continue a run that stopped with finished chunks in its checkpoint ('' if none)."""
     from .checkpoint import checkpoint_path_for
 
-    if request is None or not request.checkpoint or not any(checkpoint_path_for(request.output).glob("chunks-*")):
+    if request is None or not request.checkpoint or not Path(request.output).name:
+        return ""
+    if not any(checkpoint_path_for(request.output).glob("chunks-*")):
         return ""
     return f"; finished chunks kept in {checkpoint_path_for(request.output)}: the same command with --resume continues"
 
 
 @app.command("enumerate")
 def enumerate_command(
-    mesh: Annotated[Optional[Path], typer.Argument(help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF).")] = None,
+    mesh: Annotated[
+        Optional[Path], typer.Argument(help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF).", readable=False)
+    ] = None,
     n: Annotated[int, typer.Option("-n", help="Number of contacts to sample.")] = 100,
     mu: MuOption = None,
     friction_angle: AngleOption = None,
@@ -168,9 +182,13 @@ def enumerate_command(
     sampler: SamplerOption = Sampler.facet,
     normals: NormalsOption = NormalsMode.face,
     contacts: Annotated[
-        Optional[Path], typer.Option("--contacts", help="Contacts Parquet or text file (x y z nx ny nz) instead of sampling.")
+        Optional[Path],
+        typer.Option("--contacts", help="Contacts Parquet or text file (x y z nx ny nz) instead of sampling.", readable=False),
     ] = None,
-    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="Grasps Parquet [default: ./STEM.parquet].")] = None,
+    output: Annotated[
+        Optional[Path],
+        typer.Option("-o", "--output", help="Grasps Parquet [default: ./STEM.parquet; ./STEM.grasps.parquet with --contacts]."),
+    ] = None,
     workers: Annotated[Optional[int], typer.Option("--workers", help="Worker processes [default: all cores].")] = None,
     chunk_size: Annotated[Optional[int], typer.Option("--chunk-size", help="Grasps per chunk.")] = None,
     no_filter: Annotated[bool, typer.Option("--no-filter", help="Send every grasp to the exact test.")] = False,
@@ -212,7 +230,7 @@ def enumerate_command(
     A run without --resume replaces a leftover checkpoint (with a warning).
     """
     from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S
-    from .errors import CheckpointError
+    from .errors import CheckpointError, OutputInUseError
     from .runs import EnumerateRequest, default_output_path, run_enumerate
 
     if mesh is None and contacts is None:
@@ -226,7 +244,7 @@ def enumerate_command(
         friction = resolve_mu(mu, friction_angle)
         source = contacts if contacts is not None else mesh
         request = EnumerateRequest(
-            output=output if output is not None else default_output_path(source),
+            output=output if output is not None else default_output_path(source, contacts_file=contacts is not None),
             mu=friction,
             mesh_path=mesh,
             contacts_path=contacts,
@@ -245,10 +263,12 @@ def enumerate_command(
         progress = None if quiet else _progress()
         with _TerminateAsInterrupt(), progress or contextlib.nullcontext():
             summary = run_enumerate(request, **(_progress_hooks(progress) if progress else {}))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         err.print(f"[red]interrupted:[/] workers stopped, no output written{escape(_resume_hint(request))}", highlight=False)
-        raise typer.Exit(code=130) from None
-    except CheckpointError as error:
+        raise typer.Exit(code=_interrupt_exit_code(error)) from None
+    except MemoryError:
+        raise fail(GraspscanError(f"out of memory{_memory_hint(n)}; nothing was written")) from None
+    except (CheckpointError, OutputInUseError) as error:
         raise fail(error) from None
     except GraspscanError as error:
         raise fail(GraspscanError(f"{error}{_resume_hint(request)}")) from None
@@ -264,9 +284,15 @@ def enumerate_command(
         )
 
 
+def _memory_hint(n: int) -> str:
+    return f" (n = {n:,} contacts, C(n, 4) = {math.comb(n, 4):,} grasps)" if n >= 4 else ""
+
+
 @app.command()
 def bench(
-    meshes: Annotated[Optional[list[Path]], typer.Argument(help="Meshes to bench [default: the six bundled objects].")] = None,
+    meshes: Annotated[
+        Optional[list[Path]], typer.Argument(help="Meshes to bench [default: the six bundled objects].", readable=False)
+    ] = None,
     n: Annotated[int, typer.Option("-n", help="Contacts per object.")] = 100,
     mu: MuOption = None,
     friction_angle: AngleOption = None,
@@ -307,6 +333,8 @@ def bench(
             raise InvalidInputError(f"n must be at least 4 for four-finger grasps, got {n}")
         if grasps is not None and grasps < 1:
             raise InvalidInputError(f"--grasps must be >= 1, got {grasps}")
+        if workers is not None and workers < 1:  # as enumerate: 0 is no worker, not every core
+            raise InvalidInputError(f"workers must be >= 1, got {workers}")
         objects = [object_for_path(p, normals) for p in meshes] if meshes else bundled_objects()
         sample = None if full else (grasps or DEFAULT_BENCH_GRASPS)
         worker_count = workers or default_workers()
@@ -329,9 +357,9 @@ def bench(
             _write_text(json_path, json.dumps(report, indent=2) + "\n")
         if markdown_path:
             _write_text(markdown_path, markdown_table(report))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         err.print("[red]interrupted[/]", highlight=False)
-        raise typer.Exit(code=130) from None
+        raise typer.Exit(code=_interrupt_exit_code(error)) from None
     except GraspscanError as error:
         raise fail(error) from None
     table = Table(title=f"graspscan bench: n = {n}, mu = {friction:.4g}, {'all' if full else f'{sample:,} random'} grasps per object")
@@ -359,7 +387,7 @@ def _write_text(path: Path, text: str) -> None:
 
 @app.command()
 def sample(
-    mesh: Annotated[Path, typer.Argument(help="Mesh file.")],
+    mesh: Annotated[Path, typer.Argument(help="Mesh file.", readable=False)],
     n: Annotated[int, typer.Option("-n", help="Number of contacts.")] = 100,
     seed: SeedOption = 0,
     sampler: SamplerOption = Sampler.facet,
@@ -369,9 +397,11 @@ def sample(
     """Sample n contacts on a mesh and write them as a contacts Parquet."""
     from .contacts import write_contacts_parquet
     from .mesh import load_mesh
+    from .output import check_outputs_are_not_inputs
     from .sampling import sample_contacts
 
     try:
+        check_outputs_are_not_inputs({"contacts output": output}, {"mesh": mesh})
         contacts = sample_contacts(load_mesh(mesh), n, rng=seed, sampler=sampler.value, normals=normals.value)
         write_contacts_parquet(contacts, output)
     except GraspscanError as error:
@@ -381,7 +411,7 @@ def sample(
 
 @app.command()
 def check(
-    contacts: Annotated[Path, typer.Argument(help="Contacts Parquet or text file.")],
+    contacts: Annotated[Path, typer.Argument(help="Contacts Parquet or text file.", readable=False)],
     i: Annotated[int, typer.Argument(help="First contact id.")],
     j: Annotated[int, typer.Argument(help="Second contact id.")],
     k: Annotated[int, typer.Argument(help="Third contact id.")],
@@ -393,10 +423,12 @@ def check(
     from .closure import force_closure_margin
     from .constants import tol
     from .contacts import read_contacts
+    from .output import check_pair_beside
     from .span import five_test_outcomes, friction_half_angle
 
     try:
         friction = resolve_mu(mu, friction_angle)
+        check_pair_beside(contacts)
         table = read_contacts(contacts)
         ids = [i, j, k, l]
         if len(set(ids)) < 4 or min(ids) < 0 or max(ids) >= len(table):
@@ -422,26 +454,43 @@ def check(
 
 
 @app.command()
-def info(path: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")]) -> None:
-    """The run's metadata and counts, readable."""
-    from .output import read_run_metadata
+def info(path: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)]) -> None:
+    """The run's metadata and counts, readable.
+
+    Values are printed as plain text with control characters escaped: a
+    file's metadata is never read as markup nor sent to the terminal raw.
+    """
+    from rich.text import Text
+
+    from .output import check_contacts_pair, read_run_metadata
 
     try:
         metadata = read_run_metadata(path)
+        check_contacts_pair(path, metadata)
     except GraspscanError as error:
         raise fail(error) from None
     counts = metadata.pop("counts", {})
-    table = Table(title=str(path), show_header=False)
+    table = Table(title=Text(printable(str(path))), show_header=False)
     for key, value in metadata.items():
-        table.add_row(key, f"{value}")
+        table.add_row(Text(printable(str(key))), Text(printable(f"{value}")))
     for key, value in counts.items():
-        table.add_row(f"count: {key}", f"{value:,}")
+        table.add_row(Text(f"count: {printable(str(key))}"), Text(f"{value:,}"))
     out.print(table)
+
+
+def printable(text: str) -> str:
+    """``text`` with every control or format character (ANSI escapes, bidi marks, newlines) as a ``\\x..`` escape."""
+    import unicodedata
+
+    return "".join(
+        character.encode("unicode_escape").decode("ascii") if unicodedata.category(character) in ("Cc", "Cf") else character
+        for character in text
+    )
 
 
 @app.command()
 def show(
-    grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")],
+    grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)],
     rank: Annotated[Optional[int], typer.Option("--rank", help="The grasp of this margin rank, 0 = largest \\[default: 0].")] = None,
     grasp: Annotated[
         Optional[tuple[int, int, int, int]], typer.Option("--grasp", help="The grasp of these four contact ids (in the file or not).")
@@ -449,7 +498,9 @@ def show(
     output: Annotated[
         Optional[Path], typer.Option("-o", "--output", help="glTF binary scene \\[default: ./STEM.rankR.glb if no picture is asked for].")
     ] = None,
-    mesh: Annotated[Optional[Path], typer.Option("--mesh", help="The object's mesh \\[default: the one the run recorded].")] = None,
+    mesh: Annotated[
+        Optional[Path], typer.Option("--mesh", help="The object's mesh \\[default: the one the run recorded].", readable=False)
+    ] = None,
     png: Annotated[Optional[Path], typer.Option("--png", help="A picture of the grasp (needs graspscan\\[viz]).")] = None,
     summary_png: Annotated[
         Optional[Path], typer.Option("--summary-png", help="Margins histogram and contact use of all grasps (needs graspscan\\[viz]).")

@@ -22,6 +22,18 @@ DEFAULT_MU = math.tan(math.radians(DEFAULT_FRICTION_ANGLE_DEG))
 #: still pending after 64 rounds with probability 1e-8.
 FACET_REJECTION_ROUNDS = 64
 
+#: The largest friction coefficient accepted (a cone half angle of
+#: 89.99994 degrees). Far above any physical friction, and far below where
+#: the exact stage's conic program loses its precision (it fails from about
+#: mu = 1e10 on the bundled box) or arctan(mu) rounds to pi/2 (mu >= 1.6e16).
+MAX_MU = 1e6
+
+#: The largest coordinate magnitude a mesh may have. Areas, volumes and
+#: normals are products of up to three coordinates; this keeps them, and the
+#: sums over a mesh, far inside float64 (which ends near 1.8e308). A mesh in
+#: metres of anything smaller than a galaxy fits; rescale larger ones.
+MAX_MESH_COORDINATE = 1e30
+
 
 @dataclass(frozen=True)
 class Tolerances:

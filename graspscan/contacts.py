@@ -33,6 +33,7 @@ __all__ = [
     "contact_id_dtype",
     "contacts_table",
     "read_contacts",
+    "stage_contacts_parquet",
     "write_contacts_parquet",
     "write_contacts_text",
 ]
@@ -173,6 +174,22 @@ def write_contacts_parquet(contacts: Contacts, path: str | os.PathLike) -> Path:
     return _write_atomically(Path(path), lambda handle: pq.write_table(table, handle))
 
 
+def stage_contacts_parquet(contacts: Contacts, path: str | os.PathLike) -> Path:
+    """Write ``contacts`` completely to a temporary file beside ``path`` and return it (``path`` is untouched).
+
+    For writers that switch several files at once (``output.GraspFileWriter``):
+    the caller renames the temporary file over ``path``, or deletes it.
+
+    Raises
+    ------
+    OutputError
+        The file cannot be written.
+    """
+    _check_is_contacts(contacts)
+    table = contacts_table(contacts)
+    return _write_temporary(Path(path), lambda handle: pq.write_table(table, handle))
+
+
 def write_contacts_text(contacts: Contacts, path: str | os.PathLike) -> Path:
     """Write ``contacts`` as text lines ``x y z nx ny nz``, atomically.
 
@@ -199,6 +216,29 @@ def _check_is_contacts(contacts) -> None:
 
 def _write_atomically(path: Path, write) -> Path:
     """Call ``write(handle)`` on a temporary file beside ``path``, then rename it."""
+    temporary = _write_temporary(path, write)
+    try:
+        os.replace(temporary, path)
+    except BaseException as exc:
+        _remove_quietly(temporary)
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from exc
+        raise
+    return path
+
+
+def _remove_quietly(path: Path) -> None:
+    """Delete a temporary file if it is there; where that fails too (a read-only folder) leave it."""
+    try:
+        path.unlink()
+    except OSError:
+        pass
+
+
+def _write_temporary(path: Path, write) -> Path:
+    """Call ``write(handle)`` on a new temporary file beside ``path``, synced; return its path."""
+    if not path.name:
+        raise OutputError(f"cannot write {path}: it names a folder, not a file")
     directory = path.parent
     if not directory.is_dir():
         raise OutputError(f"cannot write {path}: directory {directory} does not exist")
@@ -213,17 +253,13 @@ def _write_atomically(path: Path, write) -> Path:
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
-        os.replace(temporary, path)
     except BaseException as exc:
-        try:
-            temporary.unlink()
-        except FileNotFoundError:
-            pass
+        _remove_quietly(temporary)
         if isinstance(exc, (OSError, pa.ArrowException)):
             reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
             raise OutputError(f"cannot write {path}: {reason}") from exc
         raise
-    return path
+    return temporary
 
 
 # --------------------------------------------------------------------------

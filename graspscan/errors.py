@@ -37,3 +37,7 @@ class MissingExtraError(GraspscanError, ImportError):
 
 class CheckpointError(GraspscanError):
     """A run cannot resume from its checkpoint (other parameters, another mesh)."""
+
+
+class OutputInUseError(OutputError):
+    """Another run holds the output's lock, or an output is one of the run's inputs: nothing was started."""

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .constants import tol
+from .constants import MAX_MESH_COORDINATE, tol
 from .errors import MeshError
 
 __all__ = [
@@ -98,6 +98,8 @@ def load_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
             f"(supported: {', '.join('.' + f for f in MESH_FORMATS)})"
         )
     options = {"skip_materials": True} if file_type in _SKIP_MATERIALS else {}
+    if file_type == "stl":
+        _check_stl(path)
     try:
         # numpy may complain while a loader chews on a corrupt file; the file
         # is judged by what comes out of it, below
@@ -106,10 +108,7 @@ def load_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
     except ModuleNotFoundError as exc:
         # trimesh reaches for an optional package when a file is not what its
         # type says (e.g. to guess the text encoding of a corrupt STL)
-        raise MeshError(
-            f"cannot read mesh {path}: not a valid .{file_type} file "
-            f"(trimesh wanted the optional package {exc.name!r} to try further)"
-        ) from exc
+        raise MeshError(f"cannot read mesh {path}: not a valid .{file_type} file (corrupt or truncated)") from exc
     except Exception as exc:  # trimesh raises anything from a corrupt file
         raise MeshError(f"cannot read mesh {path}: {_describe(exc)}") from exc
     vertices, faces = _scene_triangles(scene, path)
@@ -313,9 +312,13 @@ def component_labels(edges: np.ndarray, count: int) -> np.ndarray:
 
 def _check_readable_file(path: Path, allow_empty: bool = False) -> None:
     """Raise MeshError unless ``path`` is an existing, readable, non-empty file."""
-    if not path.exists():
+    try:
+        exists, is_dir = path.exists(), path.is_dir()
+    except OSError as exc:  # a name too long, a folder on the way that cannot be entered
+        raise MeshError(f"cannot read mesh {path}: {exc.strerror or exc}") from exc
+    if not exists:
         raise MeshError(f"mesh file not found: {path}")
-    if path.is_dir():
+    if is_dir:
         raise MeshError(f"mesh path is a directory, not a file: {path}")
     try:
         with open(path, "rb"):
@@ -325,6 +328,42 @@ def _check_readable_file(path: Path, allow_empty: bool = False) -> None:
         raise MeshError(f"cannot read mesh {path}: {exc.strerror or exc}") from exc
     if size == 0 and not allow_empty:
         raise MeshError(f"mesh file is empty: {path}")
+
+
+_STL_HEADER = 84  # 80 bytes of header, then the uint32 triangle count
+_STL_TRIANGLE = 50  # normal, three vertices (12 float32) and a uint16
+
+
+def _check_stl(path: Path) -> None:
+    """Raise one clear MeshError for an STL that is neither binary STL of its stated length nor ASCII STL.
+
+    trimesh, handed such a file, guesses at text encodings (and asks for an
+    optional package to do it); the file's own structure says more.
+    """
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as handle:
+            head = handle.read(_STL_HEADER)
+            if size >= _STL_HEADER and size == _STL_HEADER + _STL_TRIANGLE * int.from_bytes(head[80:84], "little"):
+                return  # binary STL of exactly the length its count says
+            text = head + handle.read(min(size, 1 << 20))
+    except OSError as exc:
+        raise MeshError(f"cannot read mesh {path}: {exc.strerror or exc}") from exc
+    if text.lstrip().lower().startswith(b"solid"):
+        try:
+            text.decode("ascii")
+            return  # ASCII STL: trimesh parses it, or says what is wrong
+        except UnicodeDecodeError:
+            pass
+    if size >= _STL_HEADER:
+        count = int.from_bytes(text[80:84], "little")
+        detail = (
+            f"its header counts {count:,} triangles ({_STL_HEADER + _STL_TRIANGLE * count:,} bytes) but it has "
+            f"{size:,} bytes, and it is not ASCII STL text"
+        )
+    else:
+        detail = f"{size} bytes is shorter than a binary STL header, and it is not ASCII STL text"
+    raise MeshError(f"cannot read mesh {path}: not a valid STL file, truncated or corrupt ({detail})")
 
 
 def _describe(exc: BaseException) -> str:
@@ -387,6 +426,12 @@ def _clean_arrays(
         raise MeshError(f"mesh {name} has a face index out of range")
     if not np.isfinite(vertices).all():
         raise MeshError(f"mesh {name} has a non-finite vertex coordinate (NaN or inf)")
+    largest = float(np.abs(vertices[np.unique(faces)]).max())
+    if largest > MAX_MESH_COORDINATE:
+        raise MeshError(
+            f"mesh {name} has coordinates up to {largest:.3g}: graspscan takes coordinates up to "
+            f"{MAX_MESH_COORDINATE:g} in magnitude (its areas and volumes must fit in float64); rescale the mesh"
+        )
 
     vertices, faces = _merge_vertices(vertices, faces)
     used = np.unique(faces)

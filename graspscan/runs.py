@@ -19,7 +19,15 @@ from .combinations import FINGERS
 from .contacts import Contacts, read_contacts
 from .errors import InvalidInputError
 from .mesh import load_mesh, mesh_sha256
-from .output import GraspFileWriter, check_output_path, contacts_path_for
+from .output import (
+    GraspFileWriter,
+    OutputLock,
+    check_not_a_contacts_file,
+    check_output_path,
+    check_outputs_are_not_inputs,
+    contacts_path_for,
+    lock_path_for,
+)
 from .pipeline import Counts, GraspEnumeration, record_batch
 from .sampling import sample_contacts
 from .validation import check_mu
@@ -75,10 +83,39 @@ class RunSummary:
         return evaluated / self.elapsed_s if self.elapsed_s > 0 else math.inf
 
 
-def default_output_path(source: Path) -> Path:
-    """The mesh's (or contacts file's) stem + ``.parquet`` in the current folder."""
-    stem = source.name.split(".")[0] or source.stem
-    return Path.cwd() / f"{stem}.parquet"
+def default_output_path(source: Path, *, contacts_file: bool = False) -> Path:
+    """Where a run writes when no output is given, in the current folder.
+
+    A mesh's full stem + ``.parquet`` (``part.v1.stl`` -> ``part.v1.parquet``).
+    For a contacts file, its stem + ``.grasps.parquet``: never the file read
+    nor, for ``X.contacts.parquet``, the pair whose contacts it is
+    (``contacts.parquet`` -> ``contacts.grasps.parquet`` and
+    ``contacts.grasps.contacts.parquet``).
+    """
+    stem = Path(source).stem
+    return Path.cwd() / (f"{stem}.grasps.parquet" if contacts_file else f"{stem}.parquet")
+
+
+def check_request_paths(request: EnumerateRequest) -> None:
+    """Refuse, before any work, outputs that are inputs, and a grasps file over a contacts file.
+
+    The outputs are the grasps file, its contacts file, its checkpoint folder
+    and its lock file; the inputs are the mesh and the contacts file.
+
+    Raises
+    ------
+    OutputError
+        One line naming the output and the input it would destroy.
+    """
+    output = check_output_path(request.output)
+    outputs = {
+        "grasps file": output,
+        "contacts output": contacts_path_for(output),
+        "checkpoint": checkpoint_path_for(output) if request.checkpoint else None,
+        "lock file": lock_path_for(output),
+    }
+    check_outputs_are_not_inputs(outputs, {"mesh": request.mesh_path, "contacts file": request.contacts_path})
+    check_not_a_contacts_file(output)
 
 
 def request_contacts(request: EnumerateRequest) -> Contacts:
@@ -161,10 +198,19 @@ def run_enumerate(
     CheckpointError
         ``request.resume`` and the checkpoint is of a run with other
         parameters.
+    OutputError
+        An output is an input (``check_request_paths``), or another run
+        holds the output's lock (``OutputLock``).
     """
     started = time.perf_counter()
     check_mu(request.mu)
-    check_output_path(request.output)
+    check_request_paths(request)
+    with OutputLock(request.output):  # one writer per output: a second run is refused, naming this one's pid
+        return _run_locked(request, started, on_start, on_chunk, on_resume)
+
+
+def _run_locked(request, started, on_start, on_chunk, on_resume) -> RunSummary:
+    """``run_enumerate`` once its output is locked."""
     contacts = request_contacts(request)
     enumeration = GraspEnumeration(
         contacts,

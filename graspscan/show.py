@@ -48,7 +48,7 @@ from .combinations import FINGERS
 from .contacts import Contacts, _write_atomically, read_contacts
 from .errors import InvalidInputError, MeshError, MissingExtraError, OutputError
 from .mesh import MeshWarning, load_mesh, mesh_sha256
-from .output import contacts_path_for, read_run_metadata
+from .output import check_contacts_pair, check_outputs_are_not_inputs, contacts_path_for, read_run_metadata
 from .span import friction_half_angle
 
 __all__ = [
@@ -193,7 +193,7 @@ def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = Non
         raise OutputError(f"cannot read the grasps of {path}: {' '.join(str(error).split())}") from None
     ids = np.column_stack([table.column(c).to_numpy().astype(np.int64) for c in "ijkl"]).reshape(-1, FINGERS)
     margins = table.column("margin").to_numpy().astype(np.float64)
-    contacts = read_contacts(contacts_path_for(path))
+    contacts = read_contacts(check_contacts_pair(path, metadata))
     if ids.size and ids.max() >= len(contacts):
         raise OutputError(
             f"{path} refers to contact {ids.max()}, but {contacts_path_for(path)} holds {len(contacts)} contacts"
@@ -646,6 +646,8 @@ def show_run(
     """
     if png is not None or summary_png is not None:
         _matplotlib()  # fail before writing anything
+    outputs = {"scene": scene, "picture": png, "summary picture": summary_png}
+    _check_show_paths(grasps_path, mesh, outputs)
     run = read_grasp_run(grasps_path, mesh)
     written: list[Path] = []
     view = None
@@ -653,6 +655,7 @@ def show_run(
         view = select_grasp(run, rank=rank, ids=ids)
         if scene is None and png is None:
             scene = default_scene_path(run.path, view)
+            _check_show_paths(grasps_path, mesh, {**outputs, "scene": scene})
         if scene is not None:
             written.append(write_glb(grasp_scene(view, run.mesh), scene))
         if png is not None:
@@ -660,3 +663,15 @@ def show_run(
     if summary_png is not None:
         written.append(render_summary_png(run, summary_png))
     return ShowResult(view, written)
+
+
+def _check_show_paths(grasps_path, mesh, outputs: dict) -> None:
+    """Refuse, before drawing, a scene or picture path that is the grasps file, its contacts or the mesh."""
+    metadata = read_run_metadata(grasps_path)
+    recorded = metadata.get("mesh")
+    inputs = {
+        "grasps file": grasps_path,
+        "contacts file": contacts_path_for(grasps_path),
+        "mesh": mesh if mesh is not None else recorded,
+    }
+    check_outputs_are_not_inputs(outputs, inputs)

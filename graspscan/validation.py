@@ -10,17 +10,23 @@ import math
 
 import numpy as np
 
+from .constants import MAX_MU
 from .errors import InvalidInputError
 
 
 def check_mu(mu: float) -> float:
-    """Return ``mu`` as a float; it must be finite and > 0."""
+    """Return ``mu`` as a float; it must be > 0 and at most ``constants.MAX_MU``."""
     try:
         value = float(mu)
     except (TypeError, ValueError):
         raise InvalidInputError(f"mu must be a number, got {mu!r}") from None
     if not math.isfinite(value) or value <= 0.0:
         raise InvalidInputError(f"mu (friction coefficient) must be finite and > 0, got {mu!r}")
+    if value > MAX_MU:
+        raise InvalidInputError(
+            f"mu (friction coefficient) must be at most {MAX_MU:g} (a friction angle of "
+            f"{math.degrees(math.atan(MAX_MU)):.5f} degrees), got {value:g}"
+        )
     return value
 
 

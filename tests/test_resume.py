@@ -110,7 +110,8 @@ def test_ctrl_c_keeps_the_finished_chunks_and_resume_completes_the_run(tmp_path,
     request = interrupted_request(out, chunks=7)
     assert not out.exists()
     folder = checkpoint_path_for(out)
-    assert sorted(p.name for p in folder.iterdir()) == ["chunks-000000000-000000007.parquet", "manifest.json"]
+    run_id = json.loads((folder / "manifest.json").read_text())["run_id"]
+    assert sorted(p.name for p in folder.iterdir()) == [f"chunks-{run_id}-000000000-000000007.parquet", "manifest.json"]
     summary = run_enumerate(EnumerateRequest(**{**request.__dict__, "resume": True}))
     assert summary.resumed == 7000
     assert_same_run(out, uninterrupted)
