@@ -267,7 +267,7 @@ def enumerate_command(
         err.print(f"[red]interrupted:[/] workers stopped, no output written{escape(_resume_hint(request))}", highlight=False)
         raise typer.Exit(code=_interrupt_exit_code(error)) from None
     except MemoryError:
-        raise fail(GraspscanError(f"out of memory{_memory_hint(n)}; nothing was written")) from None
+        raise fail(GraspscanError(f"out of memory{_memory_hint(n) if contacts is None else ''}; nothing was written")) from None
     except (CheckpointError, OutputInUseError) as error:
         raise fail(error) from None
     except GraspscanError as error:

@@ -76,10 +76,20 @@ def check_scheduler_address(address: str) -> str:
     from distributed.comm import parse_address
     from distributed.comm.addressing import parse_host_port
 
+    from distributed.comm.registry import get_backend
+
     try:
-        parse_host_port(parse_address(address)[1])
+        scheme, location = parse_address(address)
+        parse_host_port(location)
     except (ValueError, TypeError):
         raise DistributedRunError(f"a Dask scheduler address looks like tcp://HOST:PORT, got {address!r}") from None
+    try:  # before a Client exists: one refused later complains again when it is garbage-collected
+        get_backend(scheme)
+    except ValueError:
+        raise DistributedRunError(
+            f"a Dask scheduler address looks like tcp://HOST:PORT (or tls://, ws://), got {address!r}: "
+            f"{scheme}:// is not a Dask protocol"
+        ) from None
     return address
 
 

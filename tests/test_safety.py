@@ -1,0 +1,352 @@
+"""Data safety (issue 10): no input overwritten, one writer per output, the pair always matches,
+untrusted metadata read safely, and one line instead of a traceback.
+
+The concurrent-writers repro runs with real processes in ``test_resume.py``
+(``test_a_second_run_on_a_live_output_is_refused_naming_the_holder_then_resume_is_right``).
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import trimesh
+from typer.testing import CliRunner
+
+from graspscan.cli import app
+from graspscan.constants import DEFAULT_MU
+from graspscan.output import CONTACTS_DIGEST_KEY, contacts_path_for
+from graspscan.runs import EnumerateRequest, run_enumerate
+
+MESHES = Path(__file__).resolve().parent.parent / "meshes"
+BOX = MESHES / "box.stl"
+ROOT = Path(__file__).resolve().parent.parent
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def one_error_line(result, *words: str) -> str:
+    """The result is exit 1 with exactly one line, an ``error:`` line holding ``words``; return it."""
+    assert result.exit_code == 1, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:"), result.output
+    for word in words:
+        assert word in lines[0], lines[0]
+    return lines[0]
+
+
+def snapshot(folder: Path) -> dict:
+    """Every file under ``folder`` (hidden ones too) -> its bytes."""
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory) -> Path:
+    """A finished run of 8 contacts on a copy of the box (so the recorded mesh is in the folder)."""
+    folder = tmp_path_factory.mktemp("small_run")
+    shutil.copy(BOX, folder / "m.stl")
+    out = folder / "box30.parquet"
+    result = invoke("enumerate", folder / "m.stl", "-n", 8, "-o", out, "--workers", 1, "--quiet")
+    assert result.exit_code == 0, result.output
+    return out
+
+
+# --------------------------------------------------------------------------
+# 1. no input is ever overwritten
+
+
+def test_no_input_is_overwritten_the_default_contacts_workflow_in_real_processes(tmp_path):
+    """The issue's repro: sample to ./contacts.parquet, then enumerate --contacts it with the default output."""
+    assert invoke("sample", BOX, "-n", 12, "-o", tmp_path / "contacts.parquet").exit_code == 0  # sample's default name
+    contacts = (tmp_path / "contacts.parquet").read_bytes()
+    done = subprocess.run(
+        [sys.executable, "-m", "graspscan", "enumerate", "--contacts", "contacts.parquet", "-q", "--workers", "1"],
+        cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "contacts.parquet").read_bytes() == contacts
+    assert pq.read_table(tmp_path / "contacts.grasps.parquet").column_names == ["i", "j", "k", "l", "margin"]
+    assert (tmp_path / "contacts.grasps.contacts.parquet").read_bytes() == contacts
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["enumerate", "{m}", "-n", 10, "-q", "-o", "{m}"], ["grasps file", "mesh"]),
+        (["enumerate", "{m}", "-n", 10, "-q", "-o", "{hard}"], ["grasps file", "mesh"]),  # a hard link to the mesh
+        (["enumerate", "{m}", "-n", 10, "-q", "-o", "{soft}"], ["grasps file", "mesh"]),  # a symbolic link to it
+        (["enumerate", "{m}", "-n", 10, "-q", "-o", "{d}/m.stl.parquet", "--contacts", "{d}/m.stl.contacts.parquet"],
+         ["contacts output", "contacts file"]),
+        (["enumerate", "{m}", "-n", 10, "-q", "-o", "{d}/box30.contacts.parquet"], ["contacts file"]),
+        (["sample", "{m}", "-o", "{m}"], ["contacts output", "mesh"]),
+        (["show", "{d}/box30.parquet", "-o", "{d}/box30.parquet"], ["scene", "grasps file"]),
+        (["show", "{d}/box30.parquet", "--png", "{d}/box30.contacts.parquet"], ["picture", "contacts file"]),
+        (["show", "{d}/box30.parquet", "-o", "{m}"], ["scene", "mesh"]),  # the mesh the run recorded
+    ],
+)
+def test_no_input_is_overwritten_an_output_equal_to_an_input_is_refused_before_any_work(small_run, args, words):
+    folder = small_run.parent
+    mesh = folder / "m.stl"
+    for name, make in (("hard.stl", os.link), ("soft.stl", os.symlink)):
+        if not (folder / name).exists():
+            make(mesh, folder / name)
+    if not (folder / "m.stl.contacts.parquet").exists():
+        shutil.copy(contacts_path_for(small_run), folder / "m.stl.contacts.parquet")
+    before = snapshot(folder)
+    paths = {"{m}": mesh, "{hard}": folder / "hard.stl", "{soft}": folder / "soft.stl", "{d}": folder}
+    for key, value in paths.items():
+        args = [str(a).replace(key, str(value)) for a in args]
+    one_error_line(invoke(*args), "refusing to write", *words)
+    assert snapshot(folder) == before  # nothing written, not even a checkpoint or a lock file
+
+
+def test_default_output_name_keeps_the_full_stem(tmp_path, monkeypatch):
+    """part.v1.stl and part.v2.stl no longer both write ./part.parquet."""
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(BOX, tmp_path / "part.v1.stl")
+    assert invoke("enumerate", "part.v1.stl", "-n", 6, "-q", "--workers", 1).exit_code == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["part.v1.contacts.parquet", "part.v1.parquet", "part.v1.stl"]
+
+
+# --------------------------------------------------------------------------
+# 3. the grasps/contacts pair always matches
+
+
+def test_the_pair_always_matches_a_failed_last_rename_leaves_the_old_pair(tmp_path, monkeypatch):
+    out = tmp_path / "box.parquet"
+    request = EnumerateRequest(output=out, mu=DEFAULT_MU, mesh_path=BOX, n=8, seed=1, workers=1)
+    run_enumerate(request)
+    pair = (out, contacts_path_for(out))
+    old = [path.read_bytes() for path in pair]
+    replace = os.replace
+
+    def failing_replace(source, target):
+        if Path(target) == out:
+            raise OSError(errno.EIO, "Input/output error")
+        return replace(source, target)
+
+    monkeypatch.setattr(os, "replace", failing_replace)
+    result = invoke("enumerate", BOX, "-n", 8, "--seed", 2, "-o", out, "--workers", 1, "-q")
+    one_error_line(result, "Input/output error")
+    assert [path.read_bytes() for path in pair] == old  # not the new contacts beside the old grasps
+
+
+def test_the_pair_always_matches_the_grasps_record_their_contacts_digest_and_readers_refuse_another(small_run, tmp_path):
+    folder = tmp_path / "run"
+    shutil.copytree(small_run.parent, folder)
+    grasps, contacts = folder / small_run.name, contacts_path_for(folder / small_run.name)
+    recorded = json.loads(pq.ParquetFile(grasps).metadata.metadata[b"graspscan"])[CONTACTS_DIGEST_KEY]
+    assert recorded == hashlib.sha256(contacts.read_bytes()).hexdigest()
+    assert invoke("info", grasps).exit_code == 0 and invoke("check", contacts, 0, 1, 2, 3).exit_code == 0
+    assert invoke("sample", BOX, "-n", 8, "--seed", 9, "-o", contacts).exit_code == 0  # another run's contacts
+    for args in (["show", grasps, "-o", tmp_path / "s.glb"], ["info", grasps], ["check", contacts, 0, 1, 2, 3]):
+        one_error_line(invoke(*args), "does not belong to", grasps.name)
+    assert not (tmp_path / "s.glb").exists()
+
+
+# --------------------------------------------------------------------------
+# 2. checkpoint segments carry their run's identity
+
+
+def test_resume_ignores_segments_another_run_renamed_into_the_checkpoint(tmp_path):
+    """A run that lost its checkpoint (the issue's second run deleted it) keeps renaming segments into the
+    folder; --resume must not trust them: the file is the uninterrupted run's."""
+    settings = dict(mu=DEFAULT_MU, mesh_path=BOX, n=20, chunk_size=500, workers=1, checkpoint_interval_s=0.0)
+    reference = run_enumerate(EnumerateRequest(output=tmp_path / "ref.parquet", seed=2, checkpoint=False, **{
+        k: v for k, v in settings.items() if k != "checkpoint_interval_s"})).output
+
+    def stopped_after(output: Path, seed: int, chunks: int) -> EnumerateRequest:
+        request = EnumerateRequest(output=output, seed=seed, **settings)
+        seen = []
+
+        def on_chunk(counts):
+            seen.append(1)
+            if len(seen) == chunks:
+                raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            run_enumerate(request, on_chunk=on_chunk)
+        return request
+
+    ours = stopped_after(tmp_path / "out.parquet", seed=2, chunks=2)
+    stopped_after(tmp_path / "other.parquet", seed=1, chunks=8)
+    ours_folder, other_folder = (tmp_path / ".out.parquet.checkpoint"), (tmp_path / ".other.parquet.checkpoint")
+    for segment in sorted(other_folder.glob("chunks-*"))[2:]:  # the other run's chunks 2..7, under their names
+        shutil.copy(segment, ours_folder / segment.name)
+    summary = run_enumerate(EnumerateRequest(**{**ours.__dict__, "resume": True}))
+    assert summary.resumed == 1000
+    assert pq.read_table(summary.output).equals(pq.read_table(reference))
+
+
+# --------------------------------------------------------------------------
+# 6, 7. untrusted metadata
+
+
+def forged(folder: Path, raw: bytes, name: str = "forged.parquet") -> Path:
+    """A grasps-shaped Parquet file whose ``graspscan`` metadata is ``raw``."""
+    table = pa.table({c: pa.array([0], pa.uint16()) for c in "ijkl"} | {"margin": pa.array([0.5], pa.float32())})
+    path = folder / name
+    pq.write_table(table.replace_schema_metadata({b"graspscan": raw}), path)
+    return path
+
+
+GOOD_METADATA = {
+    "version": "0.1.0", "mu": 0.2, "n": 8, "mesh": None,
+    "counts": {"grasps": 70, "rejected_force": 1, "rejected_torque": 2, "exact_checks": 67, "force_closure": 1},
+}
+
+
+@pytest.mark.parametrize(
+    "raw, problem",
+    [
+        (b"{not json", "not JSON"),
+        (b"[1, 2, 3]", "expected a JSON object, got a list"),
+        (b"42", "expected a JSON object, got a number"),
+        (json.dumps({**GOOD_METADATA, "counts": {k: str(v) for k, v in GOOD_METADATA["counts"].items()}}).encode(), "counts"),
+        (json.dumps({k: v for k, v in GOOD_METADATA.items() if k != "mu"}).encode(), "'mu' is missing"),
+        (json.dumps({**GOOD_METADATA, "mu": "0.2"}).encode(), "'mu' must be a number"),
+        (b"[" * 100_000 + b"]" * 100_000, "nested too deeply"),
+    ],
+)
+def test_forged_metadata_is_one_line_for_info_and_show(tmp_path, raw, problem):
+    path = forged(tmp_path, raw)
+    for args in (["info", path], ["show", path, "-o", tmp_path / "s.glb"]):
+        line = one_error_line(invoke(*args), "forged.parquet: graspscan metadata is not valid:", problem)
+        assert len(line) < 300
+
+
+def test_info_prints_metadata_as_plain_text_with_control_characters_escaped(tmp_path):
+    hostile = "[red]boom[/red] \x1b[31mred\x1b[0m \x1b]8;;http://evil.example\x1b\\link\x1b]8;;\x1b\\ \u202eevil"
+    path = forged(tmp_path, json.dumps({**GOOD_METADATA, "mesh": hostile, "sampler": "[bold]x"}).encode())
+    result = runner.invoke(app, ["info", str(path)], color=True)  # piped: no terminal
+    assert result.exit_code == 0, result.output
+    assert "\x1b" not in result.output and "\u202e" not in result.output
+    assert "[red]boom[/red]" in result.output and "[bold]x" in result.output
+    assert "\\x1b[31mred" in result.output and "\\u202eevil" in result.output
+
+
+# --------------------------------------------------------------------------
+# 8. tracebacks become one line
+
+
+def test_sample_to_a_read_only_folder_is_one_line(tmp_path, monkeypatch):
+    """On a read-only file system both creating the temporary file and removing it fail with EROFS."""
+    real_open = os.open
+
+    def read_only_open(path, flags, *args, **kwargs):
+        if Path(path).parent == tmp_path and flags & os.O_CREAT:
+            raise OSError(errno.EROFS, "Read-only file system", str(path))
+        return real_open(path, flags, *args, **kwargs)
+
+    real_unlink = Path.unlink
+
+    def read_only_unlink(self, missing_ok=False):
+        if self.parent == tmp_path:
+            raise OSError(errno.EROFS, "Read-only file system", str(self))
+        return real_unlink(self, missing_ok=missing_ok)
+
+    monkeypatch.setattr(os, "open", read_only_open)
+    monkeypatch.setattr(Path, "unlink", read_only_unlink)
+    one_error_line(invoke("sample", BOX, "-n", 8, "-o", tmp_path / "c.parquet"), "Read-only file system")
+
+
+@pytest.mark.parametrize("output", [".", "./"])
+def test_output_a_folder_name_is_one_line(tmp_path, monkeypatch, output):
+    monkeypatch.chdir(tmp_path)
+    one_error_line(invoke("enumerate", BOX, "-n", 6, "-o", output, "--workers", 1), "directory")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_http_scheduler_address_is_refused_before_any_client_exists(tmp_path, monkeypatch):
+    """No Client is made for an address Dask cannot dial, so none is left to complain in __del__ later."""
+    distributed = pytest.importorskip("distributed")
+
+    def no_client(*args, **kwargs):
+        raise AssertionError("a Client was made")
+
+    monkeypatch.setattr(distributed, "Client", no_client)
+    result = invoke("enumerate", BOX, "-n", 6, "-o", tmp_path / "x.parquet", "--scheduler", "http://127.0.0.1:8786")
+    one_error_line(result, "http://127.0.0.1:8786", "not a Dask protocol")
+
+
+def test_out_of_memory_is_one_line(tmp_path):
+    """n = 65,537 under a 600 MB address-space limit: one line and exit 1, no MemoryError traceback."""
+    limit = 600 << 20
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(
+        [sys.executable, "-m", "graspscan", "enumerate", str(BOX), "-n", "65537", "-q", "--workers", "1",
+         "-o", str(tmp_path / "big.parquet")],
+        capture_output=True, text=True, env=env, timeout=120,
+        preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (limit, limit)),
+    )
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert done.returncode == 1 and len(lines) == 1 and lines[0].startswith("error:"), done.stderr
+    assert not (tmp_path / "big.parquet").exists()
+
+
+# --------------------------------------------------------------------------
+# 9. messages in the user's terms
+
+
+@pytest.mark.parametrize("mu", ["1e16", "1e15"])
+def test_a_huge_mu_is_refused_alike_by_enumerate_and_check_naming_the_largest_mu(tmp_path, mu):
+    contacts = tmp_path / "c.parquet"
+    assert invoke("sample", BOX, "-n", 8, "-o", contacts).exit_code == 0
+    for args in (["enumerate", BOX, "-n", 8, "-o", tmp_path / "x.parquet"], ["check", contacts, 0, 1, 2, 3]):
+        line = one_error_line(invoke(*args, "--mu", mu), "mu (friction coefficient) must be at most 1e+06")
+        assert "theta" not in line and "89.99994 degrees" in line
+
+
+def test_a_1e300_scale_mesh_is_one_clear_line_without_numpy_warnings(tmp_path):
+    mesh = trimesh.load_mesh(str(BOX))
+    for scale in (1e300, 1e150):
+        path = tmp_path / f"huge{scale:g}.obj"
+        lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in (mesh.vertices * scale).tolist()]
+        path.write_text("\n".join(lines + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.faces.tolist()]) + "\n")
+        one_error_line(invoke("enumerate", path, "-n", 8, "-o", tmp_path / "x.parquet"), "rescale the mesh")
+
+
+@pytest.mark.parametrize("content", [BOX.read_bytes()[:300], bytes(range(256)) * 4, b"\x00" * 10])
+def test_a_garbage_or_truncated_stl_is_a_clear_line(tmp_path, content):
+    path = tmp_path / "bad.stl"
+    path.write_bytes(content)
+    line = one_error_line(invoke("enumerate", path, "-n", 8, "-o", tmp_path / "x.parquet"), "not a valid STL file")
+    assert "charset" not in line
+
+
+def test_an_unreadable_mesh_exits_1_with_one_line(tmp_path, monkeypatch):
+    """As the README says for bad input (typer's own readable check exited 2)."""
+    mesh = tmp_path / "locked.stl"
+    shutil.copy(BOX, mesh)
+    mesh.chmod(0o000)
+    if os.geteuid() == 0:  # root reads anything: make the permission check and the open fail as for a user
+        real_access, real_open = os.access, open
+
+        def denied(path, *args, **kwargs):
+            raise PermissionError(errno.EACCES, "Permission denied", str(path))
+
+        monkeypatch.setattr(os, "access", lambda path, mode, **kw: False if Path(path) == mesh else real_access(path, mode, **kw))
+        monkeypatch.setattr("graspscan.mesh.open", lambda path, *a, **k: denied(path) if Path(path) == mesh else real_open(path, *a, **k),
+                            raising=False)
+    for command in ("sample", "enumerate"):
+        one_error_line(invoke(command, mesh, "-n", 8, "-o", tmp_path / "c.parquet"), "cannot read mesh", "Permission denied")
+
+
+def test_workers_0_is_refused_alike_by_bench_and_enumerate(tmp_path):
+    for args in (["bench", BOX, "-n", 6, "--grasps", 10], ["enumerate", BOX, "-n", 6, "-o", tmp_path / "x.parquet"]):
+        one_error_line(invoke(*args, "--workers", 0), "workers must be >= 1, got 0")
