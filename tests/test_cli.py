@@ -161,7 +161,7 @@ def test_interrupt_stops_workers_and_leaves_no_output(tmp_path, signum):
     started = time.monotonic()
     _, stderr = process.communicate(timeout=30)
     assert time.monotonic() - started < 10
-    assert process.returncode != 0
+    assert process.returncode == 128 + signum  # the shell's convention: 130 for Ctrl-C, 143 for SIGTERM
     assert b"interrupted" in stderr and b"Traceback" not in stderr
     assert not out.exists() and not (tmp_path / "big.contacts.parquet").exists()
     left = list(tmp_path.iterdir())  # at most the checkpoint, if a chunk finished: no temporary file

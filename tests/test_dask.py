@@ -96,6 +96,7 @@ def test_an_unreachable_scheduler_is_one_line_and_exit_1(tmp_path):
     assert result.returncode == 1
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert lines[0].startswith("error: cannot reach the Dask scheduler at tcp://127.0.0.1:9"), result.stderr
+    assert len(lines) == 1 and "Exception ignored" not in result.stderr, result.stderr  # nothing from Client.__del__
     assert "Traceback" not in result.stderr and list(tmp_path.iterdir()) == []
 
 

@@ -178,3 +178,37 @@ def test_no_checkpoint_writes_no_folder(tmp_path, uninterrupted):
         run_enumerate(request, on_chunk=interrupt_after(5))
     assert list(tmp_path.iterdir()) == []
     assert invoke("enumerate", BOX, *RUN, "-o", out, "--no-checkpoint", "--resume").exit_code == 2  # contradictory
+
+
+def test_a_second_run_on_a_live_output_is_refused_naming_the_holder_then_resume_is_right(tmp_path, uninterrupted):
+    """One writer per output, the issue's repro with real processes: run A (other seed) is working on
+    out.parquet; run B on the same output exits 1 in one line naming A's pid and leaves A's checkpoint
+    alone; A is SIGKILLed (the kernel drops its lock); B's --resume refuses A's checkpoint (other seed),
+    and B's fresh run, then a --resume of it, give the uninterrupted file."""
+    out = tmp_path / "out.parquet"
+    a = subprocess.Popen(
+        [sys.executable, "-m", "graspscan.cli", "enumerate", str(BOX), *RUN, "--seed", "1", "-o", str(out),
+         "--workers", "1", "--checkpoint-interval", "0", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while len(segments(out)) < 2 and a.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert a.poll() is None, a.communicate()  # A is working
+        b = runner.invoke(app, ["enumerate", str(BOX), *RUN, "-o", str(out), "--workers", "1", "--checkpoint-interval", "0"])
+        lines = [line for line in b.output.splitlines() if line.strip()]
+        assert b.exit_code == 1 and len(lines) == 1, b.output
+        assert f"being written by another graspscan run (pid {a.pid})" in lines[0]
+        assert a.poll() is None and len(segments(out)) >= 2  # A's checkpoint is still there, A still running
+    finally:
+        os.killpg(a.pid, signal.SIGKILL)
+        a.communicate(timeout=30)
+    resumed = invoke("enumerate", BOX, *RUN, "-o", out, "--workers", 1, "--resume")
+    assert resumed.exit_code == 1 and "seed 1 then, 4 now" in resumed.output, resumed.output  # A's rows are not B's
+    with pytest.warns(CheckpointWarning, match="replaced the checkpoint"):  # A's, stale: its lock died with it
+        request = interrupted_request(out, chunks=3)  # B's own run, stopped part-way
+    summary = run_enumerate(EnumerateRequest(**{**request.__dict__, "resume": True}))
+    assert summary.resumed == 3000
+    assert_same_run(out, uninterrupted)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.contacts.parquet", "out.parquet"]  # no lock file left
