@@ -22,7 +22,7 @@ from .combinations import FINGERS
 from .contacts import read_contacts
 from .errors import OutputError
 from .exact import verify_certificates
-from .output import contacts_path_for, read_run_metadata
+from .output import check_contacts_pair, read_run_metadata
 
 #: Rows checked per record batch.
 VERIFY_BATCH_ROWS = 65_536
@@ -80,7 +80,7 @@ def verify_file(path: str | os.PathLike, limit: int = 20) -> VerifyReport:
     parquet = pq.ParquetFile(path)
     if "forces" not in parquet.schema_arrow.names:
         raise OutputError(f"{path} holds no certificates (write it with graspscan enumerate --certificates)")
-    contacts = read_contacts(contacts_path_for(path))
+    contacts = read_contacts(check_contacts_pair(path, metadata))
     report = VerifyReport(path)
     for batch in parquet.iter_batches(batch_size=VERIFY_BATCH_ROWS, columns=["i", "j", "k", "l", "forces"]):
         ids = np.stack([batch.column(c).to_numpy(zero_copy_only=False).astype(np.int64) for c in "ijkl"], axis=1)
