@@ -24,6 +24,7 @@ that the paper's sampler (§7.2) draws from.
 
 from __future__ import annotations
 
+import codecs
 import hashlib
 import os
 import warnings
@@ -350,8 +351,8 @@ def _check_stl(path: Path) -> None:
     except OSError as exc:
         raise MeshError(f"cannot read mesh {path}: {exc.strerror or exc}") from exc
     if text.lstrip().lower().startswith(b"solid"):
-        try:
-            text.decode("ascii")
+        try:  # text (a name may be UTF-8; the read may end inside a character)
+            codecs.getincrementaldecoder("utf-8")().decode(text, final=False)
             return  # ASCII STL: trimesh parses it, or says what is wrong
         except UnicodeDecodeError:
             pass
