@@ -83,10 +83,14 @@ def bundled_objects(meshes_dir: Path | None = None) -> list[BenchObject]:
 
 
 def object_for_path(path: Path, normals: str = "face") -> BenchObject:
-    """A bench object for a mesh given on the command line (bundled curved object: smooth)."""
+    """A bench object for a mesh given on the command line.
+
+    ``normals="auto"``: the bundled objects' own choice (smooth for the
+    torus), face normals for any other mesh.
+    """
     bundled = dict(BUNDLED_OBJECTS)
     name = path.name.split(".")[0]
-    return BenchObject(name, path, bundled.get(name, normals) if normals == "auto" else normals)
+    return BenchObject(name, path, bundled.get(name, "face") if normals == "auto" else normals)
 
 
 def _run(enumeration: GraspEnumeration, on_chunk) -> tuple[np.ndarray, float]:

@@ -44,3 +44,14 @@ def test_bench_json_and_markdown_hold_consistent_figures(tmp_path):
 def test_bench_rejects_grasps_and_full_together():
     result = CliRunner().invoke(app, ["bench", str(BOX), "--grasps", "10", "--full"])
     assert result.exit_code == 2
+
+
+def test_bench_runs_on_a_mesh_that_is_not_bundled(tmp_path):
+    """Regression: an unbundled mesh got normals 'auto' and failed ('normals must be one of face, smooth')."""
+    import trimesh
+
+    wedge = tmp_path / "wedge.obj"
+    trimesh.creation.cylinder(radius=1.0, height=0.5, sections=5).export(wedge)
+    result = CliRunner().invoke(app, ["bench", str(wedge), "-n", "10", "--grasps", "150", "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    assert "wedge" in result.output and "mismatches between the pipelines: 0" in result.output
