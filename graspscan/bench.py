@@ -73,13 +73,35 @@ class ObjectResult:
     unfiltered_solutions: int
 
 
+def bundled_meshes_folder() -> Path:
+    """The folder that holds the six bundled meshes.
+
+    An installed wheel carries them as ``graspscan/meshes/`` (setup.py copies
+    the repository's top-level ``meshes/`` there at build time); an editable
+    install or a source checkout has the repository's ``meshes/`` beside the
+    package. The current folder plays no part.
+
+    Raises
+    ------
+    InvalidInputError
+        Neither folder holds all six.
+    """
+    package = Path(__file__).resolve().parent
+    for folder in (package / "meshes", package.parent / "meshes"):
+        if all((folder / f"{name}.stl").is_file() for name, _ in BUNDLED_OBJECTS):
+            return folder
+    raise InvalidInputError(
+        f"bundled meshes not found in {package / 'meshes'} (a broken install?): reinstall graspscan or name meshes explicitly"
+    )
+
+
 def bundled_objects(meshes_dir: Path | None = None) -> list[BenchObject]:
-    """The six bundled meshes, from ./meshes or the source tree's meshes/."""
-    candidates = [meshes_dir] if meshes_dir else [Path.cwd() / "meshes", Path(__file__).resolve().parent.parent / "meshes"]
-    for folder in candidates:
-        if folder is not None and all((folder / f"{name}.stl").is_file() for name, _ in BUNDLED_OBJECTS):
-            return [BenchObject(name, folder / f"{name}.stl", normals) for name, normals in BUNDLED_OBJECTS]
-    raise InvalidInputError("bundled meshes not found: run from the graspscan repository or name meshes explicitly")
+    """The six bundled objects, from ``meshes_dir`` or ``bundled_meshes_folder()``."""
+    folder = Path(meshes_dir) if meshes_dir is not None else bundled_meshes_folder()
+    missing = [name for name, _ in BUNDLED_OBJECTS if not (folder / f"{name}.stl").is_file()]
+    if missing:
+        raise InvalidInputError(f"bundled meshes not found in {folder}: no {missing[0]}.stl")
+    return [BenchObject(name, folder / f"{name}.stl", normals) for name, normals in BUNDLED_OBJECTS]
 
 
 def object_for_path(path: Path, normals: str = "face") -> BenchObject:
