@@ -22,6 +22,12 @@ DEFAULT_MU = math.tan(math.radians(DEFAULT_FRICTION_ANGLE_DEG))
 #: still pending after 64 rounds with probability 1e-8.
 FACET_REJECTION_ROUNDS = 64
 
+#: On a mesh of overlapping bodies, a sampled contact that lies inside another
+#: body is drawn again, at most this many rounds (``sampling.py``). Where a
+#: tenth of the surface is hidden a contact is still covered after 64 rounds
+#: with probability 1e-64; a mesh still short after them is refused.
+COVERED_REDRAW_ROUNDS = 64
+
 
 @dataclass(frozen=True)
 class Tolerances:
@@ -66,6 +72,13 @@ class Tolerances:
     #: that close to its plane. Loose enough for float32 (STL) coordinates, tight
     #: enough that a finely tessellated curved surface has no multi-face facets.
     coplanar: float = 1e-6
+
+    #: On a mesh of several overlapping bodies, a surface point is covered (inside
+    #: another body, out of a finger's reach) when the point this far outward
+    #: along its face's normal, times the mesh's bounding-box diagonal, lies in
+    #: another body (``bodies.py``). Far above float64 rounding at that size,
+    #: far below any feature a finger could tell apart.
+    covered_step: float = 1e-6
 
 
 tol = Tolerances()

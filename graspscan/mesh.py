@@ -13,10 +13,13 @@ applied, and then ``clean_mesh`` makes it safe to sample:
   face normals point out of the object and their negatives point in.
 
 A closed mesh is taken as a union of solid bodies: a closed shell that bounds
-an internal cavity is oriented like a body too (its surface is not one a
-finger can reach; remove it from the file if contacts must not land there). A
-surface that is not closed still loads, with one ``MeshWarning``: there is no
-inside to point to where it is open.
+an internal cavity is oriented like a body too. Where bodies overlap (a convex
+decomposition, as simulators ship collision meshes) the part of a body's
+surface inside another body is out of a finger's reach: the mesh loads with
+one ``MeshWarning`` saying how much area that is, and the samplers place
+contacts only on the outer surface (``bodies.py``; a cavity inside a body is
+hidden the same way). A surface that is not closed still loads, with one
+``MeshWarning``: there is no inside to point to where it is open.
 
 ``planar_facet_labels`` groups adjacent coplanar faces into the planar facets
 that the paper's sampler (§7.2) draws from.
@@ -32,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from .bodies import Bodies
 from .constants import tol
 from .errors import MeshError
 
@@ -39,6 +43,7 @@ __all__ = [
     "MESH_FORMATS",
     "MeshWarning",
     "clean_mesh",
+    "closed_shell_labels",
     "component_labels",
     "degenerate_faces",
     "load_mesh",
@@ -87,7 +92,10 @@ def load_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
     -----
     MeshWarning
         Once, if the surface is not closed: its inward normals may be wrong
-        where it is open.
+        where it is open. Once, if closed bodies overlap: how much of the
+        surface lies inside another body (``metadata["graspscan"]`` has
+        ``bodies``, ``faces_hidden``, ``faces_partly_hidden`` and
+        ``hidden_area_fraction``).
     """
     path = Path(path)
     _check_readable_file(path)
@@ -412,6 +420,15 @@ def _clean_arrays(
             MeshWarning,
             stacklevel=stacklevel,
         )
+    hidden = Bodies.from_arrays(vertices, faces, closed_shell_labels(faces)).hidden_surface()
+    if hidden["faces_hidden"] or hidden["faces_partly_hidden"]:
+        warnings.warn(
+            f"mesh {name} is {hidden['bodies']} overlapping bodies: about {hidden['area_fraction']:.0%} of its "
+            f"surface area ({hidden['faces_hidden']:,} faces wholly, {hidden['faces_partly_hidden']:,} partly) "
+            "lies inside another body; contacts are sampled only on the outer surface",
+            MeshWarning,
+            stacklevel=stacklevel,
+        )
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
     mesh.metadata["graspscan"] = {
         "source": name,
@@ -419,6 +436,10 @@ def _clean_arrays(
         "duplicate_faces_dropped": int(duplicates),
         "faces_reoriented": int(reoriented),
         "closed": open_edges == 0,
+        "bodies": hidden["bodies"],
+        "faces_hidden": hidden["faces_hidden"],
+        "faces_partly_hidden": hidden["faces_partly_hidden"],
+        "hidden_area_fraction": hidden["area_fraction"],
     }
     return mesh
 
@@ -484,39 +505,77 @@ def _orient(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int, i
         Edges that are open, non-manifold or still inconsistently wound.
     """
     bad_edges, pair_faces, same_direction = _edge_pairs(faces)
-    flip, shell = _winding_flips(len(faces), pair_faces, same_direction)
-    shells = int(shell.max()) + 1
+    flip, _ = _winding_flips(len(faces), pair_faces, same_direction)
 
     # a shell is closed when every edge of it is shared by exactly two faces,
     # wound in opposite directions once the flips are applied
     oriented = faces.copy()
     oriented[flip] = oriented[flip][:, ::-1]
-    bad_edges, pair_faces, same_direction = _edge_pairs(oriented)
-    start = oriented.reshape(-1)
-    end = oriented[:, [1, 2, 0]].reshape(-1)
-    open_shell = np.zeros(shells, dtype=bool)
-    if bad_edges:
-        # shells holding an edge not shared by exactly two faces
-        low, high = np.minimum(start, end), np.maximum(start, end)
-        key = low * (int(oriented.max()) + 1) + high
-        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-        edge_bad = counts[inverse.reshape(-1)] != 2
-        open_shell[shell[np.repeat(np.arange(len(faces)), 3)[edge_bad]]] = True
-    open_shell[shell[pair_faces[same_direction, 0]]] = True
+    shell, open_edges = _closed_shells(oriented)
 
     # signed volume of each shell (divergence theorem), about the mesh's centre
     # for accuracy; for a closed shell the choice of centre does not matter
     centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
     tri = vertices[oriented] - centre
     signed = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6.0
-    volume = np.bincount(shell, weights=signed, minlength=shells)
-    inverted_shell = ~open_shell & (volume < 0.0)
-    flip ^= inverted_shell[shell]
+    closed = shell >= 0
+    volume = np.bincount(shell[closed], weights=signed[closed], minlength=len(faces))
+    flip ^= closed & (volume[np.maximum(shell, 0)] < 0.0)
 
     faces = faces.copy()
     faces[flip] = faces[flip][:, ::-1]
-    open_edges = bad_edges + int(same_direction.sum())
     return faces, int(flip.sum()), open_edges
+
+
+def closed_shell_labels(faces: np.ndarray) -> np.ndarray:
+    """The closed shell (solid body) each face belongs to.
+
+    Parameters
+    ----------
+    faces : (f, 3) int
+        Triangles, consistently wound within each shell (as ``load_mesh``
+        leaves them).
+
+    Returns
+    -------
+    labels : (f,) int64
+        The shell of each face, shells numbered 0, 1, ... in the order of
+        their first face; -1 for a face of a shell that is not closed (an edge
+        not shared by exactly two faces, or two faces wound the same way along
+        an edge): such a shell bounds no solid.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    shell, _ = _closed_shells(faces)
+    closed = shell >= 0
+    _, number = np.unique(shell[closed], return_inverse=True)  # shells' labels are their first faces
+    labels = np.full(len(faces), -1, dtype=np.int64)
+    labels[closed] = number.reshape(-1)
+    return labels
+
+
+def _closed_shells(faces: np.ndarray) -> tuple[np.ndarray, int]:
+    """Each face's shell (its smallest face index), -1 if the shell is open; and the bad edges.
+
+    Returns
+    -------
+    shell : (f,) int64
+    open_edges : int
+        Edges that are open, non-manifold or inconsistently wound.
+    """
+    bad_edges, pair_faces, same_direction = _edge_pairs(faces)
+    shell = component_labels(pair_faces, len(faces))
+    open_shell = np.zeros(len(faces), dtype=bool)  # indexed by a shell's label
+    if bad_edges:
+        # shells holding an edge not shared by exactly two faces
+        start = faces.reshape(-1)
+        end = faces[:, [1, 2, 0]].reshape(-1)
+        low, high = np.minimum(start, end), np.maximum(start, end)
+        key = low * (int(faces.max()) + 1) + high
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+        edge_bad = counts[inverse.reshape(-1)] != 2
+        open_shell[shell[np.repeat(np.arange(len(faces)), 3)[edge_bad]]] = True
+    open_shell[shell[pair_faces[same_direction, 0]]] = True
+    return np.where(open_shell[shell], -1, shell), bad_edges + int(same_direction.sum())
 
 
 def _winding_flips(face_count: int, pair_faces: np.ndarray, same_direction: np.ndarray):

@@ -10,6 +10,11 @@ Two samplers:
 - ``"area"``: uniform over the surface area (faces chosen by area, then a
   uniform barycentric point).
 
+On a mesh of overlapping bodies both samplers keep to the outer surface: a
+contact that lies inside another body (``bodies.Bodies.covered``) is drawn
+again, facet and all, so the facet sampler is the paper's scheme conditioned
+on the contact being reachable.
+
 Normals point INTO the object: ``"face"`` gives the facet's (or face's) inward
 normal; ``"smooth"`` interpolates area-weighted vertex normals across the
 containing face, for tessellated curved objects.
@@ -28,7 +33,8 @@ import trimesh
 from . import constants
 from .contacts import Contacts
 from .errors import InvalidInputError
-from .mesh import degenerate_faces, planar_facet_labels
+from .bodies import Bodies
+from .mesh import closed_shell_labels, degenerate_faces, planar_facet_labels
 
 __all__ = ["NORMAL_MODES", "SAMPLERS", "sample_contacts"]
 
@@ -103,16 +109,36 @@ def sample_contacts(
 
     if sampler == "facet":
         table = _facet_table(surface)
-        facet, faces, weights = table.sample(count, generator)
-        inward = -table.normals[facet]
-    else:
-        faces, weights = _uniform_in_triangles(
-            generator, count, np.cumsum(surface.twice_area), np.zeros(count, dtype=np.int64),
-            np.full(count, len(surface.faces), dtype=np.int64),
-        )
-        inward = -surface.unit_normals[faces]
 
+        def draw(k: int):
+            facet, faces, weights = table.sample(k, generator)
+            return faces, weights, -table.normals[facet]
+    else:
+        cumulative_area = np.cumsum(surface.twice_area)
+
+        def draw(k: int):
+            faces, weights = _uniform_in_triangles(
+                generator, k, cumulative_area, np.zeros(k, dtype=np.int64), np.full(k, len(surface.faces), dtype=np.int64)
+            )
+            return faces, weights, -surface.unit_normals[faces]
+
+    faces, weights, inward = draw(count)
     points = np.einsum("ni,nij->nj", weights, surface.triangles[faces])
+    bodies = Bodies.from_arrays(surface.vertices, surface.faces, closed_shell_labels(surface.faces))
+    if bodies.may_overlap:
+        # only the outer surface: a contact inside another body is drawn again, facet and all
+        for _ in range(constants.COVERED_REDRAW_ROUNDS):
+            again = np.flatnonzero(bodies.covered(points, faces))
+            if again.size == 0:
+                break
+            faces[again], weights[again], inward[again] = draw(again.size)
+            points[again] = np.einsum("ni,nij->nj", weights[again], surface.triangles[faces[again]])
+        else:
+            if bodies.covered(points, faces).any():
+                raise InvalidInputError(
+                    f"could not place {count} contacts on the outer surface in {constants.COVERED_REDRAW_ROUNDS} "
+                    "rounds: almost all of the mesh's surface lies inside its other bodies"
+                )
     if normals == "smooth":
         inward = -surface.smooth_normals(faces, weights, -inward)
     return Contacts(points, inward, faces)
