@@ -161,12 +161,17 @@ def _resume_hint(request) -> str:
 @app.command("enumerate")
 def enumerate_command(
     mesh: Annotated[Optional[Path], typer.Argument(help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF).")] = None,
-    n: Annotated[int, typer.Option("-n", help="Number of contacts to sample.")] = 100,
+    n: Annotated[Optional[int], typer.Option("-n", help="Number of contacts to sample [default: 100].")] = None,
     mu: MuOption = None,
     friction_angle: AngleOption = None,
-    seed: SeedOption = 0,
-    sampler: SamplerOption = Sampler.facet,
-    normals: NormalsOption = NormalsMode.face,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Random seed for contact sampling [default: 0].")] = None,
+    sampler: Annotated[
+        Optional[Sampler], typer.Option("--sampler", help="facet: the paper's scheme; area: uniform on area [default: facet].")
+    ] = None,
+    normals: Annotated[
+        Optional[NormalsMode],
+        typer.Option("--normals", help="face normals, or smooth (interpolated) for curved meshes [default: face]."),
+    ] = None,
     contacts: Annotated[
         Optional[Path], typer.Option("--contacts", help="Contacts Parquet or text file (x y z nx ny nz) instead of sampling.")
     ] = None,
@@ -217,6 +222,13 @@ def enumerate_command(
 
     if mesh is None and contacts is None:
         raise typer.BadParameter("give a MESH or --contacts FILE")
+    sampling = [name for name, value in (("-n", n), ("--seed", seed), ("--sampler", sampler), ("--normals", normals)) if value is not None]
+    if contacts is not None and sampling:
+        err.print(
+            f"error: {', '.join(sampling)} only apply to sampling on a MESH; --contacts {escape(str(contacts))} gives the contacts",
+            highlight=False, soft_wrap=True,
+        )
+        raise typer.Exit(code=2)
     if scheduler is not None and workers is not None:
         raise typer.BadParameter("give --workers or --scheduler, not both")
     if no_checkpoint and (resume or checkpoint_interval is not None):
@@ -230,10 +242,10 @@ def enumerate_command(
             mu=friction,
             mesh_path=mesh,
             contacts_path=contacts,
-            n=n,
-            seed=seed,
-            sampler=sampler.value,
-            normals=normals.value,
+            n=100 if n is None else n,
+            seed=0 if seed is None else seed,
+            sampler=(sampler or Sampler.facet).value,
+            normals=(normals or NormalsMode.face).value,
             workers=workers,
             chunk_size=chunk_size,
             use_filter=not no_filter,
@@ -368,12 +380,14 @@ def sample(
 ) -> None:
     """Sample n contacts on a mesh and write them as a contacts Parquet."""
     from .contacts import write_contacts_parquet
-    from .mesh import load_mesh
+    from .mesh import load_mesh, mesh_sha256
     from .sampling import sample_contacts
 
     try:
         contacts = sample_contacts(load_mesh(mesh), n, rng=seed, sampler=sampler.value, normals=normals.value)
-        write_contacts_parquet(contacts, output)
+        made = {"version": __version__, "mesh": str(mesh.resolve()), "mesh_sha256": mesh_sha256(mesh), "n": n, "seed": seed,
+                "sampler": sampler.value, "normals": normals.value}
+        write_contacts_parquet(contacts, output, metadata=made)
     except GraspscanError as error:
         raise fail(error) from None
     out.print(f"wrote {len(contacts)} contacts to {output}", highlight=False)
@@ -381,33 +395,49 @@ def sample(
 
 @app.command()
 def check(
-    contacts: Annotated[Path, typer.Argument(help="Contacts Parquet or text file.")],
-    i: Annotated[int, typer.Argument(help="First contact id.")],
-    j: Annotated[int, typer.Argument(help="Second contact id.")],
-    k: Annotated[int, typer.Argument(help="Third contact id.")],
-    l: Annotated[int, typer.Argument(help="Fourth contact id.")],
-    mu: MuOption = None,
-    friction_angle: AngleOption = None,
+    path: Annotated[
+        Path, typer.Argument(help="Contacts file (Parquet or text), or a grasps Parquet from enumerate.", metavar="FILE")
+    ],
+    ids: Annotated[
+        Optional[list[int]], typer.Argument(help="The grasp's four contact ids I J K L.", metavar="[I J K L]", show_default=False)
+    ] = None,
+    rank: Annotated[
+        Optional[int], typer.Option("--rank", help="The grasp of this lexicographic rank among the C(n, 4) (file order).")
+    ] = None,
+    best: Annotated[
+        Optional[int], typer.Option("--best", help="Grasps file: the grasp at this place in margin order, 0 = largest.")
+    ] = None,
+    mu: Annotated[Optional[float], typer.Option("--mu", help="Coulomb friction coefficient [default: the run's].")] = None,
+    friction_angle: Annotated[
+        Optional[float], typer.Option("--friction-angle", help="Friction cone half angle in degrees [default: the run's, else 10].")
+    ] = None,
 ) -> None:
-    """One grasp: the outcome of each of the paper's five tests, the margin and the verdict."""
+    """One grasp: the outcome of each of the paper's five tests, the margin and the verdict.
+
+    The friction is the run's, as the grasps file or the contacts file of an
+    enumerate run records it (10 degrees for contacts from elsewhere);
+    --mu or --friction-angle overrides it, with a note.
+    """
+    from .check import check_target
     from .closure import force_closure_margin
     from .constants import tol
-    from .contacts import read_contacts
     from .span import five_test_outcomes, friction_half_angle
 
     try:
-        friction = resolve_mu(mu, friction_angle)
-        table = read_contacts(contacts)
-        ids = [i, j, k, l]
-        if len(set(ids)) < 4 or min(ids) < 0 or max(ids) >= len(table):
-            raise InvalidInputError(f"contact ids must be 4 distinct ids in 0..{len(table) - 1}, got {ids}")
-        points, normals = table.points[ids], table.normals[ids]
+        target = check_target(path, ids or None, rank=rank, best=best)
+        given = mu is not None or friction_angle is not None
+        friction = resolve_mu(mu, friction_angle) if given or target.run_mu is None else target.run_mu
+        if given and target.run_mu is not None and not math.isclose(friction, target.run_mu, rel_tol=1e-12):
+            err.print(f"note: mu = {friction:.6g} differs from the run's mu = {target.run_mu:.6g}", highlight=False)
+        ids = list(target.ids)
+        points, normals = target.contacts.points[ids], target.contacts.normals[ids]
         outcomes = five_test_outcomes(points, normals, friction_half_angle(friction))
         margin = float(force_closure_margin(points, normals, friction))
     except GraspscanError as error:
         raise fail(error) from None
     names = ["force space (§4)"] + [f"torque space about contact {c} (§5)" for c in ids]
-    report = Table(title=f"grasp {ids}, mu = {friction:.6g}")
+    source = " (the run's)" if target.run_mu is not None and friction == target.run_mu else ""
+    report = Table(title=f"grasp {ids}, mu = {friction:.6g}{source}")
     report.add_column("test")
     report.add_column("outcome")
     for name, passed in zip(names, outcomes):
@@ -442,12 +472,15 @@ def info(path: Annotated[Path, typer.Argument(help="A grasps Parquet written by 
 @app.command()
 def show(
     grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")],
-    rank: Annotated[Optional[int], typer.Option("--rank", help="The grasp of this margin rank, 0 = largest \\[default: 0].")] = None,
+    best: Annotated[
+        Optional[int], typer.Option("--best", help="The grasp at this place in margin order, 0 = largest [default: 0].")
+    ] = None,
+    rank: Annotated[Optional[int], typer.Option("--rank", hidden=True)] = None,  # the old name of --best: refused
     grasp: Annotated[
         Optional[tuple[int, int, int, int]], typer.Option("--grasp", help="The grasp of these four contact ids (in the file or not).")
     ] = None,
     output: Annotated[
-        Optional[Path], typer.Option("-o", "--output", help="glTF binary scene \\[default: ./STEM.rankR.glb if no picture is asked for].")
+        Optional[Path], typer.Option("-o", "--output", help="glTF binary scene \\[default: ./STEM.bestK.glb if no picture is asked for].")
     ] = None,
     mesh: Annotated[Optional[Path], typer.Option("--mesh", help="The object's mesh \\[default: the one the run recorded].")] = None,
     png: Annotated[Optional[Path], typer.Option("--png", help="A picture of the grasp (needs graspscan\\[viz]).")] = None,
@@ -462,8 +495,11 @@ def show(
     """
     from .show import describe_grasp, show_run
 
+    if rank is not None:
+        err.print("error: show --rank is now --best K (the K-th largest margin); \"rank\" means the lexicographic rank")
+        raise typer.Exit(code=2)
     try:
-        result = show_run(grasps, rank=rank, ids=grasp, scene=output, mesh=mesh, png=png, summary_png=summary_png)
+        result = show_run(grasps, best=best, ids=grasp, scene=output, mesh=mesh, png=png, summary_png=summary_png)
     except GraspscanError as error:
         raise fail(error) from None
     if result.view is not None:

@@ -15,6 +15,7 @@ Files:
 
 from __future__ import annotations
 
+import json
 import os
 import uuid
 from dataclasses import dataclass, field
@@ -33,9 +34,13 @@ __all__ = [
     "contact_id_dtype",
     "contacts_table",
     "read_contacts",
+    "read_contacts_metadata",
     "write_contacts_parquet",
     "write_contacts_text",
 ]
+
+#: The key of the JSON metadata in a contacts Parquet file (as in a grasps file).
+METADATA_KEY = "graspscan"
 
 #: Column order of a contacts Parquet file.
 CONTACT_COLUMNS = ("id", "x", "y", "z", "nx", "ny", "nz", "face")
@@ -152,11 +157,14 @@ def contacts_table(contacts: Contacts) -> pa.Table:
     return pa.table(columns)
 
 
-def write_contacts_parquet(contacts: Contacts, path: str | os.PathLike) -> Path:
+def write_contacts_parquet(contacts: Contacts, path: str | os.PathLike, metadata: dict | None = None) -> Path:
     """Write ``contacts`` to a Parquet file, atomically.
 
     The table goes to a temporary file beside ``path`` that replaces ``path``
-    only once complete; on any failure nothing is left behind.
+    only once complete; on any failure nothing is left behind. ``metadata``
+    (JSON-serialisable: how the contacts were made, the run's parameters) goes
+    into the file's key-value metadata under ``graspscan``
+    (``read_contacts_metadata``).
 
     Returns
     -------
@@ -170,6 +178,8 @@ def write_contacts_parquet(contacts: Contacts, path: str | os.PathLike) -> Path:
     """
     _check_is_contacts(contacts)
     table = contacts_table(contacts)
+    if metadata is not None:
+        table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
     return _write_atomically(Path(path), lambda handle: pq.write_table(table, handle))
 
 
@@ -271,6 +281,35 @@ def read_contacts(path: str | os.PathLike) -> Contacts:
         return Contacts(points, normals / scale[:, None], faces)
     except InvalidInputError as exc:
         raise ContactsError(f"contacts file {path}: {exc}") from exc
+
+
+def read_contacts_metadata(path: str | os.PathLike) -> dict:
+    """The ``graspscan`` metadata of a contacts file: how its contacts were made.
+
+    ``graspscan sample`` records the mesh, n, seed, sampler and normals;
+    ``graspscan enumerate`` the run's parameters too (mu, friction angle,
+    filter). Empty for a text file or a Parquet file written by others.
+
+    Raises
+    ------
+    ContactsError
+        The file is missing or unreadable.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            if handle.read(len(_PARQUET_MAGIC)) != _PARQUET_MAGIC:
+                return {}
+    except OSError as exc:
+        raise ContactsError(f"cannot read contacts {path}: {exc.strerror or exc}") from exc
+    try:
+        raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY.encode())
+    except (OSError, pa.ArrowException) as exc:
+        raise ContactsError(f"cannot read contacts Parquet {path}: {' '.join(str(exc).split())}") from exc
+    try:
+        return json.loads(raw) if raw else {}
+    except ValueError:
+        return {}
 
 
 def _read_parquet(path: Path):

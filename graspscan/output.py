@@ -24,6 +24,14 @@ from .errors import OutputError
 
 METADATA_KEY = "graspscan"
 
+#: The run's parameters, which the contacts file records too (so ``graspscan
+#: check`` on it knows the run's friction); counts and times stay in the grasps
+#: file, so the contacts file of a resumed or repeated run is the same.
+CONTACTS_METADATA_KEYS = (
+    "version", "mesh", "mesh_sha256", "contacts_file", "mu", "friction_angle_deg", "n", "seed", "sampler", "normals",
+    "filter",
+)
+
 
 def contacts_path_for(grasps_path: str | os.PathLike) -> Path:
     """``box.parquet`` -> ``box.contacts.parquet`` (same folder)."""
@@ -99,7 +107,8 @@ class GraspFileWriter:
         self.writer.close()
         self.writer = None
         try:
-            write_contacts_parquet(contacts, contacts_path_for(self.path))
+            parameters = {key: metadata[key] for key in CONTACTS_METADATA_KEYS if key in metadata}
+            write_contacts_parquet(contacts, contacts_path_for(self.path), metadata=parameters)
             os.replace(self.temporary, self.path)
         except OSError as error:
             raise OutputError(f"cannot write {self.path}: {error.strerror}") from None

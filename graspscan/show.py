@@ -2,7 +2,8 @@
 
 A run is read back from its grasps Parquet, the ``.contacts.parquet`` beside
 it and the mesh its metadata records (or one given instead). One grasp, picked
-by its margin rank (0 = the largest margin, ties in row order) or by its four
+by its place in margin order (``best``: 0 = the largest margin, ties in row
+order) or by its four
 contact ids, becomes a ``trimesh.Scene``:
 
 - ``mesh``: the object, light grey and semi-transparent;
@@ -223,9 +224,10 @@ class GraspView:
         The margin in the file, or computed when the grasp is not in it.
     in_file : bool
         Whether the grasp is a row of the file (i.e. force closure).
-    rank : int or None
-        Its margin rank among the file's grasps (0 = largest); None when not
-        in the file.
+    best : int or None
+        Its place in margin order among the file's grasps (0 = the largest
+        margin); None when not in the file. ("Rank" is kept for the
+        lexicographic rank of a grasp among the C(n, 4), as in file order.)
     total : int
         How many grasps the file holds.
     mu : float
@@ -237,35 +239,37 @@ class GraspView:
     normals: np.ndarray
     margin: float
     in_file: bool
-    rank: int | None
+    best: int | None
     total: int
     mu: float
 
 
-def select_grasp(run: GraspRun, rank: int | None = None, ids=None) -> GraspView:
-    """The grasp of margin rank ``rank`` (default 0), or the one of contacts ``ids``.
+def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
+    """The grasp at place ``best`` in margin order (default 0), or the one of contacts ``ids``.
 
-    Ranks order the file's grasps by margin, largest first, ties in row
+    Margin order puts the file's grasps largest margin first, ties in row
     order. Four ``ids`` in any order name a grasp whether or not it is in the
     file; one that is not gets its margin computed (the exact test).
 
     Raises
     ------
     InvalidInputError
-        Both were given, the rank is out of range, or the ids are not four
+        Both were given, the place is out of range, or the ids are not four
         distinct contact ids of the run.
     """
     total = len(run.margins)
-    if rank is not None and ids is not None:
-        raise InvalidInputError("give a rank or four contact ids, not both")
+    if best is not None and ids is not None:
+        raise InvalidInputError("give --best K or four contact ids, not both")
     if ids is None:
-        rank = 0 if rank is None else rank
+        best = 0 if best is None else best
         if total == 0:
             raise InvalidInputError(f"{run.path} holds no force-closure grasps: name one with --grasp I J K L")
-        if not 0 <= rank < total:
-            raise InvalidInputError(f"rank {rank} is out of range: {run.path} holds {total} grasps (ranks 0..{total - 1})")
-        row = int(run.margin_order[rank])
-        return _view(run, tuple(int(c) for c in run.ids[row]), float(run.margins[row]), True, rank)
+        if not 0 <= best < total:
+            raise InvalidInputError(
+                f"--best {best} is out of range: {run.path} holds {total:,} grasps (0..{total - 1:,}, 0 = largest margin)"
+            )
+        row = int(run.margin_order[best])
+        return _view(run, tuple(int(c) for c in run.ids[row]), float(run.margins[row]), True, best)
 
     n = len(run.contacts)
     wanted = sorted(int(c) for c in ids)
@@ -281,7 +285,7 @@ def select_grasp(run: GraspRun, rank: int | None = None, ids=None) -> GraspView:
     return _view(run, tuple(wanted), float(run.margins[row]), True, int(where[0]))
 
 
-def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, rank: int | None) -> GraspView:
+def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, best: int | None) -> GraspView:
     ids = list(ids)
     return GraspView(
         ids=tuple(ids),
@@ -289,7 +293,7 @@ def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, rank: int | N
         normals=run.contacts.normals[ids].copy(),
         margin=margin,
         in_file=in_file,
-        rank=rank,
+        best=best,
         total=len(run.margins),
         mu=run.mu,
     )
@@ -299,7 +303,7 @@ def describe_grasp(view: GraspView) -> str:
     """One line: the contact ids, the margin and where the grasp stands."""
     ids = ", ".join(str(c) for c in view.ids)
     if view.in_file:
-        return f"grasp ({ids}): margin {view.margin:.4g}, rank {view.rank} of {view.total}"
+        return f"grasp ({ids}): margin {view.margin:.4g}, best {view.best:,} of {view.total:,} by margin (0 = largest)"
     return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}"
 
 
@@ -413,7 +417,7 @@ def grasp_scene(view: GraspView, mesh: trimesh.Trimesh) -> trimesh.Scene:
         "ids": list(view.ids),
         "margin": view.margin,
         "in_file": view.in_file,
-        "rank": view.rank,
+        "best": view.best,
         "mu": view.mu,
         "half_angle_deg": math.degrees(friction_half_angle(view.mu)),
         "cones": "apex at the contact, axis along -inward normal (drawn outside the object)",
@@ -622,17 +626,17 @@ class ShowResult:
 
 
 def default_scene_path(grasps_path: Path, view: GraspView) -> Path:
-    """``box.parquet`` -> ``./box.rank0.glb``, or ``./box.grasp-1-2-3-4.glb`` for a grasp not in the file."""
+    """``box.parquet`` -> ``./box.best0.glb``, or ``./box.grasp-1-2-3-4.glb`` for a grasp not in the file."""
     name = Path(grasps_path).name
     stem = name[: -len(".parquet")] if name.endswith(".parquet") else name
-    label = f"rank{view.rank}" if view.in_file else "grasp-" + "-".join(str(c) for c in view.ids)
+    label = f"best{view.best}" if view.in_file else "grasp-" + "-".join(str(c) for c in view.ids)
     return Path.cwd() / f"{stem}.{label}.glb"
 
 
 def show_run(
     grasps_path: str | os.PathLike,
     *,
-    rank: int | None = None,
+    best: int | None = None,
     ids=None,
     scene: str | os.PathLike | None = None,
     mesh: str | os.PathLike | None = None,
@@ -649,8 +653,8 @@ def show_run(
     run = read_grasp_run(grasps_path, mesh)
     written: list[Path] = []
     view = None
-    if not (summary_png is not None and scene is None and png is None and rank is None and ids is None):
-        view = select_grasp(run, rank=rank, ids=ids)
+    if not (summary_png is not None and scene is None and png is None and best is None and ids is None):
+        view = select_grasp(run, best=best, ids=ids)
         if scene is None and png is None:
             scene = default_scene_path(run.path, view)
         if scene is not None:

@@ -83,7 +83,7 @@ def test_glb_holds_mesh_four_spheres_and_four_cones_along_the_inward_normals(box
     """Loaded back from the GLB: each cone's apex is its contact, its axis the inward normal's
     line (body outside, along -normal), its half angle arctan(mu), its height 15% of the diagonal."""
     scene_path = tmp_path / "scene.glb"
-    result = invoke("show", box_run, "--rank", 0, "-o", scene_path)
+    result = invoke("show", box_run, "--best", 0, "-o", scene_path)
     assert result.exit_code == 0, result.output
     scene = load_scene(scene_path)
     assert sorted(scene.geometry) == sorted(["mesh"] + [f"contact_{f}" for f in range(4)] + [f"cone_{f}" for f in range(4)])
@@ -137,31 +137,37 @@ def test_friction_cones_match_a_loop_over_single_cones():
         assert np.array_equal(one[0], vertices[c]) and np.array_equal(one_faces, faces)
 
 
-def test_rank_0_is_the_largest_margin(box_run, tmp_path):
+def test_best_0_is_the_largest_margin(box_run, tmp_path):
     rows, margins = file_grasps(box_run)
-    result = invoke("show", box_run, "--rank", 0, "-o", tmp_path / "s.glb")
+    result = invoke("show", box_run, "--best", 0, "-o", tmp_path / "s.glb")
     assert result.exit_code == 0, result.output
     assert printed_ids(result.output) == tuple(rows[np.argmax(margins)])
-    assert f"rank 0 of {len(rows)}" in result.output
+    assert f"best 0 of {len(rows)} by margin" in result.output
 
 
-def test_ranks_order_by_margin_descending_ties_in_row_order():
+def test_show_rank_is_refused_with_the_new_name(box_run, tmp_path):
+    """Regression (issue 11): "rank" meant margin order in show and lexicographic rank elsewhere."""
+    result = invoke("show", box_run, "--rank", 0, "-o", tmp_path / "s.glb")
+    assert result.exit_code == 2 and "--best" in result.output and not (tmp_path / "s.glb").exists()
+
+
+def test_best_orders_by_margin_descending_ties_in_row_order():
     contacts = Contacts(np.eye(8, 3) + np.arange(8)[:, None], np.tile([0.0, 0.0, 1.0], (8, 1)))
     ids = np.array([[0, 1, 2, 3], [0, 1, 2, 4], [0, 1, 2, 5], [0, 1, 2, 6]])
     run = GraspRun(Path("x.parquet"), {"mu": 0.2}, ids, np.array([0.5, 0.9, 0.9, 0.1]), contacts, None)
-    assert [select_grasp(run, rank=r).ids[3] for r in range(4)] == [4, 5, 3, 6]
-    assert select_grasp(run).rank == 0 and select_grasp(run, ids=[5, 2, 0, 1]).rank == 1
+    assert [select_grasp(run, best=r).ids[3] for r in range(4)] == [4, 5, 3, 6]
+    assert select_grasp(run).best == 0 and select_grasp(run, ids=[5, 2, 0, 1]).best == 1
     with pytest.raises(InvalidInputError, match="not both"):
-        select_grasp(run, rank=0, ids=[0, 1, 2, 3])
+        select_grasp(run, best=0, ids=[0, 1, 2, 3])
 
 
-def test_grasp_in_the_file_given_in_any_order_is_found_with_its_rank(box_run, tmp_path):
+def test_grasp_in_the_file_given_in_any_order_is_found_with_its_place(box_run, tmp_path):
     rows, margins = file_grasps(box_run)
     order = np.argsort(-margins, kind="stable")
     wanted = rows[order[5]]
     result = invoke("show", box_run, "--grasp", *wanted[::-1], "-o", tmp_path / "s.glb")
     assert result.exit_code == 0, result.output
-    assert printed_ids(result.output) == tuple(wanted) and f"rank 5 of {len(rows)}" in result.output
+    assert printed_ids(result.output) == tuple(wanted) and f"best 5 of {len(rows)}" in result.output
 
 
 def test_grasp_not_in_the_file_renders_with_its_computed_margin(box_run, tmp_path, monkeypatch):
@@ -220,9 +226,9 @@ def test_a_run_from_contacts_renders_with_mesh_given(contacts_run, tmp_path):
     "args, message",
     [
         (["missing.parquet"], "no such file"),
-        (["RUN", "--rank", 10**6], "rank 1000000 is out of range"),
-        (["RUN", "--rank", -1], "rank -1 is out of range"),
-        (["RUN", "--rank", 0, "--grasp", 0, 1, 2, 3], "not both"),
+        (["RUN", "--best", 10**6], "--best 1000000 is out of range"),
+        (["RUN", "--best", -1], "--best -1 is out of range"),
+        (["RUN", "--best", 0, "--grasp", 0, 1, 2, 3], "not both"),
         (["RUN", "--grasp", 0, 1, 2, 2], "4 distinct ids in 0..15"),
         (["RUN", "--grasp", 0, 1, 2, 16], "4 distinct ids in 0..15"),
         (["CONTACTS_RUN"], "records no mesh"),

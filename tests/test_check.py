@@ -1,0 +1,108 @@
+"""graspscan check knows the run's friction and reads grasps files; --contacts refuses sampling options."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from graspscan.cli import app
+from graspscan.combinations import combinations_from_ranks
+from graspscan.contacts import read_contacts_metadata
+
+BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+def margin_of(output: str) -> float:
+    return float(re.search(r"exact margin (\S+);", output).group(1))
+
+
+@pytest.fixture(scope="module")
+def mu03_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mu03") / "mu03.parquet"
+    result = invoke("enumerate", BOX, "-n", 12, "--seed", 4, "--mu", 0.3, "-o", out, "--workers", 1, "--quiet")
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_the_contacts_file_records_the_runs_parameters(mu03_run):
+    recorded = read_contacts_metadata(mu03_run.with_name("mu03.contacts.parquet"))
+    assert recorded["mu"] == 0.3 and recorded["n"] == 12 and recorded["seed"] == 4 and recorded["sampler"] == "facet"
+    assert "counts" not in recorded and "elapsed_s" not in recorded  # the same file for a repeated run
+
+
+def test_check_on_the_contacts_file_uses_the_runs_friction(mu03_run):
+    """Regression (issue 11): check used 10 degrees on the contacts of a --mu 0.3 run."""
+    contacts = mu03_run.with_name("mu03.contacts.parquet")
+    rows = pq.read_table(mu03_run)
+    low = int(np.argmin(rows.column("margin").to_numpy()))  # a grasp that needs the run's friction most
+    ids = [rows.column(c)[low].as_py() for c in "ijkl"]
+    result = invoke("check", contacts, *ids)
+    assert result.exit_code == 0, result.output
+    assert "mu = 0.3 (the run's)" in result.output and "note:" not in result.output
+    assert margin_of(result.output) == pytest.approx(rows.column("margin")[low].as_py(), abs=1e-6)
+    overridden = invoke("check", contacts, *ids, "--mu", 0.1)
+    assert overridden.exit_code == 0
+    assert "note: mu = 0.1 differs from the run's mu = 0.3" in overridden.output
+
+
+def test_check_takes_the_grasps_file_by_best_and_by_rank(mu03_run):
+    rows = pq.read_table(mu03_run)
+    margins = rows.column("margin").to_numpy()
+    best = invoke("check", mu03_run, "--best", 0)
+    assert best.exit_code == 0, best.output
+    top = int(np.argmax(margins))
+    assert f"grasp {[rows.column(c)[top].as_py() for c in 'ijkl']}" in best.output
+    assert margin_of(best.output) == pytest.approx(margins[top], abs=1e-6)
+    rank = 200
+    by_rank = invoke("check", mu03_run, "--rank", rank)
+    assert by_rank.exit_code == 0, by_rank.output
+    assert f"grasp {combinations_from_ranks(np.array([rank]), 12)[0].tolist()}" in by_rank.output
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        ([], "one of them"),
+        (["--rank", 0, "--best", 0], "one of them"),
+        (["--rank", 495], "rank 495 is out of range"),
+        ([0, 1, 2], "4 distinct ids"),
+    ],
+)
+def test_check_names_exactly_one_grasp(mu03_run, extra, message):
+    result = runner.invoke(app, ["check", str(mu03_run), *map(str, extra)])
+    lines = result.output.strip().splitlines()
+    assert result.exit_code == 1 and len(lines) == 1 and message in lines[0], result.output
+
+
+def test_check_best_on_a_contacts_file_is_refused(mu03_run):
+    result = runner.invoke(app, ["check", str(mu03_run.with_name("mu03.contacts.parquet")), "--best", "0"])
+    assert result.exit_code == 1 and "needs a grasps file" in result.output
+
+
+@pytest.mark.parametrize("option", [["-n", "10"], ["--seed", "3"], ["--sampler", "area"], ["--normals", "smooth"]])
+def test_contacts_with_a_sampling_option_is_refused_in_one_line(mu03_run, tmp_path, option):
+    """Regression (issue 11): --contacts silently ignored -n, --seed, --sampler and --normals."""
+    out = tmp_path / "again.parquet"
+    result = runner.invoke(app, ["enumerate", "--contacts", str(mu03_run.with_name("mu03.contacts.parquet")), *option, "-o", str(out)])
+    lines = result.output.strip().splitlines()
+    assert result.exit_code == 2 and len(lines) == 1 and option[0] in lines[0] and "--contacts" in lines[0]
+    assert not out.exists()
+
+
+def test_enumerate_from_contacts_records_no_sampling_values(mu03_run, tmp_path):
+    out = tmp_path / "again.parquet"
+    contacts = mu03_run.with_name("mu03.contacts.parquet")
+    assert invoke("enumerate", "--contacts", contacts, "-o", out, "--workers", 1, "--quiet").exit_code == 0
+    meta = json.loads(pq.ParquetFile(out).metadata.metadata[b"graspscan"])
+    assert meta["n"] == 12 and meta["seed"] is None and meta["sampler"] is None and meta["normals"] is None
