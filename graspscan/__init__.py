@@ -5,19 +5,47 @@ rejects most grasps cheaply; an exact second-order-cone test on the true
 quadratic Coulomb cones (Clarabel) decides the rest.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from ._version import __version__
 
-try:
-    __version__ = version("graspscan")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0"
+# The public names are imported on first use (PEP 562), so that ``import
+# graspscan`` and the command line's start (``graspscan --version``, ``-h``) do
+# not pay for numpy, trimesh, scipy and the solver.
+_EXPORTS = {
+    "force_closure_margin": "closure",
+    "is_force_closure": "closure",
+    "Contacts": "contacts",
+    "read_contacts": "contacts",
+    "write_contacts_parquet": "contacts",
+    "MeshWarning": "mesh",
+    "load_mesh": "mesh",
+    "mesh_sha256": "mesh",
+    "Counts": "pipeline",
+    "GraspEnumeration": "pipeline",
+    "enumerate_grasps": "pipeline",
+    "sample_contacts": "sampling",
+    "filter_reasons": "span",
+    "filter_reasons_reference": "span",
+    "positive_span_filter": "span",
+}
 
-from .closure import force_closure_margin, is_force_closure
-from .contacts import Contacts, read_contacts, write_contacts_parquet
-from .mesh import MeshWarning, load_mesh, mesh_sha256
-from .pipeline import Counts, GraspEnumeration, enumerate_grasps
-from .sampling import sample_contacts
-from .span import filter_reasons, filter_reasons_reference, positive_span_filter
+
+def __getattr__(name: str):
+    """A public name or a submodule, imported when first asked for."""
+    import importlib
+
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    elif importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "__version__",

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import signal
 import sys
 import warnings
@@ -16,10 +17,6 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-from rich.table import Table
 
 from . import __version__
 from .constants import DEFAULT_FRICTION_ANGLE_DEG
@@ -34,8 +31,53 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
-out = Console()
-err = Console(stderr=True)
+#: Width of the output when it goes to a file or a pipe: no line is wrapped
+#: and no table column cut short (a log reads as the terminal would show it).
+_UNWRAPPED_WIDTH = 10_000
+
+
+class _LazyConsole:
+    """A rich Console made on first use (importing rich costs every command's start).
+
+    On a terminal it takes the terminal's width. Elsewhere (a log file, a
+    pipe) it neither wraps nor truncates, unless COLUMNS asks for a width.
+    """
+
+    def __init__(self, stderr: bool = False):
+        self._stderr = stderr
+        self._console = None
+
+    @property
+    def console(self):
+        if self._console is None:
+            from rich.console import Console
+
+            console = Console(stderr=self._stderr)
+            if not console.is_terminal and "COLUMNS" not in os.environ:
+                console = Console(stderr=self._stderr, width=_UNWRAPPED_WIDTH)
+            self._console = console
+        return self._console
+
+    def __getattr__(self, name):
+        return getattr(self.console, name)
+
+
+def escape(text: str) -> str:
+    """rich's markup escape, imported when needed."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(text)
+
+
+def Table(*args, **kwargs):  # noqa: N802 - stands in for rich.table.Table
+    """rich's Table, imported when a command draws one."""
+    from rich.table import Table as RichTable
+
+    return RichTable(*args, **kwargs)
+
+
+out = _LazyConsole()
+err = _LazyConsole(stderr=True)
 
 
 class Sampler(str, Enum):
@@ -50,12 +92,12 @@ class NormalsMode(str, Enum):
 
 def _version(value: bool) -> None:
     if value:
-        out.print(f"graspscan {__version__}")
+        typer.echo(f"graspscan {__version__}")
         raise typer.Exit()
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    err.print(f"[yellow]warning:[/] {message}", highlight=False)
+    err.print(f"[yellow]warning:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
 
 
 @app.callback()
@@ -134,7 +176,9 @@ def _progress_hooks(progress: Progress) -> dict:
     return {"on_start": on_start, "on_chunk": on_chunk, "on_resume": on_resume}
 
 
-def _progress() -> Progress:
+def _progress():
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
     return Progress(
         TextColumn("[bold]grasps"),
         BarColumn(),
@@ -144,7 +188,7 @@ def _progress() -> Progress:
         TimeElapsedColumn(),
         TextColumn("ETA"),
         TimeRemainingColumn(),
-        console=err,
+        console=err.console,
         transient=True,
     )
 
