@@ -468,7 +468,7 @@ def _check_against_lp(sets):
     return verdict
 
 
-@pytest.mark.parametrize("count", [3000, pytest.param(100_000, marks=pytest.mark.long)])
+@pytest.mark.parametrize("count", [800, pytest.param(3000, marks=pytest.mark.long), pytest.param(100_000, marks=pytest.mark.long)])
 def test_spanning_reference_matches_lp_on_lattice_sets(count):
     """Exact degeneracies (coplanar, repeated, opposite boundary vectors): reference = LP oracle."""
     rng = np.random.default_rng(2024)
@@ -476,10 +476,11 @@ def test_spanning_reference_matches_lp_on_lattice_sets(count):
     assert 0.15 < np.mean(verdicts) < 0.9  # both outcomes well represented
 
 
-def test_spanning_reference_is_independent_of_set_order():
+@pytest.mark.parametrize("count", [500, pytest.param(1500, marks=pytest.mark.long)])
+def test_spanning_reference_is_independent_of_set_order(count):
     """§5.1 picks T1, T2 arbitrarily: every order of the three sets gives the same verdict."""
     rng = np.random.default_rng(5)
-    for _ in range(1500):
+    for _ in range(count):
         sets = [_lattice_set(rng) for _ in range(3)]
         flipped = [TorqueSet(s.kind, s.axis, s.boundary[::-1]) for s in sets]
         verdicts = {torque_sets_span_reference(list(p)) for p in itertools.permutations(sets)}
@@ -487,11 +488,12 @@ def test_spanning_reference_is_independent_of_set_order():
         assert len(verdicts) == 1
 
 
+@pytest.mark.parametrize("count", [50, pytest.param(120, marks=pytest.mark.long)])
 @pytest.mark.parametrize("family", ["box", "box_grid", "random", "collinear", "lever_arm_in_cone", "repeated_contact"])
-def test_spanning_reference_matches_lp_on_grasps(family):
+def test_spanning_reference_matches_lp_on_grasps(family, count):
     """Torque sets of real grasps: every reject has a strict separating v, no pass has one."""
     rng = np.random.default_rng(11)
-    points, normals = FAMILIES[family](rng, 120)
+    points, normals = FAMILIES[family](rng, count)
     for p, n in zip(points, normals):
         size = grasp_size(p)
         for k in range(4):
@@ -646,11 +648,13 @@ def test_degenerate_families_reach_the_case_analysis(monkeypatch):
     assert sum(reached) > 100
 
 
+@pytest.mark.parametrize("count", [40, pytest.param(150, marks=pytest.mark.long)])
 @pytest.mark.parametrize("family", ["nearly_collinear", "nearly_repeated_1e-8", "barely_separate_contacts"])
-def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family):
+def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family, count):
     """Partial ties (products that vanish together, some above tol.sign): no reject spans by more than ~tol.sign."""
     rng = np.random.default_rng(31)
-    points, normals = FAMILIES[family](rng, 150)
+    points, normals = FAMILIES[family](rng, count)
+    rejects = 0
     for theta_deg in (5.0, 10.0, 20.0):
         theta = math.radians(theta_deg)
         for p, n in zip(points, normals):
@@ -659,7 +663,9 @@ def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family):
                 sets = [torque_set_reference(p[i] - p[k], n[i], theta, size) for i in range(4) if i != k]
                 if torque_sets_span_reference(sets):
                     continue
+                rejects += 1
                 assert _lp_separation(sets) > -10 * tol.sign
+    assert rejects > count  # the property is exercised, at the small size too
 
 
 # --------------------------------------------------------------------------
@@ -786,11 +792,12 @@ def test_pyramid_sequence_orders_p_by_t_p_not_t_q():
     assert _valid_sequence(ts._pyramid_sequence(p1, p2, q1, q2), [p1, p2, q1, q2])
 
 
-def test_pyramid_sequence_is_a_valid_hull_on_lattice_vectors():
+@pytest.mark.parametrize("draws", [1200, pytest.param(4000, marks=pytest.mark.long)])
+def test_pyramid_sequence_is_a_valid_hull_on_lattice_vectors(draws):
     """§5.2 on two pointed fans (degenerate ones included): every facet has all four vectors inside."""
     rng = np.random.default_rng(8)
     checked = 0
-    for _ in range(4000):
+    for _ in range(draws):
         vectors = [_LATTICE[i] for i in rng.integers(len(_LATTICE), size=4)]
         if np.linalg.norm(np.cross(*vectors[:2])) < 1e-9 or np.linalg.norm(np.cross(*vectors[2:])) < 1e-9:
             continue
@@ -804,7 +811,7 @@ def test_pyramid_sequence_is_a_valid_hull_on_lattice_vectors():
             others = [w for w in vectors if np.linalg.norm(w - v) > 1e-12]
             _, residual = nnls(np.array(others).T, v)
             assert residual < 1e-9 or any(np.allclose(v, s) for s in sequence)
-    assert checked > 800
+    assert checked > draws // 5
 
 
 # --------------------------------------------------------------------------
