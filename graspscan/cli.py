@@ -97,17 +97,36 @@ def _version(value: bool) -> None:
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    err.print(f"[yellow]warning:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
+    label = "advice" if category.__name__ == "SamplingAdvice" else "warning"  # no import of sampling.py here
+    err.print(f"[yellow]{label}:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
 
 
 @app.callback()
 def main(
     version: Annotated[
-        Optional[bool], typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+        Optional[bool], typer.Option("--version", "-V", callback=_version, is_eager=True, help="Print the version and exit.")
     ] = None,
 ) -> None:
     """graspscan: exact four-finger force-closure grasps."""
     warnings.showwarning = _one_line_warning
+
+
+def plural(count: int, noun: str) -> str:
+    """``1 grasp``, ``2 grasps``, ``10,626 grasps``."""
+    return f"{count:,} {noun}" if count == 1 else f"{count:,} {noun}s"
+
+
+def check_extension(path: Path | None, option: str, kind: str, suffixes: tuple[str, ...]) -> None:
+    """Refuse an output name whose extension names another format than the one written.
+
+    Raises
+    ------
+    InvalidInputError
+        ``path``'s extension (case aside) is none of ``suffixes``.
+    """
+    if path is not None and path.suffix.lower() not in suffixes:
+        named = f"a {path.suffix} name" if path.suffix else "a name without an extension"
+        raise InvalidInputError(f"{option} {path}: {named}, but it writes {kind}; give a name ending {' or '.join(suffixes)}")
 
 
 def fail(error: Exception) -> typer.Exit:
@@ -133,7 +152,11 @@ AngleOption = Annotated[
     Optional[float], typer.Option("--friction-angle", help="Friction cone half angle in degrees [default: 10].")
 ]
 SeedOption = Annotated[int, typer.Option("--seed", help="Random seed for contact sampling.")]
-SamplerOption = Annotated[Sampler, typer.Option("--sampler", help="facet: the paper's scheme; area: uniform on area.")]
+SAMPLER_HELP = (
+    "facet: the paper's scheme, the same share of contacts on every planar facet whatever its area (meshes of few, "
+    "large faces); area: uniform over the area (scanned or finely triangulated meshes)"
+)
+SamplerOption = Annotated[Sampler, typer.Option("--sampler", help=f"{SAMPLER_HELP}.")]
 NormalsOption = Annotated[
     NormalsMode, typer.Option("--normals", help="face normals, or smooth (interpolated) for curved meshes.")
 ]
@@ -177,12 +200,12 @@ def _progress_hooks(progress: Progress) -> dict:
 
 
 def _progress():
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     return Progress(
         TextColumn("[bold]grasps"),
         BarColumn(),
-        MofNCompleteColumn(),
+        TextColumn("{task.completed:,.0f}/{task.total:,.0f}"),
         TextColumn("force closure [green]{task.fields[found]:,}"),
         TextColumn("{task.fields[rate]}"),
         TimeElapsedColumn(),
@@ -202,7 +225,7 @@ def _resume_hint(request) -> str:
     return f"; finished chunks kept in {checkpoint_path_for(request.output)}: the same command with --resume continues"
 
 
-@app.command("enumerate")
+@app.command("enumerate", short_help="Every force-closure grasp of n contacts, to Parquet.")
 def enumerate_command(
     mesh: Annotated[Optional[Path], typer.Argument(help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF).")] = None,
     n: Annotated[Optional[int], typer.Option("-n", help="Number of contacts to sample [default: 100].")] = None,
@@ -210,7 +233,7 @@ def enumerate_command(
     friction_angle: AngleOption = None,
     seed: Annotated[Optional[int], typer.Option("--seed", help="Random seed for contact sampling [default: 0].")] = None,
     sampler: Annotated[
-        Optional[Sampler], typer.Option("--sampler", help="facet: the paper's scheme; area: uniform on area [default: facet].")
+        Optional[Sampler], typer.Option("--sampler", help=f"{SAMPLER_HELP} [default: facet].")
     ] = None,
     normals: Annotated[
         Optional[NormalsMode],
@@ -228,7 +251,7 @@ def enumerate_command(
         typer.Option(
             "--scheduler",
             help="Run the chunks on this Dask scheduler's cluster (tcp://HOST:PORT) instead of local workers; "
-            "needs pip install 'graspscan\\[dask]'.",
+            "needs pip install 'graspscan[dask]'.",
         ),
     ] = None,
     resume: Annotated[
@@ -244,7 +267,7 @@ def enumerate_command(
     ] = False,
     checkpoint_interval: Annotated[
         Optional[float],
-        typer.Option("--checkpoint-interval", help="Seconds of finished chunks per checkpoint write \\[default: 10]."),
+        typer.Option("--checkpoint-interval", help="Seconds of finished chunks per checkpoint write [default: 10]."),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")] = False,
 ) -> None:
@@ -279,6 +302,7 @@ def enumerate_command(
         raise typer.BadParameter("--no-checkpoint leaves nothing to resume from or to write")
     request = None
     try:
+        check_extension(output, "-o", "Parquet", (".parquet",))
         friction = resolve_mu(mu, friction_angle)
         source = contacts if contacts is not None else mesh
         request = EnumerateRequest(
@@ -312,7 +336,7 @@ def enumerate_command(
         counts = summary.counts
         resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
         out.print(
-            f"{summary.total:,} grasps{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
+            f"{plural(summary.total, 'grasp')}{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
             f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
             f"[green]{counts.force_closure:,} force closure[/] in {summary.elapsed_s:.2f} s "
             f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",
@@ -320,9 +344,12 @@ def enumerate_command(
         )
 
 
-@app.command()
+@app.command(short_help="The paper's Table 1 on this machine: unfiltered vs filtered.")
 def bench(
-    meshes: Annotated[Optional[list[Path]], typer.Argument(help="Meshes to bench [default: the six bundled objects].")] = None,
+    meshes: Annotated[
+        Optional[list[Path]],
+        typer.Argument(help="Meshes to bench [default: the six bundled objects].", metavar="MESH", show_default=False),
+    ] = None,
     n: Annotated[int, typer.Option("-n", help="Contacts per object.")] = 100,
     mu: MuOption = None,
     friction_angle: AngleOption = None,
@@ -413,37 +440,41 @@ def _write_text(path: Path, text: str) -> None:
         raise OutputError(f"cannot write {path}: {error.strerror}") from None
 
 
-@app.command()
+@app.command(short_help="Only the contacts: n sampled on a mesh.")
 def sample(
     mesh: Annotated[Path, typer.Argument(help="Mesh file.")],
     n: Annotated[int, typer.Option("-n", help="Number of contacts.")] = 100,
     seed: SeedOption = 0,
     sampler: SamplerOption = Sampler.facet,
     normals: NormalsOption = NormalsMode.face,
-    output: Annotated[Path, typer.Option("-o", "--output", help="Contacts Parquet to write.")] = Path("contacts.parquet"),
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="Contacts file to write: .parquet, or .txt for text lines x y z nx ny nz.")
+    ] = Path("contacts.parquet"),
 ) -> None:
-    """Sample n contacts on a mesh and write them as a contacts Parquet."""
-    from .contacts import write_contacts_parquet
+    """Sample n contacts on a mesh and write them as a contacts Parquet (or text, for a .txt name)."""
+    from .contacts import write_contacts_parquet, write_contacts_text
     from .mesh import load_mesh, mesh_sha256
     from .sampling import sample_contacts
 
     try:
+        check_extension(output, "-o", "a contacts Parquet or text file", (".parquet", ".txt"))
         contacts = sample_contacts(load_mesh(mesh), n, rng=seed, sampler=sampler.value, normals=normals.value)
         made = {"version": __version__, "mesh": str(mesh.resolve()), "mesh_sha256": mesh_sha256(mesh), "n": n, "seed": seed,
                 "sampler": sampler.value, "normals": normals.value}
-        write_contacts_parquet(contacts, output, metadata=made)
+        if output.suffix.lower() == ".txt":
+            write_contacts_text(contacts, output)
+        else:
+            write_contacts_parquet(contacts, output, metadata=made)
     except GraspscanError as error:
         raise fail(error) from None
-    out.print(f"wrote {len(contacts)} contacts to {output}", highlight=False)
+    out.print(f"wrote {plural(len(contacts), 'contact')} to {output}", highlight=False)
 
 
-@app.command()
+@app.command(short_help="One grasp: the paper's five tests, the margin, the verdict.")
 def check(
-    path: Annotated[
-        Path, typer.Argument(help="Contacts file (Parquet or text), or a grasps Parquet from enumerate.", metavar="FILE")
-    ],
+    file: Annotated[Path, typer.Argument(help="Contacts file (Parquet or text), or a grasps Parquet from enumerate.")],
     ids: Annotated[
-        Optional[list[int]], typer.Argument(help="The grasp's four contact ids I J K L.", metavar="[I J K L]", show_default=False)
+        Optional[list[int]], typer.Argument(help="The grasp's four contact ids I J K L.", metavar="ID", show_default=False)
     ] = None,
     rank: Annotated[
         Optional[int], typer.Option("--rank", help="The grasp of this lexicographic rank among the C(n, 4) (file order).")
@@ -468,7 +499,7 @@ def check(
     from .span import five_test_outcomes, friction_half_angle
 
     try:
-        target = check_target(path, ids or None, rank=rank, best=best)
+        target = check_target(file, ids or None, rank=rank, best=best)
         given = mu is not None or friction_angle is not None
         friction = resolve_mu(mu, friction_angle) if given or target.run_mu is None else target.run_mu
         if given and target.run_mu is not None and not math.isclose(friction, target.run_mu, rel_tol=1e-12):
@@ -495,25 +526,35 @@ def check(
         raise typer.Exit(code=1)
 
 
-@app.command()
-def info(path: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")]) -> None:
-    """The run's metadata and counts, readable."""
+@app.command(short_help="A run's metadata and counts.")
+def info(
+    path: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metadata as JSON (for scripts).")] = False,
+) -> None:
+    """The run's metadata and counts, readable (every value in full)."""
+    import json
+
     from .output import read_run_metadata
 
     try:
         metadata = read_run_metadata(path)
     except GraspscanError as error:
         raise fail(error) from None
+    if as_json:
+        typer.echo(json.dumps(metadata, indent=2, sort_keys=True))
+        return
     counts = metadata.pop("counts", {})
     table = Table(title=str(path), show_header=False)
+    table.add_column("key", no_wrap=True)
+    table.add_column("value", overflow="fold")  # a sha256 or a path folds onto the next line, never cut to "…"
     for key, value in metadata.items():
-        table.add_row(key, f"{value}")
+        table.add_row(key, f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else f"{value}")
     for key, value in counts.items():
         table.add_row(f"count: {key}", f"{value:,}")
     out.print(table)
 
 
-@app.command()
+@app.command(short_help="See a grasp: a glTF scene or a picture.")
 def show(
     grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")],
     best: Annotated[
@@ -524,12 +565,12 @@ def show(
         Optional[tuple[int, int, int, int]], typer.Option("--grasp", help="The grasp of these four contact ids (in the file or not).")
     ] = None,
     output: Annotated[
-        Optional[Path], typer.Option("-o", "--output", help="glTF binary scene \\[default: ./STEM.bestK.glb if no picture is asked for].")
+        Optional[Path], typer.Option("-o", "--output", help="glTF binary scene [default: ./STEM.bestK.glb if no picture is asked for].")
     ] = None,
-    mesh: Annotated[Optional[Path], typer.Option("--mesh", help="The object's mesh \\[default: the one the run recorded].")] = None,
-    png: Annotated[Optional[Path], typer.Option("--png", help="A picture of the grasp (needs graspscan\\[viz]).")] = None,
+    mesh: Annotated[Optional[Path], typer.Option("--mesh", help="The object's mesh [default: the one the run recorded].")] = None,
+    png: Annotated[Optional[Path], typer.Option("--png", help="A picture of the grasp (needs graspscan[viz]).")] = None,
     summary_png: Annotated[
-        Optional[Path], typer.Option("--summary-png", help="Margins histogram and contact use of all grasps (needs graspscan\\[viz]).")
+        Optional[Path], typer.Option("--summary-png", help="Margins histogram and contact use of all grasps (needs graspscan[viz]).")
     ] = None,
 ) -> None:
     """See a grasp: the mesh, its four contacts and their friction cones as a glTF scene or a picture.
@@ -543,6 +584,9 @@ def show(
         err.print("error: show --rank is now --best K (the K-th largest margin); \"rank\" means the lexicographic rank")
         raise typer.Exit(code=2)
     try:
+        check_extension(output, "-o", "a glTF binary scene", (".glb",))
+        check_extension(png, "--png", "a PNG picture", (".png",))
+        check_extension(summary_png, "--summary-png", "a PNG picture", (".png",))
         result = show_run(grasps, best=best, ids=grasp, scene=output, mesh=mesh, png=png, summary_png=summary_png)
     except GraspscanError as error:
         raise fail(error) from None

@@ -22,6 +22,12 @@ DEFAULT_MU = math.tan(math.radians(DEFAULT_FRICTION_ANGLE_DEG))
 #: still pending after 64 rounds with probability 1e-8.
 FACET_REJECTION_ROUNDS = 64
 
+#: ``graspscan enumerate`` advises ``--sampler area`` when the largest planar
+#: facet of a mesh is more than this many times the smallest: the facet sampler
+#: (the same share of contacts on every facet) then crowds contacts onto the
+#: small ones. The bundled meshes stay below 50.
+FACET_AREA_SPREAD_ADVICE = 100.0
+
 #: On a mesh of overlapping bodies, a sampled contact that lies inside another
 #: body is drawn again, at most this many rounds (``sampling.py``). Where a
 #: tenth of the surface is hidden a contact is still covered after 64 rounds

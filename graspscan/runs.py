@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +22,7 @@ from .errors import InvalidInputError
 from .mesh import load_mesh, mesh_sha256
 from .output import GraspFileWriter, check_output_path, contacts_path_for
 from .pipeline import Counts, GraspEnumeration, record_batch
-from .sampling import sample_contacts
+from .sampling import SamplingAdvice, facet_sampler_advice, sample_contacts
 from .validation import check_mu
 
 
@@ -90,6 +91,9 @@ def request_contacts(request: EnumerateRequest) -> Contacts:
     if request.n < FINGERS:
         raise InvalidInputError(f"n must be at least 4 for four-finger grasps, got {request.n}")
     mesh = load_mesh(request.mesh_path)
+    advice = facet_sampler_advice(mesh) if request.sampler == "facet" else None
+    if advice:
+        warnings.warn(f"{request.mesh_path.name}: {advice}", SamplingAdvice, stacklevel=2)
     return sample_contacts(mesh, request.n, rng=request.seed, sampler=request.sampler, normals=request.normals)
 
 

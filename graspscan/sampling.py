@@ -10,6 +10,12 @@ Two samplers:
 - ``"area"``: uniform over the surface area (faces chosen by area, then a
   uniform barycentric point).
 
+What a seed fixes: the contacts depend on the seed, the sampler, the normals
+mode, n, and the mesh's vertex coordinates and triangle order as loaded
+(facets are numbered by their first face; the area sampler walks faces in
+order), not on the file format or the unit: a uniformly scaled mesh gives the
+same contacts scaled, to rounding.
+
 On a mesh of overlapping bodies both samplers keep to the outer surface: a
 contact that lies inside another body (``bodies.Bodies.covered``) is drawn
 again, facet and all, so the facet sampler is the paper's scheme conditioned
@@ -36,7 +42,7 @@ from .errors import InvalidInputError
 from .bodies import Bodies
 from .mesh import closed_shell_labels, degenerate_faces, planar_facet_labels
 
-__all__ = ["NORMAL_MODES", "SAMPLERS", "sample_contacts"]
+__all__ = ["NORMAL_MODES", "SAMPLERS", "SamplingAdvice", "facet_areas", "facet_sampler_advice", "sample_contacts"]
 
 #: Names of the contact samplers.
 SAMPLERS = ("facet", "area")
@@ -142,6 +148,40 @@ def sample_contacts(
     if normals == "smooth":
         inward = -surface.smooth_normals(faces, weights, -inward)
     return Contacts(points, inward, faces)
+
+
+class SamplingAdvice(UserWarning):
+    """Advice on the choice of sampler for a mesh (the sampling itself is sound)."""
+
+
+def facet_areas(mesh: trimesh.Trimesh) -> np.ndarray:
+    """The area of each planar facet the facet sampler draws from: (m,) float64."""
+    table = _facet_table(_Surface.from_mesh(mesh))
+    cumulative = table.row_cumulative_area
+    end = cumulative[table.row_start + table.row_count - 1]
+    before = np.where(table.row_start > 0, cumulative[np.maximum(table.row_start - 1, 0)], 0.0)
+    return 0.5 * (end - before)
+
+
+def facet_sampler_advice(mesh: trimesh.Trimesh) -> str | None:
+    """One line of advice when the facet sampler would crowd contacts onto a small part of the surface.
+
+    The facet sampler gives every facet the same expected number of contacts
+    (paper §7.2), so on a mesh whose facet areas vary widely (a scan, a fine
+    or uneven triangulation) half the contacts land on the small facets.
+    Returns None when the largest facet is at most
+    ``constants.FACET_AREA_SPREAD_ADVICE`` times the smallest.
+    """
+    areas = facet_areas(mesh)
+    spread = areas.max() / areas.min()
+    if spread <= constants.FACET_AREA_SPREAD_ADVICE:
+        return None
+    smallest_half = np.sort(areas)[: len(areas) // 2].sum() / areas.sum()
+    return (
+        f"facet areas vary {spread:,.0f}-fold: the facet sampler puts the same share of contacts on every facet, "
+        f"so half of them land on {smallest_half:.1%} of the surface; --sampler area samples uniformly by area "
+        "(better for scanned or finely triangulated meshes)"
+    )
 
 
 def _facet_table(surface: _Surface) -> _FacetTable:
