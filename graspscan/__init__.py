@@ -6,13 +6,48 @@ quadratic Coulomb cones (Clarabel) decides the rest.
 """
 
 from ._version import __version__
-from .exact import decide, force_closure_margin, is_force_closure, verify_certificates
-from .contacts import Contacts, read_contacts, write_contacts_parquet
-from .enumeration import GraspEnumeration, enumerate_grasps
-from .mesh import MeshWarning, load_mesh, mesh_sha256
-from .pipeline import Counts
-from .sampling import sample_contacts
-from .span import filter_reasons, filter_reasons_reference, positive_span_filter
+
+# The public names are imported on first use (PEP 562), so that ``import
+# graspscan`` and the command line's start (``graspscan --version``, ``-h``) do
+# not pay for numpy, trimesh, scipy and the solver.
+_EXPORTS = {
+    "decide": "exact",
+    "force_closure_margin": "exact",
+    "is_force_closure": "exact",
+    "verify_certificates": "exact",
+    "Contacts": "contacts",
+    "read_contacts": "contacts",
+    "write_contacts_parquet": "contacts",
+    "MeshWarning": "mesh",
+    "load_mesh": "mesh",
+    "mesh_sha256": "mesh",
+    "Counts": "pipeline",
+    "GraspEnumeration": "enumeration",
+    "enumerate_grasps": "enumeration",
+    "sample_contacts": "sampling",
+    "filter_reasons": "span",
+    "filter_reasons_reference": "span",
+    "positive_span_filter": "span",
+}
+
+
+def __getattr__(name: str):
+    """A public name or a submodule, imported when first asked for."""
+    import importlib
+
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    elif importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "__version__",

@@ -1,8 +1,7 @@
-"""The installed graspscan version (its own module: submodules that need it never import the package)."""
+"""graspscan's version: the one place it is written (pyproject.toml reads it from here).
 
-from importlib.metadata import PackageNotFoundError, version
+A plain constant rather than ``importlib.metadata.version("graspscan")``,
+which costs the command line's start a tenth of a second.
+"""
 
-try:
-    __version__ = version("graspscan")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0"
+__version__ = "0.1.0"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import signal
 import sys
 import warnings
@@ -16,10 +17,6 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-from rich.table import Table
 
 from . import __version__
 from .constants import DEFAULT_FRICTION_ANGLE_DEG
@@ -35,8 +32,53 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
-out = Console()
-err = Console(stderr=True)
+#: Width of the output when it goes to a file or a pipe: no line is wrapped
+#: and no table column cut short (a log reads as the terminal would show it).
+_UNWRAPPED_WIDTH = 10_000
+
+
+class _LazyConsole:
+    """A rich Console made on first use (importing rich costs every command's start).
+
+    On a terminal it takes the terminal's width. Elsewhere (a log file, a
+    pipe) it neither wraps nor truncates, unless COLUMNS asks for a width.
+    """
+
+    def __init__(self, stderr: bool = False):
+        self._stderr = stderr
+        self._console = None
+
+    @property
+    def console(self):
+        if self._console is None:
+            from rich.console import Console
+
+            console = Console(stderr=self._stderr)
+            if not console.is_terminal and "COLUMNS" not in os.environ:
+                console = Console(stderr=self._stderr, width=_UNWRAPPED_WIDTH)
+            self._console = console
+        return self._console
+
+    def __getattr__(self, name):
+        return getattr(self.console, name)
+
+
+def escape(text: str) -> str:
+    """rich's markup escape, imported when needed."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(text)
+
+
+def Table(*args, **kwargs):  # noqa: N802 - stands in for rich.table.Table
+    """rich's Table, imported when a command draws one."""
+    from rich.table import Table as RichTable
+
+    return RichTable(*args, **kwargs)
+
+
+out = _LazyConsole()
+err = _LazyConsole(stderr=True)
 
 
 class Sampler(str, Enum):
@@ -56,22 +98,41 @@ class ExactMethod(str, Enum):
 
 def _version(value: bool) -> None:
     if value:
-        out.print(f"graspscan {__version__}")
+        typer.echo(f"graspscan {__version__}")
         raise typer.Exit()
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    err.print(f"[yellow]warning:[/] {message}", highlight=False)
+    label = "advice" if category.__name__ == "SamplingAdvice" else "warning"  # no import of sampling.py here
+    err.print(f"[yellow]{label}:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
 
 
 @app.callback()
 def main(
     version: Annotated[
-        Optional[bool], typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+        Optional[bool], typer.Option("--version", "-V", callback=_version, is_eager=True, help="Print the version and exit.")
     ] = None,
 ) -> None:
     """graspscan: exact four-finger force-closure grasps."""
     warnings.showwarning = _one_line_warning
+
+
+def plural(count: int, noun: str) -> str:
+    """``1 grasp``, ``2 grasps``, ``10,626 grasps``."""
+    return f"{count:,} {noun}" if count == 1 else f"{count:,} {noun}s"
+
+
+def check_extension(path: Path | None, option: str, kind: str, suffixes: tuple[str, ...]) -> None:
+    """Refuse an output name whose extension names another format than the one written.
+
+    Raises
+    ------
+    InvalidInputError
+        ``path``'s extension (case aside) is none of ``suffixes``.
+    """
+    if path is not None and path.suffix.lower() not in suffixes:
+        named = f"a {path.suffix} name" if path.suffix else "a name without an extension"
+        raise InvalidInputError(f"{option} {path}: {named}, but it writes {kind}; give a name ending {' or '.join(suffixes)}")
 
 
 def fail(error: Exception) -> typer.Exit:
@@ -97,7 +158,11 @@ AngleOption = Annotated[
     Optional[float], typer.Option("--friction-angle", help="Friction cone half angle in degrees [default: 10].")
 ]
 SeedOption = Annotated[int, typer.Option("--seed", help="Random seed for contact sampling.")]
-SamplerOption = Annotated[Sampler, typer.Option("--sampler", help="facet: the paper's scheme; area: uniform on area.")]
+SAMPLER_HELP = (
+    "facet: the paper's scheme, the same share of contacts on every planar facet whatever its area (meshes of few, "
+    "large faces); area: uniform over the area (scanned or finely triangulated meshes)"
+)
+SamplerOption = Annotated[Sampler, typer.Option("--sampler", help=f"{SAMPLER_HELP}.")]
 NormalsOption = Annotated[
     NormalsMode, typer.Option("--normals", help="face normals, or smooth (interpolated) for curved meshes.")
 ]
@@ -152,17 +217,19 @@ def _progress_hooks(progress: Progress) -> dict:
     return {"on_start": on_start, "on_chunk": on_chunk, "on_resume": on_resume, "on_estimate": on_estimate}
 
 
-def _progress() -> Progress:
+def _progress():
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
     return Progress(
         TextColumn("[bold]grasps"),
         BarColumn(),
-        MofNCompleteColumn(),
+        TextColumn("{task.completed:,.0f}/{task.total:,.0f}"),
         TextColumn("force closure [green]{task.fields[found]:,}"),
         TextColumn("{task.fields[rate]}"),
         TimeElapsedColumn(),
         TextColumn("ETA"),
         TimeRemainingColumn(),
-        console=err,
+        console=err.console,
         transient=True,
     )
 
@@ -191,17 +258,20 @@ def _resume_hint(request) -> str:
     return f"; finished chunks kept in {checkpoint_path_for(request.output)}: the same command with --resume continues"
 
 
-@app.command("enumerate")
+@app.command("enumerate", short_help="Every force-closure grasp of n contacts, to Parquet.")
 def enumerate_command(
-    mesh: Annotated[
-        Optional[Path], typer.Argument(help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF).", readable=False)
-    ] = None,
-    n: Annotated[int, typer.Option("-n", help="Number of contacts to sample.")] = 100,
+    mesh: Annotated[Optional[Path], typer.Argument(help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF).", readable=False)] = None,
+    n: Annotated[Optional[int], typer.Option("-n", help="Number of contacts to sample [default: 100].")] = None,
     mu: MuOption = None,
     friction_angle: AngleOption = None,
-    seed: SeedOption = 0,
-    sampler: SamplerOption = Sampler.facet,
-    normals: NormalsOption = NormalsMode.face,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Random seed for contact sampling [default: 0].")] = None,
+    sampler: Annotated[
+        Optional[Sampler], typer.Option("--sampler", help=f"{SAMPLER_HELP} [default: facet].")
+    ] = None,
+    normals: Annotated[
+        Optional[NormalsMode],
+        typer.Option("--normals", help="face normals, or smooth (interpolated) for curved meshes [default: face]."),
+    ] = None,
     contacts: Annotated[
         Optional[Path],
         typer.Option("--contacts", help="Contacts Parquet or text file (x y z nx ny nz) instead of sampling.", readable=False),
@@ -218,7 +288,7 @@ def enumerate_command(
         typer.Option(
             "--scheduler",
             help="Run the chunks on this Dask scheduler's cluster (tcp://HOST:PORT) instead of local workers; "
-            "needs pip install 'graspscan\\[dask]'.",
+            "needs pip install 'graspscan[dask]'.",
         ),
     ] = None,
     resume: Annotated[
@@ -234,7 +304,7 @@ def enumerate_command(
     ] = False,
     checkpoint_interval: Annotated[
         Optional[float],
-        typer.Option("--checkpoint-interval", help="Seconds of finished chunks per checkpoint write \\[default: 10]."),
+        typer.Option("--checkpoint-interval", help="Seconds of finished chunks per checkpoint write [default: 10]."),
     ] = None,
     no_margin: Annotated[
         bool, typer.Option("--no-margin", help="Verdicts only: no margin column (the fastest run).")
@@ -282,6 +352,13 @@ def enumerate_command(
 
     if mesh is None and contacts is None:
         raise typer.BadParameter("give a MESH or --contacts FILE")
+    sampling = [name for name, value in (("-n", n), ("--seed", seed), ("--sampler", sampler), ("--normals", normals)) if value is not None]
+    if contacts is not None and sampling:
+        err.print(
+            f"error: {', '.join(sampling)} only apply to sampling on a MESH; --contacts {escape(str(contacts))} gives the contacts",
+            highlight=False, soft_wrap=True,
+        )
+        raise typer.Exit(code=2)
     if scheduler is not None and workers is not None:
         raise typer.BadParameter("give --workers or --scheduler, not both")
     if no_checkpoint and (resume or checkpoint_interval is not None):
@@ -289,6 +366,7 @@ def enumerate_command(
     rank_range = _rank_range(ranks)
     request = None
     try:
+        check_extension(output, "-o", "Parquet", (".parquet",))
         friction = resolve_mu(mu, friction_angle)
         source = contacts if contacts is not None else mesh
         request = EnumerateRequest(
@@ -296,10 +374,10 @@ def enumerate_command(
             mu=friction,
             mesh_path=mesh,
             contacts_path=contacts,
-            n=n,
-            seed=seed,
-            sampler=sampler.value,
-            normals=normals.value,
+            n=100 if n is None else n,
+            seed=0 if seed is None else seed,
+            sampler=(sampler or Sampler.facet).value,
+            normals=(normals or NormalsMode.face).value,
             workers=workers,
             chunk_size=chunk_size,
             use_filter=not no_filter,
@@ -330,7 +408,7 @@ def enumerate_command(
         resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
         undecided = f" ({counts.undecided:,} undecided, not written)" if counts.undecided else ""
         out.print(
-            f"{summary.total:,} grasps{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
+            f"{plural(summary.total, 'grasp')}{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
             f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
             f"[green]{counts.force_closure:,} force closure[/]{undecided} in {summary.elapsed_s:.2f} s "
             f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",
@@ -342,10 +420,11 @@ def _memory_hint(n: int) -> str:
     return f" (n = {n:,} contacts, C(n, 4) = {math.comb(n, 4):,} grasps)" if n >= 4 else ""
 
 
-@app.command()
+@app.command(short_help="The paper's Table 1 on this machine: unfiltered vs filtered.")
 def bench(
     meshes: Annotated[
-        Optional[list[Path]], typer.Argument(help="Meshes to bench [default: the six bundled objects].", readable=False)
+        Optional[list[Path]],
+        typer.Argument(help="Meshes to bench [default: the six bundled objects].", metavar="MESH", show_default=False, readable=False),
     ] = None,
     n: Annotated[int, typer.Option("-n", help="Contacts per object.")] = 100,
     mu: MuOption = None,
@@ -446,61 +525,81 @@ def _write_text(path: Path, text: str) -> None:
         raise OutputError(f"cannot write {path}: {error.strerror}") from None
 
 
-@app.command()
+@app.command(short_help="Only the contacts: n sampled on a mesh.")
 def sample(
     mesh: Annotated[Path, typer.Argument(help="Mesh file.", readable=False)],
     n: Annotated[int, typer.Option("-n", help="Number of contacts.")] = 100,
     seed: SeedOption = 0,
     sampler: SamplerOption = Sampler.facet,
     normals: NormalsOption = NormalsMode.face,
-    output: Annotated[Path, typer.Option("-o", "--output", help="Contacts Parquet to write.")] = Path("contacts.parquet"),
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="Contacts file to write: .parquet, or .txt for text lines x y z nx ny nz.")
+    ] = Path("contacts.parquet"),
 ) -> None:
-    """Sample n contacts on a mesh and write them as a contacts Parquet."""
-    from .contacts import write_contacts_parquet
-    from .mesh import load_mesh
+    """Sample n contacts on a mesh and write them as a contacts Parquet (or text, for a .txt name)."""
+    from .contacts import write_contacts_parquet, write_contacts_text
+    from .mesh import load_mesh, mesh_sha256
     from .output import check_outputs_are_not_inputs
     from .sampling import sample_contacts
 
     try:
         check_outputs_are_not_inputs({"contacts output": output}, {"mesh": mesh})
+        check_extension(output, "-o", "a contacts Parquet or text file", (".parquet", ".txt"))
         contacts = sample_contacts(load_mesh(mesh), n, rng=seed, sampler=sampler.value, normals=normals.value)
-        write_contacts_parquet(contacts, output)
+        made = {"version": __version__, "mesh": str(mesh.resolve()), "mesh_sha256": mesh_sha256(mesh), "n": n, "seed": seed,
+                "sampler": sampler.value, "normals": normals.value}
+        if output.suffix.lower() == ".txt":
+            write_contacts_text(contacts, output)
+        else:
+            write_contacts_parquet(contacts, output, metadata=made)
     except GraspscanError as error:
         raise fail(error) from None
-    out.print(f"wrote {len(contacts)} contacts to {output}", highlight=False)
+    out.print(f"wrote {plural(len(contacts), 'contact')} to {output}", highlight=False)
 
 
-@app.command()
+@app.command(short_help="One grasp: the paper's five tests, the margin, the verdict.")
 def check(
-    contacts: Annotated[Path, typer.Argument(help="Contacts Parquet or text file.", readable=False)],
-    i: Annotated[int, typer.Argument(help="First contact id.")],
-    j: Annotated[int, typer.Argument(help="Second contact id.")],
-    k: Annotated[int, typer.Argument(help="Third contact id.")],
-    l: Annotated[int, typer.Argument(help="Fourth contact id.")],
-    mu: MuOption = None,
-    friction_angle: AngleOption = None,
+    file: Annotated[Path, typer.Argument(help="Contacts file (Parquet or text), or a grasps Parquet from enumerate.", readable=False)],
+    ids: Annotated[
+        Optional[list[int]], typer.Argument(help="The grasp's four contact ids I J K L.", metavar="ID", show_default=False)
+    ] = None,
+    rank: Annotated[
+        Optional[int], typer.Option("--rank", help="The grasp of this lexicographic rank among the C(n, 4) (file order).")
+    ] = None,
+    best: Annotated[
+        Optional[int], typer.Option("--best", help="Grasps file: the grasp at this place in margin order, 0 = largest.")
+    ] = None,
+    mu: Annotated[Optional[float], typer.Option("--mu", help="Coulomb friction coefficient [default: the run's].")] = None,
+    friction_angle: Annotated[
+        Optional[float], typer.Option("--friction-angle", help="Friction cone half angle in degrees [default: the run's, else 10].")
+    ] = None,
 ) -> None:
-    """One grasp: the outcome of each of the paper's five tests, the margin and the verdict."""
-    from .contacts import read_contacts
+    """One grasp: the outcome of each of the paper's five tests, the margin and the verdict.
+
+    The friction is the run's, as the grasps file or the contacts file of an
+    enumerate run records it (10 degrees for contacts from elsewhere);
+    --mu or --friction-angle overrides it, with a note.
+    """
+    from .check import check_target
     from .exact import FORCE_CLOSURE, UNDECIDED, decide
-    from .output import check_pair_beside
     from .span import five_test_outcomes, friction_half_angle
 
     try:
-        friction = resolve_mu(mu, friction_angle)
-        check_pair_beside(contacts)
-        table = read_contacts(contacts)
-        ids = [i, j, k, l]
-        if len(set(ids)) < 4 or min(ids) < 0 or max(ids) >= len(table):
-            raise InvalidInputError(f"contact ids must be 4 distinct ids in 0..{len(table) - 1}, got {ids}")
-        points, normals = table.points[ids], table.normals[ids]
+        target = check_target(file, ids or None, rank=rank, best=best)
+        given = mu is not None or friction_angle is not None
+        friction = resolve_mu(mu, friction_angle) if given or target.run_mu is None else target.run_mu
+        if given and target.run_mu is not None and not math.isclose(friction, target.run_mu, rel_tol=1e-12):
+            err.print(f"note: mu = {friction:.6g} differs from the run's mu = {target.run_mu:.6g}", highlight=False)
+        ids = list(target.ids)
+        points, normals = target.contacts.points[ids], target.contacts.normals[ids]
         outcomes = five_test_outcomes(points, normals, friction_half_angle(friction))
         decided = decide(points[None], normals[None], friction)
         margin, code = float(decided.margin[0]), int(decided.verdict[0])
     except GraspscanError as error:
         raise fail(error) from None
     names = ["force space (§4)"] + [f"torque space about contact {c} (§5)" for c in ids]
-    report = Table(title=f"grasp {ids}, mu = {friction:.6g}")
+    source = " (the run's)" if target.run_mu is not None and friction == target.run_mu else ""
+    report = Table(title=f"grasp {ids}, mu = {friction:.6g}{source}")
     report.add_column("test")
     report.add_column("outcome")
     for name, passed in zip(names, outcomes):
@@ -516,13 +615,14 @@ def check(
         raise typer.Exit(code=1)
 
 
-@app.command()
-def info(path: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)]) -> None:
-    """The run's metadata and counts, readable.
+@app.command(short_help="A run's metadata and counts.")
+def info(
+    path: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metadata as JSON (for scripts).")] = False,
+) -> None:
+    """The run's metadata and counts, readable (every value in full)."""
+    import json
 
-    Values are printed as plain text with control characters escaped: a
-    file's metadata is never read as markup nor sent to the terminal raw.
-    """
     from rich.text import Text
 
     from .output import check_contacts_pair, read_run_metadata
@@ -532,10 +632,16 @@ def info(path: Annotated[Path, typer.Argument(help="A grasps Parquet written by 
         check_contacts_pair(path, metadata)
     except GraspscanError as error:
         raise fail(error) from None
+    if as_json:
+        typer.echo(json.dumps(metadata, indent=2, sort_keys=True))
+        return
     counts = metadata.pop("counts", {})
     table = Table(title=Text(printable(str(path))), show_header=False)
+    table.add_column("key", no_wrap=True)
+    table.add_column("value", overflow="fold")  # a sha256 or a path folds onto the next line, never cut to "…"
     for key, value in metadata.items():
-        table.add_row(Text(printable(str(key))), Text(printable(f"{value}")))
+        shown = f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else f"{value}"
+        table.add_row(Text(printable(str(key))), Text(printable(shown)))
     for key, value in counts.items():
         table.add_row(Text(f"count: {printable(str(key))}"), Text(f"{value:,}"))
     out.print(table)
@@ -575,22 +681,23 @@ def verify(
     out.print(f"{grasps}: all {report.rows:,} certificates prove force closure", highlight=False, markup=False)
 
 
-@app.command()
+@app.command(short_help="See a grasp: a glTF scene or a picture.")
 def show(
     grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)],
-    rank: Annotated[Optional[int], typer.Option("--rank", help="The grasp of this margin rank, 0 = largest \\[default: 0].")] = None,
+    best: Annotated[
+        Optional[int], typer.Option("--best", help="The grasp at this place in margin order, 0 = largest [default: 0].")
+    ] = None,
+    rank: Annotated[Optional[int], typer.Option("--rank", hidden=True)] = None,  # the old name of --best: refused
     grasp: Annotated[
         Optional[tuple[int, int, int, int]], typer.Option("--grasp", help="The grasp of these four contact ids (in the file or not).")
     ] = None,
     output: Annotated[
-        Optional[Path], typer.Option("-o", "--output", help="glTF binary scene \\[default: ./STEM.rankR.glb if no picture is asked for].")
+        Optional[Path], typer.Option("-o", "--output", help="glTF binary scene [default: ./STEM.bestK.glb if no picture is asked for].")
     ] = None,
-    mesh: Annotated[
-        Optional[Path], typer.Option("--mesh", help="The object's mesh \\[default: the one the run recorded].", readable=False)
-    ] = None,
-    png: Annotated[Optional[Path], typer.Option("--png", help="A picture of the grasp (needs graspscan\\[viz]).")] = None,
+    mesh: Annotated[Optional[Path], typer.Option("--mesh", help="The object's mesh [default: the one the run recorded].", readable=False)] = None,
+    png: Annotated[Optional[Path], typer.Option("--png", help="A picture of the grasp (needs graspscan[viz]).")] = None,
     summary_png: Annotated[
-        Optional[Path], typer.Option("--summary-png", help="Margins histogram and contact use of all grasps (needs graspscan\\[viz]).")
+        Optional[Path], typer.Option("--summary-png", help="Margins histogram and contact use of all grasps (needs graspscan[viz]).")
     ] = None,
 ) -> None:
     """See a grasp: the mesh, its four contacts and their friction cones as a glTF scene or a picture.
@@ -600,8 +707,14 @@ def show(
     """
     from .show import describe_grasp, show_run
 
+    if rank is not None:
+        err.print("error: show --rank is now --best K (the K-th largest margin); \"rank\" means the lexicographic rank")
+        raise typer.Exit(code=2)
     try:
-        result = show_run(grasps, rank=rank, ids=grasp, scene=output, mesh=mesh, png=png, summary_png=summary_png)
+        check_extension(output, "-o", "a glTF binary scene", (".glb",))
+        check_extension(png, "--png", "a PNG picture", (".png",))
+        check_extension(summary_png, "--summary-png", "a PNG picture", (".png",))
+        result = show_run(grasps, best=best, ids=grasp, scene=output, mesh=mesh, png=png, summary_png=summary_png)
     except GraspscanError as error:
         raise fail(error) from None
     if result.view is not None:

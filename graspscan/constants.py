@@ -34,6 +34,18 @@ MAX_MU = 1e6
 #: metres of anything smaller than a galaxy fits; rescale larger ones.
 MAX_MESH_COORDINATE = 1e30
 
+#: ``graspscan enumerate`` advises ``--sampler area`` when the largest planar
+#: facet of a mesh is more than this many times the smallest: the facet sampler
+#: (the same share of contacts on every facet) then crowds contacts onto the
+#: small ones. The bundled meshes stay below 50.
+FACET_AREA_SPREAD_ADVICE = 100.0
+
+#: On a mesh of overlapping bodies, a sampled contact that lies inside another
+#: body is drawn again, at most this many rounds (``sampling.py``). Where a
+#: tenth of the surface is hidden a contact is still covered after 64 rounds
+#: with probability 1e-64; a mesh still short after them is refused.
+COVERED_REDRAW_ROUNDS = 64
+
 
 @dataclass(frozen=True)
 class Tolerances:
@@ -101,6 +113,13 @@ class Tolerances:
     #: that close to its plane. Loose enough for float32 (STL) coordinates, tight
     #: enough that a finely tessellated curved surface has no multi-face facets.
     coplanar: float = 1e-6
+
+    #: On a mesh of several overlapping bodies, a surface point is covered (inside
+    #: another body, out of a finger's reach) when the point this far outward
+    #: along its face's normal, times the mesh's bounding-box diagonal, lies in
+    #: another body (``bodies.py``). Far above float64 rounding at that size,
+    #: far below any feature a finger could tell apart.
+    covered_step: float = 1e-6
 
 
 tol = Tolerances()

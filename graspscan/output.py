@@ -33,6 +33,14 @@ METADATA_KEY = "graspscan"
 #: bytes of its contacts file: the pair is read only when they match.
 CONTACTS_DIGEST_KEY = "contacts_parquet_sha256"
 
+#: The run's parameters, which the contacts file records too (so ``graspscan
+#: check`` on it knows the run's friction); counts and times stay in the grasps
+#: file, so the contacts file of a resumed or repeated run is the same.
+CONTACTS_METADATA_KEYS = (
+    "version", "mesh", "mesh_sha256", "contacts_file", "mu", "friction_angle_deg", "n", "seed", "sampler", "normals",
+    "filter",
+)
+
 
 def contacts_path_for(grasps_path: str | os.PathLike) -> Path:
     """``box.parquet`` -> ``box.contacts.parquet`` (same folder)."""
@@ -110,7 +118,8 @@ class GraspFileWriter:
         replace the old pair (``_switch_pair``): a failure leaves the old pair.
         """
         contacts_path = contacts_path_for(self.path)
-        staged = stage_contacts_parquet(contacts, contacts_path)
+        parameters = {key: metadata[key] for key in CONTACTS_METADATA_KEYS if key in metadata}
+        staged = stage_contacts_parquet(contacts, contacts_path, metadata=parameters)
         try:
             metadata = {**metadata, CONTACTS_DIGEST_KEY: _sha256_of(staged)}
             self.writer.add_key_value_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})

@@ -10,6 +10,17 @@ Two samplers:
 - ``"area"``: uniform over the surface area (faces chosen by area, then a
   uniform barycentric point).
 
+What a seed fixes: the contacts depend on the seed, the sampler, the normals
+mode, n, and the mesh's vertex coordinates and triangle order as loaded
+(facets are numbered by their first face; the area sampler walks faces in
+order), not on the file format or the unit: a uniformly scaled mesh gives the
+same contacts scaled, to rounding.
+
+On a mesh of overlapping bodies both samplers keep to the outer surface: a
+contact that lies inside another body (``bodies.Bodies.covered``) is drawn
+again, facet and all, so the facet sampler is the paper's scheme conditioned
+on the contact being reachable.
+
 Normals point INTO the object: ``"face"`` gives the facet's (or face's) inward
 normal; ``"smooth"`` interpolates area-weighted vertex normals across the
 containing face, for tessellated curved objects.
@@ -28,9 +39,10 @@ import trimesh
 from . import constants
 from .contacts import Contacts
 from .errors import InvalidInputError
-from .mesh import degenerate_faces, planar_facet_labels
+from .bodies import Bodies
+from .mesh import closed_shell_labels, degenerate_faces, planar_facet_labels
 
-__all__ = ["NORMAL_MODES", "SAMPLERS", "sample_contacts"]
+__all__ = ["NORMAL_MODES", "SAMPLERS", "SamplingAdvice", "facet_areas", "facet_sampler_advice", "sample_contacts"]
 
 #: Names of the contact samplers.
 SAMPLERS = ("facet", "area")
@@ -103,19 +115,73 @@ def sample_contacts(
 
     if sampler == "facet":
         table = _facet_table(surface)
-        facet, faces, weights = table.sample(count, generator)
-        inward = -table.normals[facet]
-    else:
-        faces, weights = _uniform_in_triangles(
-            generator, count, np.cumsum(surface.twice_area), np.zeros(count, dtype=np.int64),
-            np.full(count, len(surface.faces), dtype=np.int64),
-        )
-        inward = -surface.unit_normals[faces]
 
+        def draw(k: int):
+            facet, faces, weights = table.sample(k, generator)
+            return faces, weights, -table.normals[facet]
+    else:
+        cumulative_area = np.cumsum(surface.twice_area)
+
+        def draw(k: int):
+            faces, weights = _uniform_in_triangles(
+                generator, k, cumulative_area, np.zeros(k, dtype=np.int64), np.full(k, len(surface.faces), dtype=np.int64)
+            )
+            return faces, weights, -surface.unit_normals[faces]
+
+    faces, weights, inward = draw(count)
     points = np.einsum("ni,nij->nj", weights, surface.triangles[faces])
+    bodies = Bodies.from_arrays(surface.vertices, surface.faces, closed_shell_labels(surface.faces))
+    if bodies.may_overlap:
+        # only the outer surface: a contact inside another body is drawn again, facet and all
+        for _ in range(constants.COVERED_REDRAW_ROUNDS):
+            again = np.flatnonzero(bodies.covered(points, faces))
+            if again.size == 0:
+                break
+            faces[again], weights[again], inward[again] = draw(again.size)
+            points[again] = np.einsum("ni,nij->nj", weights[again], surface.triangles[faces[again]])
+        else:
+            if bodies.covered(points, faces).any():
+                raise InvalidInputError(
+                    f"could not place {count} contacts on the outer surface in {constants.COVERED_REDRAW_ROUNDS} "
+                    "rounds: almost all of the mesh's surface lies inside its other bodies"
+                )
     if normals == "smooth":
         inward = -surface.smooth_normals(faces, weights, -inward)
     return Contacts(points, inward, faces)
+
+
+class SamplingAdvice(UserWarning):
+    """Advice on the choice of sampler for a mesh (the sampling itself is sound)."""
+
+
+def facet_areas(mesh: trimesh.Trimesh) -> np.ndarray:
+    """The area of each planar facet the facet sampler draws from: (m,) float64."""
+    table = _facet_table(_Surface.from_mesh(mesh))
+    cumulative = table.row_cumulative_area
+    end = cumulative[table.row_start + table.row_count - 1]
+    before = np.where(table.row_start > 0, cumulative[np.maximum(table.row_start - 1, 0)], 0.0)
+    return 0.5 * (end - before)
+
+
+def facet_sampler_advice(mesh: trimesh.Trimesh) -> str | None:
+    """One line of advice when the facet sampler would crowd contacts onto a small part of the surface.
+
+    The facet sampler gives every facet the same expected number of contacts
+    (paper §7.2), so on a mesh whose facet areas vary widely (a scan, a fine
+    or uneven triangulation) half the contacts land on the small facets.
+    Returns None when the largest facet is at most
+    ``constants.FACET_AREA_SPREAD_ADVICE`` times the smallest.
+    """
+    areas = facet_areas(mesh)
+    spread = areas.max() / areas.min()
+    if spread <= constants.FACET_AREA_SPREAD_ADVICE:
+        return None
+    smallest_half = np.sort(areas)[: len(areas) // 2].sum() / areas.sum()
+    return (
+        f"facet areas vary {spread:,.0f}-fold: the facet sampler puts the same share of contacts on every facet, "
+        f"so half of them land on {smallest_half:.1%} of the surface; --sampler area samples uniformly by area "
+        "(better for scanned or finely triangulated meshes)"
+    )
 
 
 def _facet_table(surface: _Surface) -> _FacetTable:
