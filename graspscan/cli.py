@@ -348,7 +348,7 @@ def enumerate_command(
     """
     from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S
     from .errors import CheckpointError, OutputInUseError
-    from .runs import EnumerateRequest, default_output_path, run_enumerate
+    from .runs import EnumerateRequest, check_request_paths, default_output_path, run_enumerate
 
     if mesh is None and contacts is None:
         raise typer.BadParameter("give a MESH or --contacts FILE")
@@ -366,7 +366,6 @@ def enumerate_command(
     rank_range = _rank_range(ranks)
     request = None
     try:
-        check_extension(output, "-o", "Parquet", (".parquet",))
         friction = resolve_mu(mu, friction_angle)
         source = contacts if contacts is not None else mesh
         request = EnumerateRequest(
@@ -391,6 +390,8 @@ def enumerate_command(
             ranks=rank_range,
             yes=yes,
         )
+        check_request_paths(request)  # an output that is an input is the worse mistake: said first
+        check_extension(request.output, "-o", "Parquet", (".parquet",))
         progress = None if quiet else _progress()
         with _TerminateAsInterrupt(), progress or contextlib.nullcontext():
             summary = run_enumerate(request, **(_progress_hooks(progress) if progress else {}))
@@ -657,9 +658,11 @@ def printable(text: str) -> str:
     )
 
 
-@app.command()
+@app.command(short_help="Re-check every row's force-closure proof.")
 def verify(
-    grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate --certificates.")],
+    grasps: Annotated[
+        Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate --certificates.", readable=False)
+    ],
 ) -> None:
     """Re-check every row's force-closure proof against the contacts file beside it (mu from the metadata).
 
@@ -711,6 +714,12 @@ def show(
         err.print("error: show --rank is now --best K (the K-th largest margin); \"rank\" means the lexicographic rank")
         raise typer.Exit(code=2)
     try:
+        from .show import check_show_paths
+
+        outputs = {"scene": output, "picture": png, "summary picture": summary_png}
+        existing = {role: path for role, path in outputs.items() if path is not None and path.exists()}
+        if existing:  # only an existing file can be an input: that refusal is said before a wrong extension
+            check_show_paths(grasps, mesh, existing)
         check_extension(output, "-o", "a glTF binary scene", (".glb",))
         check_extension(png, "--png", "a PNG picture", (".png",))
         check_extension(summary_png, "--summary-png", "a PNG picture", (".png",))

@@ -307,7 +307,7 @@ def describe_grasp(view: GraspView) -> str:
     """One line: the contact ids, the margin and where the grasp stands."""
     ids = ", ".join(str(c) for c in view.ids)
     if view.in_file and math.isnan(view.margin):
-        return f"grasp ({ids}): force closure (margin not recorded: --no-margin run), row {view.rank} of {view.total}"
+        return f"grasp ({ids}): force closure (margin not recorded: --no-margin run), row {view.best:,} of {view.total:,}"
     if view.in_file:
         return f"grasp ({ids}): margin {view.margin:.4g}, best {view.best:,} of {view.total:,} by margin (0 = largest)"
     return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}"
@@ -659,7 +659,7 @@ def show_run(
     if png is not None or summary_png is not None:
         _matplotlib()  # fail before writing anything
     outputs = {"scene": scene, "picture": png, "summary picture": summary_png}
-    _check_show_paths(grasps_path, mesh, outputs)
+    check_show_paths(grasps_path, mesh, outputs)
     run = read_grasp_run(grasps_path, mesh)
     written: list[Path] = []
     view = None
@@ -667,7 +667,7 @@ def show_run(
         view = select_grasp(run, best=best, ids=ids)
         if scene is None and png is None:
             scene = default_scene_path(run.path, view)
-            _check_show_paths(grasps_path, mesh, {**outputs, "scene": scene})
+            check_show_paths(grasps_path, mesh, {**outputs, "scene": scene})
         if scene is not None:
             written.append(write_glb(grasp_scene(view, run.mesh), scene))
         if png is not None:
@@ -677,7 +677,7 @@ def show_run(
     return ShowResult(view, written)
 
 
-def _check_show_paths(grasps_path, mesh, outputs: dict) -> None:
+def check_show_paths(grasps_path, mesh, outputs: dict) -> None:
     """Refuse, before drawing, a scene or picture path that is the grasps file, its contacts or the mesh."""
     metadata = read_run_metadata(grasps_path)
     recorded = metadata.get("mesh")

@@ -28,9 +28,9 @@ def test_help_has_no_literal_escapes_and_whole_command_summaries():
     top = invoke("--help")
     assert top.exit_code == 0
     commands = top.output.split("Commands:")[1]
-    assert {"enumerate", "bench", "sample", "check", "info", "show"} <= set(re.findall(r"^\s+(\w+)\s", commands, re.M))
+    assert {"enumerate", "bench", "sample", "check", "info", "show", "verify"} <= set(re.findall(r"^\s+(\w+)\s", commands, re.M))
     assert "..." not in commands  # no summary cut mid-sentence
-    for command in ("enumerate", "show", "bench", "check", "info", "sample"):
+    for command in ("enumerate", "show", "bench", "check", "info", "sample", "verify"):
         text = invoke(command, "--help").output
         assert "\\[" not in text, command
     assert "graspscan[dask]" in invoke("enumerate", "--help").output

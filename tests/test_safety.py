@@ -81,7 +81,8 @@ def test_no_input_is_overwritten_the_default_contacts_workflow_in_real_processes
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "contacts.parquet").read_bytes() == contacts
     assert pq.read_table(tmp_path / "contacts.grasps.parquet").column_names == ["i", "j", "k", "l", "margin"]
-    assert (tmp_path / "contacts.grasps.contacts.parquet").read_bytes() == contacts
+    written = pq.read_table(tmp_path / "contacts.grasps.contacts.parquet")  # the same contacts, the run's parameters added
+    assert written.replace_schema_metadata(None).equals(pq.read_table(tmp_path / "contacts.parquet").replace_schema_metadata(None))
 
 
 @pytest.mark.parametrize(
@@ -90,7 +91,7 @@ def test_no_input_is_overwritten_the_default_contacts_workflow_in_real_processes
         (["enumerate", "{m}", "-n", 10, "-q", "-o", "{m}"], ["grasps file", "mesh"]),
         (["enumerate", "{m}", "-n", 10, "-q", "-o", "{hard}"], ["grasps file", "mesh"]),  # a hard link to the mesh
         (["enumerate", "{m}", "-n", 10, "-q", "-o", "{soft}"], ["grasps file", "mesh"]),  # a symbolic link to it
-        (["enumerate", "{m}", "-n", 10, "-q", "-o", "{d}/m.stl.parquet", "--contacts", "{d}/m.stl.contacts.parquet"],
+        (["enumerate", "{m}", "-q", "-o", "{d}/m.stl.parquet", "--contacts", "{d}/m.stl.contacts.parquet"],
          ["contacts output", "contacts file"]),
         (["enumerate", "{m}", "-n", 10, "-q", "-o", "{d}/box30.contacts.parquet"], ["contacts file"]),
         (["sample", "{m}", "-o", "{m}"], ["contacts output", "mesh"]),
