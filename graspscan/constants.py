@@ -46,7 +46,8 @@ class Tolerances:
     solver_gap: float = 1e-8
 
     #: ... for the verdict-only run's first solve (--no-margin: a proof of a
-    #: verdict needs far less than a margin to 1e-8) ...
+    #: verdict needs far less than a margin to 1e-8; that solve also stops
+    #: after ``clarabel_socp.VERDICT_ITERATIONS``) ...
     solver_gap_loose: float = 1e-4
 
     #: A force-closure margin is written as t_lo/mu once the proved bracket

@@ -663,7 +663,7 @@ def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family):
 
 
 # --------------------------------------------------------------------------
-# soundness against the exact SOCP (graspscan.closure)
+# soundness against the exact SOCP (graspscan.exact)
 
 
 @pytest.mark.parametrize(

@@ -42,6 +42,13 @@ _ACCEPTED = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
 #: refinement.
 PROFILES = ("loose", "fast", "tight")
 
+#: Interior-point iterations of the ``loose`` profile. Its iterate need not
+#: have converged: the certificate checks whatever it is. On 1,500 box
+#: survivors (n = 100, 10 degrees) 5 iterations proved 99.4% of the verdicts
+#: (4: 96%, 6: all), against 8.9 iterations for a converged ``fast`` solve;
+#: the rest go on to ``fast``.
+VERDICT_ITERATIONS = 5
+
 
 def _settings(profile: str) -> clarabel.DefaultSettings:
     settings = clarabel.DefaultSettings()
@@ -53,6 +60,8 @@ def _settings(profile: str) -> clarabel.DefaultSettings:
     settings.tol_feas = min(gap, settings.tol_feas)
     if profile == "tight":
         settings.tol_ktratio = min(gap, settings.tol_ktratio)
+    if profile == "loose":
+        settings.max_iter = VERDICT_ITERATIONS
     # Iterative refinement costs a quarter of the solve time on this
     # 22 x 13 problem; the certificate does its own polishing (``certificate.
     # polished_forces``), so only the retry keeps it.
@@ -129,7 +138,9 @@ class ClarabelSOCP:
         wrenches : (K, 6) float64
             -z[:6], the dual wrench.
         solved : (K,) bool
-            Status Solved or AlmostSolved.
+            Status Solved or AlmostSolved. The iterate comes back whatever
+            the status (e.g. the ``loose`` profile's iteration cap): it is a
+            candidate proof, and ``certificate`` decides what it proves.
         """
         count = grasp_matrix.shape[0]
         t, forces, wrenches = np.full(count, np.nan), np.zeros((count, 12)), np.zeros((count, 6))
@@ -145,11 +156,10 @@ class ClarabelSOCP:
             else:
                 self._solver.update(A=values[k])
                 solution = self._solver.solve()
-            if solution.status in _ACCEPTED:
-                x, z = solution.x, solution.z
-                t[k] = x[_T]
-                forces[k] = x[:12]
-                wrenches[k] = z[:6]
-                solved[k] = True
+            x, z = solution.x, solution.z
+            t[k] = x[_T]
+            forces[k] = x[:12]
+            wrenches[k] = z[:6]
+            solved[k] = solution.status in _ACCEPTED
         np.negative(wrenches, out=wrenches)
         return t, forces, wrenches, solved
