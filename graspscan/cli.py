@@ -474,7 +474,8 @@ def info(path: Annotated[Path, typer.Argument(help="A grasps Parquet written by 
     for key, value in metadata.items():
         table.add_row(Text(printable(str(key))), Text(printable(f"{value}")))
     for key, value in counts.items():
-        table.add_row(Text(f"count: {printable(str(key))}"), Text(f"{value:,}"))
+        shown = f"{value:,}" if isinstance(value, int) else printable(f"{value}")  # a later version's count: any JSON
+        table.add_row(Text(f"count: {printable(str(key))}"), Text(shown))
     out.print(table)
 
 
@@ -483,7 +484,9 @@ def printable(text: str) -> str:
     import unicodedata
 
     return "".join(
-        character.encode("unicode_escape").decode("ascii") if unicodedata.category(character) in ("Cc", "Cf") else character
+        character.encode("unicode_escape").decode("ascii")
+        if unicodedata.category(character) in ("Cc", "Cf", "Cs", "Zl", "Zp")
+        else character
         for character in text
     )
 

@@ -232,12 +232,13 @@ def test_forged_metadata_is_one_line_for_info_and_show(tmp_path, raw, problem):
 
 def test_info_prints_metadata_as_plain_text_with_control_characters_escaped(tmp_path):
     hostile = "[red]boom[/red] \x1b[31mred\x1b[0m \x1b]8;;http://evil.example\x1b\\link\x1b]8;;\x1b\\ \u202eevil"
-    path = forged(tmp_path, json.dumps({**GOOD_METADATA, "mesh": hostile, "sampler": "[bold]x"}).encode())
+    counts = {**GOOD_METADATA["counts"], "later_count": "[blink]\x1b[5m"}  # a count this version does not know
+    path = forged(tmp_path, json.dumps({**GOOD_METADATA, "mesh": hostile, "sampler": "[bold]x", "counts": counts}).encode())
     result = runner.invoke(app, ["info", str(path)], color=True)  # piped: no terminal
     assert result.exit_code == 0, result.output
     assert "\x1b" not in result.output and "\u202e" not in result.output
     assert "[red]boom[/red]" in result.output and "[bold]x" in result.output
-    assert "\\x1b[31mred" in result.output and "\\u202eevil" in result.output
+    assert "\\x1b[31mred" in result.output and "\\u202eevil" in result.output and "[blink]\\x1b[5m" in result.output
 
 
 # --------------------------------------------------------------------------
