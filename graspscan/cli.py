@@ -644,7 +644,8 @@ def info(
         shown = f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else f"{value}"
         table.add_row(Text(printable(str(key))), Text(printable(shown)))
     for key, value in counts.items():
-        table.add_row(Text(f"count: {printable(str(key))}"), Text(f"{value:,}"))
+        shown = f"{value:,}" if isinstance(value, int) else printable(f"{value}")  # a later version's count: any JSON
+        table.add_row(Text(f"count: {printable(str(key))}"), Text(shown))
     out.print(table)
 
 
@@ -653,7 +654,9 @@ def printable(text: str) -> str:
     import unicodedata
 
     return "".join(
-        character.encode("unicode_escape").decode("ascii") if unicodedata.category(character) in ("Cc", "Cf") else character
+        character.encode("unicode_escape").decode("ascii")
+        if unicodedata.category(character) in ("Cc", "Cf", "Cs", "Zl", "Zp")
+        else character
         for character in text
     )
 
