@@ -33,6 +33,12 @@ DEFAULT_CHUNK_SIZE = 50_000
 #: One unit of work: a rank range [start, stop) or an ascending array of ranks.
 Task = tuple[int, int] | np.ndarray
 
+#: Grasps a worker evaluates at once (``evaluate_task`` slices larger chunks):
+#: a slice whose grasps all reach the exact test holds about 2.7 kB a grasp
+#: (filter arrays and the conic programs' data), so ~30 MB, while the filter
+#: runs at the same speed per grasp as on 50,000.
+EVALUATION_BATCH = 10_000
+
 #: Chunks submitted ahead of the one being written, per worker: keeps every
 #: worker busy while bounding the driver's memory.
 LOOKAHEAD_PER_WORKER = 2
@@ -143,10 +149,33 @@ class ChunkEvaluator:
 
 
 def evaluate_task(evaluator: ChunkEvaluator, task: Task) -> ChunkResult:
-    """A task is a rank range (start, stop) or an ascending array of ranks."""
+    """A task is a rank range (start, stop) or an ascending array of ranks.
+
+    A task of more than ``EVALUATION_BATCH`` grasps is evaluated in slices of
+    that many and the slices' results joined, so a worker's memory is bounded
+    whatever the chunk size and however many grasps survive the filter.
+    """
     if isinstance(task, np.ndarray):
-        return evaluator.evaluate(task)
-    return evaluator(*task)
+        if len(task) <= EVALUATION_BATCH:
+            return evaluator.evaluate(task)
+        slices = range(0, len(task), EVALUATION_BATCH)
+        return joined_results([evaluator.evaluate(task[a : a + EVALUATION_BATCH]) for a in slices])
+    start, stop = task
+    if stop - start <= EVALUATION_BATCH:
+        return evaluator(start, stop)
+    slices = range(start, stop, EVALUATION_BATCH)
+    return joined_results([evaluator(a, min(a + EVALUATION_BATCH, stop)) for a in slices])
+
+
+def joined_results(parts: list[ChunkResult]) -> ChunkResult:
+    """One result for consecutive parts of a chunk (in rank order): rows concatenated, counts and times added."""
+    counts, timing = Counts(), Timing()
+    for part in parts:
+        counts.add(part.counts)
+        timing.add(part.timing)
+    combinations = np.concatenate([part.combinations for part in parts])
+    margins = np.concatenate([part.margins for part in parts])
+    return ChunkResult(parts[0].start, parts[-1].stop, combinations, margins, counts, timing)
 
 
 def grasp_schema(n: int) -> pa.Schema:

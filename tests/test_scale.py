@@ -132,6 +132,21 @@ def test_a_resumed_rank_range_run_evaluates_only_the_chunks_left():
     assert indices == [(3, 550, 650), (4, 650, 700)] and run.counts.grasps == 150
 
 
+def test_a_chunk_is_evaluated_in_bounded_slices_with_the_same_result(monkeypatch):
+    """A chunk of more than EVALUATION_BATCH grasps gives the rows and counts of evaluating it whole."""
+    from graspscan import pipeline
+
+    evaluator = pipeline.ChunkEvaluator(sphere_contacts(20), DEFAULT_MU)
+    whole_range, whole_array = evaluator(100, 1900), evaluator.evaluate(np.arange(100, 1900, 3))
+    monkeypatch.setattr(pipeline, "EVALUATION_BATCH", 250)
+    for task, whole in (((100, 1900), whole_range), (np.arange(100, 1900, 3), whole_array)):
+        sliced = pipeline.evaluate_task(evaluator, task)
+        assert (sliced.start, sliced.stop, sliced.counts) == (whole.start, whole.stop, whole.counts)
+        np.testing.assert_array_equal(sliced.combinations, whole.combinations)
+        np.testing.assert_array_equal(sliced.margins, whole.margins)
+    assert whole_range.counts.force_closure > 0
+
+
 @pytest.mark.parametrize("ranks", [range(5, 5), range(0, 10, 2), range(0, grasp_count(30) + 1), range(-1, 3)])
 def test_a_bad_rank_range_is_refused(ranks):
     with pytest.raises(InvalidInputError, match="rank range"):
