@@ -14,7 +14,7 @@ set -u
 set -m           # job control for this one job: the command gets its own process group, SIGINT not ignored
 "$@" &
 root=$!
-set +m           # the rest (sleep, cat) runs in the script's group, in the terminal's foreground
+set +m           # the rest (sleep, cat) runs in the script's group
 forward() {
     kill -s "$1" -- "-$root" 2>/dev/null || kill -s "$1" "$root" 2>/dev/null
 }
@@ -33,8 +33,9 @@ tree_rss() {
 }
 while kill -0 "$root" 2>/dev/null; do
     rss=$(tree_rss "$root")
-    [ "$rss" -gt "$peak" ] && peak=$rss
-    sleep 0.2
+    [ "${rss:-0}" -gt "$peak" ] && peak=$rss   # empty if a signal cut the sample short
+    sleep 0.2 &                                # a trapped signal ends `wait` at once
+    wait $! 2>/dev/null
 done
 # A trapped signal interrupts `wait` (status > 128) before the command has
 # stopped; wait again until it really has, so its own status is the one reported.

@@ -16,7 +16,9 @@ While ``graspscan enumerate -o box.parquet`` runs, the hidden folder
 - the grasps file in progress (under its temporary name), so a killed run
   leaves nothing but this folder beside the output.
 
-A segment closes every ``interval_s`` seconds, and when the run stops on an
+A segment closes every ``interval_s`` seconds (or, once the run is older than
+``interval_s / SEGMENT_SHARE_OF_RUN``, after that share of its age: a run of a
+year writes about 9,000 segments, not 3 million), and when the run stops on an
 exception (Ctrl-C, SIGTERM), so a SIGKILL loses at most about that much
 finished work plus the chunks in flight. A resumed run copies the segments'
 row groups into its output, then evaluates the remaining chunks: the same
@@ -50,6 +52,12 @@ from .pipeline import Counts
 #: power loss). Small enough to lose little, large enough that a run of
 #: days writes thousands of segment files, not millions of chunk files.
 DEFAULT_CHECKPOINT_INTERVAL_S = 10.0
+
+#: A segment also spans at least this share of the run's age (when the
+#: interval is not 0): the segments, and the list of them a run keeps, grow
+#: with the logarithm of its length, and a kill loses at most this share of
+#: the work done (9 minutes of a 6-day run).
+SEGMENT_SHARE_OF_RUN = 0.001
 
 #: Bumped whenever the folder's layout changes; a checkpoint of another
 #: format is refused, like one of other parameters.
@@ -117,6 +125,7 @@ class Checkpoint:
         self._open_first = 0
         self._open_counts = Counts()
         self._opened_at = 0.0
+        self._created_at = time.monotonic()
         self._recording = False
 
     @classmethod
@@ -205,7 +214,8 @@ class Checkpoint:
         self._open_counts.add(counts)
         self.next_chunk += 1
         self._recording = False
-        if time.monotonic() - self._opened_at >= self.interval_s:
+        span = max(self.interval_s, SEGMENT_SHARE_OF_RUN * (self._opened_at - self._created_at)) if self.interval_s else 0.0
+        if time.monotonic() - self._opened_at >= span:
             self.flush()
 
     def flush(self) -> None:

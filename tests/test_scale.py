@@ -13,6 +13,7 @@ import tracemalloc
 from collections.abc import Iterator
 from math import comb
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -157,6 +158,31 @@ def test_more_contacts_than_64_bit_ranks_can_number_are_refused_in_one_line():
     with pytest.raises(InvalidInputError, match=f"at most {MAX_CONTACTS:,} contacts"):
         GraspEnumeration(sphere_contacts(MAX_CONTACTS + 1), DEFAULT_MU, workers=1)
     assert grasp_count(MAX_CONTACTS) < 2**63 <= grasp_count(MAX_CONTACTS + 1)
+
+
+def test_an_old_run_closes_checkpoint_segments_after_a_share_of_its_age(tmp_path, monkeypatch):
+    """A run of 1e6 s (11 days) closes a segment after 1,000 s, not every 10 s: its segments grow as log(age)."""
+    import pyarrow as pa
+
+    from graspscan import checkpoint
+    from graspscan.pipeline import Counts, grasp_schema
+
+    clock = [0.0]
+    monkeypatch.setattr(checkpoint, "time", SimpleNamespace(monotonic=lambda: clock[0]))
+    schema = grasp_schema(10)
+    empty = pa.RecordBatch.from_pylist([], schema=schema)
+    for interval, closes_after in ((10.0, 1000.0), (0.0, 0.0)):
+        record = checkpoint.Checkpoint.start(tmp_path / f".{interval}", {"a": 1}, schema, resume=False, interval_s=interval)
+        clock[0] = 1e6
+        record.record(0, empty, Counts(grasps=1))
+        clock[0] += 20
+        record.record(1, empty, Counts(grasps=1))
+        assert len(record.segments) == (2 if closes_after == 0 else 0)
+        clock[0] += closes_after
+        record.record(2, empty, Counts(grasps=1))
+        assert record.segments[-1].stop == 3 and record.finished_counts.grasps == 3
+        record.remove()
+    assert checkpoint.SEGMENT_SHARE_OF_RUN * 1e6 == 1000.0
 
 
 # --- exact unranking up to 100,000 contacts -----------------------------------
