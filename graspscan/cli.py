@@ -217,7 +217,8 @@ def enumerate_command(
         Optional[str],
         typer.Option(
             "--ranks",
-            help="Only the grasps of lexicographic ranks A to B - 1, given as A:B (A: or :B leave one end open).",
+            metavar="A:B",
+            help="Only the grasps of lexicographic ranks A..B-1 (A: or :B leave one end open).",
         ),
     ] = None,
     yes: Annotated[
