@@ -50,7 +50,7 @@ def cluster():
     """A scheduler and two single-threaded worker processes, on loopback only."""
     distributed = pytest.importorskip("distributed", reason="the dask extra is not installed: pip install 'graspscan[dask]'")
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
     ) as local_cluster, distributed.Client(local_cluster) as client:
         yield local_cluster, client
 
