@@ -22,6 +22,14 @@ DEFAULT_MU = math.tan(math.radians(DEFAULT_FRICTION_ANGLE_DEG))
 #: still pending after 64 rounds with probability 1e-8.
 FACET_REJECTION_ROUNDS = 64
 
+#: Ferrari-Canny quality (``quality``): the bracket [epsilon_lo, epsilon_hi]
+#: is refined until (hi - lo) / hi is at most QUALITY_WIDTH, starting from
+#: QUALITY_START_EDGES uniform edges per cone and stopping, whatever the
+#: width, once a cone has QUALITY_MAX_EDGES edges.
+QUALITY_WIDTH = 0.02
+QUALITY_START_EDGES = 8
+QUALITY_MAX_EDGES = 64
+
 
 @dataclass(frozen=True)
 class Tolerances:
@@ -66,6 +74,15 @@ class Tolerances:
     #: that close to its plane. Loose enough for float32 (STL) coordinates, tight
     #: enough that a finely tessellated curved surface has no multi-face facets.
     coplanar: float = 1e-6
+
+    #: Qhull's facet offsets (``quality``) are trusted to this times the
+    #: largest wrench coordinate (Qhull's own roundoff is ~1e-14 of it); the
+    #: epsilon bracket is widened by that much on each side.
+    hull: float = 1e-9
+
+    #: A new cone edge within this many radians of an existing one is the
+    #: same edge (``quality``'s refinement).
+    quality_angle: float = 1e-9
 
 
 tol = Tolerances()
