@@ -198,6 +198,9 @@ def enumerate_command(
         typer.Option("--checkpoint-interval", help="Seconds of finished chunks per checkpoint write \\[default: 10]."),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")] = False,
+    with_quality: Annotated[
+        bool, typer.Option("--quality", help="Then add the Ferrari-Canny columns of graspscan quality to OUT.")
+    ] = False,
 ) -> None:
     """Find every force-closure grasp of n sampled contacts and write them to Parquet.
 
@@ -213,6 +216,7 @@ def enumerate_command(
     """
     from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S
     from .errors import CheckpointError
+    from .pipeline import default_workers
     from .runs import EnumerateRequest, default_output_path, run_enumerate
 
     if mesh is None and contacts is None:
@@ -261,6 +265,12 @@ def enumerate_command(
             f"[green]{counts.force_closure:,} force closure[/] in {summary.elapsed_s:.2f} s "
             f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",
             highlight=False,
+        )
+    if with_quality:
+        # Post-processing the finished file: it is read whole, then replaced atomically with the rated one.
+        _rate_grasps(
+            summary.output, summary.output, quiet, f"{summary.output} stays as enumerate wrote it, without quality",
+            replace_input=True, workers=workers or default_workers(),
         )
 
 
@@ -470,6 +480,116 @@ def show(
         out.print(describe_grasp(result.view), highlight=False)
     for path in result.written:
         out.print(f"wrote {path}", highlight=False, markup=False)
+
+
+class ExportFormat(str, Enum):
+    wide = "wide"
+    jsonl = "jsonl"
+    npz = "npz"
+
+
+def _quality_progress() -> Progress:
+    return Progress(
+        TextColumn("[bold]quality"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=err,
+        transient=True,
+    )
+
+
+def _rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: str, **options) -> None:
+    """``grasp_files.run_quality`` with a progress bar and a summary unless ``quiet``; errors as one line."""
+    from .grasp_files import run_quality
+
+    progress = None if quiet else _quality_progress()
+    hooks = {}
+    if progress is not None:
+        task = progress.add_task("quality", total=None)
+        hooks = {
+            "on_start": lambda total: progress.update(task, total=total),
+            "on_progress": lambda done: progress.update(task, completed=done),
+        }
+    try:
+        with _TerminateAsInterrupt(), progress or contextlib.nullcontext():
+            summary = run_quality(path, output, **hooks, **options)
+    except KeyboardInterrupt:
+        err.print(f"[red]interrupted:[/] {escape(interrupted)}", highlight=False)
+        raise typer.Exit(code=130) from None
+    except GraspscanError as error:
+        raise fail(error) from None
+    if not quiet:
+        origin = ", ".join(f"{x:.6g}" for x in summary.origin)
+        out.print(
+            f"Ferrari-Canny bracket of {summary.rows:,} grasps in {summary.elapsed_s:.2f} s "
+            f"(torque origin ({origin}), length {summary.length:.6g}; widest bracket {100 * summary.widest:.2f}%)"
+            f"\nwrote {summary.output}",
+            highlight=False,
+            markup=False,
+        )
+
+
+@app.command()
+def quality(
+    grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")],
+    output: Annotated[
+        Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet \\[default: STEM.quality.parquet beside GRASPS].")
+    ] = None,
+    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin.")] = None,
+    min_margin: Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")] = None,
+    torque_origin: Annotated[
+        Optional[tuple[float, float, float]],
+        typer.Option("--torque-origin", help="Torque reference point X Y Z \\[default: the closed mesh's centre of mass, else the contacts' centroid]."),
+    ] = None,
+    mesh: Annotated[Optional[Path], typer.Option("--mesh", help="The object's mesh \\[default: the one the run recorded].")] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", help="Worker processes [default: all cores].")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")] = False,
+) -> None:
+    """Ferrari-Canny quality of a run's grasps, bracketed on the true friction cones.
+
+    Writes the grasps (all, --top K or --min-margin X; in rank order) with
+    epsilon_lo <= epsilon <= epsilon_hi (the largest origin-centred ball in
+    the L1 grasp wrench space: normal forces summing to at most 1, torques
+    about the torque origin divided by the object's largest distance from
+    it), epsilon_width = (hi - lo) / hi (refined to at most 2%),
+    volume_lo <= volume <= volume_hi (the space's 6-D volume),
+    quality_edges and quality_status (0 interior, 1 not interior: epsilon
+    0, 2 flat: wrenches span fewer than 6 dimensions, 3 hull failed) to a
+    new file, with a copy of the contacts beside it. The input is never
+    overwritten.
+    """
+    from .pipeline import default_workers
+
+    if top is not None and min_margin is not None:
+        raise typer.BadParameter("give --top or --min-margin, not both")
+    _rate_grasps(
+        grasps, output, quiet, "workers stopped, no output written",
+        top=top, min_margin=min_margin, torque_origin=torque_origin, mesh=mesh, workers=workers or default_workers(),
+    )
+
+
+@app.command()
+def export(
+    grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate (or quality).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="The file to write.")],
+    fmt: Annotated[ExportFormat, typer.Option("--format", help="wide Parquet, JSON Lines or numpy npz.")] = ExportFormat.wide,
+) -> None:
+    """One row per grasp with its four fingers' positions and inward normals.
+
+    wide and jsonl: i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, margin and the
+    file's other columns (quality, labels). npz: ids (K, 4), points (K, 4, 3),
+    normals (K, 4, 3), margin (K,) and one (K,) array per other column.
+    """
+    from .grasp_files import export_grasps
+
+    try:
+        rows = export_grasps(grasps, fmt.value, output)
+    except GraspscanError as error:
+        raise fail(error) from None
+    out.print(f"wrote {rows:,} grasps to {output}", highlight=False, markup=False)
 
 
 def run() -> None:  # pragma: no cover - console entry for python -m
