@@ -201,6 +201,14 @@ def enumerate_command(
     with_quality: Annotated[
         bool, typer.Option("--quality", help="Then add the Ferrari-Canny columns of graspscan quality to OUT.")
     ] = False,
+    all_grasps: Annotated[
+        bool,
+        typer.Option("--all-grasps", help="Write every grasp, labelled: the filter's reason, the exact verdict (-1 not computed, 0 not, 1 force closure), the margin (NaN if not computed)."),
+    ] = False,
+    sample_rejected: Annotated[
+        Optional[float],
+        typer.Option("--sample-rejected", help="Like --all-grasps, but only this fraction (drawn with --seed) of the grasps the filter rejected."),
+    ] = None,
 ) -> None:
     """Find every force-closure grasp of n sampled contacts and write them to Parquet.
 
@@ -225,6 +233,11 @@ def enumerate_command(
         raise typer.BadParameter("give --workers or --scheduler, not both")
     if no_checkpoint and (resume or checkpoint_interval is not None):
         raise typer.BadParameter("--no-checkpoint leaves nothing to resume from or to write")
+    if all_grasps and sample_rejected is not None:
+        raise typer.BadParameter("give --all-grasps or --sample-rejected, not both")
+    labelled = 1.0 if all_grasps else sample_rejected
+    if labelled is not None and with_quality:
+        raise typer.BadParameter("--quality rates force-closure grasps; run graspscan quality on a labelled file instead")
     request = None
     try:
         friction = resolve_mu(mu, friction_angle)
@@ -245,6 +258,7 @@ def enumerate_command(
             checkpoint=not no_checkpoint,
             checkpoint_interval_s=DEFAULT_CHECKPOINT_INTERVAL_S if checkpoint_interval is None else checkpoint_interval,
             resume=resume,
+            labelled=labelled,
         )
         progress = None if quiet else _progress()
         with _TerminateAsInterrupt(), progress or contextlib.nullcontext():

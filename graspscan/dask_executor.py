@@ -83,9 +83,9 @@ def check_scheduler_address(address: str) -> str:
     return address
 
 
-def contacts_token(contacts: Contacts, mu: float, use_filter: bool) -> str:
-    """A name for (contacts, mu, filter): equal inputs give equal tokens on every machine."""
-    problem = f"{contacts_sha256(contacts)} {float(mu).hex()} {bool(use_filter)}"
+def contacts_token(contacts: Contacts, mu: float, use_filter: bool, labels: tuple = ()) -> str:
+    """A name for (contacts, mu, filter, labels): equal inputs give equal tokens on every machine."""
+    problem = f"{contacts_sha256(contacts)} {float(mu).hex()} {bool(use_filter)}" + "".join(f" {x!r}" for x in labels)
     return hashlib.sha256(problem.encode()).hexdigest()
 
 
@@ -110,7 +110,7 @@ def run_dask_chunk(token: str, problem: tuple[Contacts, float, bool], task: Task
     int64 bytes on the network; the values, and so the output, are unchanged.
     """
     result = evaluate_task(_worker_evaluator(token, problem), task)
-    index_type = grasp_schema(len(problem[0])).field("i").type.to_pandas_dtype()
+    index_type = grasp_schema(len(problem[0])).field("i").type.to_pandas_dtype()  # labelled rows: the same ids
     result.combinations = result.combinations.astype(index_type)
     return result
 
@@ -133,9 +133,13 @@ class DaskExecutor:
         As for ``ChunkEvaluator``; scattered to the workers once.
     retries : int
         Times a task that raises is run again.
+    labels : tuple
+        ``(labelled, label_seed)`` of ``ChunkEvaluator`` for a labelled run, else empty.
     """
 
-    def __init__(self, scheduler: str, contacts: Contacts, mu: float, use_filter: bool, *, retries: int = TASK_RETRIES):
+    def __init__(
+        self, scheduler: str, contacts: Contacts, mu: float, use_filter: bool, *, retries: int = TASK_RETRIES, labels: tuple = ()
+    ):
         distributed = import_distributed()
         from dask.config import get as dask_setting
         from dask.utils import parse_timedelta
@@ -157,9 +161,9 @@ class DaskExecutor:
                     f"no Dask worker joined the scheduler at {scheduler} within {connect_timeout_s:g} s"
                 ) from None
             self._check_worker_versions()
-            self.token = contacts_token(contacts, mu, use_filter)
+            self.token = contacts_token(contacts, mu, use_filter, labels)
             self.run_id = uuid.uuid4().hex[:12]
-            self.problem = self.client.scatter((contacts, mu, use_filter), broadcast=True, hash=False)
+            self.problem = self.client.scatter((contacts, mu, use_filter, *labels), broadcast=True, hash=False)
         except BaseException as error:
             self.client.close()
             if isinstance(error, (GraspscanError, KeyboardInterrupt)):

@@ -93,6 +93,38 @@ class ChunkResult:
     margins: np.ndarray
     counts: Counts = field(default_factory=Counts)
     timing: Timing = field(default_factory=Timing)
+    #: Labelled runs only (``ChunkEvaluator(labelled=...)``): the rows are every kept
+    #: grasp, not just the force-closure ones; reasons (m,) int8 are the filter's codes
+    #: (``span``), verdicts (m,) int8 ``VERDICT_*``, margins NaN where not computed.
+    reasons: np.ndarray | None = None
+    verdicts: np.ndarray | None = None
+
+
+#: The exact verdict of a labelled row: not computed (the filter rejected the
+#: grasp), not force closure, force closure.
+VERDICT_NOT_COMPUTED, VERDICT_NOT_FORCE_CLOSURE, VERDICT_FORCE_CLOSURE = -1, 0, 1
+
+
+def sampled(ranks: np.ndarray, fraction: float, seed: int) -> np.ndarray:
+    """Whether each grasp is in the seeded sample of ``fraction`` of all grasps.
+
+    A hash of (rank, seed) (splitmix64) compared with the fraction: the same
+    grasps are drawn whatever the chunks, workers or resumption.
+
+    Parameters
+    ----------
+    ranks : (K,) int64
+
+    Returns
+    -------
+    (K,) bool
+    """
+    with np.errstate(over="ignore"):
+        x = ranks.astype(np.uint64) + np.uint64(seed % 2**64) * np.uint64(0x9E3779B97F4A7C15)
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        x = x ^ (x >> np.uint64(31))
+    return (x >> np.uint64(11)).astype(np.float64) * 2.0**-53 < fraction
 
 
 class ChunkEvaluator:
@@ -106,15 +138,26 @@ class ChunkEvaluator:
         Coulomb friction coefficient.
     use_filter : bool
         False sends every grasp to the exact test.
+    labelled : float or None
+        None: the rows are the force-closure grasps. A fraction F in [0, 1]:
+        the rows are labelled grasps (``ChunkResult.reasons``/``verdicts``):
+        every grasp the exact test decided, and the seeded sample
+        (``sampled``) of F of those the filter rejected; 1 keeps every grasp.
+    label_seed : int
+        The sample's seed.
     """
 
-    def __init__(self, contacts: Contacts, mu: float, use_filter: bool = True):
+    def __init__(
+        self, contacts: Contacts, mu: float, use_filter: bool = True, labelled: float | None = None, label_seed: int = 0
+    ):
         self.points = np.ascontiguousarray(contacts.points, dtype=np.float64)
         self.normals = np.ascontiguousarray(contacts.normals, dtype=np.float64)
         self.n = len(self.points)
         self.theta = friction_half_angle(mu)
         self.use_filter = use_filter
         self.solver = MarginSolver(mu)
+        self.labelled = labelled
+        self.label_seed = label_seed
 
     def __call__(self, start: int, stop: int) -> ChunkResult:
         """Evaluate the grasps of ranks [start, stop)."""
@@ -131,8 +174,10 @@ class ChunkEvaluator:
         combos = combinations_from_ranks(ranks, self.n)
         points, normals = self.points[combos], self.normals[combos]  # (K, 4, 3) each
         counts = Counts(grasps=len(ranks))
-        if self.use_filter:
+        reasons = None
+        if self.use_filter or self.labelled is not None:
             reasons = reasons_of(points, normals, self.theta)
+        if self.use_filter:
             survivors = np.flatnonzero(reasons == PASSED)
             counts.rejected_force = int(np.count_nonzero(reasons == REJECTED_BY_FORCE))
             counts.rejected_torque = counts.grasps - counts.rejected_force - survivors.size
@@ -145,7 +190,29 @@ class ChunkEvaluator:
         counts.force_closure = int(np.count_nonzero(closure))
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
+        if self.labelled is not None:
+            keep, all_margins, verdicts = self._labelled_rows(ranks, survivors, margins, closure)
+            return ChunkResult(
+                first, last, combos[keep], all_margins[keep], counts, timing, reasons=reasons[keep], verdicts=verdicts[keep]
+            )
         return ChunkResult(first, last, combos[survivors[closure]], margins[closure].astype(np.float32), counts, timing)
+
+    def _labelled_rows(self, ranks, survivors, margins, closure):
+        """Which grasps of a chunk are labelled rows, and their (K,) float32 margins and int8 verdicts.
+
+        The rows: the exact test's grasps and the sampled filter rejections
+        (every grasp when ``labelled`` is 1).
+        """
+        all_margins = np.full(len(ranks), np.nan, dtype=np.float32)
+        all_margins[survivors] = margins
+        verdicts = np.full(len(ranks), VERDICT_NOT_COMPUTED, dtype=np.int8)
+        verdicts[survivors] = np.where(closure, VERDICT_FORCE_CLOSURE, VERDICT_NOT_FORCE_CLOSURE)
+        keep = verdicts != VERDICT_NOT_COMPUTED
+        if self.labelled >= 1.0:
+            keep[:] = True
+        elif self.labelled > 0.0:
+            keep |= sampled(ranks, self.labelled, self.label_seed)
+        return keep, all_margins, verdicts
 
 
 class Executor(Protocol):
@@ -173,7 +240,7 @@ class InProcessExecutor:
 _worker_evaluator: ChunkEvaluator | None = None
 
 
-def _init_worker(contacts: Contacts, mu: float, use_filter: bool) -> None:
+def _init_worker(contacts: Contacts, mu: float, use_filter: bool, labels: tuple = ()) -> None:
     """Pool initializer: each worker receives the contacts once."""
     global _worker_evaluator
     # Ctrl-C reaches the whole process group; the driver alone handles it
@@ -182,7 +249,7 @@ def _init_worker(contacts: Contacts, mu: float, use_filter: bool) -> None:
     # A forked worker inherits the driver's SIGTERM handler; the pool stops
     # workers with SIGTERM, which must simply end them.
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _worker_evaluator = ChunkEvaluator(contacts, mu, use_filter)
+    _worker_evaluator = ChunkEvaluator(contacts, mu, use_filter, *labels)
 
 
 def _run_chunk(task: Task) -> ChunkResult:
@@ -208,11 +275,11 @@ class ProcessPoolExecutor:
         Number of worker processes (>= 1).
     """
 
-    def __init__(self, contacts: Contacts, mu: float, use_filter: bool, workers: int):
+    def __init__(self, contacts: Contacts, mu: float, use_filter: bool, workers: int, labels: tuple = ()):
         methods = multiprocessing.get_all_start_methods()
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         self.workers = workers
-        self.pool = context.Pool(workers, initializer=_init_worker, initargs=(contacts, mu, use_filter))
+        self.pool = context.Pool(workers, initializer=_init_worker, initargs=(contacts, mu, use_filter, labels))
 
     def run(self, tasks: Iterable[Task]) -> Iterator[ChunkResult]:
         pending: deque = deque()
@@ -237,17 +304,26 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def grasp_schema(n: int) -> pa.Schema:
-    """design.md's grasp rows: contact ids (uint16, uint32 past 65535) and margin."""
+def grasp_schema(n: int, labelled: bool = False) -> pa.Schema:
+    """design.md's grasp rows: contact ids (uint16, uint32 past 65535) and margin.
+
+    Labelled rows (``--all-grasps``, ``--sample-rejected``) add ``reason``
+    (int8, the filter's code of ``span``) and ``verdict`` (int8, ``VERDICT_*``);
+    their margin is NaN where the exact test did not run.
+    """
     index_type = pa.uint16() if n <= 65536 else pa.uint32()
-    return pa.schema([(name, index_type) for name in "ijkl"] + [("margin", pa.float32())])
+    labels = [("reason", pa.int8()), ("verdict", pa.int8())] if labelled else []
+    return pa.schema([(name, index_type) for name in "ijkl"] + [("margin", pa.float32())] + labels)
 
 
 def record_batch(result: ChunkResult, schema: pa.Schema) -> pa.RecordBatch:
     """A chunk's rows as a record batch of ``schema``."""
     index_dtype = schema.field("i").type.to_pandas_dtype()
     columns = [pa.array(result.combinations[:, c].astype(index_dtype)) for c in range(FINGERS)]
-    return pa.RecordBatch.from_arrays(columns + [pa.array(result.margins)], schema=schema)
+    columns.append(pa.array(result.margins))
+    if "reason" in schema.names:
+        columns += [pa.array(result.reasons), pa.array(result.verdicts)]
+    return pa.RecordBatch.from_arrays(columns, schema=schema)
 
 
 class GraspEnumeration:
@@ -259,7 +335,8 @@ class GraspEnumeration:
     """
 
     def __init__(
-        self, contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None
+        self, contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None,
+        labelled=None, label_seed=0,
     ):
         n = len(contacts)
         if n < FINGERS:
@@ -286,7 +363,12 @@ class GraspEnumeration:
             ranks = np.unique(np.asarray(ranks, dtype=np.int64))
             self.total = len(ranks)
             self.tasks = [ranks[a:b] for a, b in chunk_ranges(self.total, self.chunk_size)]
-        self.schema = grasp_schema(n)
+        if labelled is not None and not 0.0 <= float(labelled) <= 1.0:
+            raise InvalidInputError(f"the sampled fraction of rejected grasps must be in [0, 1], got {labelled}")
+        self.labelled = None if labelled is None else float(labelled)
+        self.label_seed = int(label_seed)
+        self.labels = () if self.labelled is None else (self.labelled, self.label_seed)
+        self.schema = grasp_schema(n, labelled=self.labelled is not None)
         self.counts = Counts()
         self.timing = Timing()
 
@@ -296,10 +378,10 @@ class GraspEnumeration:
         if self.scheduler is not None:
             from .dask_executor import DaskExecutor  # dask is an optional extra
 
-            return DaskExecutor(self.scheduler, self.contacts, self.mu, self.use_filter)
+            return DaskExecutor(self.scheduler, self.contacts, self.mu, self.use_filter, labels=self.labels)
         if self.workers == 1 or task_count <= 1:
-            return InProcessExecutor(ChunkEvaluator(self.contacts, self.mu, self.use_filter))
-        return ProcessPoolExecutor(self.contacts, self.mu, self.use_filter, min(self.workers, task_count))
+            return InProcessExecutor(ChunkEvaluator(self.contacts, self.mu, self.use_filter, *self.labels))
+        return ProcessPoolExecutor(self.contacts, self.mu, self.use_filter, min(self.workers, task_count), self.labels)
 
     def results(self, first_chunk: int = 0) -> Iterator[tuple[int, ChunkResult]]:
         """``(chunk index, result)`` for chunks ``first_chunk, first_chunk + 1, ...`` in order.
@@ -333,7 +415,8 @@ class GraspEnumeration:
 
 
 def enumerate_grasps(
-    contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None
+    contacts: Contacts, mu: float, *, workers=None, use_filter=True, chunk_size=None, ranks=None, scheduler=None,
+    labelled=None, label_seed=0,
 ):
     """All force-closure grasps of ``contacts``, for planners.
 
@@ -356,6 +439,12 @@ def enumerate_grasps(
         Address of a Dask distributed scheduler (``tcp://HOST:PORT``): run
         the chunks on that cluster instead of local processes (``workers``
         is then unused). Needs ``pip install 'graspscan[dask]'``.
+    labelled : float, optional
+        Labelled grasps instead of the force-closure ones (``ChunkEvaluator``):
+        every grasp the exact test decided and this seeded fraction of the
+        filter's rejections (1: every grasp), with ``reason`` and ``verdict``.
+    label_seed : int
+        The seed of that sample.
 
     Returns
     -------
@@ -364,5 +453,6 @@ def enumerate_grasps(
         with ``counts`` and ``table()``.
     """
     return GraspEnumeration(
-        contacts, mu, workers=workers, use_filter=use_filter, chunk_size=chunk_size, ranks=ranks, scheduler=scheduler
+        contacts, mu, workers=workers, use_filter=use_filter, chunk_size=chunk_size, ranks=ranks, scheduler=scheduler,
+        labelled=labelled, label_seed=label_seed,
     )

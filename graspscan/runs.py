@@ -38,6 +38,11 @@ class EnumerateRequest:
     chunks beside the output (``checkpoint.py``) every
     ``checkpoint_interval_s`` seconds; ``resume`` continues from such a
     record if one exists (same parameters only), else starts fresh.
+
+    ``labelled`` (``--all-grasps`` = 1, ``--sample-rejected F`` = F) writes
+    labelled grasps instead of the force-closure ones: every grasp the exact
+    test decided and the fraction F of the filter's rejections drawn with
+    ``seed`` (``pipeline.sampled``), each with its reason and verdict.
     """
 
     output: Path
@@ -55,6 +60,7 @@ class EnumerateRequest:
     checkpoint: bool = True
     checkpoint_interval_s: float = DEFAULT_CHECKPOINT_INTERVAL_S
     resume: bool = False
+    labelled: float | None = None
 
 
 @dataclass(frozen=True)
@@ -115,6 +121,8 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         "mesh_sha256": None if from_file else mesh_sha256(request.mesh_path),
         "contacts_file_sha256": file_sha256(request.contacts_path) if from_file else None,
         "contacts_sha256": contacts_sha256(contacts),
+        "labelled": request.labelled,
+        "label_seed": request.seed if request.labelled is not None else None,
     }
 
 
@@ -138,6 +146,8 @@ def run_metadata(
         "counts": counts.as_dict(),
         "elapsed_s": round(elapsed_s, 3),
         "resumed_grasps": resumed,
+        "labelled": request.labelled,
+        "label_seed": request.seed if request.labelled is not None else None,
     }
 
 
@@ -173,6 +183,8 @@ def run_enumerate(
         use_filter=request.use_filter,
         chunk_size=request.chunk_size,
         scheduler=request.scheduler,
+        labelled=request.labelled,
+        label_seed=request.seed,
     )
     checkpoint = None
     if request.checkpoint:

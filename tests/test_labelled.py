@@ -1,0 +1,117 @@
+"""Labelled grasps (enumerate --all-grasps / --sample-rejected): every row, its reason, verdict and margin."""
+
+from __future__ import annotations
+
+import math
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+import graspscan
+from graspscan.checkpoint import checkpoint_path_for
+from graspscan.cli import app
+from graspscan.constants import DEFAULT_MU
+from graspscan.errors import CheckpointError
+from graspscan.pipeline import VERDICT_FORCE_CLOSURE, VERDICT_NOT_COMPUTED, sampled
+from graspscan.runs import EnumerateRequest, run_enumerate
+
+BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
+N = 14
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+def ids_of(table) -> np.ndarray:
+    return np.stack([table.column(c).to_numpy().astype(np.int64) for c in "ijkl"], axis=1)
+
+
+def same_rows(a, b) -> bool:
+    """Equal tables, NaN margins equal to NaN (pyarrow's equals says NaN != NaN)."""
+    return a.column_names == b.column_names and all(
+        np.array_equal(a.column(c).to_numpy(), b.column(c).to_numpy(), equal_nan=c == "margin") for c in a.column_names
+    )
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """The normal run and the --all-grasps run of the same small box contact set."""
+    folder = tmp_path_factory.mktemp("labelled")
+    common = ["-n", N, "--seed", 1, "--workers", 2, "--chunk-size", 97, "--quiet"]
+    for name, extra in (("normal", []), ("all", ["--all-grasps"])):
+        result = invoke("enumerate", BOX, *common, "-o", folder / f"{name}.parquet", *extra)
+        assert result.exit_code == 0, result.output
+    return folder
+
+
+def test_all_grasps_has_every_grasp_with_the_filters_reasons(runs):
+    """C(n, 4) rows in rank order; reasons equal filter_reasons; margins only where the exact test ran."""
+    table = pq.read_table(runs / "all.parquet")
+    assert table.column_names == ["i", "j", "k", "l", "margin", "reason", "verdict"]
+    ids = ids_of(table)
+    assert ids.tolist() == [list(c) for c in combinations(range(N), 4)]
+    contacts = graspscan.read_contacts(runs / "all.contacts.parquet")
+    reasons = graspscan.filter_reasons(contacts.points[ids], contacts.normals[ids], DEFAULT_MU)
+    assert np.array_equal(table.column("reason").to_numpy(), reasons)
+    verdict = table.column("verdict").to_numpy()
+    margin = table.column("margin").to_numpy()
+    assert np.array_equal(verdict == VERDICT_NOT_COMPUTED, reasons != 0)
+    assert np.isnan(margin[reasons != 0]).all() and not np.isnan(margin[reasons == 0]).any()
+    assert 0 < (verdict == VERDICT_FORCE_CLOSURE).sum() < (reasons == 0).sum() + 1
+
+
+def test_force_closure_rows_equal_the_normal_run(runs):
+    """The verdict-1 rows of --all-grasps are the normal run's rows, margins included."""
+    labelled = pq.read_table(runs / "all.parquet")
+    normal = pq.read_table(runs / "normal.parquet")
+    closure = labelled.filter(labelled.column("verdict").to_numpy() == VERDICT_FORCE_CLOSURE)
+    assert closure.select(normal.column_names).equals(normal)
+
+
+def test_sample_rejected_keeps_the_exact_tests_grasps_and_a_seeded_share(runs, tmp_path):
+    """--sample-rejected 0.25: every exact-checked grasp, and the same sampled rejections whatever the workers."""
+    everything = pq.read_table(runs / "all.parquet")
+    rows = []
+    for workers, chunk in ((1, 1000), (2, 37)):
+        out = tmp_path / f"s{workers}.parquet"
+        result = invoke("enumerate", BOX, "-n", N, "--seed", 1, "--workers", workers, "--chunk-size", chunk,
+                        "--sample-rejected", 0.25, "-o", out, "--quiet")
+        assert result.exit_code == 0, result.output
+        rows.append(pq.read_table(out))
+    assert same_rows(rows[0], rows[1])
+    ranks = np.arange(math.comb(N, 4))
+    verdict = everything.column("verdict").to_numpy()
+    keep = (verdict != VERDICT_NOT_COMPUTED) | sampled(ranks, 0.25, 1)
+    assert same_rows(rows[0], everything.filter(keep))
+    share = sampled(np.arange(200_000), 0.25, 1).mean()
+    assert abs(share - 0.25) < 0.005
+
+
+def test_labelled_run_resumes_and_refuses_a_checkpoint_of_another_option(tmp_path):
+    """Interrupted --all-grasps resumes to the uninterrupted file; a plain run may not resume it."""
+    out = tmp_path / "box.parquet"
+    request = dict(output=out, mu=DEFAULT_MU, mesh_path=BOX, n=N, seed=1, workers=1, chunk_size=50,
+                   checkpoint_interval_s=0.0)
+    reference = tmp_path / "reference.parquet"
+    run_enumerate(EnumerateRequest(**{**request, "output": reference}, labelled=1.0))
+    seen = []
+
+    def stop_after_three(counts):
+        seen.append(counts.grasps)
+        if len(seen) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_enumerate(EnumerateRequest(**request, labelled=1.0), on_chunk=stop_after_three)
+    assert not out.exists() and any(checkpoint_path_for(out).glob("chunks-*"))
+    with pytest.raises(CheckpointError, match="labelled"):
+        run_enumerate(EnumerateRequest(**request, resume=True))
+    summary = run_enumerate(EnumerateRequest(**request, labelled=1.0, resume=True))
+    assert summary.resumed > 0
+    assert same_rows(pq.read_table(out), pq.read_table(reference))
