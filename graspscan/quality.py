@@ -27,17 +27,22 @@ the same m_i edge angles phi_1 .. phi_m on contact i:
 Qhull (``scipy.spatial.ConvexHull``) gives each hull's facets; epsilon is the
 smallest facet offset. The angles start uniform (``QUALITY_START_EDGES``)
 and are refined where it matters: each round adds, on every contact whose
-wrench set reaches a nearly critical facet, the angle of that contact's true
-support point in the facet's normal direction. Adding angles only grows the
-inscribed hull and only shrinks the circumscribed one, so the bracket
-tightens every round; it stops when (hi - lo) / hi <= the target width (2%
-by default) or the cone edges reach ``QUALITY_MAX_EDGES``.
+true cone reaches past one of the inscribed hull's facets nearest the origin,
+an edge at that contact's true support point in the facet's normal
+direction (adding edges only grows the inscribed hull and only shrinks the
+circumscribed one). The true cones' support value h(u) in those facet
+directions u is a second upper bound (the ball of radius epsilon lies in
+{w : u . w <= h(u)}); ``epsilon_hi`` is the smaller of the two. Rounds stop
+when (hi - lo) / hi <= the target width (2% by default) or a cone has
+``QUALITY_MAX_EDGES`` edges; the circumscribed hull is built once, on the
+final angles.
 
 The epsilon bracket is widened by ``tol.hull`` (times the wrenches' size) on
 each side for Qhull's rounding, so it holds in floating point. Grasps whose
 wrenches span fewer than six dimensions have epsilon = volume = 0 exactly
-(status ``FLAT``); a hull Qhull cannot build gives epsilon_lo = 0 and an
-unknown (NaN) upper bound (status ``HULL_FAILED``), never an exception.
+(status ``FLAT``); a hull Qhull cannot build (status ``HULL_FAILED``) keeps
+the bounds that still hold (epsilon_lo = 0 at worst) and NaN for the others,
+never an exception.
 """
 
 from __future__ import annotations
@@ -72,7 +77,7 @@ __all__ = [
 INTERIOR = 0  # the origin is inside the circumscribed W: a bracket with epsilon_hi > 0
 NOT_INTERIOR = 1  # not even the circumscribed W has the origin inside: epsilon is exactly 0
 FLAT = 2  # the wrenches span fewer than 6 dimensions: epsilon = volume = 0
-HULL_FAILED = 3  # Qhull could not build a hull: epsilon_lo = 0, the upper bounds unknown (NaN)
+HULL_FAILED = 3  # Qhull could not build a hull: the bounds that held are kept (epsilon_lo >= 0), the rest NaN
 STATUS_NAMES = {INTERIOR: "interior", NOT_INTERIOR: "not interior", FLAT: "flat", HULL_FAILED: "hull failed"}
 
 #: The columns ``graspscan quality`` adds, in order.
@@ -269,7 +274,6 @@ def grasp_quality(
     singular = np.linalg.svd(inscribed, compute_uv=False)
     if singular[-1] <= tol.rank * singular[0]:
         return GraspQuality(0.0, 0.0, 0.0, 0.0, 0.0, edges, FLAT)
-    best = None
     support_bound = np.inf  # min over explored unit directions u of the true W's support h(u) >= epsilon
     scale = _wrench_sets(frames, arms, *_circumscribed(angles, mu))[0]
     slack = tol.hull * float(np.abs(scale).max())  # Qhull's rounding and the jitter, relative to the wrenches' size
@@ -304,9 +308,12 @@ def grasp_quality(
     circumscribed, _ = _wrench_sets(frames, arms, *_circumscribed(angles, mu))
     outer = _hull(circumscribed, slack)
     count = max(len(a) for a in angles)
-    if inner is None or outer is None:
+    if inner is None:
         return GraspQuality(0.0, np.nan, 0.0, np.nan, 1.0, count, HULL_FAILED)
     lo = max(lo, 0.0)
+    if outer is None:  # lo and the support bound still hold
+        hi = support_bound + slack if np.isfinite(support_bound) else np.nan
+        return GraspQuality(lo, hi, inner[1], np.nan, (hi - lo) / hi if hi > 0 else 1.0, count, HULL_FAILED)
     hi = min(outer[0] + slack, support_bound + slack) if outer[0] > 0.0 else 0.0
     spread = (hi - lo) / hi if hi > 0.0 else 0.0
     return GraspQuality(lo, hi, inner[1], outer[1], spread, count, INTERIOR if hi > 0.0 else NOT_INTERIOR)

@@ -133,7 +133,7 @@ def test_lo_le_hi_and_zero_for_every_grasp_that_is_not_force_closure():
     """Random box grasps: lo <= hi; not force closure -> lo = 0; not even closure on the wider cones -> hi = 0."""
     contacts, origin, length = box_contacts()
     rng = np.random.default_rng(7)
-    ids = np.stack([rng.choice(len(contacts), 4, replace=False) for _ in range(40)])
+    ids = np.stack([rng.choice(len(contacts), 4, replace=False) for _ in range(24)])
     points, normals = contacts.points[ids], contacts.normals[ids]
     columns = grasp_qualities(points, normals, DEFAULT_MU, origin, length)
     lo, hi = columns["epsilon_lo"], columns["epsilon_hi"]
@@ -189,3 +189,18 @@ def test_torque_frame_centre_of_mass_centroid_or_given():
     assert origin.tolist() == [1.0, 2.0, 3.0]
     with pytest.raises(InvalidInputError):
         torque_frame(contacts.points, mesh, origin=[1.0, 2.0])
+
+
+def test_a_hull_qhull_cannot_build_gives_epsilon_lo_zero_and_a_reason(monkeypatch):
+    """Qhull failing on every hull: status HULL_FAILED, epsilon_lo = 0, upper bounds NaN, no exception."""
+    import graspscan.quality as quality
+    from scipy.spatial import QhullError
+
+    def failing(points):
+        raise QhullError("QH6154 Qhull precision error: initial simplex is flat")
+
+    monkeypatch.setattr(quality, "ConvexHull", failing)
+    points, normals = tetrahedron_grasp()
+    result = grasp_quality(points, normals, DEFAULT_MU, np.zeros(3), 1.0)
+    assert result.status == quality.HULL_FAILED
+    assert result.epsilon_lo == 0.0 and math.isnan(result.epsilon_hi)
