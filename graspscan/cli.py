@@ -550,15 +550,15 @@ def _rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: s
 def quality(
     grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")],
     output: Annotated[
-        Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet \\[default: STEM.quality.parquet beside GRASPS].")
+        Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.quality.parquet beside GRASPS].")
     ] = None,
     top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin.")] = None,
     min_margin: Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")] = None,
     torque_origin: Annotated[
         Optional[tuple[float, float, float]],
-        typer.Option("--torque-origin", help="Torque reference point X Y Z \\[default: the closed mesh's centre of mass, else the contacts' centroid]."),
+        typer.Option("--torque-origin", help="Torque reference point X Y Z [default: the closed mesh's centre of mass, else the contacts' centroid]."),
     ] = None,
-    mesh: Annotated[Optional[Path], typer.Option("--mesh", help="The object's mesh \\[default: the one the run recorded].")] = None,
+    mesh: Annotated[Optional[Path], typer.Option("--mesh", help="The object's mesh [default: the one the run recorded].")] = None,
     workers: Annotated[Optional[int], typer.Option("--workers", help="Worker processes [default: all cores].")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")] = False,
 ) -> None:
