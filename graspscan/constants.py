@@ -46,6 +46,14 @@ FACET_AREA_SPREAD_ADVICE = 100.0
 #: with probability 1e-64; a mesh still short after them is refused.
 COVERED_REDRAW_ROUNDS = 64
 
+#: Ferrari-Canny quality (``quality``): the bracket [epsilon_lo, epsilon_hi]
+#: is refined until (hi - lo) / hi is at most QUALITY_WIDTH, starting from
+#: QUALITY_START_EDGES uniform edges per cone and stopping, whatever the
+#: width, once a cone has QUALITY_MAX_EDGES edges.
+QUALITY_WIDTH = 0.02
+QUALITY_START_EDGES = 8
+QUALITY_MAX_EDGES = 64
+
 
 @dataclass(frozen=True)
 class Tolerances:
@@ -121,6 +129,15 @@ class Tolerances:
     #: another body (``bodies.py``). Far above float64 rounding at that size,
     #: far below any feature a finger could tell apart.
     covered_step: float = 1e-6
+
+    #: Qhull's facet offsets (``quality``) are trusted to this times the
+    #: largest wrench coordinate (Qhull's own roundoff is ~1e-14 of it); the
+    #: epsilon bracket is widened by that much on each side.
+    hull: float = 1e-9
+
+    #: A new cone edge within this many radians of an existing one is the
+    #: same edge (``quality``'s refinement).
+    quality_angle: float = 1e-9
 
 
 tol = Tolerances()

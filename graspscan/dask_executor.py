@@ -96,9 +96,9 @@ def check_scheduler_address(address: str) -> str:
     return address
 
 
-def contacts_token(contacts: Contacts, mu: float, use_filter: bool) -> str:
-    """A name for (contacts, mu, filter): equal inputs give equal tokens on every machine."""
-    problem = f"{contacts_sha256(contacts)} {float(mu).hex()} {bool(use_filter)}"
+def contacts_token(contacts: Contacts, mu: float, use_filter: bool, labels: tuple = ()) -> str:
+    """A name for (contacts, mu, filter, labels): equal inputs give equal tokens on every machine."""
+    problem = f"{contacts_sha256(contacts)} {float(mu).hex()} {bool(use_filter)}" + "".join(f" {x!r}" for x in labels)
     return hashlib.sha256(problem.encode()).hexdigest()
 
 
@@ -123,7 +123,7 @@ def run_dask_chunk(token: str, problem: tuple[Contacts, float, bool, object], ta
     int64 bytes on the network; the values, and so the output, are unchanged.
     """
     result = evaluate_task(_worker_evaluator(token, problem), task)
-    index_type = grasp_schema(len(problem[0])).field("i").type.to_pandas_dtype()
+    index_type = grasp_schema(len(problem[0])).field("i").type.to_pandas_dtype()  # labelled rows: the same ids
     result.combinations = result.combinations.astype(index_type)
     return result
 
@@ -146,6 +146,8 @@ class DaskExecutor:
         As for ``ChunkEvaluator``; scattered to the workers once.
     retries : int
         Times a task that raises is run again.
+    labels : tuple
+        ``(labelled, label_seed)`` of ``ChunkEvaluator`` for a labelled run, else empty.
     """
 
     def __init__(

@@ -113,6 +113,8 @@ class GraspEnumeration:
         ranks=None,
         scheduler=None,
         exact: ExactOptions | None = None,
+        labelled: float | None = None,
+        label_seed: int = 0,
     ):
         n = len(contacts)
         if n < FINGERS:
@@ -123,6 +125,10 @@ class GraspEnumeration:
         self.mu = mu
         self.use_filter = use_filter
         self.exact = ExactOptions() if exact is None else exact
+        if labelled is not None:
+            self.exact = replace(self.exact, labelled=labelled, label_seed=label_seed)
+        if self.exact.labelled is not None and not 0.0 <= float(self.exact.labelled) <= 1.0:
+            raise InvalidInputError(f"the sampled fraction of rejected grasps must be in [0, 1], got {self.exact.labelled}")
         ExactStage(mu, method=self.exact.method)  # validate the method before any worker starts
         self.workers = default_workers() if workers is None else int(workers)
         if self.workers < 1:
@@ -151,7 +157,9 @@ class GraspEnumeration:
         else:
             self.plan = ChunkPlan(0, len(self.explicit_ranks), self.chunk_size)  # chunks of positions in the array
         self.total = self.plan.grasps
-        self.schema = grasp_schema(n, margin=self.exact.margin, certificates=self.exact.certificates)
+        self.schema = grasp_schema(
+            n, margin=self.exact.margin, certificates=self.exact.certificates, labelled=self.exact.labelled is not None
+        )
         self.counts = Counts()
         self.timing = Timing()
 
@@ -239,6 +247,8 @@ def enumerate_grasps(
     ranks=None,
     scheduler=None,
     exact: ExactOptions | None = None,
+    labelled: float | None = None,
+    label_seed: int = 0,
 ):
     """All force-closure grasps of ``contacts``, for planners.
 
@@ -265,6 +275,12 @@ def enumerate_grasps(
     exact : ExactOptions, optional
         Verdicts only (``margin=False``), certificates in the rows
         (``certificates=True``), the exact stage's method.
+    labelled : float, optional
+        Labelled grasps instead of the force-closure ones (``ExactOptions.labelled``):
+        every grasp the exact test decided and this seeded fraction of the
+        filter's rejections (1: every grasp), with ``reason`` and ``verdict``.
+    label_seed : int
+        The seed of that sample.
 
     Returns
     -------
@@ -281,4 +297,6 @@ def enumerate_grasps(
         ranks=ranks,
         scheduler=scheduler,
         exact=exact,
+        labelled=labelled,
+        label_seed=label_seed,
     )

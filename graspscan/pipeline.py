@@ -21,7 +21,7 @@ import pyarrow as pa
 
 from .combinations import FINGERS, combinations_from_ranks
 from .contacts import Contacts
-from .exact import FORCE_CLOSURE, UNDECIDED, ExactStage
+from .exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, ExactStage
 from .span import PASSED, REJECTED_BY_FORCE, friction_half_angle, reasons_of
 
 #: Grasps per chunk unless told otherwise: large enough for the vectorized
@@ -98,11 +98,45 @@ class ChunkResult:
     counts: Counts = field(default_factory=Counts)
     timing: Timing = field(default_factory=Timing)
     forces: np.ndarray | None = None
+    #: Labelled runs only (``ExactOptions.labelled``): the rows are every kept
+    #: grasp, not just the force-closure ones; reasons (m,) int8 are the filter's codes
+    #: (``span``), verdicts (m,) int8 ``VERDICT_*``, margins NaN where not computed.
+    reasons: np.ndarray | None = None
+    verdicts: np.ndarray | None = None
+
+
+#: The exact verdict of a labelled row: not computed (the filter rejected the
+#: grasp), or the exact stage's code (``exact``: not force closure, force
+#: closure, undecided).
+VERDICT_NOT_COMPUTED = -1
+VERDICT_NOT_FORCE_CLOSURE, VERDICT_FORCE_CLOSURE, VERDICT_UNDECIDED = NOT_FORCE_CLOSURE, FORCE_CLOSURE, UNDECIDED
+
+
+def sampled(ranks: np.ndarray, fraction: float, seed: int) -> np.ndarray:
+    """Whether each grasp is in the seeded sample of ``fraction`` of all grasps.
+
+    A hash of (rank, seed) (splitmix64) compared with the fraction: the same
+    grasps are drawn whatever the chunks, workers or resumption.
+
+    Parameters
+    ----------
+    ranks : (K,) int64
+
+    Returns
+    -------
+    (K,) bool
+    """
+    with np.errstate(over="ignore"):
+        x = ranks.astype(np.uint64) + np.uint64(seed % 2**64) * np.uint64(0x9E3779B97F4A7C15)
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        x = x ^ (x >> np.uint64(31))
+    return (x >> np.uint64(11)).astype(np.float64) * 2.0**-53 < fraction
 
 
 @dataclass(frozen=True)
 class ExactOptions:
-    """How the exact stage runs and what it returns.
+    """How the exact stage runs, and which rows a chunk returns.
 
     margin : bool
         False: verdicts only (no margin column; the stage stops at a proof).
@@ -110,11 +144,21 @@ class ExactOptions:
         Return each force-closure grasp's forces (its proof) for the output.
     method : {"auto", "clarabel"}
         ``exact.decide``'s solver choice.
+    labelled : float or None
+        None: the rows are the force-closure grasps. A fraction F in [0, 1]:
+        the rows are labelled grasps (``ChunkResult.reasons``/``verdicts``):
+        every grasp the exact test decided, and the seeded sample
+        (``sampled``) of F of those the filter rejected; 1 keeps every grasp
+        (``--all-grasps``, ``--sample-rejected F``).
+    label_seed : int
+        The sample's seed.
     """
 
     margin: bool = True
     certificates: bool = False
     method: str = "auto"
+    labelled: float | None = None
+    label_seed: int = 0
 
 
 class ChunkEvaluator:
@@ -155,8 +199,11 @@ class ChunkEvaluator:
         combos = combinations_from_ranks(ranks, self.n)
         points, normals = self.points[combos], self.normals[combos]  # (K, 4, 3) each
         counts = Counts(grasps=len(ranks))
-        if self.use_filter:
+        labelled = self.exact.labelled
+        reasons = None
+        if self.use_filter or labelled is not None:
             reasons = reasons_of(points, normals, self.theta)
+        if self.use_filter:
             survivors = np.flatnonzero(reasons == PASSED)
             counts.rejected_force = int(np.count_nonzero(reasons == REJECTED_BY_FORCE))
             counts.rejected_torque = counts.grasps - counts.rejected_force - survivors.size
@@ -170,9 +217,36 @@ class ChunkEvaluator:
         counts.undecided = int(np.count_nonzero(decided.verdict == UNDECIDED))
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
+        if labelled is not None:
+            return self._labelled_result(ranks, combos, survivors, decided, reasons, counts, timing)
         forces = decided.forces[closure] if self.exact.certificates else None
         margins = decided.margin[closure].astype(np.float32)
         return ChunkResult(first, last, combos[survivors[closure]], margins, counts, timing, forces)
+
+    def _labelled_result(self, ranks, combos, survivors, decided, reasons, counts, timing) -> ChunkResult:
+        """A labelled chunk: the exact test's grasps and the sampled filter rejections
+        (every grasp when ``labelled`` is 1), with (K,) float32 margins and int8 verdicts."""
+        all_margins = np.full(len(ranks), np.nan, dtype=np.float32)
+        all_margins[survivors] = decided.margin
+        verdicts = np.full(len(ranks), VERDICT_NOT_COMPUTED, dtype=np.int8)
+        verdicts[survivors] = decided.verdict
+        keep = verdicts != VERDICT_NOT_COMPUTED
+        if self.exact.labelled >= 1.0:
+            keep[:] = True
+        elif self.exact.labelled > 0.0:
+            keep |= sampled(ranks, self.exact.labelled, self.exact.label_seed)
+        forces = decided_forces_of(decided, survivors, len(ranks))[keep] if self.exact.certificates else None
+        first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
+        return ChunkResult(
+            first, last, combos[keep], all_margins[keep], counts, timing, forces, reasons=reasons[keep], verdicts=verdicts[keep]
+        )
+
+
+def decided_forces_of(decided, survivors: np.ndarray, count: int) -> np.ndarray:
+    """(count, 12) forces of a chunk's grasps: the exact stage's proof where it gave one, NaN elsewhere."""
+    forces = np.full((count, 12), np.nan)
+    forces[survivors] = decided.forces
+    return forces
 
 
 def evaluate_task(evaluator: ChunkEvaluator, task: Task) -> ChunkResult:
@@ -210,12 +284,18 @@ def joined_results(parts: list[ChunkResult]) -> ChunkResult:
 FORCES_TYPE = pa.list_(pa.float64(), 12)
 
 
-def grasp_schema(n: int, margin: bool = True, certificates: bool = False) -> pa.Schema:
-    """design.md's grasp rows: contact ids (uint16, uint32 past 65535), margin, and optionally forces."""
+def grasp_schema(n: int, margin: bool = True, certificates: bool = False, labelled: bool = False) -> pa.Schema:
+    """design.md's grasp rows: contact ids (uint16, uint32 past 65535), margin, and optionally forces.
+
+    Labelled rows (``--all-grasps``, ``--sample-rejected``) add ``reason``
+    (int8, the filter's code of ``span``) and ``verdict`` (int8, ``VERDICT_*``);
+    their margin is NaN where the exact test did not run.
+    """
     index_type = pa.uint16() if n <= 65536 else pa.uint32()
     fields = [(name, index_type) for name in "ijkl"]
     fields += [("margin", pa.float32())] if margin else []
     fields += [("forces", FORCES_TYPE)] if certificates else []
+    fields += [("reason", pa.int8()), ("verdict", pa.int8())] if labelled else []
     return pa.schema(fields)
 
 
@@ -228,4 +308,6 @@ def record_batch(result: ChunkResult, schema: pa.Schema) -> pa.RecordBatch:
     if "forces" in schema.names:
         forces = np.ascontiguousarray(result.forces, dtype=np.float64).reshape(-1)
         columns.append(pa.FixedSizeListArray.from_arrays(pa.array(forces), 12))
+    if "reason" in schema.names:
+        columns += [pa.array(result.reasons), pa.array(result.verdicts)]
     return pa.RecordBatch.from_arrays(columns, schema=schema)

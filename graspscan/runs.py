@@ -60,6 +60,11 @@ class EnumerateRequest:
     ``ranks`` = (A, B) evaluates only the grasps of lexicographic ranks
     [A, B) (None for an open end: 0 or C(n, 4)). A run of more than
     ``LARGE_RUN_GRASPS`` grasps needs ``yes``.
+
+    ``labelled`` (``--all-grasps`` = 1, ``--sample-rejected F`` = F) writes
+    labelled grasps instead of the force-closure ones: every grasp the exact
+    test decided and the fraction F of the filter's rejections drawn with
+    ``seed`` (``pipeline.sampled``), each with its reason and verdict.
     """
 
     output: Path
@@ -80,12 +85,19 @@ class EnumerateRequest:
     margin: bool = True
     certificates: bool = False
     exact_method: str = "auto"
+    ranks: tuple[int | None, int | None] | None = None
+    yes: bool = False
+    labelled: float | None = None
 
     @property
     def exact_options(self) -> ExactOptions:
-        return ExactOptions(margin=self.margin, certificates=self.certificates, method=self.exact_method)
-    ranks: tuple[int | None, int | None] | None = None
-    yes: bool = False
+        return ExactOptions(
+            margin=self.margin,
+            certificates=self.certificates,
+            method=self.exact_method,
+            labelled=self.labelled,
+            label_seed=self.seed,
+        )
 
 
 @dataclass(frozen=True)
@@ -198,6 +210,8 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         "mesh_sha256": None if from_file else mesh_sha256(request.mesh_path),
         "contacts_file_sha256": file_sha256(request.contacts_path) if from_file else None,
         "contacts_sha256": contacts_sha256(contacts),
+        "labelled": request.labelled,
+        "label_seed": request.seed if request.labelled is not None else None,
     }
 
 
@@ -229,6 +243,8 @@ def run_metadata(
         "counts": counts.as_dict(),
         "elapsed_s": round(elapsed_s, 3),
         "resumed_grasps": resumed,
+        "labelled": request.labelled,
+        "label_seed": request.seed if request.labelled is not None else None,
     }
 
 
