@@ -191,7 +191,7 @@ class _TerminateAsInterrupt:
         signal.signal(signal.SIGTERM, self.previous)
 
 
-def _progress_hooks(progress: Progress) -> dict:
+def _progress_hooks(progress) -> dict:
     """``run_enumerate`` callbacks that drive the progress bar."""
     task = None
 
@@ -766,7 +766,9 @@ class ExportFormat(str, Enum):
     npz = "npz"
 
 
-def _quality_progress() -> Progress:
+def _quality_progress():
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
     return Progress(
         TextColumn("[bold]quality"),
         BarColumn(),
@@ -774,7 +776,7 @@ def _quality_progress() -> Progress:
         TimeElapsedColumn(),
         TextColumn("ETA"),
         TimeRemainingColumn(),
-        console=err,
+        console=err.console,
         transient=True,
     )
 
@@ -810,7 +812,7 @@ def _rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: s
         )
 
 
-@app.command()
+@app.command(short_help="Ferrari-Canny epsilon and volume of a run's grasps, bracketed.")
 def quality(
     grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.")],
     output: Annotated[
@@ -849,7 +851,7 @@ def quality(
     )
 
 
-@app.command()
+@app.command(short_help="Every grasp with its four fingers, as wide Parquet, JSON Lines or npz.")
 def export(
     grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate (or quality).")],
     output: Annotated[Path, typer.Option("-o", "--output", help="The file to write.")],

@@ -55,7 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .closure import contact_frames
+from .exact.grasp_matrix import contact_frames
 from .constants import QUALITY_MAX_EDGES, QUALITY_START_EDGES, QUALITY_WIDTH, tol
 from .errors import InvalidInputError
 from .validation import check_grasps, check_mu

@@ -30,7 +30,7 @@ def test_help_has_no_literal_escapes_and_whole_command_summaries():
     commands = top.output.split("Commands:")[1]
     assert {"enumerate", "bench", "sample", "check", "info", "show", "verify"} <= set(re.findall(r"^\s+(\w+)\s", commands, re.M))
     assert "..." not in commands  # no summary cut mid-sentence
-    for command in ("enumerate", "show", "bench", "check", "info", "sample", "verify"):
+    for command in ("enumerate", "show", "bench", "check", "info", "sample", "verify", "quality", "export"):
         text = invoke(command, "--help").output
         assert "\\[" not in text, command
     assert "graspscan[dask]" in invoke("enumerate", "--help").output
