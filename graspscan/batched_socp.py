@@ -61,8 +61,16 @@ MARGIN_GAP = 1e-7
 #: there is a rank test, not the SOCP; Clarabel and the rank test decide them.
 CONDITION_GUARD = 1e-6
 
+#: A bound decides a verdict only when it clears zero by this much (t is at
+#: most mu; float64 rounding of the bounds is about 1e-15).
+ROUNDING_GUARD = 1e-12
+
 #: Interior-point iterations before a grasp is given up (sent to Clarabel).
 MAX_ITERATIONS = 40
+
+#: Grasps solved together: the working set of one block (a few dozen arrays of
+#: 16 x 7 numbers per grasp) stays in a core's L2 cache.
+BLOCK = 2048
 
 #: Fraction of the step to the cone boundary that an iterate takes.
 STEP_FRACTION = 0.99
@@ -84,9 +92,15 @@ class BatchResult:
         g = G'w).
     t_lo, t_hi : (K,) float64
         Lower and upper bounds on t* (float64 evaluation, not rigorous).
+        t* >= 0 always (f = 0 is admissible), so t_hi <= 0 never proves
+        anything in floating point; ``separation`` does.
+    separation : (K,) float64
+        max_i (g_n,i + mu ||g_t,i||) / c(w) of ``wrench`` (inf if none was
+        found): negative proves not force closure (t* = 0).
     settled : (K,) bool
-        Margin mode: (t_hi - t_lo) / mu <= ``MARGIN_GAP`` and t_lo > 0, or
-        t_hi < 0 (margin exactly 0). Verdict mode: t_lo > 0 or t_hi < 0.
+        Margin mode: t_lo > 0 and (t_hi - t_lo) / mu <= ``MARGIN_GAP``, or
+        separation < 0 (margin exactly 0). Verdict mode: t_lo > 0 or
+        separation < 0. Both by at least ``ROUNDING_GUARD``.
     margin : (K,) float64
         The midpoint of the bracket over mu, clipped to [0, 1] (meaningful where
         settled in margin mode).
@@ -98,6 +112,7 @@ class BatchResult:
     wrench: np.ndarray
     t_lo: np.ndarray
     t_hi: np.ndarray
+    separation: np.ndarray
     settled: np.ndarray
     margin: np.ndarray
     iterations: np.ndarray
@@ -179,116 +194,200 @@ def _upper_solve(r: np.ndarray, b: np.ndarray) -> np.ndarray:
     for j in range(n - 1, -1, -1):
         x[j] = (b[j] - (r[j, j + 1 :] * x[j + 1 :]).sum(0)) / r[j, j]
     return x
+# ---------------------------------------------------------------- cone algebra (batch last)
+# A cone vector is a (16, K) array: rows 0-3 the linear cones (1 - f_n,i), then
+# the four SOC(3) cones by component: rows 4-7 their axis component, rows 8-11
+# and 12-15 their two tangent components. Extra middle axes broadcast.
 
-
-# ---------------------------------------------------------------- cone algebra (batch first)
-# Cone vectors: linear part (K, 4), SOC part (K, 4, 3).
+_LIN, _C0, _C1, _C2 = slice(0, 4), slice(4, 8), slice(8, 12), slice(12, 16)
 
 
 def _soc_norm(u: np.ndarray) -> np.ndarray:
-    """sqrt(u0^2 - ||u1||^2) for (..., 3) vectors inside the cone."""
-    tangent = np.sqrt(u[..., 1] ** 2 + u[..., 2] ** 2)
-    return np.sqrt(np.maximum((u[..., 0] - tangent) * (u[..., 0] + tangent), 0.0))
+    """sqrt(u0^2 - ||u1||^2) of the four SOC parts of a cone vector, (4, K)."""
+    tangent = np.sqrt(u[_C1] ** 2 + u[_C2] ** 2)
+    return np.sqrt(np.maximum((u[_C0] - tangent) * (u[_C0] + tangent), 0.0))
 
 
 def _jordan(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Jordan product u o v = (u'v, u0 v1 + v0 u1) of (..., 3) vectors."""
-    out = u[..., 0:1] * v + v[..., 0:1] * u
-    out[..., 0] = (u * v).sum(-1)
+    """Jordan product u o v: u_i v_i on the linear cones, (u'v, u0 v1 + v0 u1) on each SOC."""
+    out = np.empty_like(u)
+    out[_LIN] = u[_LIN] * v[_LIN]
+    out[_C0] = u[_C0] * v[_C0] + u[_C1] * v[_C1] + u[_C2] * v[_C2]
+    out[_C1] = u[_C0] * v[_C1] + v[_C0] * u[_C1]
+    out[_C2] = u[_C0] * v[_C2] + v[_C0] * u[_C2]
     return out
 
 
 def _jordan_divide(lam: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """q with lam o q = r, lam inside the cone; (..., 3) vectors."""
-    det = lam[..., 0] ** 2 - lam[..., 1] ** 2 - lam[..., 2] ** 2
-    q0 = (lam[..., 0] * r[..., 0] - lam[..., 1] * r[..., 1] - lam[..., 2] * r[..., 2]) / det
-    q = (r - q0[..., None] * lam) / lam[..., 0:1]
-    q[..., 0] = q0
-    return q
+    """q with lam o q = r, lam inside the cone."""
+    out = np.empty_like(r)
+    out[_LIN] = r[_LIN] / lam[_LIN]
+    det = lam[_C0] ** 2 - lam[_C1] ** 2 - lam[_C2] ** 2
+    q0 = (lam[_C0] * r[_C0] - lam[_C1] * r[_C1] - lam[_C2] * r[_C2]) / det
+    out[_C0] = q0
+    out[_C1] = (r[_C1] - q0 * lam[_C1]) / lam[_C0]
+    out[_C2] = (r[_C2] - q0 * lam[_C2]) / lam[_C0]
+    return out
 
 
-def _max_step(lam_lin, lam_soc, d_lin, d_soc) -> np.ndarray:
-    """Largest alpha with lam + alpha d in the cone, per grasp (inf if unbounded)."""
-    with np.errstate(divide="ignore"):
-        ratio = np.where(d_lin < 0.0, -d_lin / lam_lin, 0.0).max(-1)  # (K,)
+def _max_step(lam: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Largest alpha with lam + alpha d in the cone, per grasp, (K,) (inf if unbounded)."""
+    ratio = np.maximum(-d[_LIN] / lam[_LIN], 0.0).max(0)
     # SOC: the largest eigenvalue of d relative to lam (ECOS's formula).
-    norm = _soc_norm(lam_soc)
-    unit = lam_soc / norm[..., None]
-    rho0 = (unit[..., 0] * d_soc[..., 0] - unit[..., 1] * d_soc[..., 1] - unit[..., 2] * d_soc[..., 2]) / norm
-    factor = (rho0 + d_soc[..., 0] / norm) / (unit[..., 0] + 1.0)
-    rho1 = d_soc[..., 1:] / norm[..., None] - factor[..., None] * unit[..., 1:]
-    worst = np.sqrt((rho1 * rho1).sum(-1)) - rho0  # (K, 4)
-    ratio = np.maximum(ratio, worst.max(-1))
-    with np.errstate(divide="ignore"):
-        return np.where(ratio > 0.0, 1.0 / ratio, np.inf)
+    norm = _soc_norm(lam)
+    u0, u1, u2 = lam[_C0] / norm, lam[_C1] / norm, lam[_C2] / norm
+    rho0 = (u0 * d[_C0] - u1 * d[_C1] - u2 * d[_C2]) / norm
+    factor = (rho0 + d[_C0] / norm) / (u0 + 1.0)
+    rho1 = d[_C1] / norm - factor * u1
+    rho2 = d[_C2] / norm - factor * u2
+    ratio = np.maximum(ratio, (np.sqrt(rho1 * rho1 + rho2 * rho2) - rho0).max(0))
+    return np.where(ratio > 0.0, 1.0 / np.where(ratio > 0.0, ratio, 1.0), np.inf)
 
 
-# ---------------------------------------------------------------- bounds
+class _Scaling:
+    """Nesterov-Todd scaling W of (s, z) (CVXOPT's conventions): lambda = W z = W^-1 s.
+
+    Linear cones: W = diag(sqrt(s / z)). Each SOC: W = eta (2 v v' - J) with
+    J = diag(1, -1, -1), v the hyperbolic Householder vector (wbar + e) /
+    sqrt(2 (wbar0 + 1)); W^-1 = (2 J v v' J - J) / eta.
+    """
+
+    def __init__(self, s: np.ndarray, z: np.ndarray):
+        self.w_lin = np.sqrt(s[_LIN] / z[_LIN])
+        s_norm, z_norm = _soc_norm(s), _soc_norm(z)
+        s0, s1, s2 = s[_C0] / s_norm, s[_C1] / s_norm, s[_C2] / s_norm
+        z0, z1, z2 = z[_C0] / z_norm, z[_C1] / z_norm, z[_C2] / z_norm
+        two_gamma = np.sqrt(2.0 * (1.0 + s0 * z0 + s1 * z1 + s2 * z2))
+        v0 = (s0 + z0) / two_gamma + 1.0  # wbar + e
+        v1, v2 = (s1 - z1) / two_gamma, (s2 - z2) / two_gamma
+        norm = np.sqrt(2.0 * v0)
+        self.v = (v0 / norm, v1 / norm, v2 / norm)
+        self.eta = np.sqrt(s_norm / z_norm)
+
+    def _expand(self, u: np.ndarray):
+        """The scaling arrays shaped to broadcast against u (16, ..., K)."""
+        shape = (4,) + (1,) * (u.ndim - 2) + (u.shape[-1],)
+        return (self.w_lin.reshape(shape), *(c.reshape(shape) for c in self.v), self.eta.reshape(shape))
+
+    def apply(self, u: np.ndarray) -> np.ndarray:
+        """W u."""
+        w, v0, v1, v2, eta = self._expand(u)
+        out = np.empty_like(u)
+        out[_LIN] = w * u[_LIN]
+        p = 2.0 * (v0 * u[_C0] + v1 * u[_C1] + v2 * u[_C2])
+        out[_C0] = eta * (p * v0 - u[_C0])
+        out[_C1] = eta * (p * v1 + u[_C1])
+        out[_C2] = eta * (p * v2 + u[_C2])
+        return out
+
+    def apply_inverse(self, u: np.ndarray) -> np.ndarray:
+        """W^-1 u."""
+        w, v0, v1, v2, eta = self._expand(u)
+        out = np.empty_like(u)
+        out[_LIN] = u[_LIN] / w
+        p = 2.0 * (v0 * u[_C0] - v1 * u[_C1] - v2 * u[_C2])  # (J v)'u
+        out[_C0] = (p * v0 - u[_C0]) / eta
+        out[_C1] = (u[_C1] - p * v1) / eta
+        out[_C2] = (u[_C2] - p * v2) / eta
+        return out
 
 
-def _primal_bound(f: np.ndarray, mu: float):
-    """t_lo of forces f (K, 4, 3) and the admissible scaled forces."""
-    slack = mu * f[..., 0] - np.sqrt(f[..., 1] ** 2 + f[..., 2] ** 2)
-    scale = np.maximum(1.0, f[..., 0].max(-1))
-    return slack.min(-1) / scale, f / scale[:, None, None]
-
-
-def _dual_bound(g: np.ndarray, mu: float) -> np.ndarray:
-    """t_hi = mu + sum g_n / c(w) for g = G'w (K, 4, 3); mu where c(w) = 0."""
-    tangent = np.sqrt(g[..., 1] ** 2 + g[..., 2] ** 2)
-    c = np.maximum(np.maximum(tangent, -g[..., 0] / mu), 0.0).sum(-1)
-    total = g[..., 0].sum(-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        bound = mu + total / c
-    return np.where(c > 0.0, np.minimum(bound, mu), mu)
+# ---------------------------------------------------------------- the grasps' fixed data
 
 
 class _Batch:
-    """The fixed data of the still-active grasps (batch first unless noted)."""
+    """Null-space data of the still-active grasps, batch last.
+
+    Attributes: ``g`` (6, 12, K) the grasp matrices, ``q1`` (12, 6, K) and
+    ``r`` (6, 6, K) with G' = q1 r, ``null`` (12, 6, K) an orthonormal basis of
+    null(G), ``a`` (16, 7, K) the constraint map (s = h - A x), ``sigma`` (K,)
+    a lower estimate of sigma_min(G).
+    """
 
     def __init__(self, grasp_matrix: np.ndarray, mu: float):
         count = grasp_matrix.shape[0]
         self.mu = mu
-        self.g = grasp_matrix
-        q, r = _householder_qr(np.ascontiguousarray(grasp_matrix.transpose(2, 1, 0)))
-        self.q1 = q[:, :6]  # (12, 6, K)
-        self.r = r  # (6, 6, K)
-        self.null = np.ascontiguousarray(q[:, 6:].transpose(2, 0, 1))  # (K, 12, 6)
+        self.g = np.ascontiguousarray(grasp_matrix.transpose(1, 2, 0))
+        q, r = _householder_qr(np.ascontiguousarray(self.g.transpose(1, 0, 2)))
+        self.q1 = np.ascontiguousarray(q[:, :6])
+        self.r = r
+        self.null = np.ascontiguousarray(q[:, 6:])
         # sigma_min(G) >= 1 / ||R^-1||_F >= sigma_min / sqrt(6).
-        eye = np.broadcast_to(np.eye(6)[:, :, None], (6, 6, count))
-        inverse = np.stack([_upper_solve(r, eye[:, k]) for k in range(6)], axis=1)
-        inverse_norm = np.sqrt((inverse * inverse).sum((0, 1)))
-        g_norm = np.sqrt((grasp_matrix * grasp_matrix).sum((1, 2)))
+        eye = np.zeros((6, count))
+        squares = np.zeros(count)
+        for k in range(6):
+            eye[:] = 0.0
+            eye[k] = 1.0
+            column = _upper_solve(r, eye)
+            squares += (column * column).sum(0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            self.conditioned = np.isfinite(inverse_norm) & (1.0 / inverse_norm > CONDITION_GUARD * g_norm)
-        # Constraint map in x = (y, t): A (K, 16, 7), s = h - A x.
-        nullc = self.null.reshape(count, 4, 3, 6)
-        a = np.zeros((count, 16, 7))
-        a[:, :4, :6] = nullc[:, :, 0]
-        soc = np.zeros((count, 4, 3, 7))
-        soc[:, :, 0, :6] = -mu * nullc[:, :, 0]
-        soc[:, :, 0, 6] = 1.0
-        soc[:, :, 1:, :6] = -nullc[:, :, 1:]
-        a[:, 4:] = soc.reshape(count, 12, 7)
+            self.sigma = np.where(np.isfinite(squares), 1.0 / np.sqrt(squares), 0.0)
+        g_norm = np.sqrt((grasp_matrix * grasp_matrix).sum((1, 2)))
+        self.conditioned = self.sigma > CONDITION_GUARD * g_norm
+        a = np.zeros((16, 7, count))
+        normal, tangent_u, tangent_v = self.null[0::3], self.null[1::3], self.null[2::3]
+        a[_LIN, :6] = normal
+        a[_C0, :6] = -mu * normal
+        a[_C0, 6] = 1.0
+        a[_C1, :6] = -tangent_u
+        a[_C2, :6] = -tangent_v
         self.a = a
 
     def take(self, keep: np.ndarray) -> None:
-        self.g, self.null, self.a = self.g[keep], self.null[keep], self.a[keep]
-        self.q1, self.r = self.q1[..., keep], self.r[..., keep]
+        for name in ("g", "q1", "r", "null", "a"):
+            setattr(self, name, getattr(self, name)[..., keep])
+        self.sigma = self.sigma[keep]
 
     def forces(self, y: np.ndarray) -> np.ndarray:
-        """f = N y, (K, 4, 3)."""
-        return (self.null @ y[:, :, None]).reshape(-1, 4, 3)
+        """f = N y, (12, K) for y (6, K)."""
+        return (self.null * y[None]).sum(1)
 
-    def dual(self, z_lin: np.ndarray, z_soc: np.ndarray):
-        """The least-squares wrench w (K, 6) of a dual iterate and g = G'w (K, 4, 3)."""
-        g = np.concatenate([(z_lin - self.mu * z_soc[..., 0])[..., None], -z_soc[..., 1:]], -1)
-        g = g.reshape(-1, 12).T  # (12, K)
-        w = _upper_solve(self.r, (self.q1 * g[:, None]).sum(0)).T  # (K, 6)
-        return w, (w[:, None, :] @ self.g).reshape(-1, 4, 3)
+    def primal_bound(self, f: np.ndarray):
+        """t_lo of forces f (12, K) and the admissible scaled forces.
+
+        The residual r = G f of a null-space combination is rounding only; it
+        moves each cone slack by at most sqrt(1 + mu^2) ||r|| / sigma_min(G).
+        """
+        mu = self.mu
+        slack = (mu * f[0::3] - np.sqrt(f[1::3] ** 2 + f[2::3] ** 2)).min(0)
+        residual = (self.g * f[None]).sum(1)
+        rho = np.sqrt((residual * residual).sum(0)) / self.sigma
+        scale = np.maximum(1.0, f[0::3].max(0) + rho)
+        return (slack - np.sqrt(1.0 + mu * mu) * rho) / scale, f / scale
+
+    def dual(self, z: np.ndarray):
+        """The least-squares wrench w (6, K) of a dual iterate z (16, K) and t_hi of w."""
+        mu = self.mu
+        g = np.empty((12, z.shape[-1]))
+        g[0::3] = z[_LIN] - mu * z[_C0]
+        g[1::3] = -z[_C1]
+        g[2::3] = -z[_C2]
+        w = _upper_solve(self.r, (self.q1 * g[:, None]).sum(0))
+        g = (self.g * w[:, None]).sum(0)  # G'w, (12, K)
+        return (w, *_dual_bound(g, mu))
 
 
-def solve_batch(grasp_matrix: np.ndarray, mu: float, want_margin: bool = True) -> BatchResult:
+def _dual_bound(g: np.ndarray, mu: float):
+    """t_hi and the separation of a wrench, from g = G'w (12, K).
+
+    t_hi = mu + sum_i g_n,i / c(w) (mu where c(w) = 0). The separation is
+    max_i (g_n,i + mu ||g_t,i||) / c(w): negative iff w pulls against every
+    friction cone (G_i'w in minus the dual cone, strictly), which proves
+    that no equilibrium lies inside the cones (not force closure).
+    """
+    tangent = np.sqrt(g[1::3] ** 2 + g[2::3] ** 2)
+    c = np.maximum(np.maximum(tangent, -g[0::3] / mu), 0.0).sum(0)
+    positive = c > 0.0
+    c = np.where(positive, c, 1.0)
+    bound = np.where(positive, np.minimum(mu + g[0::3].sum(0) / c, mu), mu)
+    separation = np.where(positive, (g[0::3] + mu * tangent).max(0) / c, np.inf)
+    return bound, separation
+
+
+# ---------------------------------------------------------------- the method
+
+
+def solve_batch(grasp_matrix: np.ndarray, mu: float, want_margin: bool = True, block: int | None = None) -> BatchResult:
     """Bracket t* of the force-closure SOCP for a batch of grasps.
 
     Parameters
@@ -299,176 +398,138 @@ def solve_batch(grasp_matrix: np.ndarray, mu: float, want_margin: bool = True) -
     mu : float
         Coulomb friction coefficient, > 0.
     want_margin : bool
-        True: iterate until the bracket is 1e-7 mu wide (``MARGIN_GAP``).
-        False: stop a grasp as soon as its verdict is decided (t_lo > 0 or
-        t_hi < 0); the projected cone axes decide most force-closure grasps
-        without any iteration.
+        True: iterate until the bracket is ``MARGIN_GAP`` mu wide. False: stop
+        a grasp as soon as its verdict is decided (t_lo > 0 or t_hi < 0); the
+        projected cone axes decide most force-closure grasps without iterating.
+    block : int, optional
+        Grasps solved together (default ``BLOCK``).
 
     Returns
     -------
     BatchResult
         Every field has K rows. Unsettled grasps keep the best bounds found.
     """
-    g = np.ascontiguousarray(grasp_matrix, dtype=np.float64)
-    count = g.shape[0]
-    mu = float(mu)
-    batch = _Batch(g, mu)
-    forces = np.zeros((count, 4, 3))
-    wrench = np.zeros((count, 6))
-    t_lo = np.full(count, -np.inf)
-    t_hi = np.full(count, mu)
-    iterations = np.zeros(count, dtype=np.int64)
+    g = np.asarray(grasp_matrix, dtype=np.float64)
+    block = BLOCK if block is None else block
+    with np.errstate(all="ignore"):  # a degenerate grasp's iterates may overflow; it is then not settled
+        parts = [_solve_block(g[start : start + block], float(mu), want_margin) for start in range(0, g.shape[0], block)]
+    if len(parts) == 1:
+        return parts[0]
+    return BatchResult(*(np.concatenate(column) for column in zip(*(vars(part).values() for part in parts))))
+
+
+def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> BatchResult:
+    """solve_batch on one block of grasps (small enough for the cache)."""
+    count = grasp_matrix.shape[0]
+    batch = _Batch(grasp_matrix, mu)
     conditioned = batch.conditioned
+    wrench = np.zeros((6, count))
+    t_hi = np.full(count, mu)
+    separation = np.full(count, np.inf)
+    iterations = np.zeros(count, dtype=np.int64)
 
-    # The cone axes projected onto null(G).
-    axes = np.zeros((count, 12))
-    axes[:, 0::3] = 1.0
-    y = (axes[:, None, :] @ batch.null)[:, 0]  # (K, 6) = N' axes
+    # The cone axes (f_n = 1, f_t = 0) projected onto null(G): y = N' axes.
+    y = batch.null[0::3].sum(0)
     f = batch.forces(y)
-    t_lo, forces = _primal_bound(f, mu)
+    t_lo, forces = batch.primal_bound(f)
+    t_lo = np.where(np.isfinite(t_lo), t_lo, -np.inf)
 
-    def is_settled(lo, hi, ok):
+    def is_settled(lo, hi, apart):
         if want_margin:
-            return ok & (((hi - lo) <= MARGIN_GAP * mu) & (lo > 0.0) | (hi < 0.0))
-        return ok & ((lo > 0.0) | (hi < 0.0))
+            return (apart < -ROUNDING_GUARD) | ((lo > ROUNDING_GUARD) & (hi - lo <= MARGIN_GAP * mu))
+        return (apart < -ROUNDING_GUARD) | (lo > ROUNDING_GUARD)
 
-    settled = is_settled(t_lo, t_hi, conditioned)
+    settled = conditioned & is_settled(t_lo, t_hi, separation)
     active = np.flatnonzero(~settled & conditioned)
     if active.size == 0:
-        return _result(forces, wrench, t_lo, t_hi, settled, iterations, mu)
+        return _result(forces, wrench, t_lo, t_hi, separation, settled, iterations, mu)
     batch.take(active)
 
-    # Strictly feasible start: max f_n = 1/2, every cone slack >= mu / 4.
-    top = f[active, :, 0].max(-1)
-    scale = 0.5 / np.where(top > 0.0, top, 1.0)
-    x = np.zeros((active.size, 7))
-    x[:, :6] = y[active] * scale[:, None]
-    x[:, 6] = _primal_bound(batch.forces(x[:, :6]), mu)[0] - 0.25 * mu
+    # Strictly feasible start: max f_n = 1/2, every cone slack >= mu / 4 above t.
+    top = f[0::3, active].max(0)
+    x = np.empty((7, active.size))
+    x[:6] = y[:, active] * (0.5 / np.where(top > 0.0, top, 1.0))
+    f = batch.forces(x[:6])
+    x[6] = (mu * f[0::3] - np.sqrt(f[1::3] ** 2 + f[2::3] ** 2)).min(0) - 0.25 * mu
     s = _slacks(batch, x)
-    z = np.zeros((active.size, 16))
-    z[:, :4] = mu / 4
-    z[:, 4::3] = 0.25
-    c = np.zeros(7)
-    c[6] = -1.0
-    h = np.zeros(16)
-    h[:4] = 1.0
+    # Dual start: z_lin = mu / 4, z_soc = (1/4, 0, 0): A'z + c = 0 with wrench 0.
+    z = np.zeros((16, active.size))
+    z[_LIN] = mu / 4
+    z[_C0] = 0.25
 
     for iteration in range(1, MAX_ITERATIONS + 1):
         a = batch.a
-        s_lin, s_soc = s[:, :4], s[:, 4:].reshape(-1, 4, 3)
-        z_lin, z_soc = z[:, :4], z[:, 4:].reshape(-1, 4, 3)
-        # Nesterov-Todd scaling (CVXOPT): W = eta (2 v v' - J), lambda = W z.
-        w_lin = np.sqrt(s_lin / z_lin)
-        lam_lin = np.sqrt(s_lin * z_lin)
-        s_norm, z_norm = _soc_norm(s_soc), _soc_norm(z_soc)
-        s_bar = s_soc / s_norm[..., None]
-        z_bar = z_soc / z_norm[..., None]
-        gamma = np.sqrt(0.5 * (1.0 + (s_bar * z_bar).sum(-1)))
-        w_bar = (s_bar + _J * z_bar) / (2.0 * gamma[..., None])
-        w_bar[..., 0] += 1.0  # the hyperbolic Householder vector (wbar + e) / sqrt(2 (wbar0 + 1))
-        w_bar /= np.sqrt(2.0 * w_bar[..., 0:1])
-        eta = np.sqrt(s_norm / z_norm)
-        lam_soc = eta[..., None] * (2.0 * (w_bar * z_soc).sum(-1)[..., None] * w_bar - _J * z_soc)
-        jw = _J * w_bar  # W^-1 = (2 J v v' J - J) / eta
-
-        def unscale_inv(u_lin, u_soc):
-            """W^-1 applied to a cone vector (K, 4), (K, 4, 3) -> (K, 16)."""
-            out_soc = (2.0 * (jw * u_soc).sum(-1)[..., None] * jw - _J * u_soc) / eta[..., None]
-            return np.concatenate([u_lin / w_lin, out_soc.reshape(-1, 12)], -1)
-
-        # B = W^-1 A, H = B'B.
-        a_soc = a[:, 4:].reshape(-1, 4, 3, 7)
-        b_soc = (2.0 * (jw[..., None] * a_soc).sum(-2)[:, :, None, :] * jw[..., None] - _J[:, None] * a_soc) / eta[
-            ..., None, None
-        ]
-        b = np.concatenate([a[:, :4] / w_lin[..., None], b_soc.reshape(-1, 12, 7)], 1)  # (K, 16, 7)
-        bt = b.transpose(0, 2, 1).copy()
-        hess = bt @ b
+        scaling = _Scaling(s, z)
+        lam = scaling.apply(z)
+        gap = (lam * lam).sum(0) / 8.0
+        b = scaling.apply_inverse(a)  # W^-1 A, (16, 7, K)
+        hess = np.ascontiguousarray(b.transpose(2, 1, 0)) @ np.ascontiguousarray(b.transpose(2, 0, 1))
         low = _cholesky(np.ascontiguousarray(hess.transpose(1, 2, 0)))
 
-        r_d = (z[:, None, :] @ a)[:, 0] + c  # A'z + c, (K, 7)
-        r_p = (a @ x[:, :, None])[..., 0] + s - h  # A x + s - h, (K, 16)
-        scaled_rp = unscale_inv(r_p[:, :4], r_p[:, 4:].reshape(-1, 4, 3))
-
-        lam = np.concatenate([lam_lin, lam_soc.reshape(-1, 12)], -1)
-        gap = (lam * lam).sum(-1) / 8.0
+        r_d = (a * z[:, None]).sum(0)  # A'z + c, (7, K)
+        r_d[6] -= 1.0
+        r_p = (a * x[None]).sum(1) + s  # A x + s - h, (16, K)
+        r_p[_LIN] -= 1.0
+        scaled_rp = scaling.apply_inverse(r_p)
 
         def newton(q):
-            """Scaled directions (ds~, dz~) and dx for complementarity rhs q (K, 16)."""
+            """dx and the scaled directions (ds~, dz~) for complementarity right-hand side q."""
             u = q + scaled_rp
-            rhs = -r_d - (bt @ u[:, :, None])[..., 0]
-            dx = _cholesky_solve(low, np.ascontiguousarray(rhs.T)).T
-            dz = (b @ dx[:, :, None])[..., 0] + u
+            dx = _cholesky_solve(low, -r_d - (b * u[:, None]).sum(0))
+            dz = (b * dx[None]).sum(1) + u
             return dx, q - dz, dz
 
-        # Predictor.
+        # Predictor (affine scaling): lam o (ds~ + dz~) = -lam o lam.
         _, ds_a, dz_a = newton(-lam)
-        alpha = np.minimum(
-            1.0,
-            np.minimum(
-                _max_step(lam_lin, lam_soc, ds_a[:, :4], ds_a[:, 4:].reshape(-1, 4, 3)),
-                _max_step(lam_lin, lam_soc, dz_a[:, :4], dz_a[:, 4:].reshape(-1, 4, 3)),
-            ),
-        )
+        alpha = np.minimum(1.0, np.minimum(_max_step(lam, ds_a), _max_step(lam, dz_a)))
         sigma = (1.0 - alpha) ** 3
         # Corrector: lam o (ds~ + dz~) = -lam o lam - ds_a o dz_a + sigma gap e.
-        target = (sigma * gap)[:, None]
-        cross_lin = target - ds_a[:, :4] * dz_a[:, :4]
-        cross_soc = -_jordan(ds_a[:, 4:].reshape(-1, 4, 3), dz_a[:, 4:].reshape(-1, 4, 3))
-        cross_soc[..., 0] += target
-        q = -lam + np.concatenate([cross_lin / lam_lin, _jordan_divide(lam_soc, cross_soc).reshape(-1, 12)], -1)
-        dx, ds_t, dz_t = newton(q)
-        alpha = np.minimum(
-            1.0,
-            STEP_FRACTION
-            * np.minimum(
-                _max_step(lam_lin, lam_soc, ds_t[:, :4], ds_t[:, 4:].reshape(-1, 4, 3)),
-                _max_step(lam_lin, lam_soc, dz_t[:, :4], dz_t[:, 4:].reshape(-1, 4, 3)),
-            ),
-        )
-        # Back to unscaled: ds = W ds~, dz = W^-1 dz~.
-        ds_soc = ds_t[:, 4:].reshape(-1, 4, 3)
-        ds_soc = eta[..., None] * (2.0 * (w_bar * ds_soc).sum(-1)[..., None] * w_bar - _J * ds_soc)
-        ds = np.concatenate([ds_t[:, :4] * w_lin, ds_soc.reshape(-1, 12)], -1)
-        dz = unscale_inv(dz_t[:, :4], dz_t[:, 4:].reshape(-1, 4, 3))
-        x = x + alpha[:, None] * dx
-        s = s + alpha[:, None] * ds
-        z = z + alpha[:, None] * dz
+        target = -_jordan(ds_a, dz_a)
+        target[_LIN] += sigma * gap
+        target[_C0] += sigma * gap
+        dx, ds_t, dz_t = newton(_jordan_divide(lam, target) - lam)
+        alpha = np.minimum(1.0, STEP_FRACTION * np.minimum(_max_step(lam, ds_t), _max_step(lam, dz_t)))
+        x = x + alpha * dx
+        s = s + alpha * scaling.apply(ds_t)
+        z = z + alpha * scaling.apply_inverse(dz_t)
 
-        # Bounds from the new iterate; keep the best.
-        lo, f_scaled = _primal_bound(batch.forces(x[:, :6]), mu)
-        w, g_w = batch.dual(z[:, :4], z[:, 4:].reshape(-1, 4, 3))
-        hi = _dual_bound(g_w, mu)
+        # Bounds of the new iterate; keep the best.
+        lo, f_scaled = batch.primal_bound(batch.forces(x[:6]))
+        w, hi, apart = batch.dual(z)
         better = lo > t_lo[active]
         t_lo[active[better]] = lo[better]
-        forces[active[better]] = f_scaled[better]
+        forces[:, active[better]] = f_scaled[:, better]
         better = hi < t_hi[active]
         t_hi[active[better]] = hi[better]
-        wrench[active[better]] = w[better]
+        wrench[:, active[better]] = w[:, better]
+        better = apart < np.minimum(separation[active], -ROUNDING_GUARD)  # a proof: its wrench is kept
+        separation[active[better]] = apart[better]
+        wrench[:, active[better]] = w[:, better]
         iterations[active] = iteration
 
-        done = is_settled(t_lo[active], t_hi[active], True)
+        done = is_settled(t_lo[active], t_hi[active], separation[active])
         settled[active] = done
-        stuck = ~np.isfinite(alpha) | ~np.isfinite(x).all(-1) | ~np.isfinite(z).all(-1) | (gap < 1e-300)
-        keep = ~done & ~stuck
+        healthy = np.isfinite(alpha) & np.isfinite(x).all(0) & np.isfinite(z).all(0) & (gap > 0.0)
+        keep = ~done & healthy
         if not keep.any():
             break
         if not keep.all():
             active = active[keep]
             batch.take(keep)
-            x, s, z = x[keep], s[keep], z[keep]
+            x, s, z = x[:, keep], s[:, keep], z[:, keep]
 
-    return _result(forces, wrench, t_lo, t_hi, settled, iterations, mu)
+    return _result(forces, wrench, t_lo, t_hi, separation, settled, iterations, mu)
 
 
 def _slacks(batch: _Batch, x: np.ndarray) -> np.ndarray:
-    """s = h - A x, (K, 16)."""
-    s = -(batch.a @ x[:, :, None])[..., 0]
-    s[:, :4] += 1.0
+    """s = h - A x, (16, K)."""
+    s = -(batch.a * x[None]).sum(1)
+    s[_LIN] += 1.0
     return s
 
 
-def _result(forces, wrench, t_lo, t_hi, settled, iterations, mu) -> BatchResult:
-    margin = np.clip(0.5 * (t_lo + t_hi) / mu, 0.0, 1.0)
-    margin = np.where(t_hi < 0.0, 0.0, margin)
-    return BatchResult(forces.reshape(-1, 12), wrench, t_lo, t_hi, settled, margin, iterations)
+def _result(forces, wrench, t_lo, t_hi, separation, settled, iterations, mu) -> BatchResult:
+    margin = np.where(separation < 0.0, 0.0, np.clip(0.5 * (t_lo + t_hi) / mu, 0.0, 1.0))
+    return BatchResult(
+        np.ascontiguousarray(forces.T), np.ascontiguousarray(wrench.T), t_lo, t_hi, separation, settled, margin, iterations
+    )
