@@ -332,39 +332,54 @@ class _Batch:
         a[_C1, :6] = -tangent_u
         a[_C2, :6] = -tangent_v
         self.a = a
+        # The same data batch first, for stacked matmul.
+        self.g_rows = np.ascontiguousarray(grasp_matrix)  # (K, 6, 12)
+        self.q1_cols = np.ascontiguousarray(self.q1.transpose(2, 1, 0))  # (K, 6, 12) = Q1'
+        self.null_rows = np.ascontiguousarray(self.null.transpose(2, 0, 1))  # (K, 12, 6)
 
     def take(self, keep: np.ndarray) -> None:
         for name in ("g", "q1", "r", "null", "a"):
             setattr(self, name, getattr(self, name)[..., keep])
-        self.sigma = self.sigma[keep]
+        for name in ("sigma", "g_rows", "q1_cols", "null_rows"):
+            setattr(self, name, getattr(self, name)[keep])
 
     def forces(self, y: np.ndarray) -> np.ndarray:
         """f = N y, (12, K) for y (6, K)."""
         return (self.null * y[None]).sum(1)
 
-    def primal_bound(self, f: np.ndarray):
-        """t_lo of forces f (12, K) and the admissible scaled forces.
+    def primal_bound(self, y: np.ndarray):
+        """t_lo of the forces f = N y (y (K, 6)) and f scaled to be admissible (K, 12).
 
         The residual r = G f of a null-space combination is rounding only; it
         moves each cone slack by at most sqrt(1 + mu^2) ||r|| / sigma_min(G).
         """
         mu = self.mu
-        slack = (mu * f[0::3] - np.sqrt(f[1::3] ** 2 + f[2::3] ** 2)).min(0)
-        residual = (self.g * f[None]).sum(1)
-        rho = np.sqrt((residual * residual).sum(0)) / self.sigma
-        scale = np.maximum(1.0, f[0::3].max(0) + rho)
-        return (slack - np.sqrt(1.0 + mu * mu) * rho) / scale, f / scale
+        f = (self.null_rows @ y[:, :, None])[..., 0]
+        slack = (mu * f[:, 0::3] - np.sqrt(f[:, 1::3] ** 2 + f[:, 2::3] ** 2)).min(1)
+        residual = (self.g_rows @ f[:, :, None])[..., 0]
+        rho = np.sqrt((residual * residual).sum(1)) / self.sigma
+        scale = np.maximum(1.0, f[:, 0::3].max(1) + rho)
+        return (slack - np.sqrt(1.0 + mu * mu) * rho) / scale, f / scale[:, None]
 
-    def dual(self, z: np.ndarray):
-        """The least-squares wrench w (6, K) of a dual iterate z (16, K) and t_hi of w."""
-        mu = self.mu
-        g = np.empty((12, z.shape[-1]))
-        g[0::3] = z[_LIN] - mu * z[_C0]
-        g[1::3] = -z[_C1]
-        g[2::3] = -z[_C2]
-        w = _upper_solve(self.r, (self.q1 * g[:, None]).sum(0))
-        g = (self.g * w[:, None]).sum(0)  # G'w, (12, K)
-        return (w, *_dual_bound(g, mu))
+    def dual(self, z: np.ndarray, rows: np.ndarray):
+        """For the grasps ``rows``: the least-squares wrench w (k, 6) of the dual
+        iterates z (16, k) (G'w = g, R w = Q1'g), its t_hi and separation (k,)."""
+        g = _dual_forces(z, self.mu)
+        w = _upper_solve(self.r[..., rows], (self.q1_cols[rows] @ np.ascontiguousarray(g.T)[:, :, None])[..., 0].T).T
+        g = (w[:, None, :] @ self.g_rows[rows])[:, 0].T  # G'w, (12, k)
+        return (np.ascontiguousarray(w), *_dual_bound(g, self.mu))
+
+
+def _dual_forces(z: np.ndarray, mu: float) -> np.ndarray:
+    """g of a dual iterate z (16, K): g_n,i = z_lin,i - mu z0_i, g_t,i = -z_t,i, (12, K).
+
+    A'z + c = 0 says exactly that g lies in range(G') and sum_i z0_i = 1.
+    """
+    g = np.empty((12, z.shape[-1]))
+    g[0::3] = z[_LIN] - mu * z[_C0]
+    g[1::3] = -z[_C1]
+    g[2::3] = -z[_C2]
+    return g
 
 
 def _dual_bound(g: np.ndarray, mu: float):
@@ -423,15 +438,14 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
     count = grasp_matrix.shape[0]
     batch = _Batch(grasp_matrix, mu)
     conditioned = batch.conditioned
-    wrench = np.zeros((6, count))
+    wrench = np.zeros((count, 6))
     t_hi = np.full(count, mu)
     separation = np.full(count, np.inf)
     iterations = np.zeros(count, dtype=np.int64)
 
     # The cone axes (f_n = 1, f_t = 0) projected onto null(G): y = N' axes.
-    y = batch.null[0::3].sum(0)
-    f = batch.forces(y)
-    t_lo, forces = batch.primal_bound(f)
+    y = batch.null[0::3].sum(0)  # (6, K)
+    t_lo, forces = batch.primal_bound(np.ascontiguousarray(y.T))
     t_lo = np.where(np.isfinite(t_lo), t_lo, -np.inf)
 
     def is_settled(lo, hi, apart):
@@ -444,11 +458,13 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
     if active.size == 0:
         return _result(forces, wrench, t_lo, t_hi, separation, settled, iterations, mu)
     batch.take(active)
+    y = y[:, active]
 
     # Strictly feasible start: max f_n = 1/2, every cone slack >= mu / 4 above t.
-    top = f[0::3, active].max(0)
+    f = batch.forces(y)
+    top = f[0::3].max(0)
     x = np.empty((7, active.size))
-    x[:6] = y[:, active] * (0.5 / np.where(top > 0.0, top, 1.0))
+    x[:6] = y * (0.5 / np.where(top > 0.0, top, 1.0))
     f = batch.forces(x[:6])
     x[6] = (mu * f[0::3] - np.sqrt(f[1::3] ** 2 + f[2::3] ** 2)).min(0) - 0.25 * mu
     s = _slacks(batch, x)
@@ -458,25 +474,24 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
     z[_C0] = 0.25
 
     for iteration in range(1, MAX_ITERATIONS + 1):
-        a = batch.a
         scaling = _Scaling(s, z)
         lam = scaling.apply(z)
         gap = (lam * lam).sum(0) / 8.0
-        b = scaling.apply_inverse(a)  # W^-1 A, (16, 7, K)
-        hess = np.ascontiguousarray(b.transpose(2, 1, 0)) @ np.ascontiguousarray(b.transpose(2, 0, 1))
-        low = _cholesky(np.ascontiguousarray(hess.transpose(1, 2, 0)))
-
-        r_d = (a * z[:, None]).sum(0)  # A'z + c, (7, K)
-        r_d[6] -= 1.0
-        r_p = (a * x[None]).sum(1) + s  # A x + s - h, (16, K)
-        r_p[_LIN] -= 1.0
-        scaled_rp = scaling.apply_inverse(r_p)
+        b = scaling.apply_inverse(batch.a)  # W^-1 A, (16, 7, K)
+        b_rows = np.ascontiguousarray(b.transpose(2, 0, 1))  # (K, 16, 7)
+        b_cols = np.ascontiguousarray(b.transpose(2, 1, 0))  # (K, 7, 16)
+        low = _cholesky(np.ascontiguousarray((b_cols @ b_rows).transpose(1, 2, 0)))
 
         def newton(q):
-            """dx and the scaled directions (ds~, dz~) for complementarity right-hand side q."""
-            u = q + scaled_rp
-            dx = _cholesky_solve(low, -r_d - (b * u[:, None]).sum(0))
-            dz = (b * dx[None]).sum(1) + u
+            """The scaled directions (ds~, dz~) and dx for the complementarity right-hand side q.
+
+            The iterates stay primal and dual feasible (up to rounding), so
+            A dx + ds = 0, A'dz = 0, ds~ + dz~ = q:  (B'B) dx = -B'q,
+            dz~ = B dx + q, ds~ = q - dz~ with B = W^-1 A.
+            """
+            q_rows = np.ascontiguousarray(q.T)[:, :, None]  # (K, 16, 1)
+            dx = _cholesky_solve(low, -(b_cols @ q_rows)[..., 0].T)
+            dz = ((b_rows @ np.ascontiguousarray(dx.T)[:, :, None]) + q_rows)[..., 0].T
             return dx, q - dz, dz
 
         # Predictor (affine scaling): lam o (ds~ + dz~) = -lam o lam.
@@ -493,18 +508,24 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
         s = s + alpha * scaling.apply(ds_t)
         z = z + alpha * scaling.apply_inverse(dz_t)
 
-        # Bounds of the new iterate; keep the best.
-        lo, f_scaled = batch.primal_bound(batch.forces(x[:6]))
-        w, hi, apart = batch.dual(z)
+        # Bounds of the new iterate; keep the best. The dual bound is first
+        # estimated on z's own g (exactly G'w only for an exactly feasible z)
+        # and evaluated properly only where it may settle the grasp.
+        lo, f_scaled = batch.primal_bound(np.ascontiguousarray(x[:6].T))
         better = lo > t_lo[active]
         t_lo[active[better]] = lo[better]
-        forces[:, active[better]] = f_scaled[:, better]
-        better = hi < t_hi[active]
-        t_hi[active[better]] = hi[better]
-        wrench[:, active[better]] = w[:, better]
-        better = apart < np.minimum(separation[active], -ROUNDING_GUARD)  # a proof: its wrench is kept
-        separation[active[better]] = apart[better]
-        wrench[:, active[better]] = w[:, better]
+        forces[active[better]] = f_scaled[better]
+        hi, apart = _dual_bound(_dual_forces(z, mu), mu)
+        candidate = np.flatnonzero(is_settled(t_lo[active], np.minimum(hi, t_hi[active]), apart) | (iteration % 4 == 0))
+        if candidate.size:
+            w, hi, apart = batch.dual(z[:, candidate], candidate)
+            where = active[candidate]
+            better = hi < t_hi[where]
+            t_hi[where[better]] = hi[better]
+            wrench[where[better]] = w[better]
+            better = apart < np.minimum(separation[where], -ROUNDING_GUARD)  # a proof: its wrench is kept
+            separation[where[better]] = apart[better]
+            wrench[where[better]] = w[better]
         iterations[active] = iteration
 
         done = is_settled(t_lo[active], t_hi[active], separation[active])
@@ -513,7 +534,7 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
         keep = ~done & healthy
         if not keep.any():
             break
-        if not keep.all():
+        if np.count_nonzero(keep) < 0.9 * keep.size or iteration % 4 == 0:  # compact when it pays
             active = active[keep]
             batch.take(keep)
             x, s, z = x[:, keep], s[:, keep], z[:, keep]
@@ -531,5 +552,5 @@ def _slacks(batch: _Batch, x: np.ndarray) -> np.ndarray:
 def _result(forces, wrench, t_lo, t_hi, separation, settled, iterations, mu) -> BatchResult:
     margin = np.where(separation < 0.0, 0.0, np.clip(0.5 * (t_lo + t_hi) / mu, 0.0, 1.0))
     return BatchResult(
-        np.ascontiguousarray(forces.T), np.ascontiguousarray(wrench.T), t_lo, t_hi, separation, settled, margin, iterations
+        forces, wrench, t_lo, t_hi, separation, settled, margin, iterations
     )
