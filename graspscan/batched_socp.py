@@ -298,18 +298,17 @@ class _Scaling:
 class _Batch:
     """Null-space data of the still-active grasps, batch last.
 
-    Attributes: ``g`` (6, 12, K) the grasp matrices, ``q1`` (12, 6, K) and
-    ``r`` (6, 6, K) with G' = q1 r, ``null`` (12, 6, K) an orthonormal basis of
-    null(G), ``a`` (16, 7, K) the constraint map (s = h - A x), ``sigma`` (K,)
-    a lower estimate of sigma_min(G).
+    Attributes: ``r`` (6, 6, K) with G' = Q1 r (Householder), ``null``
+    (12, 6, K) an orthonormal basis N of null(G), ``sigma`` (K,) a lower
+    estimate of sigma_min(G); batch first for stacked matmul: ``g_rows``
+    (K, 6, 12) = G, ``q1_cols`` (K, 6, 12) = Q1', ``null_rows`` (K, 12, 6) = N,
+    ``null_cols`` (K, 6, 12) = N'.
     """
 
     def __init__(self, grasp_matrix: np.ndarray, mu: float):
         count = grasp_matrix.shape[0]
         self.mu = mu
-        self.g = np.ascontiguousarray(grasp_matrix.transpose(1, 2, 0))
-        q, r = _householder_qr(np.ascontiguousarray(self.g.transpose(1, 0, 2)))
-        self.q1 = np.ascontiguousarray(q[:, :6])
+        q, r = _householder_qr(np.ascontiguousarray(grasp_matrix.transpose(2, 1, 0)))
         self.r = r
         self.null = np.ascontiguousarray(q[:, 6:])
         # sigma_min(G) >= 1 / ||R^-1||_F >= sigma_min / sqrt(6).
@@ -324,28 +323,77 @@ class _Batch:
             self.sigma = np.where(np.isfinite(squares), 1.0 / np.sqrt(squares), 0.0)
         g_norm = np.sqrt((grasp_matrix * grasp_matrix).sum((1, 2)))
         self.conditioned = self.sigma > CONDITION_GUARD * g_norm
-        a = np.zeros((16, 7, count))
-        normal, tangent_u, tangent_v = self.null[0::3], self.null[1::3], self.null[2::3]
-        a[_LIN, :6] = normal
-        a[_C0, :6] = -mu * normal
-        a[_C0, 6] = 1.0
-        a[_C1, :6] = -tangent_u
-        a[_C2, :6] = -tangent_v
-        self.a = a
-        # The same data batch first, for stacked matmul.
-        self.g_rows = np.ascontiguousarray(grasp_matrix)  # (K, 6, 12)
-        self.q1_cols = np.ascontiguousarray(self.q1.transpose(2, 1, 0))  # (K, 6, 12) = Q1'
-        self.null_rows = np.ascontiguousarray(self.null.transpose(2, 0, 1))  # (K, 12, 6)
+        self.g_rows = np.ascontiguousarray(grasp_matrix)
+        self.q1_cols = np.ascontiguousarray(q[:, :6].transpose(2, 1, 0))
+        self.null_rows = np.ascontiguousarray(self.null.transpose(2, 0, 1))
+        self.null_cols = np.ascontiguousarray(self.null.transpose(2, 1, 0))
 
     def take(self, keep: np.ndarray) -> None:
-        for name in ("g", "q1", "r", "null", "a"):
+        for name in ("r", "null"):
             setattr(self, name, getattr(self, name)[..., keep])
-        for name in ("sigma", "g_rows", "q1_cols", "null_rows"):
+        for name in ("sigma", "g_rows", "q1_cols", "null_rows", "null_cols"):
             setattr(self, name, getattr(self, name)[keep])
 
     def forces(self, y: np.ndarray) -> np.ndarray:
         """f = N y, (12, K) for y (6, K)."""
-        return (self.null * y[None]).sum(1)
+        return (self.null_rows @ np.ascontiguousarray(y.T)[:, :, None])[..., 0].T
+
+    def constraint_map(self, x: np.ndarray) -> np.ndarray:
+        """A x (16, K) for x (7, K): minus the cone slacks' linear part.
+
+        s = h - A x with s_lin,i = 1 - f_n,i and s_soc,i = (mu f_n,i - t, f_u,i, f_v,i).
+        """
+        f = self.forces(x[:6])
+        out = np.empty((16, x.shape[-1]))
+        out[_LIN] = f[0::3]
+        out[_C0] = x[6] - self.mu * f[0::3]
+        out[_C1] = -f[1::3]
+        out[_C2] = -f[2::3]
+        return out
+
+    def constraint_map_transposed(self, u: np.ndarray) -> np.ndarray:
+        """A'u (7, K) for a cone vector u (16, K): (N' g(u), sum_i u_C0,i)."""
+        g = np.ascontiguousarray(_dual_forces(u, self.mu).T)[:, :, None]
+        out = np.empty((7, u.shape[-1]))
+        out[:6] = (self.null_cols @ g)[..., 0].T
+        out[6] = u[_C0].sum(0)
+        return out
+
+    def newton_matrix(self, scaling: "_Scaling") -> np.ndarray:
+        """H = A' W^-2 A, (7, 7, K), assembled contact by contact.
+
+        Contact i adds d_i N_n,i' N_n,i (d = z / s of its linear cone) and the
+        quadratic form of M_i = W_i^-2 in (P f_i - t e1), P = diag(mu, 1, 1).
+        """
+        mu = self.mu
+        v0, v1, v2 = scaling.v
+        inv_eta2 = 1.0 / scaling.eta**2
+        four_vv = 4.0 * (v0 * v0 + v1 * v1 + v2 * v2)
+        # M = W^-2 = (2 J v v' J - J)^2 / eta^2, entry by entry.
+        m00 = (v0 * v0 * (four_vv - 4.0) + 1.0) * inv_eta2
+        m11 = (v1 * v1 * (four_vv + 4.0) + 1.0) * inv_eta2
+        m22 = (v2 * v2 * (four_vv + 4.0) + 1.0) * inv_eta2
+        m01 = -four_vv * v0 * v1 * inv_eta2
+        m02 = -four_vv * v0 * v2 * inv_eta2
+        m12 = (four_vv + 4.0) * v1 * v2 * inv_eta2
+        count = v0.shape[-1]
+        blocks = np.empty((count, 4, 3, 3))  # P M P + d e1 e1', per contact
+        blocks[:, :, 0, 0] = (mu * mu * m00 + 1.0 / scaling.w_lin**2).T
+        blocks[:, :, 0, 1] = blocks[:, :, 1, 0] = (mu * m01).T
+        blocks[:, :, 0, 2] = blocks[:, :, 2, 0] = (mu * m02).T
+        blocks[:, :, 1, 1] = m11.T
+        blocks[:, :, 1, 2] = blocks[:, :, 2, 1] = m12.T
+        blocks[:, :, 2, 2] = m22.T
+        weighted = (blocks @ self.null_rows.reshape(count, 4, 3, 6)).reshape(count, 12, 6)
+        coupling = np.empty((count, 12, 1))  # P M e1, per contact
+        coupling[:, 0::3, 0] = (mu * m00).T
+        coupling[:, 1::3, 0] = m01.T
+        coupling[:, 2::3, 0] = m02.T
+        h = np.empty((7, 7, count))
+        h[:6, :6] = (self.null_cols @ weighted).transpose(1, 2, 0)
+        h[:6, 6] = h[6, :6] = -(self.null_cols @ coupling)[..., 0].T
+        h[6, 6] = m00.sum(0)
+        return h
 
     def primal_bound(self, y: np.ndarray):
         """t_lo of the forces f = N y (y (K, 6)) and f scaled to be admissible (K, 12).
@@ -477,21 +525,17 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
         scaling = _Scaling(s, z)
         lam = scaling.apply(z)
         gap = (lam * lam).sum(0) / 8.0
-        b = scaling.apply_inverse(batch.a)  # W^-1 A, (16, 7, K)
-        b_rows = np.ascontiguousarray(b.transpose(2, 0, 1))  # (K, 16, 7)
-        b_cols = np.ascontiguousarray(b.transpose(2, 1, 0))  # (K, 7, 16)
-        low = _cholesky(np.ascontiguousarray((b_cols @ b_rows).transpose(1, 2, 0)))
+        low = _cholesky(batch.newton_matrix(scaling))
 
         def newton(q):
-            """The scaled directions (ds~, dz~) and dx for the complementarity right-hand side q.
+            """dx and the scaled directions (ds~, dz~) for the complementarity right-hand side q.
 
             The iterates stay primal and dual feasible (up to rounding), so
             A dx + ds = 0, A'dz = 0, ds~ + dz~ = q:  (B'B) dx = -B'q,
-            dz~ = B dx + q, ds~ = q - dz~ with B = W^-1 A.
+            dz~ = B dx + q, ds~ = q - dz~ with B = W^-1 A (W symmetric).
             """
-            q_rows = np.ascontiguousarray(q.T)[:, :, None]  # (K, 16, 1)
-            dx = _cholesky_solve(low, -(b_cols @ q_rows)[..., 0].T)
-            dz = ((b_rows @ np.ascontiguousarray(dx.T)[:, :, None]) + q_rows)[..., 0].T
+            dx = _cholesky_solve(low, -batch.constraint_map_transposed(scaling.apply_inverse(q)))
+            dz = scaling.apply_inverse(batch.constraint_map(dx)) + q
             return dx, q - dz, dz
 
         # Predictor (affine scaling): lam o (ds~ + dz~) = -lam o lam.
@@ -544,7 +588,7 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
 
 def _slacks(batch: _Batch, x: np.ndarray) -> np.ndarray:
     """s = h - A x, (16, K)."""
-    s = -(batch.a * x[None]).sum(1)
+    s = -batch.constraint_map(x)
     s[_LIN] += 1.0
     return s
 
