@@ -133,10 +133,10 @@ def _householder_qr(gt: np.ndarray):
 
     Returns
     -------
-    q : (12, 12, K) float64
-        Orthogonal; columns 0-5 span range(G'), columns 6-11 null(G).
+    null : (12, 6, K) float64
+        Columns 6-11 of the orthogonal factor: an orthonormal basis of null(G).
     r : (6, 6, K) float64
-        Upper triangular, G' = q[:, :6] r.
+        Upper triangular, G' = Q1 r, so G G' = r' r.
     """
     a = gt.copy()
     rows, cols, count = a.shape
@@ -152,13 +152,13 @@ def _householder_qr(gt: np.ndarray):
         a[j:, j:] -= (beta * v)[:, None] * (v[:, None] * a[j:, j:]).sum(0)[None]
         vectors.append(v)
         betas.append(beta)
-    q = np.zeros((rows, rows, count))
-    q[np.arange(rows), np.arange(rows)] = 1.0
-    for j in range(cols - 1, -1, -1):
+    null = np.zeros((rows, rows - cols, count))
+    null[np.arange(cols, rows), np.arange(rows - cols)] = 1.0
+    for j in range(cols - 1, -1, -1):  # Q e_k = H_0 ... H_5 e_k
         v, beta = vectors[j], betas[j]
-        q[j:, j:] -= (beta * v)[:, None] * (v[:, None] * q[j:, j:]).sum(0)[None]
+        null[j:] -= (beta * v)[:, None] * (v[:, None] * null[j:]).sum(0)[None]
     r = np.triu(a[:cols].transpose(2, 0, 1)).transpose(1, 2, 0)
-    return q, r
+    return null, r
 
 
 def _cholesky(h: np.ndarray) -> np.ndarray:
@@ -184,6 +184,15 @@ def _cholesky_solve(low: np.ndarray, b: np.ndarray) -> np.ndarray:
     x = np.empty_like(b)
     for j in range(n - 1, -1, -1):
         x[j] = (y[j] - (low[j + 1 :, j] * x[j + 1 :]).sum(0)) / low[j, j]
+    return x
+
+
+def _upper_transposed_solve(r: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with r' x = b; r (n, n, K) upper triangular, b (n, K)."""
+    n = r.shape[0]
+    x = np.empty_like(b)
+    for j in range(n):
+        x[j] = (b[j] - (r[:j, j] * x[:j]).sum(0)) / r[j, j]
     return x
 
 
@@ -230,17 +239,20 @@ def _jordan_divide(lam: np.ndarray, r: np.ndarray) -> np.ndarray:
     return out
 
 
-def _max_step(lam: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Largest alpha with lam + alpha d in the cone, per grasp, (K,) (inf if unbounded)."""
-    ratio = np.maximum(-d[_LIN] / lam[_LIN], 0.0).max(0)
+def _max_step(lam: np.ndarray, *directions: np.ndarray) -> np.ndarray:
+    """Largest alpha with lam + alpha d in the cone for every d, per grasp, (K,) (inf if unbounded)."""
+    inverse_lin = -1.0 / lam[_LIN]
     # SOC: the largest eigenvalue of d relative to lam (ECOS's formula).
-    norm = _soc_norm(lam)
-    u0, u1, u2 = lam[_C0] / norm, lam[_C1] / norm, lam[_C2] / norm
-    rho0 = (u0 * d[_C0] - u1 * d[_C1] - u2 * d[_C2]) / norm
-    factor = (rho0 + d[_C0] / norm) / (u0 + 1.0)
-    rho1 = d[_C1] / norm - factor * u1
-    rho2 = d[_C2] / norm - factor * u2
-    ratio = np.maximum(ratio, (np.sqrt(rho1 * rho1 + rho2 * rho2) - rho0).max(0))
+    inverse_norm = 1.0 / _soc_norm(lam)
+    u0, u1, u2 = lam[_C0] * inverse_norm, lam[_C1] * inverse_norm, lam[_C2] * inverse_norm
+    inverse_u0 = 1.0 / (u0 + 1.0)
+    ratio = 0.0
+    for d in directions:
+        d0, d1, d2 = d[_C0] * inverse_norm, d[_C1] * inverse_norm, d[_C2] * inverse_norm
+        rho0 = u0 * d0 - u1 * d1 - u2 * d2
+        factor = (rho0 + d0) * inverse_u0
+        rho1, rho2 = d1 - factor * u1, d2 - factor * u2
+        ratio = np.maximum(ratio, np.maximum((d[_LIN] * inverse_lin).max(0), (np.sqrt(rho1 * rho1 + rho2 * rho2) - rho0).max(0)))
     return np.where(ratio > 0.0, 1.0 / np.where(ratio > 0.0, ratio, 1.0), np.inf)
 
 
@@ -301,16 +313,14 @@ class _Batch:
     Attributes: ``r`` (6, 6, K) with G' = Q1 r (Householder), ``null``
     (12, 6, K) an orthonormal basis N of null(G), ``sigma`` (K,) a lower
     estimate of sigma_min(G); batch first for stacked matmul: ``g_rows``
-    (K, 6, 12) = G, ``q1_cols`` (K, 6, 12) = Q1', ``null_rows`` (K, 12, 6) = N,
-    ``null_cols`` (K, 6, 12) = N'.
+    (K, 6, 12) = G, ``null_rows`` (K, 12, 6) = N, ``null_cols`` (K, 6, 12) = N'.
     """
 
     def __init__(self, grasp_matrix: np.ndarray, mu: float):
         count = grasp_matrix.shape[0]
         self.mu = mu
-        q, r = _householder_qr(np.ascontiguousarray(grasp_matrix.transpose(2, 1, 0)))
+        self.null, r = _householder_qr(np.ascontiguousarray(grasp_matrix.transpose(2, 1, 0)))
         self.r = r
-        self.null = np.ascontiguousarray(q[:, 6:])
         # sigma_min(G) >= 1 / ||R^-1||_F >= sigma_min / sqrt(6).
         eye = np.zeros((6, count))
         squares = np.zeros(count)
@@ -324,14 +334,13 @@ class _Batch:
         g_norm = np.sqrt((grasp_matrix * grasp_matrix).sum((1, 2)))
         self.conditioned = self.sigma > CONDITION_GUARD * g_norm
         self.g_rows = np.ascontiguousarray(grasp_matrix)
-        self.q1_cols = np.ascontiguousarray(q[:, :6].transpose(2, 1, 0))
         self.null_rows = np.ascontiguousarray(self.null.transpose(2, 0, 1))
         self.null_cols = np.ascontiguousarray(self.null.transpose(2, 1, 0))
 
     def take(self, keep: np.ndarray) -> None:
         for name in ("r", "null"):
             setattr(self, name, getattr(self, name)[..., keep])
-        for name in ("sigma", "g_rows", "q1_cols", "null_rows", "null_cols"):
+        for name in ("sigma", "g_rows", "null_rows", "null_cols"):
             setattr(self, name, getattr(self, name)[keep])
 
     def forces(self, y: np.ndarray) -> np.ndarray:
@@ -411,9 +420,11 @@ class _Batch:
 
     def dual(self, z: np.ndarray, rows: np.ndarray):
         """For the grasps ``rows``: the least-squares wrench w (k, 6) of the dual
-        iterates z (16, k) (G'w = g, R w = Q1'g), its t_hi and separation (k,)."""
+        iterates z (16, k) (G'w = g: R'R w = G g), its t_hi and separation (k,)."""
         g = _dual_forces(z, self.mu)
-        w = _upper_solve(self.r[..., rows], (self.q1_cols[rows] @ np.ascontiguousarray(g.T)[:, :, None])[..., 0].T).T
+        r = self.r[..., rows]
+        gg = (self.g_rows[rows] @ np.ascontiguousarray(g.T)[:, :, None])[..., 0].T
+        w = _upper_solve(r, _upper_transposed_solve(r, gg)).T
         g = (w[:, None, :] @ self.g_rows[rows])[:, 0].T  # G'w, (12, k)
         return (np.ascontiguousarray(w), *_dual_bound(g, self.mu))
 
@@ -540,14 +551,14 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
 
         # Predictor (affine scaling): lam o (ds~ + dz~) = -lam o lam.
         _, ds_a, dz_a = newton(-lam)
-        alpha = np.minimum(1.0, np.minimum(_max_step(lam, ds_a), _max_step(lam, dz_a)))
+        alpha = np.minimum(1.0, _max_step(lam, ds_a, dz_a))
         sigma = (1.0 - alpha) ** 3
         # Corrector: lam o (ds~ + dz~) = -lam o lam - ds_a o dz_a + sigma gap e.
         target = -_jordan(ds_a, dz_a)
         target[_LIN] += sigma * gap
         target[_C0] += sigma * gap
         dx, ds_t, dz_t = newton(_jordan_divide(lam, target) - lam)
-        alpha = np.minimum(1.0, STEP_FRACTION * np.minimum(_max_step(lam, ds_t), _max_step(lam, dz_t)))
+        alpha = np.minimum(1.0, STEP_FRACTION * _max_step(lam, ds_t, dz_t))
         x = x + alpha * dx
         s = s + alpha * scaling.apply(ds_t)
         z = z + alpha * scaling.apply_inverse(dz_t)
