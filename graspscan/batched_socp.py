@@ -418,10 +418,19 @@ class _Batch:
         scale = np.maximum(1.0, f[:, 0::3].max(1) + rho)
         return (slack - np.sqrt(1.0 + mu * mu) * rho) / scale, f / scale[:, None]
 
-    def dual(self, z: np.ndarray, rows: np.ndarray):
+    def dual(self, z: np.ndarray, rows: np.ndarray, separating: bool = False):
         """For the grasps ``rows``: the least-squares wrench w (k, 6) of the dual
-        iterates z (16, k) (G'w = g: R'R w = G g), its t_hi and separation (k,)."""
+        iterates z (16, k) (G'w = g: R'R w = G g), its t_hi and separation (k,).
+
+        ``separating``: drop z_lin from g. Then g_n,i + mu ||g_t,i|| =
+        -mu (z0_i - ||z_t,i||) < 0 before the projection onto range(G'), which
+        moves g by about ||z_lin||: a not-force-closure grasp, whose
+        multipliers z_lin tend to 0 (t* = 0 at f = 0, no f_n,i <= 1 active),
+        gets its separating wrench iterations earlier than from the full g.
+        """
         g = _dual_forces(z, self.mu)
+        if separating:
+            g[0::3] = -self.mu * z[_C0]
         r = self.r[..., rows]
         gg = (self.g_rows[rows] @ np.ascontiguousarray(g.T)[:, :, None])[..., 0].T
         w = _upper_solve(r, _upper_transposed_solve(r, gg)).T
@@ -570,18 +579,25 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
         better = lo > t_lo[active]
         t_lo[active[better]] = lo[better]
         forces[active[better]] = f_scaled[better]
-        hi, apart = _dual_bound(_dual_forces(z, mu), mu)
-        candidate = np.flatnonzero(is_settled(t_lo[active], np.minimum(hi, t_hi[active]), apart) | (iteration % 4 == 0))
+        lo = t_lo[active]
+        if want_margin:
+            hi, _ = _dual_bound(_dual_forces(z, mu), mu)
+            candidate = np.flatnonzero((lo > ROUNDING_GUARD) & (hi - lo <= MARGIN_GAP * mu))
+            if candidate.size:
+                w, hi, _ = batch.dual(z[:, candidate], candidate)
+                where = active[candidate]
+                better = hi < t_hi[where]
+                t_hi[where[better]] = hi[better]
+                wrench[where[better]] = w[better]
+        candidate = np.flatnonzero(lo <= ROUNDING_GUARD) if iteration > 1 else np.empty(0, dtype=np.int64)
         if candidate.size:
-            w, hi, apart = batch.dual(z[:, candidate], candidate)
+            w, hi, apart = batch.dual(z[:, candidate], candidate, separating=True)
             where = active[candidate]
-            better = hi < t_hi[where]
-            t_hi[where[better]] = hi[better]
-            wrench[where[better]] = w[better]
             better = apart < np.minimum(separation[where], -ROUNDING_GUARD)  # a proof: its wrench is kept
             separation[where[better]] = apart[better]
             wrench[where[better]] = w[better]
-        iterations[active] = iteration
+            t_hi[where[better]] = np.maximum(hi[better], 0.0)
+        iterations[active[~settled[active]]] = iteration
 
         done = is_settled(t_lo[active], t_hi[active], separation[active])
         settled[active] = done
