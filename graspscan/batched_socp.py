@@ -575,21 +575,24 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
         # Bounds of the new iterate; keep the best. The dual bound is first
         # estimated on z's own g (exactly G'w only for an exactly feasible z)
         # and evaluated properly only where it may settle the grasp.
+        # Grasps settled but not yet compacted away keep their results, so
+        # that a grasp's result does not depend on its block.
+        pending = ~settled[active]
         lo, f_scaled = batch.primal_bound(np.ascontiguousarray(x[:6].T))
-        better = lo > t_lo[active]
+        better = pending & (lo > t_lo[active])
         t_lo[active[better]] = lo[better]
         forces[active[better]] = f_scaled[better]
         lo = t_lo[active]
         if want_margin:
             hi, _ = _dual_bound(_dual_forces(z, mu), mu)
-            candidate = np.flatnonzero((lo > ROUNDING_GUARD) & (hi - lo <= MARGIN_GAP * mu))
+            candidate = np.flatnonzero(pending & (lo > ROUNDING_GUARD) & (hi - lo <= MARGIN_GAP * mu))
             if candidate.size:
                 w, hi, _ = batch.dual(z[:, candidate], candidate)
                 where = active[candidate]
                 better = hi < t_hi[where]
                 t_hi[where[better]] = hi[better]
                 wrench[where[better]] = w[better]
-        candidate = np.flatnonzero(lo <= ROUNDING_GUARD) if iteration > 1 else np.empty(0, dtype=np.int64)
+        candidate = np.flatnonzero(pending & (lo <= ROUNDING_GUARD)) if iteration > 1 else np.empty(0, dtype=np.int64)
         if candidate.size:
             w, hi, apart = batch.dual(z[:, candidate], candidate, separating=True)
             where = active[candidate]
@@ -597,7 +600,7 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
             separation[where[better]] = apart[better]
             wrench[where[better]] = w[better]
             t_hi[where[better]] = np.maximum(hi[better], 0.0)
-        iterations[active[~settled[active]]] = iteration
+        iterations[active[pending]] = iteration
 
         done = is_settled(t_lo[active], t_hi[active], separation[active])
         settled[active] = done
