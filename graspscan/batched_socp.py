@@ -495,7 +495,7 @@ def solve_batch(grasp_matrix: np.ndarray, mu: float, want_margin: bool = True, b
     g = np.asarray(grasp_matrix, dtype=np.float64)
     block = BLOCK if block is None else block
     with np.errstate(all="ignore"):  # a degenerate grasp's iterates may overflow; it is then not settled
-        parts = [_solve_block(g[start : start + block], float(mu), want_margin) for start in range(0, g.shape[0], block)]
+        parts = [_solve_block(g[start : start + block], float(mu), want_margin) for start in range(0, max(g.shape[0], 1), block)]
     if len(parts) == 1:
         return parts[0]
     return BatchResult(*(np.concatenate(column) for column in zip(*(vars(part).values() for part in parts))))
