@@ -8,6 +8,10 @@ distinct random four-finger grasps, and prints
   - exact-test cost (microseconds per grasp, one core, setup included),
   - the filter's specificity (non-force-closure grasps it rejects / all
     non-force-closure grasps), from the exact verdict of every grasp,
+  - the exact stage per method on the filter survivors (full rank): Clarabel,
+    the batched interior-point method with margins and verdicts only (best of
+    3, one core), how many it settles, and its largest margin difference from
+    Clarabel on the settled ones,
   - and checks soundness: no force-closure grasp was rejected.
 """
 
@@ -28,7 +32,8 @@ import numpy as np  # noqa: E402
 
 import graspscan  # noqa: E402
 from graspscan.bench import machine_info  # noqa: E402
-from graspscan.closure import MarginSolver, margins_of  # noqa: E402
+from graspscan.batched_socp import solve_batch  # noqa: E402
+from graspscan.closure import MarginSolver, full_rank, grasp_matrices, margins_of, normalized_positions  # noqa: E402
 from graspscan.combinations import combinations_from_ranks, grasp_count  # noqa: E402
 from graspscan.constants import tol  # noqa: E402
 from graspscan.span import PASSED, friction_half_angle, reasons_of  # noqa: E402
@@ -36,12 +41,12 @@ from graspscan.span import PASSED, friction_half_angle, reasons_of  # noqa: E402
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 
 
-def best_of(repeats: int, function) -> float:
+def best_of(repeats: int, function, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = clock()
         function()
-        times.append(time.perf_counter() - started)
+        times.append(clock() - started)
     return min(times)
 
 
@@ -77,6 +82,22 @@ def main() -> None:
 
     closure = margins > tol.margin
     passed = reasons == PASSED
+
+    survivors = grasp_matrices(normalized_positions(points[passed]), normals[passed])
+    survivors = survivors[full_rank(survivors)]
+    # Wall and CPU seconds: on a shared machine the CPU time is the stable figure.
+    clarabel = [
+        best_of(1, lambda: np.concatenate([MarginSolver(mu).solve(survivors[a : a + block]) for a in range(0, len(survivors), block)]), clock)
+        for clock in (time.perf_counter, time.process_time)
+    ]
+    reference = np.concatenate([MarginSolver(mu).solve(survivors[a : a + block]) for a in range(0, len(survivors), block)])
+    batched_seconds = [best_of(3, lambda: solve_batch(survivors, mu), clock) for clock in (time.perf_counter, time.process_time)]
+    verdict_seconds = [
+        best_of(3, lambda: solve_batch(survivors, mu, want_margin=False), clock) for clock in (time.perf_counter, time.process_time)
+    ]
+    batched = solve_batch(survivors, mu)
+    verdicts = solve_batch(survivors, mu, want_margin=False)
+    difference = np.abs(batched.margin - reference)[batched.settled]
     non_closure = ~closure
     specificity = np.count_nonzero(~passed & non_closure) / max(np.count_nonzero(non_closure), 1)
     unsound = np.count_nonzero(closure & ~passed)
@@ -91,6 +112,14 @@ def main() -> None:
     print(f"specificity: {specificity:.4f}  (force closure {np.count_nonzero(closure):,}, "
           f"passed filter {np.count_nonzero(passed):,}, false positives {np.count_nonzero(passed & non_closure):,})")
     print(f"rejected by force test {np.count_nonzero(reasons == 1):,}, by torque tests {np.count_nonzero(reasons >= 2):,}")
+    per_survivor = 1e6 / max(len(survivors), 1)
+    print(f"exact stage on {len(survivors):,} filter survivors (full rank), us/grasp on one core, wall / CPU:")
+    print(f"  clarabel:         {clarabel[0] * per_survivor:6.1f} / {clarabel[1] * per_survivor:6.1f}")
+    print(f"  batched, margin:  {batched_seconds[0] * per_survivor:6.1f} / {batched_seconds[1] * per_survivor:6.1f}  "
+          f"(best of 3; settled {batched.settled.mean():.2%}, mean {batched.iterations.mean():.1f} iterations, "
+          f"max |margin - clarabel| {difference.max(initial=0.0):.1e})")
+    print(f"  batched, verdict: {verdict_seconds[0] * per_survivor:6.1f} / {verdict_seconds[1] * per_survivor:6.1f}  "
+          f"(best of 3; settled {verdicts.settled.mean():.2%}, mean {verdicts.iterations.mean():.1f} iterations)")
     print(f"soundness: {unsound} force-closure grasps rejected by the filter")
     if unsound:
         raise SystemExit(1)
