@@ -404,17 +404,19 @@ class _Batch:
         h[6, 6] = m00.sum(0)
         return h
 
-    def primal_bound(self, y: np.ndarray):
-        """t_lo of the forces f = N y (y (K, 6)) and f scaled to be admissible (K, 12).
+    def primal_bound(self, y: np.ndarray, rows: np.ndarray | None = None):
+        """t_lo of the forces f = N y (y (k, 6)) and f scaled to be admissible (k, 12),
+        for the grasps ``rows`` (default all).
 
         The residual r = G f of a null-space combination is rounding only; it
         moves each cone slack by at most sqrt(1 + mu^2) ||r|| / sigma_min(G).
         """
         mu = self.mu
-        f = (self.null_rows @ y[:, :, None])[..., 0]
+        rows = slice(None) if rows is None else rows
+        f = (self.null_rows[rows] @ y[:, :, None])[..., 0]
         slack = (mu * f[:, 0::3] - np.sqrt(f[:, 1::3] ** 2 + f[:, 2::3] ** 2)).min(1)
-        residual = (self.g_rows @ f[:, :, None])[..., 0]
-        rho = np.sqrt((residual * residual).sum(1)) / self.sigma
+        residual = (self.g_rows[rows] @ f[:, :, None])[..., 0]
+        rho = np.sqrt((residual * residual).sum(1)) / self.sigma[rows]
         scale = np.maximum(1.0, f[:, 0::3].max(1) + rho)
         return (slack - np.sqrt(1.0 + mu * mu) * rho) / scale, f / scale[:, None]
 
@@ -572,30 +574,43 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
         s = s + alpha * scaling.apply(ds_t)
         z = z + alpha * scaling.apply_inverse(dz_t)
 
-        # Bounds of the new iterate; keep the best. The dual bound is first
-        # estimated on z's own g (exactly G'w only for an exactly feasible z)
-        # and evaluated properly only where it may settle the grasp.
-        # Grasps settled but not yet compacted away keep their results, so
-        # that a grasp's result does not depend on its block.
+        # Bounds of the new iterate; keep the best. Both are first estimated
+        # (the iterate's own t, which stays below every cone slack while the
+        # iterate is feasible; t_hi on z's own g, exactly G'w only for an
+        # exactly feasible z) and evaluated properly only where they may
+        # settle the grasp. Grasps settled but not yet compacted away keep
+        # their results, so that a grasp's result does not depend on its block.
         pending = ~settled[active]
-        lo, f_scaled = batch.primal_bound(np.ascontiguousarray(x[:6].T))
-        better = pending & (lo > t_lo[active])
-        t_lo[active[better]] = lo[better]
-        forces[active[better]] = f_scaled[better]
-        lo = t_lo[active]
+        t_now = x[6]
         if want_margin:
-            hi, _ = _dual_bound(_dual_forces(z, mu), mu)
-            candidate = np.flatnonzero(pending & (lo > ROUNDING_GUARD) & (hi - lo <= MARGIN_GAP * mu))
-            if candidate.size:
-                w, hi, _ = batch.dual(z[:, candidate], candidate)
-                where = active[candidate]
+            hi = np.minimum(_dual_bound(_dual_forces(z, mu), mu)[0], t_hi[active])
+            rows = np.flatnonzero(pending & (t_now > ROUNDING_GUARD) & (hi - t_now <= MARGIN_GAP * mu))
+        else:  # the forces' own slacks often clear 0 an iteration before t does
+            rows = np.flatnonzero(pending)
+        if rows.size:
+            lo, f_scaled = batch.primal_bound(np.ascontiguousarray(x[:6, rows].T), rows)
+            where = active[rows]
+            better = lo > t_lo[where]
+            t_lo[where[better]] = lo[better]
+            forces[where[better]] = f_scaled[better]
+        if want_margin:
+            lo = t_lo[active]
+            rows = np.flatnonzero(pending & (lo > ROUNDING_GUARD) & (hi - lo <= MARGIN_GAP * mu))
+            if rows.size:
+                w, hi, _ = batch.dual(z[:, rows], rows)
+                where = active[rows]
                 better = hi < t_hi[where]
                 t_hi[where[better]] = hi[better]
                 wrench[where[better]] = w[better]
-        candidate = np.flatnonzero(pending & (lo <= ROUNDING_GUARD)) if iteration > 1 else np.empty(0, dtype=np.int64)
-        if candidate.size:
-            w, hi, apart = batch.dual(z[:, candidate], candidate, separating=True)
-            where = active[candidate]
+        # A separating wrench is worth trying while t is negative, from the
+        # second iterate on or once the multipliers of f_n <= 1 (which perturb
+        # it) are small against the cones'.
+        tangent = np.sqrt(z[_C1] ** 2 + z[_C2] ** 2)
+        small = z[_LIN].max(0) < mu * (z[_C0] - tangent).min(0)
+        rows = np.flatnonzero(pending & (t_now <= 0.0) & (small | (iteration > 1)))
+        if rows.size:
+            w, hi, apart = batch.dual(z[:, rows], rows, separating=True)
+            where = active[rows]
             better = apart < np.minimum(separation[where], -ROUNDING_GUARD)  # a proof: its wrench is kept
             separation[where[better]] = apart[better]
             wrench[where[better]] = w[better]
