@@ -7,7 +7,7 @@ The program is design.md's, for a batch of K grasps at once:
 with G (6 x 12) the normalised grasp matrix in contact frames
 (``closure.grasp_matrices(closure.normalized_positions(p), n)``).
 
-Reduction. A Householder QR of G^T (12 x 6) gives G^T = Q1 R and an
+Reduction. A Householder QR of G' (12 x 6) gives G' = Q1 R and an
 orthonormal basis N = Q2 (12 x 6) of null(G). With f = N y the equality
 constraints disappear: 7 unknowns x = (y, t), four linear inequalities and
 four SOC(3) cones,
@@ -16,33 +16,49 @@ four SOC(3) cones,
     s_lin,i = 1 - f_n,i,    s_soc,i = (mu f_n,i - t, f_u,i, f_v,i),
 
 minimise c'x with c = -e_t. Its conic dual is  max -h'z  s.t.  A'z + c = 0,
-z in K. The start is primal and dual strictly feasible: the cone axes
-(f_n = 1, f_t = 0) projected onto null(G) and scaled so that max f_n = 1/2,
-t below every cone slack; z_lin = mu/4, z_soc = (1/4, 0, 0) (then the dual
-wrench is 0).
+z in K, i.e. g = (z_lin,i - mu z0_i, -z_t,i)_i lies in range(G') and
+sum_i z0_i = 1. The start is primal and dual strictly feasible: the cone axes
+(f_n = 1, f_t = 0) projected onto null(G), scaled so that max f_n = 1/2, t a
+quarter of mu below every cone slack; z_lin = mu/4, z_soc = (1/4, 0, 0) (g = 0).
+The iterates then stay feasible up to rounding, and the Newton system drops
+the residuals.
 
 Each iteration is a Mehrotra predictor-corrector step with Nesterov-Todd
-scaling W (CVXOPT's conventions: lambda = W z = W^-T s; the reduced Newton
-matrix H = (W^-1 A)'(W^-1 A) is 7 x 7 and positive definite). All grasps
-move together: stacked matmul for H, and a Cholesky factorisation and
-triangular solves written out column by column over the batch axis (numpy's
-per-matrix LAPACK calls cost more than the whole step on 7 x 7 matrices).
-Grasps leave the batch as soon as they are settled.
+scaling W (CVXOPT's conventions: lambda = W z = W^-1 s, W symmetric): with
+B = W^-1 A, solve (B'B) dx = -B'q, dz~ = B dx + q, ds~ = q - dz~ for the
+scaled complementarity right-hand side q. H = B'B = N' D N (+ the t row) is
+assembled contact by contact, D block diagonal with 3 x 3 blocks, by stacked
+matmul; its Cholesky factorisation and the triangular solves are written out
+column by column over the batch axis (numpy's per-matrix LAPACK calls cost
+more than the whole step on 7 x 7 matrices). Grasps leave the batch as soon
+as they are settled.
 
-Bounds (see the certificate notes in the exact stage). At every iterate:
+Bounds. certificates.md's, evaluated at the iterates:
 
-- primal: f = N y is an equilibrium (up to rounding); scaled by
-  1/max(1, max_i f_n,i) it is admissible, so
-  t_lo = min_i (mu f_n,i - ||f_t,i||) / max(1, max_i f_n,i) <= t*;
-- dual: the iterate z gives g_n,i = z_lin,i - mu z0_i, g_t,i = -z_t,i (exactly
-  G'w for some w when z is dual feasible); w is its least-squares wrench
-  R^-1 Q1' g, g = G'w is recomputed from G, and for any w
-  t* <= t_hi = mu + sum_i g_n,i / c(w),  c(w) = sum_i max(||g_t,i||, -g_n,i / mu, 0).
+- primal, proves force closure: f = N y is an equilibrium up to rounding;
+  the residual r = G f moves the exact equilibrium f - G^+ r by
+  rho = ||r|| / sigma (sigma = 1 / ||R^-1||_F <= sigma_min(G)), so
+  t_lo = (min_i (mu f_n,i - ||f_t,i||) - sqrt(1 + mu^2) rho) / max(1, max_i f_n,i + rho) <= t*;
+- dual, bounds the margin: the least-squares wrench w of z's g (R'R w = G g,
+  the semi-normal equations, since G G' = R'R), g = G'w recomputed from G;
+  for any w, t* <= t_hi = mu + sum_i g_n,i / c(w) with
+  c(w) = sum_i max(||g_t,i||, -g_n,i / mu, 0);
+- separation, proves NOT force closure. t* >= 0 always (f = 0, t = 0 is
+  admissible), so no t_hi can be negative and t_hi <= 0 proves nothing in
+  floating point. Instead: if some w has g_n,i + mu ||g_t,i|| < 0 for every i
+  (G_i'w strictly inside minus the dual cone), then for any f inside the cones
+  w'G f = sum_i g_i'f_i <= sum_i f_n,i (g_n,i + mu ||g_t,i||) < 0, so G f != 0:
+  no equilibrium lies inside the cones. ``separation`` is
+  max_i (g_n,i + mu ||g_t,i||) / c(w); at t* = 0 the dual optimum is such a
+  wrench whenever one exists strictly. It is sought with z_lin dropped from g
+  (then every term is -mu (z0_i - ||z_t,i||) < 0 before the projection).
 
-The best bounds seen are kept with their forces and wrench. These are
-float64 evaluations, not rigorous ones: the exact stage's certificate module
-re-checks them with rounding margins. A grasp is ``settled`` only on these
-bounds, never on the method's own convergence measures.
+The best bounds seen are kept with their forces and wrench. They are float64
+evaluations, not rigorous ones: the exact stage's certificate module re-checks
+them with rounding margins. A grasp is ``settled`` only on these bounds (by
+``ROUNDING_GUARD``), never on the method's own convergence measures; grasps at
+t* = 0 without a strict separating wrench (contacts on the boundary of force
+closure) stay unsettled, and so do ill-conditioned ones (``CONDITION_GUARD``).
 """
 
 from __future__ import annotations
@@ -88,8 +104,9 @@ class BatchResult:
         Equilibrium forces in contact frames (f_n,i, f_u,i, f_v,i), i = 1..4,
         scaled so that every f_n,i <= 1: the primal point behind ``t_lo``.
     wrench : (K, 6) float64
-        The dual wrench w behind ``t_hi`` (t_hi = mu + sum_i g_n,i / c(w),
-        g = G'w).
+        The dual wrench w: where ``separation`` < 0 the separating wrench,
+        elsewhere the one behind ``t_hi`` (t_hi = mu + sum_i g_n,i / c(w),
+        g = G'w); zeros where none was evaluated.
     t_lo, t_hi : (K,) float64
         Lower and upper bounds on t* (float64 evaluation, not rigorous).
         t* >= 0 always (f = 0 is admissible), so t_hi <= 0 never proves
@@ -102,8 +119,8 @@ class BatchResult:
         separation < 0 (margin exactly 0). Verdict mode: t_lo > 0 or
         separation < 0. Both by at least ``ROUNDING_GUARD``.
     margin : (K,) float64
-        The midpoint of the bracket over mu, clipped to [0, 1] (meaningful where
-        settled in margin mode).
+        The midpoint of the bracket over mu, clipped to [0, 1]; 0 where
+        separation < 0 (meaningful where settled in margin mode).
     iterations : (K,) int64
         Interior-point iterations spent (0: decided by the projected axes).
     """
