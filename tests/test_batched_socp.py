@@ -118,7 +118,7 @@ def test_forces_and_wrench_are_the_certificates_behind_the_bounds():
 
 
 def test_rank_deficient_and_ill_conditioned_grasps_are_never_settled():
-    """issue 9's false force closure (sigma ratio 1.2e-9) and exactly collinear contacts go to Clarabel."""
+    """issue 9's false force closure (sigma ratio 1.2e-9), its filter violation and collinear contacts go to Clarabel."""
     false_closure = np.array(
         [
             [-0.19046537309058184, 0.07267815373515307, 0.8387220829147094, -0.0, -0.0, -1.0],
@@ -128,10 +128,19 @@ def test_rank_deficient_and_ill_conditioned_grasps_are_never_settled():
         ]
     )
     collinear = np.array([[0.0, 0, 0.5, 0, 0, -1], [0, 0, -0.5, 0, 0, 1], [0, 0, 0.2, 1, 0, 0], [0, 0, -0.1, -1, 0, 0]])
-    grasps = np.stack([false_closure, collinear])
+    violated = np.array(  # issue 9's filter violation at 60 degrees (sigma ratio 1.3e-9)
+        [
+            [0.8435700391807293, -0.7043600603153579, 1.3471643512015712, -1.0, 0.0, 0.0],
+            [0.8435700391807293, -1.4087201204073692, 1.3471643507003086, -1.0, 0.0, 0.0],
+            [0.8435700391807293, -1.4087201199606758, 1.34716435095094, -9.313225754828403e-10, 1.0, 0.0],
+            [0.8435700380617954, -0.7043600600920112, 1.3471643507003086, 9.313225754828403e-10, 0.0, -1.0],
+        ]
+    )
+    grasps = np.stack([false_closure, collinear, violated])
     g = grasp_matrices(normalized_positions(grasps[..., :3]), grasps[..., 3:])
-    for want_margin in (True, False):
-        assert not solve_batch(g, MU, want_margin=want_margin).settled.any()
+    for mu in (MU, math.tan(math.radians(60.0))):
+        for want_margin in (True, False):
+            assert not solve_batch(g, mu, want_margin=want_margin).settled.any()
 
 
 def test_result_is_independent_of_block_size_and_batch_order():
