@@ -4,6 +4,7 @@ Modules, in the order they depend on each other:
 
 - ``grasp_matrix``: contact frames, normalised positions, the grasp matrix G;
 - ``clarabel_socp``: the design.md cone program solved by Clarabel (forces and dual wrench);
+- ``batched``: the same program for a whole block at once, by a batched interior-point method;
 - ``certificate``: the proofs (derivation in its docstring) and ``verify_certificates``;
 - ``stage``: ``decide``, the entry point the pipeline calls.
 """

@@ -12,11 +12,10 @@ written as not force closure).
 The solvers, in order, for ``method``:
 
 - ``"clarabel"``: Clarabel on every grasp (the solver of record).
-- ``"auto"``: today the same as ``"clarabel"``. The seam for the batched
-  solver is ``_batched_candidates``: once ``graspscan/batched_socp.py`` lands it
-  returns candidate (forces, wrenches) for the whole block, they are checked
-  here exactly like Clarabel's, and only the grasps they do not settle go on
-  to Clarabel.
+- ``"auto"``: the batched interior-point method (``batched``) proposes
+  candidate (forces, wrench) proofs for the whole block first; they are
+  checked here exactly like Clarabel's, and only the grasps they do not
+  settle go on to Clarabel.
 
 Blocks of ``EXACT_BLOCK`` grasps bound the memory of a call of any size.
 """
@@ -39,6 +38,7 @@ from .certificate import (
     sigma_lower_bounds,
     sigma_upper_bounds,
 )
+from .batched import solve_batch
 from .clarabel_socp import ClarabelSOCP
 from .grasp_matrix import contact_frames, grasp_matrices, normalized_positions
 
@@ -94,20 +94,26 @@ class ExactResult:
             getattr(self, name)[rows] = getattr(other, name)
 
 
-def _batched_candidates(grasp_matrix: np.ndarray, mu: float):
-    """The seam for ``graspscan/batched_socp.py`` (not wired yet: returns None).
+def _batched_candidates(grasp_matrix: np.ndarray, mu: float, want_margin: bool):
+    """Candidate proofs from the batched interior-point method (``batched.solve_batch``).
 
-    The batched solver must provide, in plain numpy,
+    Parameters
+    ----------
+    grasp_matrix : (K, 6, 12) float64
+        Normalised (``grasp_matrix.grasp_matrices``).
 
-        forces, wrenches = solve(grasp_matrix, mu)
-        grasp_matrix : (K, 6, 12) float64, normalised (``grasp_matrix.grasp_matrices``)
-        forces       : (K, 12) float64, x[:12] of the design.md SOCP (contact frames)
-        wrenches     : (K, 6) float64, the dual of G f = 0 in the sign of
-                       ``clarabel_socp`` (t* <= mu + sum g_n / c(w), g = G'w)
+    Returns
+    -------
+    forces : (K, 12) float64
+        Primal forces in contact frames (the design.md SOCP's x[:12]).
+    wrenches : (K, 6) float64
+        Dual wrenches in the sign of ``clarabel_socp`` (t* <= mu + sum g_n / c(w),
+        g = G'w); a separating wrench gives t_hi = 0.
 
-    Any rows may be NaN or poor: ``certificate`` decides what they prove.
+    Any rows may be poor: ``certificate`` decides what they prove.
     """
-    return None
+    found = solve_batch(grasp_matrix, mu, want_margin=want_margin)
+    return found.forces, found.wrench
 
 
 class ExactStage:
@@ -172,7 +178,9 @@ class ExactStage:
         result.t_hi[deficient] = self.mu  # rank decides; t* itself may be large
         pending = np.flatnonzero(~deficient)
         context = (g, gram, errors, sigma_lo, full_rank)
-        candidates = _batched_candidates(g[pending], self.mu) if self.method == "auto" and pending.size else None
+        candidates = None
+        if self.method == "auto" and pending.size:
+            candidates = _batched_candidates(g[pending], self.mu, self.want_margin)
         if candidates is not None:
             pending = self._settle(result, pending, *candidates, context)
         for solver in self.solvers:
