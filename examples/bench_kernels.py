@@ -6,8 +6,12 @@ Samples contacts on the bundled box with the paper's facet scheme, draws
 distinct random four-finger grasps, and prints
   - filter throughput (grasps per second, one core),
   - exact-stage cost (microseconds per grasp, one core, setup included), on
-    all the random grasps and on the filter's survivors alone, with margins
-    and verdicts only (--no-margin), and how many were undecided,
+    all the random grasps (--exact) and on the filter's survivors alone for
+    each method (auto: the batched interior-point method, Clarabel for what
+    it leaves; clarabel: Clarabel for every grasp), with margins and verdicts
+    only (--no-margin), wall and CPU time, how many grasps went to Clarabel
+    and how many were undecided; the two methods' verdicts must agree and
+    their margins differ by at most 1e-7,
   - the filter's specificity (non-force-closure grasps it rejects / all
     non-force-closure grasps), from the exact verdict of every grasp,
   - and checks soundness: no force-closure grasp was rejected.
@@ -30,20 +34,41 @@ import numpy as np  # noqa: E402
 
 import graspscan  # noqa: E402
 from graspscan.bench import machine_info  # noqa: E402
-from graspscan.exact import FORCE_CLOSURE, UNDECIDED, ExactStage  # noqa: E402
+from graspscan.exact import FORCE_CLOSURE, UNDECIDED, ExactStage, clarabel_socp  # noqa: E402
 from graspscan.combinations import combinations_from_ranks, grasp_count  # noqa: E402
 from graspscan.span import PASSED, friction_half_angle, reasons_of  # noqa: E402
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 
 
-def best_of(repeats: int, function) -> float:
+def best_of(repeats: int, function, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = clock()
         function()
-        times.append(time.perf_counter() - started)
+        times.append(clock() - started)
     return min(times)
+
+
+class ClarabelCounter:
+    """Counts the grasps handed to Clarabel while active (the batched method's leftovers)."""
+
+    def __init__(self):
+        self.grasps = 0
+        self._solve = clarabel_socp.ClarabelSOCP.solve
+
+    def __enter__(self):
+        counter = self
+
+        def counting(solver, grasp_matrix):
+            counter.grasps += len(grasp_matrix)
+            return counter._solve(solver, grasp_matrix)
+
+        clarabel_socp.ClarabelSOCP.solve = counting
+        return self
+
+    def __exit__(self, *exc):
+        clarabel_socp.ClarabelSOCP.solve = self._solve
 
 
 def main() -> None:
@@ -53,6 +78,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--friction-angle", type=float, default=10.0)
     parser.add_argument("--exact", choices=["auto", "clarabel"], default="auto")
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -79,13 +105,24 @@ def main() -> None:
 
     closure = verdicts == FORCE_CLOSURE
     passed = reasons == PASSED
+    survivor_count = max(np.count_nonzero(passed), 1)
     survivors = {}
-    for want_margin in (True, False):
-        started = time.perf_counter()
-        decided = ExactStage(mu, want_margin=want_margin, method=args.exact).decide(points[passed], normals[passed])
-        survivors[want_margin] = (time.perf_counter() - started) / max(np.count_nonzero(passed), 1), decided
-    if not np.array_equal(survivors[True][1].verdict, survivors[False][1].verdict):
-        raise SystemExit("verdicts with and without margins differ")
+    for method in ("auto", "clarabel"):
+        for want_margin in (True, False):
+            stage = ExactStage(mu, want_margin=want_margin, method=method)
+            run = lambda: stage.decide(points[passed], normals[passed])  # noqa: E731
+            wall = best_of(args.repeats, run) / survivor_count
+            cpu = best_of(args.repeats, run, time.process_time) / survivor_count
+            with ClarabelCounter() as sent:
+                decided = run()
+            survivors[method, want_margin] = wall, cpu, sent.grasps, decided
+    reference = survivors["clarabel", True][3]
+    for key, (_, _, _, decided) in survivors.items():
+        if not np.array_equal(decided.verdict, reference.verdict):
+            raise SystemExit(f"verdicts of {key} differ from Clarabel's with margins")
+    margin_difference = np.abs(survivors["auto", True][3].margin - reference.margin).max(initial=0.0)
+    if margin_difference > 1e-7:
+        raise SystemExit(f"batched and Clarabel margins differ by {margin_difference:.2e} > 1e-7")
     non_closure = ~closure
     specificity = np.count_nonzero(~passed & non_closure) / max(np.count_nonzero(non_closure), 1)
     unsound = np.count_nonzero(closure & ~passed)
@@ -98,8 +135,12 @@ def main() -> None:
     print(f"filter:      {args.grasps / filter_seconds:,.0f} grasps/s  ({filter_seconds:.3f} s, best of 3)")
     print(f"exact stage: {exact_seconds / args.grasps * 1e6:.1f} us/grasp on all grasps  (--exact {args.exact}, setup "
           f"included, {exact_seconds:.1f} s; undecided {np.count_nonzero(verdicts == UNDECIDED)})")
-    print(f"exact stage per filter survivor: {survivors[True][0] * 1e6:.1f} us with margins, "
-          f"{survivors[False][0] * 1e6:.1f} us verdicts only (--no-margin)")
+    print(f"exact stage per filter survivor ({np.count_nonzero(passed):,} survivors, best of {args.repeats}):")
+    for (method, want_margin), (wall, cpu, sent, decided) in survivors.items():
+        mode = "margins" if want_margin else "verdicts only (--no-margin)"
+        print(f"  --exact {method:8s} {mode:28s} {wall * 1e6:6.1f} us wall, {cpu * 1e6:6.1f} us CPU; "
+              f"to Clarabel {sent / survivor_count:6.1%}; undecided {np.count_nonzero(decided.verdict == UNDECIDED)}")
+    print(f"  largest margin difference, auto vs clarabel: {margin_difference:.1e}")
     print(f"specificity: {specificity:.4f}  (force closure {np.count_nonzero(closure):,}, "
           f"passed filter {np.count_nonzero(passed):,}, false positives {np.count_nonzero(passed & non_closure):,})")
     print(f"rejected by force test {np.count_nonzero(reasons == 1):,}, by torque tests {np.count_nonzero(reasons >= 2):,}")
