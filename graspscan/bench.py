@@ -24,9 +24,8 @@ import numpy as np
 from . import __version__
 from .combinations import grasp_count, ranks_from_combinations
 from .errors import InvalidInputError
-from .mesh import load_mesh
+from .objects import load_object, sample_object
 from .pipeline import Counts, GraspEnumeration
-from .sampling import sample_contacts
 
 #: Grasps per object in a default run: the whole six-object run then takes
 #: about two minutes on 2 cores (exact test ~60 us per grasp per core).
@@ -114,7 +113,7 @@ def bench_object(
 ) -> ObjectResult:
     """Both pipelines on the same grasps of one object (``grasps=None``: all C(n, 4))."""
     rng = np.random.default_rng(seed)
-    contacts = sample_contacts(load_mesh(item.path), n, rng=rng, sampler="facet", normals=item.normals)
+    contacts = sample_object(load_object(item.path), n, rng=rng, normals=item.normals)  # facet on a mesh, fps on a cloud
     total = grasp_count(n)
     ranks = None if grasps is None or grasps >= total else np.sort(rng.choice(total, size=grasps, replace=False))
     runs = {}

@@ -41,11 +41,15 @@ err = Console(stderr=True)
 class Sampler(str, Enum):
     facet = "facet"
     area = "area"
+    fps = "fps"  # point clouds: farthest-point sampling
+    uniform = "uniform"  # point clouds: uniform over the points
 
 
 class NormalsMode(str, Enum):
     face = "face"
     smooth = "smooth"
+    estimate = "estimate"  # point clouds: estimate even when the file has normals
+    given = "given"  # point clouds: the file's normals (an error if it has none)
 
 
 def _version(value: bool) -> None:
@@ -91,9 +95,29 @@ AngleOption = Annotated[
     Optional[float], typer.Option("--friction-angle", help="Friction cone half angle in degrees [default: 10].")
 ]
 SeedOption = Annotated[int, typer.Option("--seed", help="Random seed for contact sampling.")]
-SamplerOption = Annotated[Sampler, typer.Option("--sampler", help="facet: the paper's scheme; area: uniform on area.")]
+SamplerOption = Annotated[
+    Optional[Sampler],
+    typer.Option(
+        "--sampler",
+        help="Meshes: facet (the paper's scheme, default) or area (uniform on area); "
+        "point clouds: fps (farthest-point, default) or uniform.",
+    ),
+]
 NormalsOption = Annotated[
-    NormalsMode, typer.Option("--normals", help="face normals, or smooth (interpolated) for curved meshes.")
+    NormalsMode,
+    typer.Option(
+        "--normals",
+        help="Meshes: face normals, or smooth (interpolated) for curved meshes. Point clouds: the file's normals "
+        "when it has them, else estimated; estimate or given to insist.",
+    ),
+]
+NeighborsOption = Annotated[
+    Optional[int],
+    typer.Option("--neighbors", help="Point clouds: PCA neighbourhood K for the normals [default: 16, more when noisy]."),
+]
+MinPlanarityOption = Annotated[
+    Optional[float],
+    typer.Option("--min-planarity", help="Point clouds: contacts only at points this planar, in [0, 1] [default: 0.9]."),
 ]
 
 
@@ -160,13 +184,18 @@ def _resume_hint(request) -> str:
 
 @app.command("enumerate")
 def enumerate_command(
-    mesh: Annotated[Optional[Path], typer.Argument(help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF).")] = None,
+    mesh: Annotated[
+        Optional[Path],
+        typer.Argument(help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF) or point cloud (PLY, XYZ/TXT/CSV, NPY, Parquet, PCD)."),
+    ] = None,
     n: Annotated[int, typer.Option("-n", help="Number of contacts to sample.")] = 100,
     mu: MuOption = None,
     friction_angle: AngleOption = None,
     seed: SeedOption = 0,
-    sampler: SamplerOption = Sampler.facet,
+    sampler: SamplerOption = None,
     normals: NormalsOption = NormalsMode.face,
+    neighbors: NeighborsOption = None,
+    min_planarity: MinPlanarityOption = None,
     contacts: Annotated[
         Optional[Path], typer.Option("--contacts", help="Contacts Parquet or text file (x y z nx ny nz) instead of sampling.")
     ] = None,
@@ -232,8 +261,10 @@ def enumerate_command(
             contacts_path=contacts,
             n=n,
             seed=seed,
-            sampler=sampler.value,
+            sampler=sampler.value if sampler else None,
             normals=normals.value,
+            neighbors=neighbors,
+            min_planarity=min_planarity,
             workers=workers,
             chunk_size=chunk_size,
             use_filter=not no_filter,
@@ -359,20 +390,25 @@ def _write_text(path: Path, text: str) -> None:
 
 @app.command()
 def sample(
-    mesh: Annotated[Path, typer.Argument(help="Mesh file.")],
+    mesh: Annotated[Path, typer.Argument(help="Mesh file or point cloud.")],
     n: Annotated[int, typer.Option("-n", help="Number of contacts.")] = 100,
     seed: SeedOption = 0,
-    sampler: SamplerOption = Sampler.facet,
+    sampler: SamplerOption = None,
     normals: NormalsOption = NormalsMode.face,
+    neighbors: NeighborsOption = None,
+    min_planarity: MinPlanarityOption = None,
     output: Annotated[Path, typer.Option("-o", "--output", help="Contacts Parquet to write.")] = Path("contacts.parquet"),
 ) -> None:
-    """Sample n contacts on a mesh and write them as a contacts Parquet."""
+    """Sample n contacts on a mesh or a point cloud and write them as a contacts Parquet."""
     from .contacts import write_contacts_parquet
-    from .mesh import load_mesh
-    from .sampling import sample_contacts
+    from .objects import load_object, sample_object
 
     try:
-        contacts = sample_contacts(load_mesh(mesh), n, rng=seed, sampler=sampler.value, normals=normals.value)
+        obj = load_object(mesh, normals.value, neighbors)
+        contacts = sample_object(
+            obj, n, rng=seed, sampler=sampler.value if sampler else None, normals=normals.value,
+            min_planarity=min_planarity,
+        )
         write_contacts_parquet(contacts, output)
     except GraspscanError as error:
         raise fail(error) from None

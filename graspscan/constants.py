@@ -67,5 +67,16 @@ class Tolerances:
     #: enough that a finely tessellated curved surface has no multi-face facets.
     coplanar: float = 1e-6
 
+    #: A point cloud is flat (all on one plane, or one line) when its
+    #: thickness across its least (second least) principal direction, the
+    #: square root of that covariance eigenvalue, is at most this times its
+    #: largest one: there is no inside to grasp.
+    flat_cloud: float = 1e-6
+
+    #: Two cloud points closer than this times the cloud's bounding-box
+    #: diagonal are the same point (a duplicated point has no neighbourhood
+    #: of its own and two contacts there would be one).
+    duplicate_point: float = 1e-12
+
 
 tol = Tolerances()

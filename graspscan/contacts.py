@@ -8,7 +8,9 @@ pushes) and the mesh face each lies on. Contact ``i`` of a grasp row is row
 Files:
 
 - Parquet (design.md): ``id`` (uint16; uint32 when n > 65535),
-  ``x, y, z, nx, ny, nz`` (float64), ``face`` (int64, -1 when unknown).
+  ``x, y, z, nx, ny, nz`` (float64), ``face`` (int64, -1 when unknown); or,
+  for contacts picked from a point cloud, ``point`` (int64, the cloud point's
+  id) in place of ``face``.
 - Text: one contact a line, ``x y z nx ny nz`` separated by white space;
   ``#`` starts a comment, blank lines are skipped, normals need not be unit.
 """
@@ -62,6 +64,9 @@ class Contacts:
     faces : (n,) int or None
         The mesh face each contact lies on, -1 where unknown (e.g. contacts
         read from a point cloud); None means all unknown.
+    point_ids : (n,) int or None
+        For contacts picked from a point cloud: the id of the cloud point
+        each one is (>= 0); None otherwise.
 
     The arrays are stored as read-only float64 / int64 copies.
 
@@ -75,6 +80,7 @@ class Contacts:
     points: np.ndarray
     normals: np.ndarray
     faces: np.ndarray | None = field(default=None)
+    point_ids: np.ndarray | None = field(default=None)
 
     def __post_init__(self) -> None:
         points = _as_float_rows("points", self.points)
@@ -101,6 +107,15 @@ class Contacts:
             faces = np.array(raw, dtype=np.int64)
             if faces.size and faces.min() < -1:
                 raise InvalidInputError("faces must be face indices >= 0, or -1 when unknown")
+        if self.point_ids is not None:
+            ids = np.asarray(self.point_ids)
+            if ids.shape != (n,) or (ids.size and not np.issubdtype(ids.dtype, np.integer)):
+                raise InvalidInputError(f"point_ids must be ({n},) integers, got {ids.dtype} {ids.shape}")
+            ids = np.array(ids, dtype=np.int64)
+            if ids.size and ids.min() < 0:
+                raise InvalidInputError("point_ids must be cloud point ids >= 0")
+            ids.flags.writeable = False
+            object.__setattr__(self, "point_ids", ids)
         for name, value in (("points", points), ("normals", normals), ("faces", faces)):
             value.flags.writeable = False
             object.__setattr__(self, name, value)
@@ -115,6 +130,8 @@ class Contacts:
             np.array_equal(self.points, other.points)
             and np.array_equal(self.normals, other.normals)
             and np.array_equal(self.faces, other.faces)
+            and (self.point_ids is None) == (other.point_ids is None)
+            and (self.point_ids is None or np.array_equal(self.point_ids, other.point_ids))
         )
 
     __hash__ = None  # equality compares the arrays; like arrays, not hashable
@@ -148,7 +165,10 @@ def contacts_table(contacts: Contacts) -> pa.Table:
         columns[name] = pa.array(contacts.points[:, axis])
     for axis, name in enumerate(("nx", "ny", "nz")):
         columns[name] = pa.array(contacts.normals[:, axis])
-    columns["face"] = pa.array(contacts.faces)
+    if contacts.point_ids is not None:  # picked from a point cloud: the point, not a face
+        columns["point"] = pa.array(contacts.point_ids)
+    else:
+        columns["face"] = pa.array(contacts.faces)
     return pa.table(columns)
 
 
@@ -256,8 +276,10 @@ def read_contacts(path: str | os.PathLike) -> Contacts:
         raise ContactsError(f"cannot read contacts {path}: {exc.strerror or exc}") from exc
     if magic == _PARQUET_MAGIC:
         points, normals, faces, where = _read_parquet(path)
+        point_ids = _read_point_ids(path, len(points))
     else:
         points, normals, faces, where = _read_text(path)
+        point_ids = None
     if len(points) == 0:
         raise ContactsError(f"contacts file {path} holds no contacts")
     length = np.linalg.norm(normals, axis=1)
@@ -268,7 +290,7 @@ def read_contacts(path: str | os.PathLike) -> Contacts:
     # wrote reads back bit for bit
     scale = np.where(np.abs(length - 1.0) > tol.unit_normal, length, 1.0)
     try:
-        return Contacts(points, normals / scale[:, None], faces)
+        return Contacts(points, normals / scale[:, None], faces, point_ids)
     except InvalidInputError as exc:
         raise ContactsError(f"contacts file {path}: {exc}") from exc
 
@@ -313,6 +335,22 @@ def _read_parquet(path: Path):
     if faces is not None and faces.size and faces.min() < -1:
         raise ContactsError(f"contacts Parquet {path}: face ids must be >= -1")
     return points, normals, faces, lambda i: f"row {i}"
+
+
+def _read_point_ids(path: Path, n: int) -> np.ndarray | None:
+    """The ``point`` column of a contacts Parquet (in ``id`` order), or None when it has none."""
+    schema = pq.read_schema(path)
+    if "point" not in schema.names:
+        return None
+    table = pq.read_table(path, columns=[c for c in ("id", "point") if c in schema.names])
+    if table.column("point").null_count:
+        raise ContactsError(f"contacts Parquet {path}: column point has missing values")
+    ids = table.column("point").to_numpy()
+    if not np.issubdtype(ids.dtype, np.integer):
+        raise ContactsError(f"contacts Parquet {path}: column point must hold integers, got {table.column('point').type}")
+    if "id" in schema.names:
+        ids = ids[np.argsort(table.column("id").to_numpy(), kind="stable")]
+    return ids.astype(np.int64)
 
 
 def _read_text(path: Path):

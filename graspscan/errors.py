@@ -37,3 +37,7 @@ class MissingExtraError(GraspscanError, ImportError):
 
 class CheckpointError(GraspscanError):
     """A run cannot resume from its checkpoint (other parameters, another mesh)."""
+
+
+class CloudError(GraspscanError):
+    """A point cloud is missing, unreadable, malformed or unusable (NaN, too few, duplicated or flat points)."""

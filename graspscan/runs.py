@@ -18,10 +18,10 @@ from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S, Checkpoint, checkpoint_pa
 from .combinations import FINGERS
 from .contacts import Contacts, read_contacts
 from .errors import InvalidInputError
-from .mesh import load_mesh, mesh_sha256
+from .mesh import mesh_sha256
+from .objects import is_cloud, load_object, sample_object
 from .output import GraspFileWriter, check_output_path, contacts_path_for
 from .pipeline import Counts, GraspEnumeration, record_batch
-from .sampling import sample_contacts
 from .validation import check_mu
 
 
@@ -46,8 +46,8 @@ class EnumerateRequest:
     contacts_path: Path | None = None
     n: int = 100
     seed: int = 0
-    sampler: str = "facet"
-    normals: str = "face"
+    sampler: str | None = None  # None: "facet" for a mesh, "fps" for a point cloud
+    normals: str = "face"  # a cloud: "face" (the default) or "auto", "given", "estimate"
     workers: int | None = None
     chunk_size: int | None = None
     use_filter: bool = True
@@ -55,6 +55,8 @@ class EnumerateRequest:
     checkpoint: bool = True
     checkpoint_interval_s: float = DEFAULT_CHECKPOINT_INTERVAL_S
     resume: bool = False
+    neighbors: int | None = None  # a point cloud's PCA neighbourhood K (None: chosen)
+    min_planarity: float | None = None  # a point cloud's contact candidates (None: the default)
 
 
 @dataclass(frozen=True)
@@ -82,15 +84,40 @@ def default_output_path(source: Path) -> Path:
 
 
 def request_contacts(request: EnumerateRequest) -> Contacts:
-    """The contacts of a request: read from its file or sampled on its mesh."""
+    """The contacts of a request: read from its file or sampled on its mesh or point cloud."""
+    return request_object_contacts(request)[0]
+
+
+def request_object_contacts(request: EnumerateRequest) -> tuple[Contacts, dict]:
+    """The contacts of a request, and what the metadata records about its object.
+
+    The dict (empty for a contacts file) holds ``object`` ("mesh" or
+    "cloud") and the sampler used; for a cloud also where its normals came
+    from ("given" or "estimated"), K and the planarity threshold.
+    """
     if request.contacts_path is not None:
-        return read_contacts(request.contacts_path)
+        return read_contacts(request.contacts_path), {}
     if request.mesh_path is None:
         raise InvalidInputError("give a mesh to sample contacts on, or --contacts FILE")
     if request.n < FINGERS:
         raise InvalidInputError(f"n must be at least 4 for four-finger grasps, got {request.n}")
-    mesh = load_mesh(request.mesh_path)
-    return sample_contacts(mesh, request.n, rng=request.seed, sampler=request.sampler, normals=request.normals)
+    obj = load_object(request.mesh_path, request.normals, request.neighbors)
+    contacts = sample_object(
+        obj, request.n, rng=request.seed, sampler=request.sampler, normals=request.normals,
+        min_planarity=request.min_planarity,
+    )
+    if not is_cloud(obj):
+        return contacts, {"object": "mesh", "sampler": request.sampler or "facet"}
+    from .cloud.sampling import DEFAULT_MIN_PLANARITY
+
+    return contacts, {
+        "object": "cloud",
+        "sampler": request.sampler or "fps",
+        "normals": obj.normals_source,
+        "neighbors": obj.neighbors,
+        "min_planarity": DEFAULT_MIN_PLANARITY if request.min_planarity is None else request.min_planarity,
+        "cloud_points": len(obj),
+    }
 
 
 def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumeration: GraspEnumeration) -> dict:
@@ -165,7 +192,7 @@ def run_enumerate(
     started = time.perf_counter()
     check_mu(request.mu)
     check_output_path(request.output)
-    contacts = request_contacts(request)
+    contacts, object_info = request_object_contacts(request)
     enumeration = GraspEnumeration(
         contacts,
         request.mu,
@@ -209,7 +236,7 @@ def run_enumerate(
             if checkpoint:
                 checkpoint.close()  # keeps every finished chunk, whatever stopped the run
         elapsed = time.perf_counter() - started
-        writer.finish(run_metadata(request, contacts, enumeration.counts, elapsed, resumed), contacts)
+        writer.finish({**run_metadata(request, contacts, enumeration.counts, elapsed, resumed), **object_info}, contacts)
     if checkpoint:
         checkpoint.remove()
     return RunSummary(
