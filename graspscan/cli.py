@@ -117,7 +117,11 @@ NeighborsOption = Annotated[
 ]
 MinPlanarityOption = Annotated[
     Optional[float],
-    typer.Option("--min-planarity", help="Point clouds: contacts only at points this planar, in [0, 1] [default: 0.9]."),
+    typer.Option(
+        "--min-planarity",
+        help="Point clouds: contacts only where the point and its neighbours are this planar, in [0, 1] "
+        "[default: 0.99, lower on a noisy cloud].",
+    ),
 ]
 
 

@@ -18,7 +18,7 @@ import trimesh
 
 from .cloud.cloud import cloud_kind, read_cloud
 from .cloud.normals import OrientedCloud, prepare_cloud
-from .cloud.sampling import CLOUD_SAMPLERS, DEFAULT_MIN_PLANARITY, sample_cloud_contacts
+from .cloud.sampling import CLOUD_SAMPLERS, sample_cloud_contacts
 from .contacts import Contacts
 from .errors import InvalidInputError
 from .mesh import load_mesh
@@ -115,7 +115,8 @@ def sample_object(
     ``sampler`` None is "facet" on a mesh and "fps" on a cloud; facet and
     area refuse clouds, fps and uniform refuse meshes. ``normals`` is the
     mesh's normal mode (None: "face"). ``min_planarity`` (clouds only; None:
-    ``DEFAULT_MIN_PLANARITY``) excludes points on edges and corners.
+    ``cloud.sampling.default_min_planarity``) excludes points near edges and
+    corners.
 
     Raises
     ------
@@ -131,7 +132,7 @@ def sample_object(
             raise InvalidInputError(
                 f"--sampler {sampler} samples a mesh's faces; a point cloud takes {' or '.join(CLOUD_SAMPLERS)}"
             )
-        planarity = DEFAULT_MIN_PLANARITY if min_planarity is None else float(min_planarity)
+        planarity = None if min_planarity is None else float(min_planarity)
         return sample_cloud_contacts(obj, count, generator, sampler or "fps", planarity)
     if sampler in CLOUD_SAMPLERS:
         raise InvalidInputError(f"--sampler {sampler} is for point clouds; a mesh takes {' or '.join(SAMPLERS)}")

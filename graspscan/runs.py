@@ -108,14 +108,14 @@ def request_object_contacts(request: EnumerateRequest) -> tuple[Contacts, dict]:
     )
     if not is_cloud(obj):
         return contacts, {"object": "mesh", "sampler": request.sampler or "facet"}
-    from .cloud.sampling import DEFAULT_MIN_PLANARITY
+    from .cloud.sampling import default_min_planarity
 
     return contacts, {
         "object": "cloud",
         "sampler": request.sampler or "fps",
         "normals": obj.normals_source,
         "neighbors": obj.neighbors,
-        "min_planarity": DEFAULT_MIN_PLANARITY if request.min_planarity is None else request.min_planarity,
+        "min_planarity": default_min_planarity(obj) if request.min_planarity is None else request.min_planarity,
         "cloud_points": len(obj),
     }
 

@@ -20,6 +20,11 @@ contact's inward normal line) and the same half angle, and reads as "a finger
 pushing from anywhere in this cone towards its apex applies an admissible
 force". The scene's metadata (glTF ``extras``) says so too.
 
+A run without a mesh (its object was a point cloud, or its contacts came
+from a file) draws points instead: the cloud's, at most ``SHOW_POINTS`` of
+them (evenly spread through the file), or else the run's contacts; in the
+scene they are one glTF point primitive named ``points``.
+
 The scene is in the mesh file's coordinates and units (glTF viewers take +y as
 up, so a z-up mesh may show lying on its side). Pictures use matplotlib's 3D
 axes on the Agg canvas (no window, no display), from the optional extra
@@ -85,6 +90,12 @@ MESH_COLOR = (175, 180, 190)
 MESH_ALPHA = 0.35
 #: Mesh edges drawn in pictures: where adjacent faces meet at more than this.
 FEATURE_EDGE_DEG = 20.0
+
+#: A cloud is drawn with at most this many of its points.
+SHOW_POINTS = 20_000
+#: Points drawn for a run without a mesh: grey, this opaque in pictures.
+POINT_COLOR = (120, 125, 135)
+POINT_ALPHA = 0.5
 
 VIZ_INSTALL = "pip install 'graspscan[viz]'"
 _GRASP_COLUMNS = ("i", "j", "k", "l", "margin")
@@ -307,9 +318,29 @@ def describe_grasp(view: GraspView) -> str:
 # geometry of the scene
 
 
-def scene_scale(mesh: trimesh.Trimesh) -> float:
-    """The mesh's bounding-box diagonal: what cones and spheres are sized by."""
-    return float(np.linalg.norm(np.ptp(np.asarray(mesh.vertices), axis=0)))
+def scene_scale(mesh: trimesh.Trimesh | np.ndarray) -> float:
+    """The mesh's (or the (p, 3) points') bounding-box diagonal: what cones and spheres are sized by."""
+    vertices = mesh if isinstance(mesh, np.ndarray) else np.asarray(mesh.vertices)
+    return float(np.linalg.norm(np.ptp(vertices, axis=0)))
+
+
+def run_drawable(run: GraspRun) -> trimesh.Trimesh | np.ndarray:
+    """What to draw the run's grasps on: its mesh, or (p, 3) points when it has none.
+
+    The points are the run's point cloud (at most ``SHOW_POINTS`` of them,
+    evenly spread through the file) when the recorded or given object is a
+    cloud, else the run's contacts.
+    """
+    from .objects import object_kind
+
+    if run.mesh_path is None:
+        return np.asarray(run.contacts.points)
+    if object_kind(run.mesh_path) == "cloud":
+        from .cloud import read_cloud
+
+        points = read_cloud(run.mesh_path).points
+        return np.asarray(points[:: max(1, -(-len(points) // SHOW_POINTS))])
+    return run.mesh
 
 
 def friction_cones(
@@ -380,7 +411,7 @@ def _scene_parts(view: GraspView, mesh: trimesh.Trimesh):
     theta = friction_half_angle(view.mu)
     cone_v, cone_f = friction_cones(view.points, view.normals, theta, CONE_HEIGHT_FRACTION * scale)
     sphere_v, sphere_f = contact_spheres(view.points, SPHERE_RADIUS_FRACTION * scale)
-    parts = [_mesh_part(mesh, MESH_ALPHA)]
+    parts = [] if isinstance(mesh, np.ndarray) else [_mesh_part(mesh, MESH_ALPHA)]
     for finger, color in enumerate(FINGER_COLORS):
         parts.append((f"contact_{finger}", sphere_v[finger], sphere_f, (*color, 255)))
     for finger, color in enumerate(FINGER_COLORS):
@@ -409,6 +440,9 @@ def grasp_scene(view: GraspView, mesh: trimesh.Trimesh) -> trimesh.Scene:
         part = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
         part.visual = TextureVisuals(material=material)
         scene.add_geometry(part, geom_name=name, node_name=name)
+    if isinstance(mesh, np.ndarray):  # no mesh: the cloud's points
+        points = trimesh.PointCloud(mesh, colors=np.tile([*POINT_COLOR, 255], (len(mesh), 1)))
+        scene.add_geometry(points, geom_name="points", node_name="points")
     scene.metadata["graspscan"] = {
         "ids": list(view.ids),
         "margin": view.margin,
@@ -515,11 +549,14 @@ def _draw_mesh_axes(mpl, fig, position, parts, mesh, elevation, azimuth, zoom):
     # orders mesh, cones and spheres against each other, triangle by triangle
     triangles = np.concatenate([v[f] for _, v, f, _ in parts])
     colors = np.concatenate([_shaded(v, f, rgba, light) for _, v, f, rgba in parts])
-    edges = _feature_edges(mesh)
+    if isinstance(mesh, np.ndarray):  # no mesh: its points, small and faint, behind the cones
+        ax.scatter(*mesh.T, s=1.5, c=[np.asarray(POINT_COLOR) / 255.0], alpha=POINT_ALPHA, linewidths=0, zorder=1)
+    extent = np.concatenate((triangles.reshape(-1, 3), mesh)) if isinstance(mesh, np.ndarray) else triangles
+    edges = np.zeros((0, 2, 3)) if isinstance(mesh, np.ndarray) else _feature_edges(mesh)
     if len(edges):  # a smooth mesh (the torus) has none
         ax.add_collection3d(mpl.Line3D(edges, colors=(0.25, 0.25, 0.3, 0.6), linewidths=0.8, zorder=1))
     ax.add_collection3d(mpl.Poly3D(triangles, facecolors=colors, edgecolors="none", linewidths=0.0, zorder=2))
-    _cube_limits(ax, triangles.reshape(-1, 3), zoom)
+    _cube_limits(ax, extent.reshape(-1, 3), zoom)
     ax.set_axis_off()
     return ax
 
@@ -653,10 +690,11 @@ def show_run(
         view = select_grasp(run, rank=rank, ids=ids)
         if scene is None and png is None:
             scene = default_scene_path(run.path, view)
+        drawable = run_drawable(run)
         if scene is not None:
-            written.append(write_glb(grasp_scene(view, run.mesh), scene))
+            written.append(write_glb(grasp_scene(view, drawable), scene))
         if png is not None:
-            written.append(render_grasp_png(view, run.mesh, png))
+            written.append(render_grasp_png(view, drawable, png))
     if summary_png is not None:
         written.append(render_summary_png(run, summary_png))
     return ShowResult(view, written)

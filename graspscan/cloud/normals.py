@@ -41,7 +41,7 @@ is flipped, with a note.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -97,6 +97,10 @@ RAY_STEPS = 400
 #: neighbouring pairs (with normals on one line) point opposite ways, or of
 #: the points lie in components that point the other way from the rest.
 INCONSISTENT_SHARE = 0.02
+#: ``quadric_normals``: neighbours of the fit (at least), and how much lower
+#: its residual must be than the plane's for its normal to be used.
+QUADRIC_MIN_NEIGHBORS = 16
+QUADRIC_GAIN = 0.5
 #: A point takes part in the spanning tree when its planarity is at least
 #: GRAPH_MIN_PLANARITY, or on a noisy cloud 1 - GRAPH_PLANARITY_SPREAD times
 #: the median's distance from 1, whichever is lower.
@@ -119,6 +123,10 @@ class OrientedCloud:
         Unit normals pointing into the object.
     planarity : (N,) float64
         ``1 - 3 l0 / (l0 + l1 + l2)`` of each point's PCA neighbourhood, in [0, 1].
+    patch_planarity : (N,) float64
+        The least planarity over each point's neighbourhood (the point and
+        its K - 1 nearest): low near an edge even where the point's own
+        neighbourhood barely reaches over it.
     source : str
     normals_source : {"given", "estimated"}
     neighbors : int
@@ -132,11 +140,13 @@ class OrientedCloud:
     points: np.ndarray
     normals: np.ndarray
     planarity: np.ndarray
+    patch_planarity: np.ndarray
     source: str
     normals_source: str
     neighbors: int
     notes: tuple = ()
     components: int = 1
+    tree: cKDTree | None = field(default=None, repr=False)  # of ``points``, for later neighbourhood queries
 
     def __len__(self) -> int:
         return self.points.shape[0]
@@ -479,6 +489,63 @@ def orient_normals(points, normals, planarity, indices, tree, spacing: float) ->
     return consistent, components
 
 
+def quadric_normals(points, tree, ids, normals, neighbors: int) -> np.ndarray:
+    """Normals at points ``ids`` from a quadric fitted to each one's neighbourhood, where it fits better.
+
+    A plane through the neighbours' centroid (PCA) is tilted wherever the
+    neighbourhood is lopsided on a curved surface: about 0.15 degrees on a
+    sphere of 20,000 points, enough to move a grasp's margin by 0.01. The
+    height of the neighbours over the PCA tangent plane is fitted with
+    z = a x^2 + b xy + c y^2 + d x + e y + f (least squares, centred at the
+    point); the normal is that surface's at the point, (-d, -e, 1) in the
+    frame. It replaces the PCA normal where its residual is below
+    ``QUADRIC_GAIN`` times the plane's (a curved, clean surface); on a plane or
+    a noisy patch, where a quadric explains no more than a plane, the PCA
+    normal stays.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+    tree : cKDTree of ``points``
+    ids : (m,) int
+    normals : (N, 3) float, the oriented PCA normals
+    neighbors : int, K
+
+    Returns
+    -------
+    normals : (m, 3) float64, unit, on the side of the given ones
+    """
+    ids = np.asarray(ids, dtype=np.int64)
+    n = normals[ids]
+    k = max(int(neighbors), QUADRIC_MIN_NEIGHBORS)
+    k = min(k, len(points))
+    _, near = tree.query(points[ids], k=k, workers=1)
+    local = points[near.reshape(len(ids), k)] - points[ids][:, None, :]  # (m, k, 3)
+    # a tangent frame (u, v, n) at each point
+    helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    u = np.cross(n, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(n, u)
+    radius = np.linalg.norm(local, axis=2).max(axis=1)
+    radius = np.where(radius > 0.0, radius, 1.0)[:, None]
+    x = np.einsum("mkj,mj->mk", local, u) / radius
+    y = np.einsum("mkj,mj->mk", local, v) / radius
+    z = np.einsum("mkj,mj->mk", local, n) / radius
+    one = np.ones_like(x)
+    fits = []
+    for design in (np.stack((x * x, x * y, y * y, x, y, one), axis=2), np.stack((x, y, one), axis=2)):
+        gram = np.einsum("mki,mkj->mij", design, design)
+        ridge = 1e-12 * np.trace(gram, axis1=1, axis2=2)[:, None, None] * np.eye(gram.shape[1])
+        coefficients = np.linalg.solve(gram + ridge, np.einsum("mki,mk->mi", design, z)[..., None])[..., 0]
+        residual = np.sqrt(np.mean((z - np.einsum("mki,mi->mk", design, coefficients)) ** 2, axis=1))
+        fits.append((coefficients, residual))
+    (quadric, quadric_residual), (_, plane_residual) = fits
+    normal = n - quadric[:, 3:4] * u - quadric[:, 4:5] * v
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    better = quadric_residual < QUADRIC_GAIN * plane_residual
+    return np.where(better[:, None], normal, n)
+
+
 def estimate_normals(points, neighbors: int = DEFAULT_NEIGHBORS) -> tuple[np.ndarray, np.ndarray]:
     """Inward unit normals and planarity of a cloud's points (module docstring).
 
@@ -584,9 +651,14 @@ def prepare_cloud(cloud: Cloud, normals: str = "auto", neighbors: int | None = N
     normals_out[order] = inward
     planarity_out = np.empty_like(planarity)
     planarity_out[order] = planarity
-    for array in (normals_out, planarity_out):
+    patch_out = np.empty_like(planarity)
+    patch_out[order] = planarity[indices].min(axis=1)
+    for array in (normals_out, planarity_out, patch_out):
         array.flags.writeable = False
-    return OrientedCloud(cloud.points, normals_out, planarity_out, cloud.source, source, k, tuple(notes), components)
+    tree = cKDTree(cloud.points, balanced_tree=False, compact_nodes=False)
+    return OrientedCloud(
+        cloud.points, normals_out, planarity_out, patch_out, cloud.source, source, k, tuple(notes), components, tree
+    )
 
 
 def _check_given(source, tree, points, given, indices, spacing):
