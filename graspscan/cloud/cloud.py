@@ -109,6 +109,11 @@ def cloud_kind(path: str | os.PathLike) -> str | None:
         return "npy"
     if head.startswith(b"PAR1"):
         return "parquet"
+    # a PCD header is text, its data may be binary
+    header_words = [line.split()[0].upper() for line in head.decode("ascii", "replace").splitlines()
+                    if line.strip() and not line.startswith("#")][:1]
+    if head.startswith(b"# .PCD") or (header_words and header_words[0] in _PCD_KEYS):
+        return "pcd"
     try:
         text = head.decode("utf-8")
     except UnicodeDecodeError:
@@ -121,8 +126,6 @@ def cloud_kind(path: str | os.PathLike) -> str | None:
     if not lines:
         return None
     words = [line.split()[0].upper() for line in lines if not line.startswith("#")]
-    if lines[0].startswith("# .PCD") or (words and words[0] in _PCD_KEYS):
-        return "pcd"
     if words and words[0] in _OFF_MAGIC:
         return None
     data = [_split_row(line.split("#", 1)[0]) for line in lines[:9]]

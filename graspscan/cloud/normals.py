@@ -72,6 +72,7 @@ DEFAULT_NEIGHBORS = 16
 #: The adaptive choice (``adaptive_neighbors``): a pilot of this many points,
 #: the planarity deficit K is raised to reach, and the largest K it takes.
 PILOT_POINTS = 2000
+THIN_NEIGHBORS = 6
 NOISE_DEFICIT = 0.04
 MAX_NEIGHBORS = 60
 #: The neighbour graph the signs propagate over: each point and its nearest
@@ -81,7 +82,7 @@ GRAPH_NEIGHBORS = 6
 #: A graph edge whose two normals differ by more than this (as lines) is cut.
 EDGE_MAX_ANGLE_DEG = 30.0
 #: A graph edge is cut when it leaves either tangent plane at more than this.
-EDGE_MAX_TILT_DEG = 60.0
+EDGE_MAX_TILT_DEG = 30.0
 #: Points per chunk of the vectorised PCA (bounds memory at ~100 MB).
 CHUNK = 1 << 16
 #: The hull is built on at most this many points (spread over the cloud).
@@ -422,8 +423,9 @@ def _attach(normals, indices, decided, groups, group_count, points):
     """Sign per group of undecided points: agree with their decided neighbours (then the centroid test).
 
     Rounds of: each undecided group takes the sign that makes its points'
-    normals agree with those of their decided neighbours (sum of n_i . n_j),
-    until no group is left or none gains a decided neighbour.
+    normals agree with those of their decided neighbours (sum of n_i . n_j
+    over the neighbours along the surface, not across it), until no group is
+    left or none gains a decided neighbour.
 
     Returns
     -------
@@ -436,7 +438,12 @@ def _attach(normals, indices, decided, groups, group_count, points):
     while pending.any():
         who = np.flatnonzero(pending)
         near = neighbours[who]
-        agree = np.einsum("ij,ikj->ik", normals[who], normals[near]) * decided[near]
+        # only neighbours along the surface: not across a thin object (the tilt of _graph_edges)
+        edge = points[near] - points[who][:, None, :]
+        length = np.sqrt(np.einsum("ikj,ikj->ik", edge, edge))
+        tilt = np.abs(np.einsum("ij,ikj->ik", normals[who], edge)) / np.where(length > 0.0, length, 1.0)
+        along = tilt <= math.sin(math.radians(EDGE_MAX_TILT_DEG))
+        agree = np.einsum("ij,ikj->ik", normals[who], normals[near]) * (decided[near] & along)
         votes = np.bincount(groups[who], weights=agree.sum(axis=1), minlength=group_count)
         fresh = (votes != 0.0) & (signs == 0.0)
         if not fresh.any():
@@ -569,24 +576,35 @@ def estimate_normals(points, neighbors: int = DEFAULT_NEIGHBORS) -> tuple[np.nda
 
 
 def adaptive_neighbors(points: np.ndarray) -> int:
-    """K for the PCA neighbourhoods: ``DEFAULT_NEIGHBORS``, more on a noisy cloud.
+    """K for the PCA neighbourhoods: ``DEFAULT_NEIGHBORS``, fewer on a thin object, more on a noisy one.
 
-    A pilot on up to ``PILOT_POINTS`` spread-out points measures the median
-    planarity deficit ``1 - planarity`` with K = ``DEFAULT_NEIGHBORS``. Noise
-    of size s in a neighbourhood of radius r gives a deficit of about
-    6 s^2 / r^2 and a normal error of about s / r, and r^2 grows like K: so
-    K grows with the deficit until it is back at ``NOISE_DEFICIT``, at most
-    ``MAX_NEIGHBORS`` (README "Point clouds" has the measurements).
+    A pilot on up to ``PILOT_POINTS`` spread-out points measures the mean
+    planarity deficit ``1 - planarity`` (the mean, not the median: a thin
+    object's crossing neighbourhoods may be a minority) with K = ``DEFAULT_NEIGHBORS`` and
+    with half as many. At most ``NOISE_DEFICIT`` the default stands.
+
+    - Thin object: the neighbourhoods reach the far side (two sheets a
+      thickness apart look like a thick, non-planar patch), and the deficit
+      falls with fewer neighbours. Of K / 2 and ``THIN_NEIGHBORS``, the one
+      with the smaller deficit is taken when it at least halves it.
+    - Noise of size s in a neighbourhood of radius r gives a deficit of
+      about 6 s^2 / r^2 and a normal error of about s / r, and r^2 grows like
+      K: so K grows with the deficit until it is back at ``NOISE_DEFICIT``,
+      at most ``MAX_NEIGHBORS`` (README "Point clouds" has the measurements).
     """
     count = len(points)
     k = min(DEFAULT_NEIGHBORS, count)
     pilot = np.arange(0, count, max(1, count // PILOT_POINTS))
     tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
     _, indices = tree.query(points[pilot], k=k, workers=1)
-    _, planarity = pca_normals(points, indices.reshape(-1, k))
-    deficit = 1.0 - float(np.median(planarity))
+    indices = indices.reshape(-1, k)
+    deficit = 1.0 - float(np.mean(pca_normals(points, indices)[1]))
     if deficit <= NOISE_DEFICIT:
         return k
+    thin = {few: 1.0 - float(np.mean(pca_normals(points, indices[:, :few])[1]))
+            for few in sorted({max(THIN_NEIGHBORS, k // 2), THIN_NEIGHBORS}) if few < k}
+    if thin and min(thin.values()) <= 0.5 * deficit:
+        return min(thin, key=lambda few: (thin[few], -few))
     return int(min(count, MAX_NEIGHBORS, math.ceil(k * deficit / NOISE_DEFICIT)))
 
 
