@@ -94,8 +94,8 @@ FEATURE_EDGE_DEG = 20.0
 #: A cloud is drawn with at most this many of its points.
 SHOW_POINTS = 20_000
 #: Points drawn for a run without a mesh: grey, this opaque in pictures.
-POINT_COLOR = (120, 125, 135)
-POINT_ALPHA = 0.5
+POINT_COLOR = (95, 100, 110)
+POINT_ALPHA = 0.45
 
 VIZ_INSTALL = "pip install 'graspscan[viz]'"
 _GRASP_COLUMNS = ("i", "j", "k", "l", "margin")
@@ -550,7 +550,7 @@ def _draw_mesh_axes(mpl, fig, position, parts, mesh, elevation, azimuth, zoom):
     triangles = np.concatenate([v[f] for _, v, f, _ in parts])
     colors = np.concatenate([_shaded(v, f, rgba, light) for _, v, f, rgba in parts])
     if isinstance(mesh, np.ndarray):  # no mesh: its points, small and faint, behind the cones
-        ax.scatter(*mesh.T, s=1.5, c=[np.asarray(POINT_COLOR) / 255.0], alpha=POINT_ALPHA, linewidths=0, zorder=1)
+        ax.scatter(*mesh.T, s=2.0, c=[np.asarray(POINT_COLOR) / 255.0], alpha=POINT_ALPHA, linewidths=0, zorder=1)
     extent = np.concatenate((triangles.reshape(-1, 3), mesh)) if isinstance(mesh, np.ndarray) else triangles
     edges = np.zeros((0, 2, 3)) if isinstance(mesh, np.ndarray) else _feature_edges(mesh)
     if len(edges):  # a smooth mesh (the torus) has none

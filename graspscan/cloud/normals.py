@@ -73,6 +73,7 @@ DEFAULT_NEIGHBORS = 16
 #: the planarity deficit K is raised to reach, and the largest K it takes.
 PILOT_POINTS = 2000
 THIN_NEIGHBORS = 6
+THIN_DROP = 0.25
 NOISE_DEFICIT = 0.04
 MAX_NEIGHBORS = 60
 #: The neighbour graph the signs propagate over: each point and its nearest
@@ -147,7 +148,8 @@ class OrientedCloud:
     neighbors: int
     notes: tuple = ()
     components: int = 1
-    tree: cKDTree | None = field(default=None, repr=False)  # of ``points``, for later neighbourhood queries
+    tree: cKDTree | None = field(default=None, repr=False)  # of ``points[tree_order]``, for later queries
+    tree_order: np.ndarray | None = field(default=None, repr=False)  # (N,) int64: tree point i is points[tree_order[i]]
 
     def __len__(self) -> int:
         return self.points.shape[0]
@@ -171,16 +173,17 @@ def spatial_order(points: np.ndarray) -> np.ndarray:
     return cKDTree(points, balanced_tree=False, compact_nodes=False).indices.astype(np.int64)
 
 
-def knn(points: np.ndarray, k: int) -> tuple[cKDTree, np.ndarray, np.ndarray]:
+def knn(points: np.ndarray, k: int, tree: cKDTree | None = None) -> tuple[cKDTree, np.ndarray, np.ndarray]:
     """The k nearest neighbours of every point, itself first (for points in ``spatial_order``).
 
     Returns
     -------
-    tree : cKDTree
+    tree : cKDTree of ``points`` (the one given, or a new one)
     distances : (N, k) float64, ascending
     indices : (N, k) int64
     """
-    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
+    if tree is None:
+        tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
     distances, indices = tree.query(points, k=k, workers=1)
     return tree, distances.reshape(-1, k), indices.reshape(-1, k).astype(np.int64)
 
@@ -496,7 +499,7 @@ def orient_normals(points, normals, planarity, indices, tree, spacing: float) ->
     return consistent, components
 
 
-def quadric_normals(points, tree, ids, normals, neighbors: int) -> np.ndarray:
+def quadric_normals(points, tree, ids, normals, neighbors: int, tree_order=None) -> np.ndarray:
     """Normals at points ``ids`` from a quadric fitted to each one's neighbourhood, where it fits better.
 
     A plane through the neighbours' centroid (PCA) is tilted wherever the
@@ -513,7 +516,7 @@ def quadric_normals(points, tree, ids, normals, neighbors: int) -> np.ndarray:
     Parameters
     ----------
     points : (N, 3) float
-    tree : cKDTree of ``points``
+    tree : cKDTree of ``points``, or of ``points[tree_order]``
     ids : (m,) int
     normals : (N, 3) float, the oriented PCA normals
     neighbors : int, K
@@ -527,7 +530,10 @@ def quadric_normals(points, tree, ids, normals, neighbors: int) -> np.ndarray:
     k = max(int(neighbors), QUADRIC_MIN_NEIGHBORS)
     k = min(k, len(points))
     _, near = tree.query(points[ids], k=k, workers=1)
-    local = points[near.reshape(len(ids), k)] - points[ids][:, None, :]  # (m, k, 3)
+    near = near.reshape(len(ids), k)
+    if tree_order is not None:
+        near = tree_order[near]
+    local = points[near] - points[ids][:, None, :]  # (m, k, 3)
     # a tangent frame (u, v, n) at each point
     helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     u = np.cross(n, helper)
@@ -575,36 +581,42 @@ def estimate_normals(points, neighbors: int = DEFAULT_NEIGHBORS) -> tuple[np.nda
 # the whole preparation
 
 
-def adaptive_neighbors(points: np.ndarray) -> int:
+def adaptive_neighbors(points: np.ndarray, tree: cKDTree | None = None) -> int:
     """K for the PCA neighbourhoods: ``DEFAULT_NEIGHBORS``, fewer on a thin object, more on a noisy one.
 
-    A pilot on up to ``PILOT_POINTS`` spread-out points measures the mean
-    planarity deficit ``1 - planarity`` (the mean, not the median: a thin
-    object's crossing neighbourhoods may be a minority) with K = ``DEFAULT_NEIGHBORS`` and
-    with half as many. At most ``NOISE_DEFICIT`` the default stands.
+    A pilot on up to ``PILOT_POINTS`` spread-out points measures the
+    planarity deficit ``1 - planarity`` with K = ``DEFAULT_NEIGHBORS``.
 
     - Thin object: the neighbourhoods reach the far side (two sheets a
-      thickness apart look like a thick, non-planar patch), and the deficit
-      falls with fewer neighbours. Of K / 2 and ``THIN_NEIGHBORS``, the one
-      with the smaller deficit is taken when it at least halves it.
+      thickness apart look like a thick, non-planar patch). Then the mean
+      deficit (not the median: the crossing neighbourhoods may be a
+      minority) collapses with fewer neighbours; of K / 2 and
+      ``THIN_NEIGHBORS``, the one with the smaller mean deficit is taken when
+      it is at most ``THIN_DROP`` times that of K. Near a sharp edge the
+      deficit only falls with the neighbourhood's radius (about half, from
+      16 to 8 on the bundled meshes), so edges do not count as thin.
     - Noise of size s in a neighbourhood of radius r gives a deficit of
-      about 6 s^2 / r^2 and a normal error of about s / r, and r^2 grows like
-      K: so K grows with the deficit until it is back at ``NOISE_DEFICIT``,
-      at most ``MAX_NEIGHBORS`` (README "Point clouds" has the measurements).
+      about 6 s^2 / r^2 everywhere (so the median) and a normal error of about
+      s / r, and r^2 grows like K: so K grows with the median deficit until
+      it is back at ``NOISE_DEFICIT``, at most ``MAX_NEIGHBORS``.
     """
     count = len(points)
     k = min(DEFAULT_NEIGHBORS, count)
     pilot = np.arange(0, count, max(1, count // PILOT_POINTS))
-    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
+    if tree is None:
+        tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
     _, indices = tree.query(points[pilot], k=k, workers=1)
     indices = indices.reshape(-1, k)
-    deficit = 1.0 - float(np.mean(pca_normals(points, indices)[1]))
+    planarity = pca_normals(points, indices)[1]
+    mean_deficit = 1.0 - float(np.mean(planarity))
+    if mean_deficit > NOISE_DEFICIT:
+        thin = {few: 1.0 - float(np.mean(pca_normals(points, indices[:, :few])[1]))
+                for few in sorted({max(THIN_NEIGHBORS, k // 2), THIN_NEIGHBORS}) if few < k}
+        if thin and min(thin.values()) <= THIN_DROP * mean_deficit:
+            return min(thin, key=lambda few: (thin[few], -few))
+    deficit = 1.0 - float(np.median(planarity))
     if deficit <= NOISE_DEFICIT:
         return k
-    thin = {few: 1.0 - float(np.mean(pca_normals(points, indices[:, :few])[1]))
-            for few in sorted({max(THIN_NEIGHBORS, k // 2), THIN_NEIGHBORS}) if few < k}
-    if thin and min(thin.values()) <= 0.5 * deficit:
-        return min(thin, key=lambda few: (thin[few], -few))
     return int(min(count, MAX_NEIGHBORS, math.ceil(k * deficit / NOISE_DEFICIT)))
 
 
@@ -642,8 +654,9 @@ def prepare_cloud(cloud: Cloud, normals: str = "auto", neighbors: int | None = N
     order = spatial_order(cloud.points)
     points = cloud.points[order]
     count = len(points)
-    k = adaptive_neighbors(points) if neighbors is None else _check_neighbors(neighbors, count)
-    tree, distances, indices = knn(points, k)
+    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
+    k = adaptive_neighbors(points, tree) if neighbors is None else _check_neighbors(neighbors, count)
+    _, distances, indices = knn(points, k, tree)
     scale = cloud.scale
     nearest = distances[:, 1]
     same = np.flatnonzero(nearest <= tol.duplicate_point * scale)
@@ -673,9 +686,9 @@ def prepare_cloud(cloud: Cloud, normals: str = "auto", neighbors: int | None = N
     patch_out[order] = planarity[indices].min(axis=1)
     for array in (normals_out, planarity_out, patch_out):
         array.flags.writeable = False
-    tree = cKDTree(cloud.points, balanced_tree=False, compact_nodes=False)
     return OrientedCloud(
-        cloud.points, normals_out, planarity_out, patch_out, cloud.source, source, k, tuple(notes), components, tree
+        cloud.points, normals_out, planarity_out, patch_out, cloud.source, source, k, tuple(notes), components,
+        tree, order,
     )
 
 

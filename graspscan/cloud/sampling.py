@@ -120,5 +120,5 @@ def sample_cloud_contacts(
         ids = pool[farthest_points(cloud.points[pool], n, rng)]
     normals = cloud.normals[ids]
     if cloud.normals_source == "estimated" and cloud.tree is not None:
-        normals = quadric_normals(cloud.points, cloud.tree, ids, cloud.normals, cloud.neighbors)
+        normals = quadric_normals(cloud.points, cloud.tree, ids, cloud.normals, cloud.neighbors, cloud.tree_order)
     return Contacts(cloud.points[ids], normals, point_ids=ids)
