@@ -174,8 +174,12 @@ class GraspRun:
         return mesh
 
     def mesh_or_none(self) -> trimesh.Trimesh | None:
-        """The mesh when one was given or recorded, else None (errors still raise)."""
-        return None if self.mesh_path is None else self.mesh
+        """The mesh when one was given or recorded, else None (errors still raise); None for a point cloud."""
+        from .objects import object_kind
+
+        if self.mesh_path is None or (self.mesh_path.is_file() and object_kind(self.mesh_path) == "cloud"):
+            return None
+        return self.mesh
 
 
 def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = None) -> GraspRun:

@@ -356,8 +356,12 @@ def test_enumerate_cloud_ply_without_normals_n_60(tmp_path):
     np.testing.assert_allclose(np.column_stack([contacts.column(c).to_numpy() for c in "xyz"]), points[ids])
     # show without a mesh: the cloud's points in the scene
     scene = tmp_path / "cloud.glb"
-    shown = runner.invoke(app, ["show", str(out), "-o", str(scene)], catch_exceptions=False)
+    picture, summary = tmp_path / "grasp.png", tmp_path / "summary.png"
+    shown = runner.invoke(
+        app, ["show", str(out), "-o", str(scene), "--png", str(picture), "--summary-png", str(summary)], catch_exceptions=False
+    )
     assert shown.exit_code == 0, shown.output
+    assert picture.read_bytes().startswith(b"\x89PNG") and summary.read_bytes().startswith(b"\x89PNG")
     loaded = trimesh.load(scene)
     assert "points" in loaded.geometry and len(loaded.geometry["points"].vertices) == 4000
     assert "mesh" not in loaded.geometry
