@@ -216,6 +216,14 @@ def test_a_run_from_contacts_renders_with_mesh_given(contacts_run, tmp_path):
     assert len(load_scene(tmp_path / "s.glb").geometry) == 9
 
 
+def test_a_run_from_contacts_without_mesh_draws_its_contacts_as_points(contacts_run, tmp_path):
+    """Issue 12: no mesh recorded or given, so the contacts stand in for the object (was: an error)."""
+    result = invoke("show", contacts_run, "-o", tmp_path / "s.glb")
+    assert result.exit_code == 0, result.output
+    scene = load_scene(tmp_path / "s.glb")
+    assert "mesh" not in scene.geometry and len(scene.geometry["points"].vertices) == 16
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -225,7 +233,6 @@ def test_a_run_from_contacts_renders_with_mesh_given(contacts_run, tmp_path):
         (["RUN", "--rank", 0, "--grasp", 0, 1, 2, 3], "not both"),
         (["RUN", "--grasp", 0, 1, 2, 2], "4 distinct ids in 0..15"),
         (["RUN", "--grasp", 0, 1, 2, 16], "4 distinct ids in 0..15"),
-        (["CONTACTS_RUN"], "records no mesh"),
         (["RUN", "--mesh", "missing.stl"], "missing.stl"),
     ],
 )
