@@ -16,6 +16,9 @@ disagrees with its parent in the tree. Edges whose normals differ by more than
 ``EDGE_MAX_ANGLE_DEG`` or that cross the tangent planes steeply (the two faces
 of a thin plate, or a sharp edge) are cut first: across them a sign cannot be
 trusted, and each piece of surface they separate is a component of its own.
+Points of low planarity (edges, corners) stay out of the tree and later take
+the sign of their neighbours along the surface. K is chosen per cloud
+(``adaptive_neighbors``): more on a noisy cloud, fewer on a thin object.
 
 Inward, per component, by visibility:
 
@@ -36,6 +39,9 @@ Given normals are checked the same way: neighbours that point opposite ways,
 or components that point outward when the rest point inward, make the
 normals inconsistent (``CloudError``); a cloud whose normals all point outward
 is flipped, with a note.
+
+At the few points chosen as contacts, ``quadric_normals`` refines an
+estimated normal with a quadric fit where the surface is curved and clean.
 """
 
 from __future__ import annotations
@@ -490,8 +496,6 @@ def orient_normals(points, normals, planarity, indices, tree, spacing: float) ->
     # number the big components 0..C-1; every other point is one group of the rest
     big_ids, big_labels = np.unique(labels[big], return_inverse=True)
     components = len(big_ids)
-    work = np.zeros(count, dtype=np.int64)
-    work[big] = big_labels
     signs = inward_signs(tree, points[big], consistent[big], big_labels, components, spacing, all_points=points)
     consistent[big] *= signs[big_labels][:, None]
     _, groups = np.unique(labels, return_inverse=True)
@@ -559,14 +563,15 @@ def quadric_normals(points, tree, ids, normals, neighbors: int, tree_order=None)
     return np.where(better[:, None], normal, n)
 
 
-def estimate_normals(points, neighbors: int = DEFAULT_NEIGHBORS) -> tuple[np.ndarray, np.ndarray]:
+def estimate_normals(points, neighbors: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Inward unit normals and planarity of a cloud's points (module docstring).
 
     Parameters
     ----------
     points : (N, 3) float
-    neighbors : int
-        K of the PCA neighbourhoods (the point included), 3 <= K <= N.
+    neighbors : int or None
+        K of the PCA neighbourhoods (the point included), >= 3; None chooses
+        it (``adaptive_neighbors``).
 
     Returns
     -------
