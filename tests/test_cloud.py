@@ -339,17 +339,21 @@ def test_sphere_cloud_gives_the_force_closure_set_of_the_true_normals(tmp_path):
     assert len(a) > 500 and (margins <= 1e-3 + 1e-6).all(), (len(differ), margins.max(initial=0))
 
 
-def test_enumerate_cloud_ply_without_normals_n_60(tmp_path):
-    """Done-when: `graspscan enumerate cloud.ply -n 60` on a PLY cloud with no normals from a mesh's surface."""
+@pytest.mark.parametrize("n, grasps", [(20, 4_845), pytest.param(60, 487_635, marks=pytest.mark.long)])
+def test_enumerate_cloud_ply_without_normals(tmp_path, n, grasps):
+    """Done-when: `graspscan enumerate cloud.ply -n 60` on a PLY cloud with no normals from a mesh's surface.
+
+    n = 60 (about 10 s here) runs with -m long; the default run does the same with n = 20.
+    """
     points, _ = trimesh.sample.sample_surface(load_mesh(MESHES / "torus.stl"), 4000, seed=3)
     ply = tmp_path / "cloud.ply"
     _write_ply(ply, points, fmt="binary_little_endian")
     out = tmp_path / "cloud.parquet"
-    result = runner.invoke(app, ["enumerate", str(ply), "-n", "60", "-o", str(out)], catch_exceptions=False)
+    result = runner.invoke(app, ["enumerate", str(ply), "-n", str(n), "-o", str(out)], catch_exceptions=False)
     assert result.exit_code == 0, result.output
     metadata = json.loads(pq.ParquetFile(out).metadata.metadata[b"graspscan"])
     assert metadata["object"] == "cloud" and metadata["sampler"] == "fps" and metadata["normals"] == "estimated"
-    assert metadata["counts"]["grasps"] == 487_635 and metadata["counts"]["force_closure"] > 0
+    assert metadata["counts"]["grasps"] == grasps and metadata["counts"]["force_closure"] > 0
     contacts = pq.read_table(tmp_path / "cloud.contacts.parquet")
     assert "point" in contacts.column_names and "face" not in contacts.column_names
     ids = contacts.column("point").to_numpy()
