@@ -84,11 +84,15 @@ err = _LazyConsole(stderr=True)
 class Sampler(str, Enum):
     facet = "facet"
     area = "area"
+    fps = "fps"  # point clouds: farthest-point sampling
+    uniform = "uniform"  # point clouds: uniform over the points
 
 
 class NormalsMode(str, Enum):
     face = "face"
     smooth = "smooth"
+    estimate = "estimate"  # point clouds: estimate even when the file has normals
+    given = "given"  # point clouds: the file's normals (an error if it has none)
 
 
 class ExactMethod(str, Enum):
@@ -159,12 +163,33 @@ AngleOption = Annotated[
 ]
 SeedOption = Annotated[int, typer.Option("--seed", help="Random seed for contact sampling.")]
 SAMPLER_HELP = (
-    "facet: the paper's scheme, the same share of contacts on every planar facet whatever its area (meshes of few, "
-    "large faces); area: uniform over the area (scanned or finely triangulated meshes)"
+    "meshes: facet, the paper's scheme, the same share of contacts on every planar facet whatever its area (meshes of "
+    "few, large faces), or area, uniform over the area (scanned or finely triangulated meshes); point clouds: fps "
+    "(farthest-point) or uniform"
 )
-SamplerOption = Annotated[Sampler, typer.Option("--sampler", help=f"{SAMPLER_HELP}.")]
+SamplerOption = Annotated[
+    Optional[Sampler], typer.Option("--sampler", help=f"{SAMPLER_HELP} [default: facet for a mesh, fps for a cloud].")
+]
+NORMALS_OPTION = typer.Option(
+    "--normals",
+    help="Meshes: face normals, or smooth (interpolated) for curved meshes [default: face]. Point clouds: the "
+    "file's normals when it has them, else estimated; estimate or given to insist.",
+)
 NormalsOption = Annotated[
-    NormalsMode, typer.Option("--normals", help="face normals, or smooth (interpolated) for curved meshes.")
+    NormalsMode,
+    NORMALS_OPTION,
+]
+NeighborsOption = Annotated[
+    Optional[int],
+    typer.Option("--neighbors", help="Point clouds: PCA neighbourhood K for the normals [default: 16, more when noisy]."),
+]
+MinPlanarityOption = Annotated[
+    Optional[float],
+    typer.Option(
+        "--min-planarity",
+        help="Point clouds: contacts only where the point and its neighbours are this planar, in [0, 1] "
+        "[default: 0.99, lower on a noisy cloud].",
+    ),
 ]
 
 
@@ -260,18 +285,18 @@ def _resume_hint(request) -> str:
 
 @app.command("enumerate", short_help="Every force-closure grasp of n contacts, to Parquet.")
 def enumerate_command(
-    mesh: Annotated[Optional[Path], typer.Argument(help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF).", readable=False)] = None,
+    mesh: Annotated[Optional[Path], typer.Argument(
+            help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF) or point cloud (PLY, XYZ/TXT/CSV, NPY, Parquet, PCD).",
+            readable=False,
+        )] = None,
     n: Annotated[Optional[int], typer.Option("-n", help="Number of contacts to sample [default: 100].")] = None,
     mu: MuOption = None,
     friction_angle: AngleOption = None,
     seed: Annotated[Optional[int], typer.Option("--seed", help="Random seed for contact sampling [default: 0].")] = None,
-    sampler: Annotated[
-        Optional[Sampler], typer.Option("--sampler", help=f"{SAMPLER_HELP} [default: facet].")
-    ] = None,
-    normals: Annotated[
-        Optional[NormalsMode],
-        typer.Option("--normals", help="face normals, or smooth (interpolated) for curved meshes [default: face]."),
-    ] = None,
+    sampler: SamplerOption = None,
+    normals: Annotated[Optional[NormalsMode], NORMALS_OPTION] = None,
+    neighbors: NeighborsOption = None,
+    min_planarity: MinPlanarityOption = None,
     contacts: Annotated[
         Optional[Path],
         typer.Option("--contacts", help="Contacts Parquet or text file (x y z nx ny nz) instead of sampling.", readable=False),
@@ -393,8 +418,10 @@ def enumerate_command(
             contacts_path=contacts,
             n=100 if n is None else n,
             seed=0 if seed is None else seed,
-            sampler=(sampler or Sampler.facet).value,
+            sampler=sampler.value if sampler else None,
             normals=(normals or NormalsMode.face).value,
+            neighbors=neighbors,
+            min_planarity=min_planarity,
             workers=workers,
             chunk_size=chunk_size,
             use_filter=not no_filter,
@@ -553,27 +580,33 @@ def _write_text(path: Path, text: str) -> None:
 
 @app.command(short_help="Only the contacts: n sampled on a mesh.")
 def sample(
-    mesh: Annotated[Path, typer.Argument(help="Mesh file.", readable=False)],
+    mesh: Annotated[Path, typer.Argument(help="Mesh file or point cloud.", readable=False)],
     n: Annotated[int, typer.Option("-n", help="Number of contacts.")] = 100,
     seed: SeedOption = 0,
-    sampler: SamplerOption = Sampler.facet,
+    sampler: SamplerOption = None,
     normals: NormalsOption = NormalsMode.face,
+    neighbors: NeighborsOption = None,
+    min_planarity: MinPlanarityOption = None,
     output: Annotated[
         Path, typer.Option("-o", "--output", help="Contacts file to write: .parquet, or .txt for text lines x y z nx ny nz.")
     ] = Path("contacts.parquet"),
 ) -> None:
-    """Sample n contacts on a mesh and write them as a contacts Parquet (or text, for a .txt name)."""
+    """Sample n contacts on a mesh or a point cloud and write them as a contacts Parquet (or text, for a .txt name)."""
     from .contacts import write_contacts_parquet, write_contacts_text
-    from .mesh import load_mesh, mesh_sha256
+    from .mesh import mesh_sha256
+    from .objects import load_object, sample_object
     from .output import check_outputs_are_not_inputs
-    from .sampling import sample_contacts
 
     try:
         check_outputs_are_not_inputs({"contacts output": output}, {"mesh": mesh})
         check_extension(output, "-o", "a contacts Parquet or text file", (".parquet", ".txt"))
-        contacts = sample_contacts(load_mesh(mesh), n, rng=seed, sampler=sampler.value, normals=normals.value)
+        obj = load_object(mesh, normals.value, neighbors)
+        used_sampler = sampler.value if sampler else None
+        contacts = sample_object(
+            obj, n, rng=seed, sampler=used_sampler, normals=normals.value, min_planarity=min_planarity
+        )
         made = {"version": __version__, "mesh": str(mesh.resolve()), "mesh_sha256": mesh_sha256(mesh), "n": n, "seed": seed,
-                "sampler": sampler.value, "normals": normals.value}
+                "sampler": used_sampler, "normals": normals.value}
         if output.suffix.lower() == ".txt":
             write_contacts_text(contacts, output)
         else:

@@ -41,3 +41,7 @@ class CheckpointError(GraspscanError):
 
 class OutputInUseError(OutputError):
     """Another run holds the output's lock, or an output is one of the run's inputs: nothing was started."""
+
+
+class CloudError(GraspscanError):
+    """A point cloud is missing, unreadable, malformed or unusable (NaN, too few, duplicated or flat points)."""

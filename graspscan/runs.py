@@ -20,7 +20,8 @@ from .combinations import FINGERS, grasp_count
 from .contacts import Contacts, read_contacts
 from .enumeration import GraspEnumeration, RunEstimate
 from .errors import InvalidInputError
-from .mesh import load_mesh, mesh_sha256
+from .mesh import mesh_sha256
+from .objects import is_cloud, load_object, sample_object
 from .output import (
     GraspFileWriter,
     OutputLock,
@@ -31,7 +32,7 @@ from .output import (
     lock_path_for,
 )
 from .pipeline import Counts, ExactOptions, record_batch
-from .sampling import SamplingAdvice, facet_sampler_advice, sample_contacts
+from .sampling import SamplingAdvice, facet_sampler_advice
 from .validation import check_mu
 
 #: A run of more grasps than this starts only when confirmed (``yes``, the
@@ -73,8 +74,8 @@ class EnumerateRequest:
     contacts_path: Path | None = None
     n: int = 100
     seed: int = 0
-    sampler: str = "facet"
-    normals: str = "face"
+    sampler: str | None = None  # None: "facet" for a mesh, "fps" for a point cloud
+    normals: str = "face"  # a cloud: "face" (the default) or "auto", "given", "estimate"
     workers: int | None = None
     chunk_size: int | None = None
     use_filter: bool = True
@@ -88,6 +89,9 @@ class EnumerateRequest:
     ranks: tuple[int | None, int | None] | None = None
     yes: bool = False
     labelled: float | None = None
+
+    neighbors: int | None = None  # a point cloud's PCA neighbourhood K (None: chosen)
+    min_planarity: float | None = None  # a point cloud's contact candidates (None: the default)
 
     @property
     def exact_options(self) -> ExactOptions:
@@ -154,18 +158,43 @@ def check_request_paths(request: EnumerateRequest) -> None:
 
 
 def request_contacts(request: EnumerateRequest) -> Contacts:
-    """The contacts of a request: read from its file or sampled on its mesh."""
+    """The contacts of a request: read from its file or sampled on its mesh or point cloud."""
+    return request_object_contacts(request)[0]
+
+
+def request_object_contacts(request: EnumerateRequest) -> tuple[Contacts, dict]:
+    """The contacts of a request, and what the metadata records about its object.
+
+    The dict (empty for a contacts file) holds ``object`` ("mesh" or
+    "cloud") and the sampler used; for a cloud also where its normals came
+    from ("given" or "estimated"), K and the planarity threshold.
+    """
     if request.contacts_path is not None:
-        return read_contacts(request.contacts_path)
+        return read_contacts(request.contacts_path), {}
     if request.mesh_path is None:
         raise InvalidInputError("give a mesh to sample contacts on, or --contacts FILE")
     if request.n < FINGERS:
         raise InvalidInputError(f"n must be at least 4 for four-finger grasps, got {request.n}")
-    mesh = load_mesh(request.mesh_path)
-    advice = facet_sampler_advice(mesh) if request.sampler == "facet" else None
-    if advice:
-        warnings.warn(f"{request.mesh_path.name}: {advice}", SamplingAdvice, stacklevel=2)
-    return sample_contacts(mesh, request.n, rng=request.seed, sampler=request.sampler, normals=request.normals)
+    obj = load_object(request.mesh_path, request.normals, request.neighbors)
+    contacts = sample_object(
+        obj, request.n, rng=request.seed, sampler=request.sampler, normals=request.normals,
+        min_planarity=request.min_planarity,
+    )
+    if not is_cloud(obj):
+        advice = facet_sampler_advice(obj) if (request.sampler or "facet") == "facet" else None
+        if advice:
+            warnings.warn(f"{request.mesh_path.name}: {advice}", SamplingAdvice, stacklevel=2)
+        return contacts, {"object": "mesh", "sampler": request.sampler or "facet"}
+    from .cloud.sampling import default_min_planarity
+
+    return contacts, {
+        "object": "cloud",
+        "sampler": request.sampler or "fps",
+        "normals": obj.normals_source,
+        "neighbors": obj.neighbors,
+        "min_planarity": default_min_planarity(obj) if request.min_planarity is None else request.min_planarity,
+        "cloud_points": len(obj),
+    }
 
 
 def request_ranks(request: EnumerateRequest, contacts: Contacts) -> range | None:
@@ -288,7 +317,7 @@ def run_enumerate(
 
 def _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate) -> RunSummary:
     """``run_enumerate`` once its output is locked."""
-    contacts = request_contacts(request)
+    contacts, object_info = request_object_contacts(request)
     enumeration = GraspEnumeration(
         contacts,
         request.mu,
@@ -339,7 +368,7 @@ def _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate) ->
             if checkpoint:
                 checkpoint.close()  # keeps every finished chunk, whatever stopped the run
         elapsed = time.perf_counter() - started
-        writer.finish(run_metadata(request, contacts, enumeration.counts, elapsed, resumed), contacts)
+        writer.finish({**run_metadata(request, contacts, enumeration.counts, elapsed, resumed), **object_info}, contacts)
     if checkpoint:
         checkpoint.remove()
     return RunSummary(
