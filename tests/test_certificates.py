@@ -169,8 +169,16 @@ def test_enumerate_with_and_without_the_filter_write_the_same_rows_on_every_fami
         options = ExactOptions(certificates=True)
         filtered = enumerate_grasps(contacts, MU, workers=1, exact=options)
         unfiltered = enumerate_grasps(contacts, MU, workers=1, use_filter=False, exact=options)
-        table = filtered.table()
-        assert table.equals(unfiltered.table()), name
+        table, other = filtered.table(), unfiltered.table()
+        # The same rows; the exact stage solves blocks of other grasps without the filter, so margins
+        # agree to the certified 1e-7 and the forces differ but each proves its row (verify_certificates).
+        ids = ["i", "j", "k", "l"]
+        assert table.select(ids).equals(other.select(ids)), name
+        assert np.abs(table["margin"].to_numpy() - other["margin"].to_numpy()).max(initial=0.0) <= 1e-7, name
+        for rows in (table, other):
+            chosen = np.stack([rows[c].to_numpy().astype(np.int64) for c in ids], axis=1)
+            forces = np.asarray(rows["forces"].combine_chunks().flatten()).reshape(-1, 12)
+            assert graspscan.verify_certificates(contacts.points[chosen], contacts.normals[chosen], MU, forces).all(), name
         verdicts_only = enumerate_grasps(contacts, MU, workers=1, exact=ExactOptions(margin=False)).table()
         assert verdicts_only.column_names == ["i", "j", "k", "l"], name
         assert verdicts_only.equals(table.select(["i", "j", "k", "l"])), name
@@ -185,6 +193,7 @@ def test_undecided_grasps_are_counted_and_not_written(monkeypatch, tmp_path):
         return np.zeros(count), np.zeros((count, 12)), np.zeros((count, 6)), np.ones(count, bool)
 
     monkeypatch.setattr(clarabel_socp.ClarabelSOCP, "solve", useless)
+    monkeypatch.setattr(stage, "_batched_candidates", lambda g, mu, want_margin: useless(None, g)[1:3])
     out = tmp_path / "box.parquet"
     result = invoke("enumerate", MESHES / "box.stl", "-n", 10, "-o", out, "--workers", 1)
     assert result.exit_code == 0, result.output

@@ -65,7 +65,12 @@ def test_same_seed_same_rows_for_one_and_two_workers_and_without_filter(tmp_path
         result = invoke("enumerate", BOX, "-n", 18, "--seed", 5, "--chunk-size", 400, "-o", outputs[label], "--quiet", *extra)
         assert result.exit_code == 0, result.output
     tables = {label: pq.read_table(path) for label, path in outputs.items()}
-    assert tables["w1"].equals(tables["w2"]) and tables["w1"].equals(tables["nofilter"])
+    assert tables["w1"].equals(tables["w2"])  # the same chunks: the same bytes
+    # Without the filter the exact stage solves blocks of other grasps: the same rows, margins to the certified 1e-7.
+    ids = ["i", "j", "k", "l"]
+    assert tables["w1"].select(ids).equals(tables["nofilter"].select(ids))
+    difference = np.abs(tables["w1"]["margin"].to_numpy() - tables["nofilter"]["margin"].to_numpy())
+    assert difference.max(initial=0.0) <= 1e-7
 
 
 def test_enumerate_from_a_text_contacts_file(tmp_path):
