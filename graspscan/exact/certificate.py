@@ -208,8 +208,8 @@ def sigma_upper_bounds(grasp_matrix: np.ndarray, gram: np.ndarray) -> np.ndarray
     return upper / (length * (1 - gamma(8)))
 
 
-def polished_forces(grasp_matrix: np.ndarray, gram: np.ndarray, forces: np.ndarray, steps: int = 2) -> np.ndarray:
-    """Forces moved onto the null space of G~ (two steps of f <- f - G'(GG')^-1 G f).
+def polished_forces(grasp_matrix: np.ndarray, gram: np.ndarray, forces: np.ndarray, steps: int = 1) -> np.ndarray:
+    """Forces moved onto the null space of G~ (steps of f <- f - G'(GG')^-1 G f; one is enough).
 
     Cheap, and it takes a solver's equilibrium residual (~1e-9) down to
     rounding, so the primal proof loses almost nothing to ``rho``.
