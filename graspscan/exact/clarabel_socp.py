@@ -143,23 +143,21 @@ class ClarabelSOCP:
             candidate proof, and ``certificate`` decides what it proves.
         """
         count = grasp_matrix.shape[0]
-        t, forces, wrenches = np.full(count, np.nan), np.zeros((count, 12)), np.zeros((count, 6))
-        solved = np.zeros(count, dtype=bool)
         if count == 0:
-            return t, forces, wrenches, solved
+            return np.zeros(0), np.zeros((0, 12)), np.zeros((0, 6)), np.zeros(0, dtype=bool)
         values = np.broadcast_to(self._values, (count, self._values.size)).copy()
         values[:, self._g_slots] = grasp_matrix
         solver = self._solver
+        primal, dual, statuses = [], [], []  # one conversion to arrays at the end: less per-grasp overhead
         for k in range(count):
             if solver is None:
                 solution = self._new_solver(sparse.csc_matrix(self._constraint_matrix(grasp_matrix[k]))).solve()
             else:
-                self._solver.update(A=values[k])
-                solution = self._solver.solve()
-            x, z = solution.x, solution.z
-            t[k] = x[_T]
-            forces[k] = x[:12]
-            wrenches[k] = z[:6]
-            solved[k] = solution.status in _ACCEPTED
-        np.negative(wrenches, out=wrenches)
-        return t, forces, wrenches, solved
+                solver.update(A=values[k])
+                solution = solver.solve()
+            primal.append(solution.x)
+            dual.append(solution.z)
+            statuses.append(solution.status)
+        x, z = np.array(primal, dtype=np.float64), np.array(dual, dtype=np.float64)
+        solved = np.array([status in _ACCEPTED for status in statuses], dtype=bool)
+        return x[:, _T].copy(), x[:, :12].copy(), -z[:, :_N_EQ], solved
