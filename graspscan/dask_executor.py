@@ -75,7 +75,6 @@ def check_scheduler_address(address: str) -> str:
     import_distributed()
     from distributed.comm import parse_address
     from distributed.comm.addressing import parse_host_port
-
     from distributed.comm.registry import get_backend
 
     try:
