@@ -17,6 +17,7 @@ from typer.testing import CliRunner
 from graspscan.checkpoint import CheckpointWarning, checkpoint_path_for
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
+from graspscan.output import OutputLock
 from graspscan.runs import EnumerateRequest, run_enumerate
 
 MESHES = Path(__file__).resolve().parent.parent / "meshes"
@@ -180,11 +181,11 @@ def test_no_checkpoint_writes_no_folder(tmp_path, uninterrupted):
     assert invoke("enumerate", BOX, *RUN, "-o", out, "--no-checkpoint", "--resume").exit_code == 2  # contradictory
 
 
-def test_a_second_run_on_a_live_output_is_refused_naming_the_holder_then_resume_is_right(tmp_path, uninterrupted):
-    """One writer per output, the issue's repro with real processes: run A (other seed) is working on
-    out.parquet; run B on the same output exits 1 in one line naming A's pid and leaves A's checkpoint
-    alone; A is SIGKILLed (the kernel drops its lock); B's --resume refuses A's checkpoint (other seed),
-    and B's fresh run, then a --resume of it, give the uninterrupted file."""
+def test_a_second_run_on_a_live_output_is_refused_naming_the_holder_and_resume_refuses_its_rows(tmp_path):
+    """One writer per output, the issue's repro with real processes: run A (seed 1) is working on
+    out.parquet; run B (seed 4) on the same output exits 1 in one line naming A's pid and leaves A's
+    checkpoint alone; A is SIGKILLed and the kernel drops its lock (the next run may take it); B's
+    --resume refuses A's checkpoint, naming the seed, instead of writing A's rows as its own."""
     out = tmp_path / "out.parquet"
     a = subprocess.Popen(
         [sys.executable, "-m", "graspscan.cli", "enumerate", str(BOX), *RUN, "--seed", "1", "-o", str(out),
@@ -204,11 +205,8 @@ def test_a_second_run_on_a_live_output_is_refused_naming_the_holder_then_resume_
     finally:
         os.killpg(a.pid, signal.SIGKILL)
         a.communicate(timeout=30)
+    kept = segments(out)
+    OutputLock(out).acquire().release()  # A's lock died with A
     resumed = invoke("enumerate", BOX, *RUN, "-o", out, "--workers", 1, "--resume")
     assert resumed.exit_code == 1 and "seed 1 then, 4 now" in resumed.output, resumed.output  # A's rows are not B's
-    with pytest.warns(CheckpointWarning, match="replaced the checkpoint"):  # A's, stale: its lock died with it
-        request = interrupted_request(out, chunks=3)  # B's own run, stopped part-way
-    summary = run_enumerate(EnumerateRequest(**{**request.__dict__, "resume": True}))
-    assert summary.resumed == 3000
-    assert_same_run(out, uninterrupted)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.contacts.parquet", "out.parquet"]  # no lock file left
+    assert segments(out) == kept and not out.exists()

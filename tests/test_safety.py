@@ -2,7 +2,7 @@
 untrusted metadata read safely, and one line instead of a traceback.
 
 The concurrent-writers repro runs with real processes in ``test_resume.py``
-(``test_a_second_run_on_a_live_output_is_refused_naming_the_holder_then_resume_is_right``).
+(``test_a_second_run_on_a_live_output_is_refused_naming_the_holder_and_resume_refuses_its_rows``).
 """
 
 from __future__ import annotations
