@@ -341,9 +341,14 @@ def test_an_unreadable_mesh_exits_1_with_one_line(tmp_path, monkeypatch):
         def denied(path, *args, **kwargs):
             raise PermissionError(errno.EACCES, "Permission denied", str(path))
 
-        monkeypatch.setattr(os, "access", lambda path, mode, **kw: False if Path(path) == mesh else real_access(path, mode, **kw))
-        monkeypatch.setattr("graspscan.mesh.open", lambda path, *a, **k: denied(path) if Path(path) == mesh else real_open(path, *a, **k),
-                            raising=False)
+        def access(path, mode, **kw):
+            return False if Path(path) == mesh else real_access(path, mode, **kw)
+
+        def mesh_open(path, *args, **kw):
+            return denied(path) if Path(path) == mesh else real_open(path, *args, **kw)
+
+        monkeypatch.setattr(os, "access", access)
+        monkeypatch.setattr("graspscan.mesh.open", mesh_open, raising=False)
     for command in ("sample", "enumerate"):
         one_error_line(invoke(command, mesh, "-n", 8, "-o", tmp_path / "c.parquet"), "cannot read mesh", "Permission denied")
 
