@@ -22,7 +22,7 @@ FINGERS = 4
 
 #: Ranks are int64 (numpy), so C(n, 4) must fit in int64 (below 2**63): at most
 #: this many contacts (C(121_977, 4) ~ 9.22e18). Unranking is integer
-#: arithmetic throughout (binomial tables built with Python ints, a search
+#: arithmetic throughout (binomial tables of running integer sums, a search
 #: with ``searchsorted``), so it is exact up to here.
 MAX_CONTACTS = 121_977
 
@@ -44,9 +44,16 @@ def check_rank_space(n: int) -> int:
 
 @lru_cache(maxsize=4)
 def _binomial_table(n: int) -> np.ndarray:
-    """(FINGERS + 1, n + 1) int64 with table[m, x] = C(x, m), built once per n (exact Python ints)."""
+    """(FINGERS + 1, n + 1) int64 with table[m, x] = C(x, m), built once per n.
+
+    Row m is the running sum of row m - 1 (C(x, m) = sum of C(y, m - 1) over
+    y < x): integer sums only, each at most C(n, 4), so exact in int64.
+    """
     check_rank_space(n)
-    table = np.array([[comb(x, m) for x in range(n + 1)] for m in range(FINGERS + 1)], dtype=np.int64)
+    table = np.zeros((FINGERS + 1, n + 1), dtype=np.int64)
+    table[0] = 1
+    for m in range(1, FINGERS + 1):
+        table[m, 1:] = np.cumsum(table[m - 1, :-1])
     table.flags.writeable = False  # shared by every call for this n
     return table
 

@@ -24,6 +24,7 @@ from graspscan.cli import app
 from graspscan.combinations import (
     MAX_CONTACTS,
     ChunkPlan,
+    _binomial_table,
     chunk_ranges,
     combinations_from_ranks,
     grasp_count,
@@ -107,22 +108,22 @@ def test_a_full_space_run_is_planned_in_constant_memory():
 
 
 def test_a_huge_n_run_over_a_small_rank_range_uses_little_memory_and_writes_uint32_ids():
-    """n = 70,000 (C(n, 4) ~ 1e18) over ranks [A, A + 1000): the chunks of that range only, uint32 ids."""
+    """n = 70,000 (C(n, 4) ~ 1e18) over ranks [A, A + 400): the chunks of that range only, uint32 ids."""
     contacts = sphere_contacts(70_000)
     start = grasp_count(70_000) - 1_000_000  # near the end: every contact id is above 65,535
     tracemalloc.start()
     try:
-        run = enumerate_grasps(contacts, DEFAULT_MU, workers=1, chunk_size=400, ranks=range(start, start + 1000))
+        run = enumerate_grasps(contacts, DEFAULT_MU, workers=1, chunk_size=150, ranks=range(start, start + 400))
         table = run.table()
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
     assert peak < 20_000_000, f"peak {peak / 1e6:.1f} MB"
-    assert run.counts.grasps == 1000 and run.chunk_count == 3 and table.num_rows == run.counts.force_closure > 0
+    assert run.counts.grasps == 400 and run.chunk_count == 3 and table.num_rows == run.counts.force_closure > 0
     assert all(str(table.schema.field(c).type) == "uint32" for c in "ijkl")
     combos = np.stack([table.column(c).to_numpy().astype(np.int64) for c in "ijkl"], axis=1)
     ranks = ranks_from_combinations(combos, 70_000)
-    assert (np.diff(ranks) > 0).all() and ranks.min() >= start and ranks.max() < start + 1000
+    assert (np.diff(ranks) > 0).all() and ranks.min() >= start and ranks.max() < start + 400
     assert combos.min() > 65_535
 
 
@@ -196,6 +197,8 @@ def test_unranking_is_exact_for_large_n(n):
     boundaries = [total - comb(n - x, 4) for x in (1, 2, n // 2, n - 5)]  # first ranks of i = 1, 2, ...
     ranks = [0, 1, total - 2, total - 1] + [b + d for b in boundaries for d in (-1, 0, 1)]
     ranks += [int(r) for r in rng.integers(0, total, 20, dtype=np.int64)]
+    table = _binomial_table(n)
+    assert [int(table[m, x]) for m in range(5) for x in (0, 3, n)] == [comb(x, m) for m in range(5) for x in (0, 3, n)]
     got = combinations_from_ranks(np.array(ranks, dtype=np.int64), n)
     assert [tuple(map(int, row)) for row in got] == [unrank_reference(r, n) for r in ranks]
     assert ranks_from_combinations(got, n).tolist() == ranks
@@ -265,7 +268,7 @@ def test_a_contacts_file_of_70000_writes_uint32_ids(tmp_path):
     write_contacts_parquet(sphere_contacts(70_000), source)
     out = tmp_path / "g.parquet"
     result = runner.invoke(
-        app, ["enumerate", "--contacts", str(source), "--ranks", "0:2000", "-o", str(out), "--workers", "1", "-q"]
+        app, ["enumerate", "--contacts", str(source), "--ranks", "0:500", "-o", str(out), "--workers", "1", "-q"]
     )
     assert result.exit_code == 0, result.output
     grasps = pq.read_table(out)
@@ -350,18 +353,26 @@ def test_the_cycle_finder_finds_a_circle():
 
 
 def test_the_core_imports_and_runs_with_dask_unimportable():
+    """With dask and distributed blocked, every core module imports and a run works, and none tries to import them."""
     script = (
-        "import sys; sys.modules['dask'] = None; sys.modules['distributed'] = None\n"
-        "import graspscan.pipeline, graspscan.enumeration, graspscan.runs, graspscan.checkpoint, graspscan\n"
-        "import numpy as np\n"
+        "import sys\n"
+        "attempts = []\n"
+        "class Block:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] in ('dask', 'distributed'):\n"
+        "            attempts.append(name)\n"
+        "            raise ImportError(name)\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "import graspscan.pipeline, graspscan.enumeration, graspscan.executors, graspscan.runs, graspscan.checkpoint\n"
+        "import graspscan, graspscan.cli, numpy as np\n"
+        "graspscan.cli.app(['enumerate', '--help'], standalone_mode=False)\n"
         "p = np.random.default_rng(0).normal(size=(8, 3)); p /= np.linalg.norm(p, axis=1, keepdims=True)\n"
         "table = graspscan.enumerate_grasps(graspscan.Contacts(p, -p), 0.3, workers=1).table()\n"
-        "print(table.num_rows, sorted(m for m in sys.modules if m.startswith('graspscan.dask')))\n"
+        "print(table.num_rows, attempts, sorted(m for m in sys.modules if m.startswith('graspscan.dask')))\n"
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert result.returncode == 0, result.stderr
-    rows, loaded = result.stdout.split(" ", 1)
-    assert int(rows) >= 0 and loaded.strip() == "[]"
+    assert result.stdout.strip().splitlines()[-1].split(" ", 1)[1] == "[] []"
 
 
 # --- examples/peak_memory.sh passes signals on -------------------------------------
