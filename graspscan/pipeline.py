@@ -274,9 +274,21 @@ def joined_results(parts: list[ChunkResult]) -> ChunkResult:
     for part in parts:
         counts.add(part.counts)
         timing.add(part.timing)
-    combinations = np.concatenate([part.combinations for part in parts])
-    margins = np.concatenate([part.margins for part in parts])
-    return ChunkResult(parts[0].start, parts[-1].stop, combinations, margins, counts, timing)
+    def joined(name: str) -> np.ndarray | None:  # an optional column (forces, labels): present in every part or none
+        values = [getattr(part, name) for part in parts]
+        return None if values[0] is None else np.concatenate(values)
+
+    return ChunkResult(
+        parts[0].start,
+        parts[-1].stop,
+        joined("combinations"),
+        joined("margins"),
+        counts,
+        timing,
+        forces=joined("forces"),
+        reasons=joined("reasons"),
+        verdicts=joined("verdicts"),
+    )
 
 
 #: The certificate column: the 12 float64 forces (contact frames, normal

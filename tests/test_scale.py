@@ -149,6 +149,22 @@ def test_a_chunk_is_evaluated_in_bounded_slices_with_the_same_result(monkeypatch
     assert whole_range.counts.force_closure > 0
 
 
+def test_sliced_chunks_keep_their_certificates_and_labels(monkeypatch):
+    """The optional columns (forces, reasons, verdicts) survive the slicing of a chunk."""
+    from graspscan import pipeline
+
+    options = pipeline.ExactOptions(certificates=True, labelled=1.0)
+    evaluator = pipeline.ChunkEvaluator(sphere_contacts(20), DEFAULT_MU, exact=options)
+    whole = evaluator(100, 1900)
+    monkeypatch.setattr(pipeline, "EVALUATION_BATCH", 250)
+    sliced = pipeline.evaluate_task(evaluator, (100, 1900))
+    assert len(sliced.combinations) == len(whole.combinations) == 1800  # labelled: every grasp is a row
+    for name in ("reasons", "verdicts"):
+        np.testing.assert_array_equal(getattr(sliced, name), getattr(whole, name))
+    assert sliced.forces.shape == (1800, 12)
+    np.testing.assert_array_equal(np.isnan(sliced.forces), np.isnan(whole.forces))
+
+
 @pytest.mark.parametrize("ranks", [range(5, 5), range(0, 10, 2), range(0, grasp_count(30) + 1), range(-1, 3)])
 def test_a_bad_rank_range_is_refused(ranks):
     with pytest.raises(InvalidInputError, match="rank range"):
