@@ -21,7 +21,7 @@ import pyarrow.parquet as pq
 from .combinations import FINGERS
 from .contacts import read_contacts
 from .errors import OutputError
-from .exact import verify_certificates
+from .exact import FORCE_CLOSURE, verify_certificates
 from .output import check_contacts_pair, read_run_metadata
 
 #: Rows checked per record batch.
@@ -39,7 +39,11 @@ class Failure:
 
 @dataclass
 class VerifyReport:
-    """What ``verify_file`` found: ``rows`` checked, the ``failures`` among them (first ``limit``), their count."""
+    """What ``verify_file`` found: ``rows`` checked, the ``failures`` among them (first ``limit``), their count.
+
+    ``rows`` counts the rows that claim force closure: all of a grasps file's,
+    those with verdict 1 in a labelled (``--all-grasps``) file.
+    """
 
     path: Path
     rows: int = 0
@@ -82,13 +86,18 @@ def verify_file(path: str | os.PathLike, limit: int = 20) -> VerifyReport:
         raise OutputError(f"{path} holds no certificates (write it with graspscan enumerate --certificates)")
     contacts = read_contacts(check_contacts_pair(path, metadata))
     report = VerifyReport(path)
-    for batch in parquet.iter_batches(batch_size=VERIFY_BATCH_ROWS, columns=["i", "j", "k", "l", "forces"]):
+    labelled = "verdict" in parquet.schema_arrow.names  # --all-grasps: only the rows it calls force closure claim a proof
+    columns = ["i", "j", "k", "l", "forces"] + (["verdict"] if labelled else [])
+    for batch in parquet.iter_batches(batch_size=VERIFY_BATCH_ROWS, columns=columns):
         ids = np.stack([batch.column(c).to_numpy(zero_copy_only=False).astype(np.int64) for c in "ijkl"], axis=1)
         forces, reasons = _forces(batch.column("forces")), np.full(len(ids), "", dtype=object)
         bad_ids = (ids < 0).any(axis=1) | (ids >= len(contacts)).any(axis=1) | (np.diff(ids, axis=1) <= 0).any(axis=1)
         reasons[bad_ids] = f"contact ids not increasing in 0..{len(contacts) - 1}"
-        good = np.flatnonzero(~bad_ids)
-        proved = np.zeros(len(ids), dtype=bool)
+        claimed = np.ones(len(ids), dtype=bool)
+        if labelled:
+            claimed = batch.column("verdict").to_numpy(zero_copy_only=False) == FORCE_CLOSURE
+        good = np.flatnonzero(~bad_ids & claimed)
+        proved = ~claimed & ~bad_ids  # a labelled row that claims no force closure has nothing to prove
         if good.size:
             picked = ids[good]
             proved[good] = verify_certificates(contacts.points[picked], contacts.normals[picked], mu, forces[good])
@@ -97,7 +106,7 @@ def verify_file(path: str | os.PathLike, limit: int = 20) -> VerifyReport:
             if len(report.failures) < limit:
                 report.failures.append(Failure(report.rows + int(offset), tuple(int(c) for c in ids[offset]), reasons[offset]))
         report.failed += int(np.count_nonzero(~proved))
-        report.rows += len(ids)
+        report.rows += int(np.count_nonzero(claimed))
     return report
 
 
