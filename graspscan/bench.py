@@ -16,7 +16,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +71,14 @@ class ObjectResult:
     rejected_by_filter: int
     filtered_exact_checks: int
     unfiltered_solutions: int
+    #: The filtered run again with ``--exact clarabel`` (Clarabel on every survivor), and each
+    #: method's exact-stage CPU time per survivor (summed over the workers); ``to_clarabel``: the
+    #: share of survivors the batched method left to Clarabel in the filtered run.
+    filtered_clarabel_s: float = math.nan
+    exact_us_per_survivor: float = math.nan
+    exact_us_per_survivor_clarabel: float = math.nan
+    to_clarabel: float = math.nan
+    clarabel_mismatches: int = 0
 
 
 def bundled_meshes_folder() -> Path:
@@ -147,14 +155,24 @@ def bench_object(
     contacts = sample_object(load_object(item.path), n, rng=rng, normals=item.normals)  # facet on a mesh, fps on a cloud
     total = grasp_count(n)
     ranks = None if grasps is None or grasps >= total else np.sort(rng.choice(total, size=grasps, replace=False))
+    exact = ExactOptions() if exact is None else exact
+    by_clarabel = replace(exact, method="clarabel")
     runs = {}
-    for label, use_filter in (("unfiltered", False), ("filtered", True)):
-        enumeration = GraspEnumeration(contacts, mu, workers=workers, use_filter=use_filter, ranks=ranks, exact=exact)
+    for label, use_filter, options in (
+        ("unfiltered", False, exact),
+        ("filtered", True, exact),
+        ("filtered, clarabel", True, by_clarabel),
+    ):
+        if label == "filtered, clarabel" and exact.method == "clarabel":
+            runs[label] = runs["filtered"]
+            continue
+        enumeration = GraspEnumeration(contacts, mu, workers=workers, use_filter=use_filter, ranks=ranks, exact=options)
         if on_start:
             on_start(f"{item.name} {label}", enumeration.total)
         found, seconds = _run(enumeration, on_chunk)
         runs[label] = (enumeration, found, seconds)
     (plain, plain_found, plain_s), (filtered, filtered_found, filtered_s) = runs["unfiltered"], runs["filtered"]
+    clarabel_run, clarabel_found, clarabel_s = runs["filtered, clarabel"]
     count = plain.total
     counts = filtered.counts
     rejected = counts.rejected_force + counts.rejected_torque
@@ -174,6 +192,11 @@ def bench_object(
         rejected_by_filter=rejected,
         filtered_exact_checks=counts.exact_checks,
         unfiltered_solutions=plain.counts.force_closure,
+        filtered_clarabel_s=clarabel_s,
+        exact_us_per_survivor=filtered.timing.exact_s / max(counts.exact_checks, 1) * 1e6,
+        exact_us_per_survivor_clarabel=clarabel_run.timing.exact_s / max(counts.exact_checks, 1) * 1e6,
+        to_clarabel=counts.clarabel / max(counts.exact_checks, 1),
+        clarabel_mismatches=int(np.setxor1d(clarabel_found, filtered_found).size),
     )
 
 
@@ -227,6 +250,10 @@ TABLE_COLUMNS = (
     ("Filter us/query", "filter_us_per_query", "{:.3f}"),
     ("Exact us/query", "exact_us_per_query", "{:.1f}"),
     ("Mismatches", "mismatches", "{:,.0f}"),
+    ("Filtered, Clarabel only (s)", "filtered_clarabel_s", "{:,.2f}"),
+    ("Exact us/survivor", "exact_us_per_survivor", "{:.1f}"),
+    ("Clarabel us/survivor", "exact_us_per_survivor_clarabel", "{:.1f}"),
+    ("To Clarabel", "to_clarabel", "{:.2%}"),
 )
 
 

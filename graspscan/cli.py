@@ -341,7 +341,7 @@ def enumerate_command(
         ),
     ] = False,
     exact: Annotated[
-        ExactMethod, typer.Option("--exact", help="Exact stage solver: auto (today Clarabel) or clarabel.")
+        ExactMethod, typer.Option("--exact", help="Exact stage: auto (the batched interior-point method, Clarabel for what it leaves) or clarabel (Clarabel for every grasp).")
     ] = ExactMethod.auto,
     ranks: Annotated[
         Optional[str],
@@ -495,7 +495,7 @@ def bench(
     ] = "auto",
     no_margin: Annotated[bool, typer.Option("--no-margin", help="Verdicts only, as enumerate --no-margin.")] = False,
     exact: Annotated[
-        ExactMethod, typer.Option("--exact", help="Exact stage solver: auto (today Clarabel) or clarabel.")
+        ExactMethod, typer.Option("--exact", help="Exact stage: auto (the batched interior-point method, Clarabel for what it leaves) or clarabel (Clarabel for every grasp).")
     ] = ExactMethod.auto,
 ) -> None:
     """The paper's Table 1 experiment: unfiltered vs filtered pipeline on the same grasps."""
@@ -563,7 +563,7 @@ def bench(
     out.print(table)
     machine = report["machine"]
     out.print(f"{machine['cpu']}, {machine['cores']} cores, {worker_count} workers", highlight=False)
-    mismatches = sum(r.mismatches for r in results)
+    mismatches = sum(r.mismatches + r.clarabel_mismatches for r in results)  # unfiltered vs filtered, batched vs Clarabel
     out.print(f"mismatches between the pipelines: {mismatches}", highlight=False)
     if mismatches:
         raise typer.Exit(code=1)

@@ -59,6 +59,8 @@ class Counts:
     exact_checks: int = 0
     force_closure: int = 0
     undecided: int = 0
+    #: exact checks that went to Clarabel (``--exact auto``: those the batched method left).
+    clarabel: int = 0
 
     def add(self, other: Counts) -> None:
         for name, value in asdict(other).items():
@@ -215,6 +217,7 @@ class ChunkEvaluator:
         closure = decided.verdict == FORCE_CLOSURE
         counts.force_closure = int(np.count_nonzero(closure))
         counts.undecided = int(np.count_nonzero(decided.verdict == UNDECIDED))
+        counts.clarabel = int(np.count_nonzero(decided.by_clarabel))
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
         if labelled is not None:

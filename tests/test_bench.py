@@ -12,6 +12,7 @@ BOX = Path(__file__).resolve().parent.parent / "meshes" / "l_prism.stl"
 OBJECT_FIELDS = {
     "name", "grasps", "unfiltered_s", "filtered_s", "speedup", "solutions", "false_positives",
     "specificity", "filter_us_per_query", "exact_us_per_query", "mismatches",
+    "filtered_clarabel_s", "exact_us_per_survivor", "exact_us_per_survivor_clarabel", "to_clarabel", "clarabel_mismatches",
 }
 
 
@@ -37,6 +38,9 @@ def test_bench_json_and_markdown_hold_consistent_figures(tmp_path):
     assert row["rejected_by_filter"] + row["filtered_exact_checks"] == row["grasps"]
     assert abs(row["speedup"] - row["unfiltered_s"] / row["filtered_s"]) < 1e-9
     assert row["filter_us_per_query"] > 0 and row["exact_us_per_query"] > 0
+    # both exact methods: the same grasps; the batched one leaves a share of the survivors to Clarabel
+    assert row["clarabel_mismatches"] == 0 and 0.0 <= row["to_clarabel"] <= 1.0
+    assert row["filtered_clarabel_s"] > 0 and row["exact_us_per_survivor_clarabel"] > 0
     markdown = table_path.read_text()
     assert markdown.startswith("| Object |") and "| l_prism |" in markdown and "| Avg. |" in markdown
 

@@ -68,6 +68,9 @@ class ExactResult:
         closure is proved; NaN elsewhere.
     t_lo, t_hi : (K,) float64
         Proved bounds t_lo <= t* <= t_hi (t_lo = -inf where nothing is proved).
+    by_clarabel : (K,) bool
+        The grasp went to Clarabel (all of them with ``method="clarabel"``;
+        with ``"auto"`` those the batched method did not settle).
     """
 
     verdict: np.ndarray
@@ -75,6 +78,9 @@ class ExactResult:
     forces: np.ndarray
     t_lo: np.ndarray
     t_hi: np.ndarray
+    by_clarabel: np.ndarray
+
+    _FIELDS = ("verdict", "margin", "forces", "t_lo", "t_hi", "by_clarabel")
 
     @classmethod
     def empty(cls, count: int) -> ExactResult:
@@ -84,13 +90,14 @@ class ExactResult:
             np.full((count, 12), np.nan),
             np.full(count, -np.inf),
             np.full(count, np.inf),
+            np.zeros(count, dtype=bool),
         )
 
     def __getitem__(self, rows) -> ExactResult:
-        return ExactResult(self.verdict[rows], self.margin[rows], self.forces[rows], self.t_lo[rows], self.t_hi[rows])
+        return ExactResult(*(getattr(self, name)[rows] for name in self._FIELDS))
 
     def __setitem__(self, rows, other: ExactResult) -> None:
-        for name in ("verdict", "margin", "forces", "t_lo", "t_hi"):
+        for name in self._FIELDS:
             getattr(self, name)[rows] = getattr(other, name)
 
 
@@ -183,6 +190,7 @@ class ExactStage:
             candidates = _batched_candidates(g[pending], self.mu, self.want_margin)
         if candidates is not None:
             pending = self._settle(result, pending, *candidates, context)
+        result.by_clarabel[pending] = True
         for solver in self.solvers:
             if not pending.size:
                 break
