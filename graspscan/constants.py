@@ -42,7 +42,7 @@ class Tolerances:
 
     #: Two contacts closer than this, relative to the grasp's size, are the
     #: same point: the relative position is zero and its torque set is {0}.
-    coincident: float = 1e-9
+    coincident: float = 0.0
 
     #: In the force-space test, two unit normals whose cross product has
     #: magnitude at most this are parallel (or antipodal). The tangent planes

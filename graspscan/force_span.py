@@ -1,42 +1,78 @@
-"""Force-space test of the positive-span filter (paper §3.1 test 1, §4).
+"""Force-space test of the positive-span filter (paper §3.1 test 1, Proposition 3.3).
 
 Do the four friction cones ``F_i = {f : f.n_i >= |f| cos(theta)}`` positively
 span the force space R^3? ``n_i`` are unit inward normals, ``theta =
-arctan(mu)`` (§4 writes "theta = tan(mu)": a typo). ``F'_i`` is the cone about
-``n_i`` with half angle ``2 theta`` (the enlarged cone of §4.2).
+arctan(mu)`` (§4 writes "theta = tan(mu)": a typo).
 
-Two implementations of one predicate:
+The test decided here: Proposition 3.3, exactly
+-------------------------------------------------
+By cone duality the four cones fail to span R^3 iff some unit ``w`` has
+``w.f >= 0`` on all of them, i.e. ``w.n_i >= sin(theta)`` for i = 1..4: ``w``
+lies in all four caps ``C_i`` of angular radius ``90 deg - theta`` about the
+normals. Such a ``w`` also proves the grasp is not force closure: forces
+strictly inside the cones have ``w.f_i > 0``, so they cannot sum to zero.
 
-- ``force_test_reference``: one grasp, §4.1 -> §4.2 -> §4.3 case by case;
-- ``force_test``: vectorized over (K, 4, 3) chunks, in the dual form below.
+    REJECT <=> the four caps C_1..C_4 have a common point (with a margin)
 
-What the paper's test decides
------------------------------
-§4.1 passes when ``F1, F2`` span R^3; §4.2 when ``-n3`` lies in
-``int Psi(F'1 u F'2)``; §4.3 when ``-n4`` lies in ``int Psi(F'1 u F'2 u F'3)``.
-A pass at §4.1 or §4.2 already makes ``Psi(F'1 u F'2 u F'3)`` all of R^3 (an
-interior point and its negative are both interior), so the whole test is the
-single predicate
+The predicate is symmetric in the four contacts, so the verdict does not
+depend on their order (issue 9). Where the caps meet, their intersection is
+a convex spherical polygon; it has a vertex (a point on two circles ``dC_i,
+dC_j`` inside the other two caps) or it is a whole cap ``C_i``, and then the
+centre ``n_i`` is in every cap. So these 4 + 12 candidates decide:
 
-    PASS  <=>  -n4 in int Psi(F'1 u F'2 u F'3)
-    REJECT <=> some unit v has v.n_i >= sin(2 theta) (i = 1, 2, 3) and v.n4 >= 0
+1. two caps are disjoint (``angle(n_i, n_j) > 180 deg - 2 theta``): PASS;
+2. a centre ``n_i`` lies in the other three caps: REJECT;
+3. a vertex of two circles lies in the other two caps: REJECT;
+4. otherwise PASS.
 
-(the second line is the first by cone duality: the dual of ``F'_i`` is
-``{v : v.n_i >= |v| sin(2 theta)}``). It is a sound necessary condition: such
-a ``v``, turned towards ``n4`` by ``theta`` (or onto ``n4`` if closer), is a
-``w`` with ``w.n_i >= sin(theta)`` for all four contacts, and by Proposition
-3.3 the four true cones then do not span R^3. It is not exact (see
-"relaxation" below). The verdict depends on which contact is fourth, as in
-the paper.
+Why not the paper's §4 test
+---------------------------
+§4.1-4.3 decide a relaxation, ``-n4 in int Psi(F'1 u F'2 u F'3)`` with the
+cones ``F'_i`` of half angle ``2 theta``; in dual form "REJECT iff some unit v
+has v.n_i >= sin(2 theta) (i = 1, 2, 3) and v.n4 >= 0". It is sound (such a
+``v`` turned towards ``n4`` by ``theta`` is a ``w`` above) but it singles out
+the fourth contact: on random grasps about 10% of the verdicts change when
+another contact is fourth, and its primal (hull) and dual forms tie on
+different quantities, so two implementations of it disagree on nearly
+coplanar normals (issue 9's 5-degree grasp: the sliver axes pyramid of §4.3,
+``det(n1, n2, n3) = 1.4e-9``). The exact predicate rejects every grasp the
+relaxation rejects (in any order) and more, at about the same cost. The
+paper's construction is kept as ``paper_force_test`` (its §4 errata below,
+each pinned by tests/test_force_span.py); the filter does not use it.
 
-Where the paper is wrong or silent (each pinned by tests/test_force_span.py)
----------------------------------------------------------------------------
+Two implementations of one predicate
+------------------------------------
+- ``force_test_reference``: one grasp, steps 1-4 above in a loop;
+- ``force_test``: vectorized over (K, 4, 3) chunks, the same steps as masks.
+
+Both compute every quantity that decides (unit normals, Gram entries, cross
+products, the candidates' dot products) with the same floating-point
+operations in the same order (``_dot``, ``_cross``, ``_unit``), so they take
+the same decision on every grasp, ties and near-degenerate input included:
+agreement does not rest on tolerances. Reordering the contacts permutes the
+candidates without changing how any of them is rounded (``n_j x n_i`` is
+exactly ``-(n_i x n_j)``, and both signs of a vertex are tried), so the
+verdict is exactly order independent too.
+
+Tie policy
+----------
+design.md: "where floating point makes a sign uncertain, it passes". The
+candidates are built on the circles ``w.n_i = sin(theta) + tol.sign`` and
+are a witness only if they lie in every cap ``w.n_i >= sin(theta) +
+tol.sign / 2``: a rejected grasp has a direction ``w`` in all four caps by
+``tol.sign / 2``, far above the rounding of the candidates (at most about
+``3e-16 / tol.parallel``); a grasp whose caps only touch passes. Vertices
+of two normals whose cross product is at most ``tol.parallel`` are too
+ill-conditioned to build and are skipped (a lenient loss only: if the caps'
+common part has no other vertex it holds the centre of one of the two).
+
+Where the paper is wrong or silent in §4 (``paper_force_test``)
+--------------------------------------------------------------
 - Relaxation (§4.2, §4.3): the paper calls "``int(-F3)`` meets
   ``int Psi(F1 u F2)``" *the same as* "``-n3`` in ``int Psi(F'1 u F'2)``". The
   second contains the first (the theta-neighbourhood of ``Psi(F1 u F2)`` lies
   in ``Psi(F'1 u F'2)``) but is strictly larger: the hull of the enlarged caps
-  bulges beyond the theta-neighbourhood of the hull. The test stays sound and
-  we keep the paper's test.
+  bulges beyond the theta-neighbourhood of the hull.
 - §4.2 tangent vectors: neither the text ("rotate ``n1`` about ``r1`` by
   -theta, +theta") nor Figure 6 ("by -2 theta, +2 theta") is right. Vectors in
   the plane normal to ``r1`` are not where the common tangent planes touch
@@ -50,35 +86,17 @@ Where the paper is wrong or silent (each pinned by tests/test_force_span.py)
   pointed. If ``angle(n1, -n2) < 4 theta`` the enlarged pair spans R^3 and
   everything is inside; if ``n1 = n2`` the region is ``F'1``.
 - ``2 theta >= 90 degrees`` (mu >= 1): every enlarged cone is at least a half
-  space and every grasp passes.
+  space and every grasp passes the paper's test.
 - §4.3 pointedness: "pair regions plus the pyramid of the axes" is the hull
   only when ``Psi(F'1 u F'2 u F'3)`` is pointed, i.e. when ``n1, n2, n3`` fit
   in a closed cap of angular radius ``90 deg - 2 theta``. Otherwise the three
   enlarged cones span R^3 and every ``-n4`` is inside. (Three side faces of a
   triangular prism: coplanar axes 120 degrees apart, the paper's orientation
   of the axes pyramid is undefined and the printed decomposition leaves out a
-  large part of a hull that is all of R^3; the true side cones alone span
-  R^3. In the whole test the prism grasp passes at §4.2 first.) When the axes
-  are coplanar the axes pyramid has no interior and the pair regions already
-  cover its plane. Without this case §4.3 rejects more grasps (about 1.7% of
-  random ones at 10 degrees); every one of them that we checked was truly
-  non-spanning, but we know no proof that this is always so, so we compute
-  the stated predicate.
-
-Tie policy
-----------
-design.md: "where floating point makes a sign uncertain, it passes". Every
-pass condition is evaluated leniently with ``tol.sign``: a cosine is compared
-with a threshold minus ``tol.sign``, a dot product with an inward plane
-normal counts as inside from ``-tol.sign`` on. Conditions that lead to a pass
-when true ("the enlarged pair spans R^3", "the axes do not fit in the cap")
-are likewise taken as true within ``tol.sign``. The vectorized dual form
-rejects only on a witness with a margin: ``v.n_i >= sin(2 theta) + tol.sign /
-2`` and ``v.n4 >= tol.sign / 2``. Two normals whose cross product is at most
-``tol.parallel`` are parallel (or antipodal): the tangent planes and circle
-intersections between their cones are then too ill-conditioned to use, and
-both implementations fall back to a lenient bound. ``2 theta`` counts as 90
-degrees when ``sin(2 theta) >= 1 - tol.sign``.
+  large part of a hull that is all of R^3.) When the axes are coplanar the
+  axes pyramid has no interior and the pair regions already cover its plane.
+- Ties in ``paper_force_test`` pass within ``tol.sign``; two normals within
+  ``tol.parallel`` of parallel use a lenient enclosing cone.
 """
 
 from __future__ import annotations
@@ -91,7 +109,7 @@ import numpy as np
 from .constants import tol
 from .errors import InvalidInputError
 
-__all__ = ["force_test", "force_test_reference"]
+__all__ = ["force_test", "force_test_reference", "paper_force_test"]
 
 #: Grasps per block in ``force_test``: a speed knob (the per-grasp scalars of
 #: one block stay in cache), not a tolerance. Any value gives the same verdicts.
@@ -157,12 +175,191 @@ class _EnlargedCones:
 
 
 # --------------------------------------------------------------------------
-# the reference: one grasp, section by section
+# shared arithmetic: one grasp and a batch round identically
+# --------------------------------------------------------------------------
+
+
+def _dot(a, b):
+    """``a . b`` of two 3-vectors given as component triples (floats or (B,) arrays)."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a, b):
+    """``a x b`` as a component triple; ``_cross(b, a)`` is exactly its negative."""
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+
+
+def _unit(v):
+    """The unit vector of a component triple (zero length is the caller's error)."""
+    length = np.sqrt(_dot(v, v))
+    return v[0] / length, v[1] / length, v[2] / length
+
+
+def _cap_levels(theta: float) -> tuple[float, float]:
+    """(circle, member): candidates are built on ``w.n = circle`` and must have ``w.n >= member``."""
+    sin_theta = math.sin(theta)
+    return sin_theta + tol.sign, sin_theta + 0.5 * tol.sign
+
+
+_PAIRS = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+
+
+def _vertex_parts(c_ij, sin_squared, circle):
+    """(A, B) of the two points ``A (n_i + n_j) +- B (n_i x n_j)`` on both circles.
+
+    ``w.n_i = w.n_j = circle`` and ``|w| = 1`` give ``A = circle / (1 + c_ij)``,
+    ``B^2 = (1 + c_ij - 2 circle^2) / ((1 + c_ij) |n_i x n_j|^2)``; the
+    caller has excluded disjoint caps, so ``1 + c_ij >= 2 circle^2 > 0``.
+    """
+    one_plus = 1.0 + c_ij
+    return circle / one_plus, np.sqrt((one_plus - 2.0 * circle * circle) / (one_plus * sin_squared))
+
+
+# --------------------------------------------------------------------------
+# the reference: one grasp, step by step
 # --------------------------------------------------------------------------
 
 
 def force_test_reference(normals, theta: float) -> bool:
-    """The paper's force-space test (§3.1 test 1, §4) on one grasp.
+    """The force-space test (§3.1 test 1, Proposition 3.3) on one grasp.
+
+    Parameters
+    ----------
+    normals : (4, 3) float
+        Inward contact normals n1..n4 (any positive length; normalised here).
+    theta : float
+        Friction cone half angle in radians, ``arctan(mu)``, in (0, pi/2).
+
+    Returns
+    -------
+    bool
+        True: passes (the four cones may positively span R^3). False: a unit
+        w has w.n_i > sin(theta) for all four, so the friction cones do not
+        positively span R^3 and the grasp is not force closure.
+    """
+    n = _check_normals(normals, ())
+    if not (n * n).sum(axis=-1).all():
+        raise _zero_normal_error()
+    axes = [_unit(tuple(float(c) for c in row)) for row in n]
+    circle, member = _cap_levels(_check_friction_angle(theta))
+    gram = [[_dot(a, b) for b in axes] for a in axes]
+    # 1. Two disjoint caps have no common point.
+    for i, j in _PAIRS:
+        if 1.0 + gram[i][j] - 2.0 * circle * circle < 0.0:
+            return True
+    # 2. A centre n_i inside the other three caps is a witness.
+    for i in range(4):
+        if all(gram[i][j] >= member for j in range(4) if j != i):
+            return False
+    # 3. A vertex of two circles inside the other two caps is a witness.
+    for i, j in _PAIRS:
+        k, l = (m for m in range(4) if m not in (i, j))
+        w = _cross(axes[i], axes[j])
+        sin_squared = _dot(w, w)
+        if not sin_squared > tol.parallel * tol.parallel:
+            continue  # (near) parallel pair: vertex too ill-conditioned (lenient)
+        a, b = _vertex_parts(gram[i][j], sin_squared, circle)
+        centre_k, centre_l = a * (gram[i][k] + gram[j][k]), a * (gram[i][l] + gram[j][l])
+        spread_k, spread_l = b * _dot(w, axes[k]), b * _dot(w, axes[l])
+        if centre_k + spread_k >= member and centre_l + spread_l >= member:
+            return False
+        if centre_k - spread_k >= member and centre_l - spread_l >= member:
+            return False
+    # 4. No common point with a margin: pass.
+    return True
+
+
+# --------------------------------------------------------------------------
+# the vectorized test
+# --------------------------------------------------------------------------
+
+
+def force_test(normals, theta: float) -> np.ndarray:
+    """The force-space test (§3.1 test 1, Proposition 3.3), vectorized.
+
+    The steps of ``force_test_reference`` as masks, with the same arithmetic,
+    so the verdicts are identical. Grasps decided by steps 1 and 2 (the Gram
+    matrix alone) leave the working arrays before the vertices are built.
+
+    Parameters
+    ----------
+    normals : (K, 4, 3) float
+        Inward contact normals of K grasps (any positive length; normalised).
+    theta : float
+        Friction cone half angle in radians, ``arctan(mu)``, in (0, pi/2).
+
+    Returns
+    -------
+    (K,) bool
+        True where a grasp passes (its four cones may positively span R^3);
+        False where its friction cones certainly do not positively span R^3.
+    """
+    n = _check_normals(normals, (0,))
+    levels = _cap_levels(_check_friction_angle(theta))
+    passes = np.ones(n.shape[0], dtype=bool)
+    for start in range(0, n.shape[0], _GRASPS_PER_BLOCK):
+        block = n[start : start + _GRASPS_PER_BLOCK]
+        passes[start : start + block.shape[0]] = _force_test_block(block, *levels)
+    return passes
+
+
+def _unit_components(block: np.ndarray) -> list:
+    """Unit normals of a (B, 4, 3) block as 4 component triples of (B,) arrays."""
+    comp = np.ascontiguousarray(block.transpose(1, 2, 0))  # [contact, axis, grasp]
+    if not (comp * comp).sum(axis=1).all():
+        raise _zero_normal_error()
+    return [_unit((comp[i, 0], comp[i, 1], comp[i, 2])) for i in range(4)]
+
+
+def _force_test_block(block: np.ndarray, circle: float, member: float) -> np.ndarray:
+    """``force_test`` on one block of normals (B, 4, 3); returns (B,) bool."""
+    axes = _unit_components(block)
+    gram = {(i, j): _dot(axes[i], axes[j]) for i, j in _PAIRS}
+    for i, j in _PAIRS:
+        gram[j, i] = gram[i, j]
+    # 1. two disjoint caps: pass.  2. a centre in the other three caps: reject.
+    disjoint = np.zeros(block.shape[0], dtype=bool)
+    for pair in _PAIRS:
+        disjoint |= 1.0 + gram[pair] - 2.0 * circle * circle < 0.0
+    centre = np.zeros(block.shape[0], dtype=bool)
+    for i in range(4):
+        inside = [gram[i, j] >= member for j in range(4) if j != i]
+        centre |= inside[0] & inside[1] & inside[2]
+    passes = disjoint | ~centre
+    open_ = np.flatnonzero(~(disjoint | centre))
+    if open_.size == 0:
+        return passes
+    # 3. the vertices, on the grasps still open.
+    axes = [tuple(c[open_] for c in axis) for axis in axes]
+    gram = {pair: value[open_] for pair, value in gram.items()}
+    found = np.zeros(open_.size, dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i, j in _PAIRS:
+            k, l = (m for m in range(4) if m not in (i, j))
+            w = _cross(axes[i], axes[j])
+            sin_squared = _dot(w, w)
+            usable = sin_squared > tol.parallel * tol.parallel
+            a, b = _vertex_parts(gram[i, j], sin_squared, circle)
+            centre_k, centre_l = a * (gram[i, k] + gram[j, k]), a * (gram[i, l] + gram[j, l])
+            spread_k, spread_l = b * _dot(w, axes[k]), b * _dot(w, axes[l])
+            found |= usable & (
+                ((centre_k + spread_k >= member) & (centre_l + spread_l >= member))
+                | ((centre_k - spread_k >= member) & (centre_l - spread_l >= member))
+            )
+    passes[open_[found]] = False
+    return passes
+
+
+# --------------------------------------------------------------------------
+# the paper's §4 test (documentation and tests; the filter does not use it)
+# --------------------------------------------------------------------------
+
+
+def paper_force_test(normals, theta: float) -> bool:
+    """The paper's relaxed force-space test (§4.1 -> §4.2 -> §4.3, corrected) on one grasp.
+
+    Its verdict depends on which contact is fourth, so the filter uses the
+    exact ``force_test_reference`` instead (module docstring).
 
     Parameters
     ----------
@@ -386,150 +583,3 @@ def _in_axes_pyramid(x, n1, n2, n3) -> bool:
     return all(sign * float(facet @ x) > -tol.sign for facet in (facet_12, facet_23, facet_31))
 
 
-# --------------------------------------------------------------------------
-# the vectorized test
-# --------------------------------------------------------------------------
-
-
-def force_test(normals, theta: float) -> np.ndarray:
-    """The paper's force-space test (§3.1 test 1, §4), vectorized.
-
-    Gives exactly ``force_test_reference``'s verdict, by the dual form of the
-    module docstring: a grasp is rejected iff some unit v lies in the caps
-    C_i = {v.n_i >= sin(2 theta) + tol.sign} (i = 1, 2, 3) with v.n4 > 0 (by
-    a margin, see the tie policy). The largest v.n4 over C_1 n C_2 n C_3 is
-    reached at n4 itself, at the point of a circle dC_i nearest n4, or at an
-    intersection point of two circles dC_i, dC_j; those candidates decide.
-    Grasps decided by the cheap tests on the Gram matrix alone leave the
-    working arrays before the candidates are computed.
-
-    Parameters
-    ----------
-    normals : (K, 4, 3) float
-        Inward contact normals of K grasps (any positive length; normalised).
-    theta : float
-        Friction cone half angle in radians, ``arctan(mu)``, in (0, pi/2).
-
-    Returns
-    -------
-    (K,) bool
-        True where a grasp passes (its four cones may positively span R^3);
-        False where its friction cones certainly do not positively span R^3.
-    """
-    n = _check_normals(normals, (0,))
-    cones = _EnlargedCones.about(_check_friction_angle(theta))
-    passes = np.ones(n.shape[0], dtype=bool)
-    for start in range(0, n.shape[0], _GRASPS_PER_BLOCK):
-        block = n[start : start + _GRASPS_PER_BLOCK]
-        if cones.are_half_spaces:
-            _unit_components(block)  # still reject zero normals
-            continue
-        passes[start : start + block.shape[0]] = _force_test_block(block, cones)
-    return passes
-
-
-def _unit_components(block: np.ndarray) -> np.ndarray:
-    """(4, 3, B) contiguous unit normals of a (B, 4, 3) block: [contact, axis, grasp]."""
-    comp = np.ascontiguousarray(block.transpose(1, 2, 0))
-    squared_length = (comp * comp).sum(axis=1)
-    if not (squared_length > 0.0).all():
-        raise _zero_normal_error()
-    comp /= np.sqrt(squared_length)[:, None, :]
-    return comp
-
-
-def _force_test_block(block: np.ndarray, cones: _EnlargedCones) -> np.ndarray:
-    """``force_test`` on one block of normals (B, 4, 3); returns (B,) bool."""
-    comp = _unit_components(block)
-    x, y, z = comp[:, 0], comp[:, 1], comp[:, 2]  # each (4, B)
-
-    def dot(i, j):
-        return x[i] * x[j] + y[i] * y[j] + z[i] * z[j]
-
-    c12, c13, c23 = dot(0, 1), dot(0, 2), dot(1, 2)
-    c14, c24, c34 = dot(0, 3), dot(1, 3), dot(2, 3)
-    # Candidates are built on the circles v.n_i = cap; a candidate is a witness
-    # when it lies in every cap to within half the margin, v.n_i >= member,
-    # and has v.n4 >= toward_n4. The half margin keeps a candidate built on
-    # dC_i inside C_k when n_k repeats n_i (then it lies exactly on dC_k, and
-    # rounding must not throw it out); ties still pass, being tol.sign / 2
-    # outside every witness.
-    cap = cones.sin_enlarged + tol.sign
-    member = cones.sin_enlarged + 0.5 * tol.sign
-    toward_n4 = 0.5 * tol.sign
-
-    # Cheap passes. An enlarged pair among n1..n3 spans R^3, so nothing is
-    # left for a witness: C_i n C_j is empty. Or -n4 in int F'_i: then every
-    # v in C_i has v.n4 < 0. (Same lenient thresholds as the reference.)
-    pair_spans = cones.cos_pair_spans - tol.sign
-    in_enlarged = cones.cos_enlarged - tol.sign
-    decided_pass = (
-        (-c12 > pair_spans) | (-c13 > pair_spans) | (-c23 > pair_spans)
-        | (-c14 > in_enlarged) | (-c24 > in_enlarged) | (-c34 > in_enlarged)
-    )
-    # Cheap witnesses: n4 itself, or one of the axes n1..n3.
-    decided_reject = ~decided_pass & (
-        ((c14 >= member) & (c24 >= member) & (c34 >= member))
-        | ((c12 >= member) & (c13 >= member) & (c14 >= toward_n4))
-        | ((c12 >= member) & (c23 >= member) & (c24 >= toward_n4))
-        | ((c13 >= member) & (c23 >= member) & (c34 >= toward_n4))
-    )
-    passes = ~decided_reject
-    open_ = np.flatnonzero(~(decided_pass | decided_reject))
-    if open_.size == 0:
-        return passes
-
-    # Working arrays: only the grasps still open.
-    x, y, z = x[:, open_], y[:, open_], z[:, open_]
-    c12, c13, c23, c14, c24, c34 = (c[open_] for c in (c12, c13, c23, c14, c24, c34))
-
-    def cross(i, j):
-        return y[i] * z[j] - z[i] * y[j], z[i] * x[j] - x[i] * z[j], x[i] * y[j] - y[i] * x[j]
-
-    def dot_with(w, k):
-        return w[0] * x[k] + w[1] * y[k] + w[2] * z[k]
-
-    w12, w13, w23 = cross(0, 1), cross(0, 2), cross(1, 2)
-    d123 = dot_with(w12, 2)  # det(n1, n2, n3)
-    found = np.zeros(open_.size, dtype=bool)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # Intersection points of two circles dC_i, dC_j (i, j in 1..3, k the
-        # third): v = A (n_i + n_j) +- B (n_i x n_j), A = cap / (1 + c_ij),
-        # B^2 = (1 + c_ij - 2 cap^2) / ((1 + c_ij) |n_i x n_j|^2). Skipped for a
-        # (near) parallel pair, where they are ill-conditioned (lenient).
-        for w, c_ij, ck_sum, c4_sum, det_k, det_4 in (
-            (w12, c12, c13 + c23, c14 + c24, d123, dot_with(w12, 3)),
-            (w13, c13, c12 + c23, c14 + c34, -d123, dot_with(w13, 3)),
-            (w23, c23, c12 + c13, c24 + c34, d123, dot_with(w23, 3)),
-        ):
-            sin_squared = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]  # |n_i x n_j|^2
-            one_plus = 1.0 + c_ij
-            a = cap / one_plus
-            b = np.sqrt((one_plus - 2.0 * cap * cap) / (one_plus * sin_squared))
-            usable = sin_squared > tol.parallel * tol.parallel  # NaN b (no crossing) fails below
-            centre_k, centre_4 = a * ck_sum, a * c4_sum
-            spread_k, spread_4 = b * det_k, b * det_4
-            found |= usable & (
-                ((centre_k + spread_k >= member) & (centre_4 + spread_4 >= toward_n4))
-                | ((centre_k - spread_k >= member) & (centre_4 - spread_4 >= toward_n4))
-            )
-        # The point of dC_i nearest n4: p = cap n_i + g (n4 - c_i4 n_i) / r_i,
-        # g = sqrt(1 - cap^2), r_i = sqrt(1 - c_i4^2); p.n4 = cap c_i4 + g r_i.
-        # It matters only when n4 is outside C_i (c_i4 < cap) and p.n4 > 0;
-        # there r_i >= min(cap, g). Where r_i -> 0 (n4 near -n_i) the p.n4
-        # test fails, whatever the division gives.
-        g = math.sqrt(1.0 - cap * cap)
-        for c_i4, c_ij, c_j4, c_ik, c_k4 in (
-            (c14, c12, c24, c13, c34),
-            (c24, c12, c14, c23, c34),
-            (c34, c13, c14, c23, c24),
-        ):
-            r = np.sqrt(1.0 - c_i4 * c_i4)
-            found |= (
-                (c_i4 < cap)
-                & (cap * c_i4 + g * r >= toward_n4)
-                & (cap * c_ij + g * (c_j4 - c_i4 * c_ij) / r >= member)
-                & (cap * c_ik + g * (c_k4 - c_i4 * c_ik) / r >= member)
-            )
-    passes[open_[found]] = False
-    return passes

@@ -548,7 +548,9 @@ def torque_test_reference(points, normals, theta: float, k: int) -> bool:
     p = p[0]
     n = _unit_normals(n[0].T.copy()).T
     size = math.sqrt(_size_squared(p))
-    sets = [torque_set_reference(p[i] - p[k], n[i], theta, size) for i in _other_contacts(k)]
+    # The other three in canonical order (module docstring, "Contact order").
+    others = sorted(_other_contacts(k), key=lambda i: (tuple(p[i]) + tuple(n[i]), i))
+    sets = [torque_set_reference(p[i] - p[k], n[i], theta, size) for i in others]
     return torque_sets_span_reference(sets)
 
 
@@ -1123,6 +1125,52 @@ def _layout(p, n, start, stop):
     return pts, nrm
 
 
+def _lex_ranks(pts, nrm):
+    """Rank of each contact in the lexicographic order of (x, y, z, nx, ny, nz).
+
+    pts, nrm : (4, 3, M) float (normals already unit). Identical contacts are
+    ranked by slot (they give identical torque sets, so their order does not
+    matter). Returns (4, M) int8, a permutation of 0..3 per grasp: the order
+    ``torque_test_reference`` sorts by. Most pairs differ in x; the other keys
+    are compared only where x ties.
+    """
+    m = pts.shape[2]
+    ranks = np.zeros((N_CONTACTS, m), dtype=np.int8)
+    for i, j in combinations(range(N_CONTACTS), 2):
+        before = pts[i, 0] < pts[j, 0]  # contact i sorts before contact j
+        tie = np.flatnonzero(pts[i, 0] == pts[j, 0])
+        if tie.size:
+            less, equal = np.zeros(tie.size, dtype=bool), np.ones(tie.size, dtype=bool)
+            for key in (pts[:, 1], pts[:, 2], nrm[:, 0], nrm[:, 1], nrm[:, 2]):
+                a, b = key[i, tie], key[j, tie]
+                less |= equal & (a < b)
+                equal &= a == b
+            before[tie] = less | equal  # equal: slot order, i < j
+        ranks[j] += before
+        ranks[i] += ~before
+    return ranks
+
+
+def _canonical_for_origin(pts, nrm, ranks, k):
+    """Copies of pts, nrm (4, 3, M) with the contacts other than k in canonical order.
+
+    Slot k keeps contact k; the other slots, ascending, take the other three
+    contacts in increasing ``ranks`` (4, M). The torque test about k then sees
+    the same three sets in the same order whatever order the caller gave.
+    """
+    m = pts.shape[2]
+    others = _other_contacts(k)
+    index = np.empty((N_CONTACTS, m), dtype=np.intp)
+    index[k] = k
+    columns = np.arange(m)
+    slots = np.array(others)
+    for c in others:
+        position = sum((ranks[c] > ranks[o]).view(np.int8) for o in others if o != c)
+        index[slots[position], columns] = c
+    index = index[:, None, :]
+    return np.take_along_axis(pts, index, axis=0), np.take_along_axis(nrm, index, axis=0)
+
+
 def _unit_normals(n):
     """Normalise normals in place; n : (3, M) float (or (3,) for one)."""
     length_sq = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
@@ -1170,6 +1218,7 @@ def torque_test(points, normals, theta: float, k: int):
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, p.shape[0], BLOCK_SIZE):
             bp, bn = _layout(p, n, start, start + BLOCK_SIZE)
+            bp, bn = _canonical_for_origin(bp, bn, _lex_ranks(bp, bn), k)
             rejected = _origin_rejects(bp, bn, k, cos_theta, sin_theta)
             passed[start : start + BLOCK_SIZE] = ~rejected
     return passed[0] if single else passed
@@ -1201,16 +1250,18 @@ def torque_tests(points, normals, theta: float):
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, p.shape[0], chunk):
             cp, cn = _layout(p, n, start, start + chunk)
+            ranks = _lex_ranks(cp, cn)
             alive = np.arange(start, start + cp.shape[2])
             for k in range(N_CONTACTS):
                 rejected = np.empty(alive.size, dtype=bool)
                 for b in range(0, alive.size, BLOCK_SIZE):
                     block = slice(b, b + BLOCK_SIZE)
-                    rejected[block] = _origin_rejects(cp[:, :, block], cn[:, :, block], k, cos_theta, sin_theta)
+                    bp, bn = _canonical_for_origin(cp[:, :, block], cn[:, :, block], ranks[:, block], k)
+                    rejected[block] = _origin_rejects(bp, bn, k, cos_theta, sin_theta)
                 codes[alive[rejected]] = FIRST_TORQUE_TEST + k
                 # Keep the survivors only, packed into full blocks for the next origin.
                 kept = ~rejected
                 if not kept.any():
                     break
-                alive, cp, cn = alive[kept], cp[:, :, kept], cn[:, :, kept]
+                alive, cp, cn, ranks = alive[kept], cp[:, :, kept], cn[:, :, kept], ranks[:, kept]
     return codes[0] if single else codes

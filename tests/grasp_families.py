@@ -166,3 +166,95 @@ DEGENERATE = {
     "plane_torque_sets": plane_torque_sets,
 }
 ALL = {**REGULAR, **DEGENERATE}
+
+
+# --------------------------------------------------------------------------
+# ill-conditioned families (issue 9): nearly degenerate, not exactly
+
+
+def _log_uniform(rng, low, high, shape):
+    return 10.0 ** rng.uniform(np.log10(low), np.log10(high), shape)
+
+
+def _random_base(rng, count):
+    """Box, sphere or cylinder contacts, a third each (grasp by grasp)."""
+    points, normals = box(rng, count)
+    for family, share in ((sphere, 1 / 3), (cylinder, 1 / 2)):
+        other_p, other_n = family(rng, count)
+        use = (rng.random(count) < share)[:, None, None]
+        points, normals = np.where(use, other_p, points), np.where(use, other_n, normals)
+    return points, normals
+
+
+def near_coincident_pairs(rng, count):
+    """One or two pairs of contacts 1e-12 to 1e-4 apart (relative to unit size).
+
+    The partner's normal is the same (a finger pair on one face), the
+    opposite (a pinch through a thin sheet, like issue 9's ``falsefc``) or
+    the same perturbed by up to 1e-9.
+    """
+    points, normals = _random_base(rng, count)
+    separation = _log_uniform(rng, 1e-12, 1e-4, (count, 2, 1))
+    offset = separation * _unit(rng.normal(size=(count, 2, 3)))
+    kind = rng.integers(0, 3, (count, 2, 1))
+    partner_n = np.where(kind == 1, -normals[:, 0::2], normals[:, 0::2])
+    partner_n = np.where(kind == 2, _unit(partner_n + 1e-9 * rng.normal(size=(count, 2, 3))), partner_n)
+    points[:, 1::2] = points[:, 0::2] + offset
+    normals[:, 1::2] = partner_n
+    one_pair = rng.random(count) < 0.5  # then contacts 2, 3 keep their own places
+    own_p, own_n = _random_base(rng, int(one_pair.sum()))
+    points[one_pair, 3], normals[one_pair, 3] = own_p[:, 3], own_n[:, 3]
+    return points, normals
+
+
+def nearly_collinear(rng, count):
+    """Three or four contacts within 1e-12 to 1e-6 of a line; random or in-line-plane normals."""
+    direction = _unit(rng.normal(size=(count, 1, 3)))
+    origin = rng.normal(size=(count, 1, 3))
+    points = origin + rng.normal(size=(count, 4, 1)) * direction
+    points += _log_uniform(rng, 1e-12, 1e-6, (count, 1, 1)) * rng.normal(size=(count, 4, 3))
+    three = rng.random(count) < 0.5
+    points[three, 3] = rng.normal(size=(int(three.sum()), 3))
+    normals = _unit(rng.normal(size=(count, 4, 3)))
+    axis_normal = rng.random(count) < 0.3  # normals perpendicular to the line
+    perpendicular = _unit(normals - (normals * direction).sum(-1, keepdims=True) * direction)
+    normals[axis_normal] = perpendicular[axis_normal]
+    return points, normals
+
+
+def nearly_coplanar(rng, count):
+    """Contacts and normals within 1e-12 to 1e-8 of one plane (issue 9's 5-degree grasp).
+
+    Half on the box's side faces at z = 0 (in-plane axis normals), half with
+    random in-plane positions and normals; then every z is perturbed.
+    """
+    box_p, box_n = coplanar(rng, count)
+    free_p, free_n = coplanar_random_normals(rng, count)
+    free_n[..., 2] = 0.0
+    free_n = _unit(free_n)
+    use_box = (rng.random(count) < 0.5)[:, None, None]
+    points, normals = np.where(use_box, box_p, free_p), np.where(use_box, box_n, free_n)
+    points[..., 2] += _log_uniform(rng, 1e-12, 1e-8, (count, 1)) * rng.normal(size=(count, 4))
+    normals[..., 2] += _log_uniform(rng, 1e-12, 1e-8, (count, 1)) * rng.normal(size=(count, 4))
+    return points, _unit(normals)
+
+
+def perturbed_normals(rng, count):
+    """The exactly degenerate families with every normal perturbed by about 1e-9 (issue 9's ``viol``)."""
+    names = ("box", "box_grid", "coplanar", "parallel_normals", "antipodal_pairs", "repeated_contact")
+    pick = rng.integers(0, len(names), count)
+    points, normals = np.empty((count, 4, 3)), np.empty((count, 4, 3))
+    for index, name in enumerate(names):
+        rows = np.flatnonzero(pick == index)
+        if rows.size:
+            points[rows], normals[rows] = ALL[name](rng, rows.size)
+    normals = _unit(normals + _log_uniform(rng, 1e-10, 1e-8, (count, 4, 1)) * rng.normal(size=(count, 4, 3)))
+    return points, normals
+
+
+ILL_CONDITIONED = {
+    "near_coincident_pairs": near_coincident_pairs,
+    "nearly_collinear": nearly_collinear,
+    "nearly_coplanar": nearly_coplanar,
+    "perturbed_normals": perturbed_normals,
+}

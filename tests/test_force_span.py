@@ -18,6 +18,7 @@ Hypothesis strategies stay in this file (tests/strategies.py is shared).
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -30,7 +31,7 @@ from scipy.spatial import cKDTree
 import graspscan.force_span as force_span
 from graspscan.constants import tol
 from graspscan.errors import InvalidInputError
-from graspscan.force_span import force_test, force_test_reference
+from graspscan.force_span import force_test, force_test_reference, paper_force_test
 
 THETA_10 = math.atan(math.tan(math.radians(10.0)))  # the paper's friction angle
 OTHER_ANGLES_DEG = (5.0, 20.0, 40.0, 50.0)
@@ -525,8 +526,8 @@ def mixed_grasps(rng, count):
 
 
 @pytest.mark.parametrize("theta_deg", [10.0, 5.0, 20.0, 40.0])
-def test_reference_decides_the_dual_predicate(theta_deg):
-    """PASS <=> -n4 in int Psi(F'1 u F'2 u F'3) <=> no unit v: v.n_i >= sin 2 theta, v.n4 >= 0."""
+def test_paper_test_decides_the_dual_predicate(theta_deg):
+    """Paper §4: PASS <=> -n4 in int Psi(F'1 u F'2 u F'3) <=> no unit v: v.n_i >= sin 2 theta, v.n4 >= 0."""
     theta = math.radians(theta_deg)
     normals = mixed_grasps(np.random.default_rng(10), 120)
     decided = 0
@@ -534,8 +535,26 @@ def test_reference_decides_the_dual_predicate(theta_deg):
         certificate = hull_membership_certificate(-grasp[3], grasp[:3], 2 * theta)
         if certificate != UNKNOWN:
             decided += 1
-            assert force_test_reference(grasp, theta) == (certificate == INSIDE), grasp
+            assert paper_force_test(grasp, theta) == (certificate == INSIDE), grasp
     assert decided > 70
+
+
+@pytest.mark.parametrize("theta_deg", [10.0, 5.0, 20.0, 40.0, 60.0])
+def test_reference_decides_proposition_3_3(theta_deg):
+    """REJECT <=> the caps {w.n_i >= sin theta} of all four normals meet (dual grid, away from ties)."""
+    theta = math.radians(theta_deg)
+    normals = mixed_grasps(np.random.default_rng(10), 120)
+    decided = rejected = 0
+    for grasp in normals:
+        common = grid_min_dot(grasp)
+        if (common >= math.sin(theta) + GRID_COVER).any():
+            decided += 1
+            rejected += 1
+            assert not force_test_reference(grasp, theta), grasp
+        elif not (common >= math.sin(theta) - GRID_COVER).any():
+            decided += 1
+            assert force_test_reference(grasp, theta), grasp
+    assert decided > 70 and (rejected > 5 or theta_deg > 20.0)
 
 
 @pytest.mark.parametrize("theta_deg", [10.0, 5.0, 20.0, 40.0])
@@ -561,8 +580,11 @@ def test_relaxation_passes_some_grasps_whose_cones_do_not_span():
     """The test is necessary, not exact: some passing grasps' cones do not span R^3."""
     rng = np.random.default_rng(12)
     normals = random_units(rng, (400, 4))
-    passing = normals[force_test(normals, THETA_10)]
+    passing = normals[[paper_force_test(grasp, THETA_10) for grasp in normals]]
     assert any(friction_cones_span(grasp, THETA_10) is False for grasp in passing[:200])
+    # ... and the exact test rejects them all (checked again against linprog)
+    assert not any(friction_cones_span(grasp, THETA_10) is False and force_test_reference(grasp, THETA_10)
+                   for grasp in passing[:200])
 
 
 def paper_literal_test(normals, theta):
@@ -666,12 +688,13 @@ def test_antipodal_pair_passes():
 
 
 @pytest.mark.parametrize("theta_deg", [45.0, 50.0, 60.0, 80.0])
-def test_every_grasp_passes_when_mu_is_at_least_one(theta_deg):
-    """2 theta >= 90 deg: every enlarged cone is at least a half space."""
+def test_every_grasp_passes_the_paper_test_when_mu_is_at_least_one(theta_deg):
+    """2 theta >= 90 deg: every enlarged cone is at least a half space (the exact test still rejects)."""
     theta = math.radians(theta_deg)
     normals = np.concatenate([[[Z, Z, Z, Z]], random_units(np.random.default_rng(14), (50, 4))])
-    assert force_test(normals, theta).all()
-    assert all(force_test_reference(g, theta) for g in normals)
+    assert all(paper_force_test(g, theta) for g in normals)
+    assert both([Z, Z, Z, Z], theta) == (False, False)
+    assert both([X, Y, Z, unit([1, 1, 1])], theta) == (True, True)  # caps of radius < 45 deg miss
 
 
 @pytest.mark.parametrize(
@@ -684,9 +707,43 @@ def test_every_grasp_passes_when_mu_is_at_least_one(theta_deg):
         (0.5 * (90.0 - math.degrees(math.acos(1 / math.sqrt(3)))), [X, Y, Z, unit([1, 1, 1])]),
     ],
 )
+def test_paper_exact_ties_pass(theta_deg, normals):
+    """Tie policy of the paper's test: a grasp exactly on the boundary of its predicate passes."""
+    assert paper_force_test(normals, math.radians(theta_deg))
+
+
+@pytest.mark.parametrize(
+    "theta_deg, normals",
+    [
+        (45.0, [X, Y, X, Y]),  # caps of radius 45 deg about x and y touch at (1, 1, 0) / sqrt(2)
+        (45.0, [X, Y, Y, unit([1, 1, 0])]),
+        # caps of radius 90 - theta about x, y, z meet in (1, 1, 1) / sqrt(3) only
+        (math.degrees(math.asin(1 / math.sqrt(3))), [X, Y, Z, unit([1, 1, 1])]),
+        (10.0, [X, -X, Y, Z]),  # caps about x and -x are 20 deg apart
+    ],
+)
 def test_exact_ties_pass(theta_deg, normals):
-    """Tie policy: a grasp exactly on the boundary of the predicate passes, in both implementations."""
+    """Tie policy: a grasp whose caps only touch (or miss) passes, in both implementations."""
     assert both(normals, math.radians(theta_deg)) == (True, True)
+
+
+def test_issue_9_five_degree_grasp_agrees_in_every_order():
+    """Regression (issue 9): nearly coplanar normals where the paper's §4.3 sliver pyramid tied.
+
+    The §4 reference passed its force test and the vectorized dual rejected.
+    Its normals lie within 1e-9 of the plane z = 0 and span it, so the four
+    caps meet (around +-z): the exact test rejects it, in every order.
+    """
+    normals = np.array([
+        [-0.2585648633471705, -0.9659938982427679, 1.444405477441211e-09],
+        [0.3519036283764602, -0.936036236657258, -5.409787340946421e-10],
+        [-0.8357867475187426, 0.54905419830108, -7.197819670608796e-11],
+        [0.43108437278098827, -0.9023116221927001, 1.1630207671163122e-10],
+    ])
+    theta = math.radians(5.0)
+    verdicts = {both(normals[list(order)], theta) for order in itertools.permutations(range(4))}
+    assert verdicts == {(False, False)}
+    assert friction_cones_span(normals, theta) is False
 
 
 # --------------------------------------------------------------------------
@@ -804,11 +861,11 @@ def test_hypothesis_vectorized_equals_reference(normals, theta):
     assert force_test(normals[None], theta)[0] == force_test_reference(normals, theta)
 
 
-@given(grasps, angles, st.permutations(range(3)))
+@given(grasps, angles, st.permutations(range(4)))
 @settings(max_examples=200)
-def test_hypothesis_verdict_ignores_the_order_of_the_first_three(normals, theta, order):
-    """The predicate -n4 in int Psi(F'1 u F'2 u F'3) is symmetric in n1, n2, n3; the stepwise reference must be too."""
-    permuted = normals[list(order) + [3]]
+def test_hypothesis_verdict_ignores_the_order_of_the_contacts(normals, theta, order):
+    """Proposition 3.3 is symmetric in the four normals; both implementations are, exactly."""
+    permuted = normals[list(order)]
     assert force_test_reference(permuted, theta) == force_test_reference(normals, theta)
     assert force_test(permuted[None], theta)[0] == force_test(normals[None], theta)[0]
 
