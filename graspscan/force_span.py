@@ -333,7 +333,8 @@ def _force_test_block(block: np.ndarray, circle: float, member: float) -> np.nda
     axes = [tuple(c[open_] for c in axis) for axis in axes]
     gram = {pair: value[open_] for pair, value in gram.items()}
     found = np.zeros(open_.size, dtype=bool)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # Unusable (near-parallel) pairs may divide by ~0; their candidates are masked out.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for i, j in _PAIRS:
             k, l = (m for m in range(4) if m not in (i, j))
             w = _cross(axes[i], axes[j])

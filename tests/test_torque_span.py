@@ -140,7 +140,7 @@ def _repeated(rng, count, same_normal=False, copies=((2, 0),)):
 
 
 def _nearly_repeated(rng, count, distance):
-    """Contact 2 at ``distance`` (relative to the grasp) from contact 0: ZERO below tol.coincident."""
+    """Contact 2 at ``distance`` (relative to the grasp) from contact 0: a tiny lever arm, still a fan or plane."""
     points, normals = _random(rng, count)
     size = np.linalg.norm(points[:, 1] - points[:, 0], axis=1, keepdims=True)
     points[:, 2] = points[:, 0] + distance * size * _unit(rng.normal(size=(count, 3)))
@@ -347,12 +347,14 @@ def test_lever_arm_touching_the_cone_gives_a_plane_superset(offset):
 
 
 def test_repeated_contact_is_a_zero_set():
-    """A lever arm at most tol.coincident times the grasp size is the torque set {0}."""
+    """Only an exactly repeated contact is the torque set {0}; a 1e-12 lever arm is a fan (issue 9)."""
+    assert tol.coincident == 0.0
     n = np.array([0.0, 0.0, 1.0])
     for r, kind in [
         (np.zeros(3), TorqueSetKind.ZERO),
-        (np.array([0.5e-9, 0.0, 0.0]), TorqueSetKind.ZERO),
-        (np.array([2e-9, 0.0, 0.0]), TorqueSetKind.FAN),
+        (np.array([1e-12, 0.0, 0.0]), TorqueSetKind.FAN),
+        (np.array([0.5e-9, 0.0, 0.0]), TorqueSetKind.FAN),
+        (np.array([0.0, 0.0, 1e-12]), TorqueSetKind.PLANE),
     ]:
         assert torque_set_reference(r, n, THETA_10, size=1.0).kind is kind
         assert torque_fans_from_contacts(r[None], n[None], THETA_10, np.ones(1))[0][0] == kind
