@@ -42,6 +42,10 @@ class Tolerances:
 
     #: Two contacts closer than this, relative to the grasp's size, are the
     #: same point: the relative position is zero and its torque set is {0}.
+    #: Zero: only an exactly repeated contact (or a lever arm whose square
+    #: underflows). A lever arm of 1e-10 is computed exactly (Sterbenz) and
+    #: its torque set is a true fan or plane; taking it as {0} rejected
+    #: grasps that a certificate proves force closure (issue 9).
     coincident: float = 0.0
 
     #: In the force-space test, two unit normals whose cross product has

@@ -22,9 +22,11 @@ lies in the plane ``P_i`` perpendicular to ``r_i``. ``T_i`` is one of (§5):
 ZERO
     ``|r_i| <= tol.coincident * size``: a repeated contact, ``T_i = {0}``.
     The grasp *size* is the largest distance between two of its four
-    contacts. A lever arm that short can only balance torques with forces
-    ``1 / tol.coincident`` times larger than the other fingers', so a grasp
-    that needs it has a margin far below ``tol.margin``.
+    contacts. ``tol.coincident`` is 0: only an exactly repeated contact. A
+    short lever arm still has a fan or plane of torque *directions*, and a
+    grasp may need it: two pinches 1e-10 wide balance each other's small
+    torques with it, and a certificate proves some such grasps force closure
+    (issue 9).
 PLANE
     The line through ``r_i`` meets the interior of ``F_i``:
     ``|r_hat . n| > cos(theta)``, i.e. ``r_i`` *or* ``-r_i`` is inside the
@@ -55,6 +57,16 @@ case analysis then passes some grasps whose sets do not span (specificity
 lost, not soundness) and may reject sets that span by a margin of order
 ``tol.sign`` (far below what ``tol.margin`` calls force closure). Both
 implementations take exactly the same decisions there too.
+
+Contact order
+-------------
+§5.1 picks the order of the three sets arbitrarily, and in exact
+arithmetic the verdict does not depend on it; in floating point, near ties
+(nearly collinear contacts) it did. Both implementations therefore take the
+three contacts other than the origin in one canonical order, lexicographic
+in ``(x, y, z, nx, ny, nz)`` (``_lex_ranks``), so that the torque test about
+a contact is a function of the four contacts alone: the same verdict, with
+the same rounding, whatever order the caller gives (issue 9).
 
 Batch formulation
 -----------------
