@@ -11,8 +11,12 @@ friction angle,
   - grasps whose verdict (vectorized or reference) changes under one of the
     24 orders of the contacts,
   - with --soundness: grasps with force_closure_margin > 1e-4 that the filter
-    rejects (slow: the exact test on every grasp).
-Exits 1 if any count is non-zero.
+    rejects ("rejected margin>1e-4"; the exact test on every grasp), and those
+    of them that a primal certificate (tests/certified.py) proves force closure
+    ("unsound"). Only "unsound" is an error: today's exact stage reports
+    margins near 1 on some grasps whose sigma_min / sigma_max ~ 1e-9 leaves
+    no proof (issue 9).
+Exits 1 if any count but "rejected margin>1e-4" is non-zero.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]  # this checkout's graspscan and test families
 
 import grasp_families  # noqa: E402
+from certified import certified_margins  # noqa: E402
 
 from graspscan.closure import force_closure_margin  # noqa: E402
 from graspscan.span import filter_reasons, filter_reasons_reference  # noqa: E402
@@ -48,7 +53,8 @@ def main() -> None:
     families = dict(grasp_families.ILL_CONDITIONED)
     if args.all:
         families = {**grasp_families.ALL, **families}
-    totals = {"grasps": 0, "verdict differs": 0, "reason differs": 0, "order dependent": 0, "unsound": 0}
+    totals = {"grasps": 0, "verdict differs": 0, "reason differs": 0, "order dependent": 0,
+              "rejected margin>1e-4": 0, "unsound": 0}
     for angle in args.angles:
         mu = math.tan(math.radians(angle))
         for name, family in families.items():
@@ -67,17 +73,21 @@ def main() -> None:
                 "verdict differs": int(((reference == 0) != verdict).sum()),
                 "reason differs": int((reference != fast).sum()),
                 "order dependent": int(order_dependent.sum()),
+                "rejected margin>1e-4": 0,
                 "unsound": 0,
             }
             if args.soundness:
                 margins = force_closure_margin(points, normals, mu)
-                row["unsound"] = int(((margins > PROVED_MARGIN) & ~verdict).sum())
+                suspects = np.flatnonzero((margins > PROVED_MARGIN) & ~verdict)
+                row["rejected margin>1e-4"] = int(suspects.size)
+                if suspects.size:
+                    row["unsound"] = int((certified_margins(points[suspects], normals[suspects], mu) > 0).sum())
             for key in totals:
                 totals[key] += row[key]
             print(f"{angle:5.1f} deg  {name:26s} " + "  ".join(f"{k} {v}" for k, v in row.items() if k != "grasps"),
                   f"(passed {int(verdict.sum())} of {len(points)})", flush=True)
     print("total: " + ", ".join(f"{k} {v:,}" for k, v in totals.items()))
-    if any(v for k, v in totals.items() if k != "grasps"):
+    if any(v for k, v in totals.items() if k not in ("grasps", "rejected margin>1e-4")):
         raise SystemExit(1)
 
 

@@ -8,6 +8,7 @@ and no grasp with margin > tol.margin may be rejected.
 
 from __future__ import annotations
 
+import itertools
 import math
 import zlib
 
@@ -59,6 +60,18 @@ def check_sound_and_agreeing(name: str, count: int, mu: float, salt: int = 0) ->
 def test_filter_is_sound_and_vectorized_equals_reference(name):
     stats = check_sound_and_agreeing(name, DEFAULT_PER_FAMILY, MU)
     print(f"{name}: {stats}")
+
+
+@pytest.mark.parametrize("name", sorted(grasp_families.ALL))
+def test_verdict_is_the_same_in_all_24_contact_orders(name):
+    """Issue 9: reordering the contacts never changes pass/reject (vectorized, 300 grasps x 24 orders)."""
+    points, normals = family_grasps(name, 300, salt=3)
+    verdicts = np.array([
+        graspscan.filter_reasons(points[:, list(o)], normals[:, list(o)], MU) == 0
+        for o in itertools.permutations(range(4))
+    ])
+    dependent = np.flatnonzero((verdicts != verdicts[0]).any(axis=0))
+    assert dependent.size == 0, f"{name}: verdict depends on the order for grasps {dependent[:5].tolist()}"
 
 
 @pytest.mark.long
