@@ -66,7 +66,11 @@ arithmetic the verdict does not depend on it; in floating point, near ties
 three contacts other than the origin in one canonical order, lexicographic
 in ``(x, y, z, nx, ny, nz)`` (``_lex_ranks``), so that the torque test about
 a contact is a function of the four contacts alone: the same verdict, with
-the same rounding, whatever order the caller gives (issue 9).
+the same rounding, whatever order the caller gives (issue 9). The batch
+code builds each set as before (a set depends on its own contact only) and
+reorders the three sets only for the grasps that go through the case
+analysis (``_fans_in_canonical_order``); its 20-sign decision for the other
+grasps is symmetric in the sets.
 
 Batch formulation
 -----------------
@@ -1047,14 +1051,16 @@ def _zero_sets(pts, k, rr):
     return zero
 
 
-def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
+def _origin_rejects(pts, nrm, k, cos_theta, sin_theta, ranks):
     """Torque test about contact k for a batch: True where it fails.
 
-    pts, nrm : (4, 3, M) float (component-major)
+    pts, nrm : (4, 3, M) float (component-major); ranks : (4, M) (``_lex_ranks``)
 
     Three fans, no tie: a separating plane through two boundary vectors (the
-    planes of the fans, then the 12 planes through vectors of two fans).
-    Grasps with a PLANE or ZERO set, or with a tie, are decided again.
+    planes of the fans, then the 12 planes through vectors of two fans), a
+    decision symmetric in the three sets. Grasps with a PLANE or ZERO set, or
+    with a tie, are decided again by the case analysis, which depends on the
+    order of the sets: it gets them in the canonical order.
     """
     others = _other_contacts(k)
     arms = [[pts[i, c] - pts[k, c] for c in range(3)] for i in others]
@@ -1079,7 +1085,7 @@ def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
             reject |= one_plane & plane[s] & plane_hits[s]
         redo = np.flatnonzero(any_zero & (n_plane <= 1))
         if redo.size:
-            reject[redo] = _special_rejects([f.take(redo) for f in fans])
+            reject[redo] = _special_rejects(_fans_in_canonical_order(fans, redo, ranks, others))
     # Three fans: the 12 planes through boundary vectors of two fans. A grasp
     # with a tie among the 20 triple products is decided by the reference's
     # case analysis instead (``_batch_fans_rejects``).
@@ -1090,7 +1096,7 @@ def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
         reject[rest] |= cross_reject
         redo = rest[tied]
         if redo.size:
-            reject[redo] = _batch_fans_rejects([f.take(redo) for f in fans])
+            reject[redo] = _batch_fans_rejects(_fans_in_canonical_order(fans, redo, ranks, others))
     return reject
 
 
@@ -1163,24 +1169,35 @@ def _lex_ranks(pts, nrm):
     return ranks
 
 
-def _canonical_for_origin(pts, nrm, ranks, k):
-    """Copies of pts, nrm (4, 3, M) with the contacts other than k in canonical order.
+def _fans_in_canonical_order(fans, idx, ranks, others):
+    """The three torque sets of the grasps ``idx``, in canonical order per grasp.
 
-    Slot k keeps contact k; the other slots, ascending, take the other three
-    contacts in increasing ``ranks`` (4, M). The torque test about k then sees
-    the same three sets in the same order whatever order the caller gave.
+    fans : list of three _Fans over M grasps, for the contacts ``others``
+    (ascending); ranks : (4, M) from ``_lex_ranks``. The j-th set returned is
+    the one whose contact has the j-th smallest rank among the three: the
+    order ``torque_test_reference`` sorts the contacts in.
     """
-    m = pts.shape[2]
-    others = _other_contacts(k)
-    index = np.empty((N_CONTACTS, m), dtype=np.intp)
-    index[k] = k
-    columns = np.arange(m)
-    slots = np.array(others)
-    for c in others:
-        position = sum((ranks[c] > ranks[o]).view(np.int8) for o in others if o != c)
-        index[slots[position], columns] = c
-    index = index[:, None, :]
-    return np.take_along_axis(pts, index, axis=0), np.take_along_axis(nrm, index, axis=0)
+    sub = [f.take(idx) for f in fans]
+    r = [ranks[i, idx] for i in others]
+    position = [(r[j] > r[(j + 1) % 3]).view(np.int8) + (r[j] > r[(j + 2) % 3]).view(np.int8) for j in range(3)]
+
+    def pick(place, x0, x1, x2):
+        return np.where(position[0] == place, x0, np.where(position[1] == place, x1, x2))
+
+    def pick3(place, v0, v1, v2):
+        return tuple(pick(place, v0[c], v1[c], v2[c]) for c in range(3))
+
+    return [
+        _Fans(
+            pick(place, *(f.zero for f in sub)),
+            pick(place, *(f.plane for f in sub)),
+            pick3(place, *(f.r_hat for f in sub)),
+            pick3(place, *(f.a for f in sub)),
+            pick3(place, *(f.b for f in sub)),
+            pick(place, *(f.sin_2alpha for f in sub)),
+        )
+        for place in range(3)
+    ]
 
 
 def _unit_normals(n):
@@ -1230,8 +1247,7 @@ def torque_test(points, normals, theta: float, k: int):
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, p.shape[0], BLOCK_SIZE):
             bp, bn = _layout(p, n, start, start + BLOCK_SIZE)
-            bp, bn = _canonical_for_origin(bp, bn, _lex_ranks(bp, bn), k)
-            rejected = _origin_rejects(bp, bn, k, cos_theta, sin_theta)
+            rejected = _origin_rejects(bp, bn, k, cos_theta, sin_theta, _lex_ranks(bp, bn))
             passed[start : start + BLOCK_SIZE] = ~rejected
     return passed[0] if single else passed
 
@@ -1268,8 +1284,9 @@ def torque_tests(points, normals, theta: float):
                 rejected = np.empty(alive.size, dtype=bool)
                 for b in range(0, alive.size, BLOCK_SIZE):
                     block = slice(b, b + BLOCK_SIZE)
-                    bp, bn = _canonical_for_origin(cp[:, :, block], cn[:, :, block], ranks[:, block], k)
-                    rejected[block] = _origin_rejects(bp, bn, k, cos_theta, sin_theta)
+                    rejected[block] = _origin_rejects(
+                        cp[:, :, block], cn[:, :, block], k, cos_theta, sin_theta, ranks[:, block]
+                    )
                 codes[alive[rejected]] = FIRST_TORQUE_TEST + k
                 # Keep the survivors only, packed into full blocks for the next origin.
                 kept = ~rejected
