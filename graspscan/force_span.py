@@ -308,7 +308,9 @@ def _unit_components(block: np.ndarray) -> list:
     comp = np.ascontiguousarray(block.transpose(1, 2, 0))  # [contact, axis, grasp]
     if not (comp * comp).sum(axis=1).all():
         raise _zero_normal_error()
-    return [_unit((comp[i, 0], comp[i, 1], comp[i, 2])) for i in range(4)]
+    xyz = (comp[:, 0], comp[:, 1], comp[:, 2])
+    comp /= np.sqrt(_dot(xyz, xyz))[:, None, :]  # as ``_unit``
+    return [(comp[i, 0], comp[i, 1], comp[i, 2]) for i in range(4)]
 
 
 def _force_test_block(block: np.ndarray, circle: float, member: float) -> np.ndarray:
@@ -331,7 +333,8 @@ def _force_test_block(block: np.ndarray, circle: float, member: float) -> np.nda
         return passes
     # 3. the vertices, on the grasps still open.
     axes = [tuple(c[open_] for c in axis) for axis in axes]
-    gram = {pair: value[open_] for pair, value in gram.items()}
+    for i, j in _PAIRS:
+        gram[i, j] = gram[j, i] = gram[i, j][open_]
     found = np.zeros(open_.size, dtype=bool)
     # Unusable (near-parallel) pairs may divide by ~0; their candidates are masked out.
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
