@@ -22,9 +22,11 @@ lies in the plane ``P_i`` perpendicular to ``r_i``. ``T_i`` is one of (§5):
 ZERO
     ``|r_i| <= tol.coincident * size``: a repeated contact, ``T_i = {0}``.
     The grasp *size* is the largest distance between two of its four
-    contacts. A lever arm that short can only balance torques with forces
-    ``1 / tol.coincident`` times larger than the other fingers', so a grasp
-    that needs it has a margin far below ``tol.margin``.
+    contacts. ``tol.coincident`` is 0: only an exactly repeated contact. A
+    short lever arm still has a fan or plane of torque *directions*, and a
+    grasp may need it: two pinches 1e-10 wide balance each other's small
+    torques with it, and a certificate proves some such grasps force closure
+    (issue 9).
 PLANE
     The line through ``r_i`` meets the interior of ``F_i``:
     ``|r_hat . n| > cos(theta)``, i.e. ``r_i`` *or* ``-r_i`` is inside the
@@ -55,6 +57,20 @@ case analysis then passes some grasps whose sets do not span (specificity
 lost, not soundness) and may reject sets that span by a margin of order
 ``tol.sign`` (far below what ``tol.margin`` calls force closure). Both
 implementations take exactly the same decisions there too.
+
+Contact order
+-------------
+§5.1 picks the order of the three sets arbitrarily, and in exact
+arithmetic the verdict does not depend on it; in floating point, near ties
+(nearly collinear contacts) it did. Both implementations therefore take the
+three contacts other than the origin in one canonical order, lexicographic
+in ``(x, y, z, nx, ny, nz)`` (``_lex_ranks``), so that the torque test about
+a contact is a function of the four contacts alone: the same verdict, with
+the same rounding, whatever order the caller gives (issue 9). The batch
+code builds each set as before (a set depends on its own contact only) and
+reorders the three sets only for the grasps that go through the case
+analysis (``_fans_in_canonical_order``); its 20-sign decision for the other
+grasps is symmetric in the sets.
 
 Batch formulation
 -----------------
@@ -548,7 +564,9 @@ def torque_test_reference(points, normals, theta: float, k: int) -> bool:
     p = p[0]
     n = _unit_normals(n[0].T.copy()).T
     size = math.sqrt(_size_squared(p))
-    sets = [torque_set_reference(p[i] - p[k], n[i], theta, size) for i in _other_contacts(k)]
+    # The other three in canonical order (module docstring, "Contact order").
+    others = sorted(_other_contacts(k), key=lambda i: (tuple(p[i]) + tuple(n[i]), i))
+    sets = [torque_set_reference(p[i] - p[k], n[i], theta, size) for i in others]
     return torque_sets_span_reference(sets)
 
 
@@ -1033,14 +1051,16 @@ def _zero_sets(pts, k, rr):
     return zero
 
 
-def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
+def _origin_rejects(pts, nrm, k, cos_theta, sin_theta, ranks):
     """Torque test about contact k for a batch: True where it fails.
 
-    pts, nrm : (4, 3, M) float (component-major)
+    pts, nrm : (4, 3, M) float (component-major); ranks : (4, M) (``_lex_ranks``)
 
     Three fans, no tie: a separating plane through two boundary vectors (the
-    planes of the fans, then the 12 planes through vectors of two fans).
-    Grasps with a PLANE or ZERO set, or with a tie, are decided again.
+    planes of the fans, then the 12 planes through vectors of two fans), a
+    decision symmetric in the three sets. Grasps with a PLANE or ZERO set, or
+    with a tie, are decided again by the case analysis, which depends on the
+    order of the sets: it gets them in the canonical order.
     """
     others = _other_contacts(k)
     arms = [[pts[i, c] - pts[k, c] for c in range(3)] for i in others]
@@ -1065,7 +1085,7 @@ def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
             reject |= one_plane & plane[s] & plane_hits[s]
         redo = np.flatnonzero(any_zero & (n_plane <= 1))
         if redo.size:
-            reject[redo] = _special_rejects([f.take(redo) for f in fans])
+            reject[redo] = _special_rejects(_fans_in_canonical_order(fans, redo, ranks, others))
     # Three fans: the 12 planes through boundary vectors of two fans. A grasp
     # with a tie among the 20 triple products is decided by the reference's
     # case analysis instead (``_batch_fans_rejects``).
@@ -1076,7 +1096,7 @@ def _origin_rejects(pts, nrm, k, cos_theta, sin_theta):
         reject[rest] |= cross_reject
         redo = rest[tied]
         if redo.size:
-            reject[redo] = _batch_fans_rejects([f.take(redo) for f in fans])
+            reject[redo] = _batch_fans_rejects(_fans_in_canonical_order(fans, redo, ranks, others))
     return reject
 
 
@@ -1121,6 +1141,63 @@ def _layout(p, n, start, stop):
     for i in range(N_CONTACTS):
         _unit_normals(nrm[i])
     return pts, nrm
+
+
+def _lex_ranks(pts, nrm):
+    """Rank of each contact in the lexicographic order of (x, y, z, nx, ny, nz).
+
+    pts, nrm : (4, 3, M) float (normals already unit). Identical contacts are
+    ranked by slot (they give identical torque sets, so their order does not
+    matter). Returns (4, M) int8, a permutation of 0..3 per grasp: the order
+    ``torque_test_reference`` sorts by. Most pairs differ in x; the other keys
+    are compared only where x ties.
+    """
+    m = pts.shape[2]
+    ranks = np.zeros((N_CONTACTS, m), dtype=np.int8)
+    for i, j in combinations(range(N_CONTACTS), 2):
+        before = pts[i, 0] < pts[j, 0]  # contact i sorts before contact j
+        tie = np.flatnonzero(pts[i, 0] == pts[j, 0])
+        if tie.size:
+            less, equal = np.zeros(tie.size, dtype=bool), np.ones(tie.size, dtype=bool)
+            for key in (pts[:, 1], pts[:, 2], nrm[:, 0], nrm[:, 1], nrm[:, 2]):
+                a, b = key[i, tie], key[j, tie]
+                less |= equal & (a < b)
+                equal &= a == b
+            before[tie] = less | equal  # equal: slot order, i < j
+        ranks[j] += before
+        ranks[i] += ~before
+    return ranks
+
+
+def _fans_in_canonical_order(fans, idx, ranks, others):
+    """The three torque sets of the grasps ``idx``, in canonical order per grasp.
+
+    fans : list of three _Fans over M grasps, for the contacts ``others``
+    (ascending); ranks : (4, M) from ``_lex_ranks``. The j-th set returned is
+    the one whose contact has the j-th smallest rank among the three: the
+    order ``torque_test_reference`` sorts the contacts in.
+    """
+    sub = [f.take(idx) for f in fans]
+    r = [ranks[i, idx] for i in others]
+    position = [(r[j] > r[(j + 1) % 3]).view(np.int8) + (r[j] > r[(j + 2) % 3]).view(np.int8) for j in range(3)]
+
+    def pick(place, x0, x1, x2):
+        return np.where(position[0] == place, x0, np.where(position[1] == place, x1, x2))
+
+    def pick3(place, v0, v1, v2):
+        return tuple(pick(place, v0[c], v1[c], v2[c]) for c in range(3))
+
+    return [
+        _Fans(
+            pick(place, *(f.zero for f in sub)),
+            pick(place, *(f.plane for f in sub)),
+            pick3(place, *(f.r_hat for f in sub)),
+            pick3(place, *(f.a for f in sub)),
+            pick3(place, *(f.b for f in sub)),
+            pick(place, *(f.sin_2alpha for f in sub)),
+        )
+        for place in range(3)
+    ]
 
 
 def _unit_normals(n):
@@ -1170,7 +1247,7 @@ def torque_test(points, normals, theta: float, k: int):
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, p.shape[0], BLOCK_SIZE):
             bp, bn = _layout(p, n, start, start + BLOCK_SIZE)
-            rejected = _origin_rejects(bp, bn, k, cos_theta, sin_theta)
+            rejected = _origin_rejects(bp, bn, k, cos_theta, sin_theta, _lex_ranks(bp, bn))
             passed[start : start + BLOCK_SIZE] = ~rejected
     return passed[0] if single else passed
 
@@ -1201,16 +1278,19 @@ def torque_tests(points, normals, theta: float):
     with np.errstate(divide="ignore", invalid="ignore"):
         for start in range(0, p.shape[0], chunk):
             cp, cn = _layout(p, n, start, start + chunk)
+            ranks = _lex_ranks(cp, cn)
             alive = np.arange(start, start + cp.shape[2])
             for k in range(N_CONTACTS):
                 rejected = np.empty(alive.size, dtype=bool)
                 for b in range(0, alive.size, BLOCK_SIZE):
                     block = slice(b, b + BLOCK_SIZE)
-                    rejected[block] = _origin_rejects(cp[:, :, block], cn[:, :, block], k, cos_theta, sin_theta)
+                    rejected[block] = _origin_rejects(
+                        cp[:, :, block], cn[:, :, block], k, cos_theta, sin_theta, ranks[:, block]
+                    )
                 codes[alive[rejected]] = FIRST_TORQUE_TEST + k
                 # Keep the survivors only, packed into full blocks for the next origin.
                 kept = ~rejected
                 if not kept.any():
                     break
-                alive, cp, cn = alive[kept], cp[:, :, kept], cn[:, :, kept]
+                alive, cp, cn, ranks = alive[kept], cp[:, :, kept], cn[:, :, kept], ranks[:, kept]
     return codes[0] if single else codes
