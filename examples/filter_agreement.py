@@ -36,7 +36,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]  # this checkout's graspscan and
 import grasp_families  # noqa: E402
 from certified import certified_margins  # noqa: E402
 
-from graspscan.closure import force_closure_margin  # noqa: E402
+from graspscan.exact import force_closure_margin  # noqa: E402
 from graspscan.span import filter_reasons, filter_reasons_reference  # noqa: E402
 
 PROVED_MARGIN = 1e-4  # "comfortably force closure" for the soundness count

@@ -159,13 +159,16 @@ def test_issue_9_five_degree_grasp_is_rejected_by_both_in_every_order():
 
 
 def test_issue_9_viol_force_closure_grasp_passes_in_every_order():
-    """Regression: at 60 degrees the filter rejected this certified force-closure grasp.
+    """Regression: at 60 degrees the filter rejected this grasp, which Clarabel alone calls force closure.
 
     Contacts 1 and 2 are 4.5e-10 apart; their lever arm was taken as zero
-    (tol.coincident was 1e-9), which dropped a torque set the grasp needs.
+    (tol.coincident was 1e-9), which dropped a torque set. The exact stage
+    proves it NOT force closure by its own definition (sigma_min(G) <=
+    tol.rank), so a rejection would be no soundness bug; the filter now passes
+    it in every order, in both implementations, and leaves it to the exact stage.
     """
     mu = math.tan(math.radians(60.0))
-    assert certified_margins(*VIOL, mu) > 0.0  # proved force closure
+    assert certified_margins(*VIOL, mu) <= 0.0  # not proved force closure: sigma_min below tol.rank
     fast, reference = reasons_in_every_order(VIOL, mu)
     assert (fast == PASSED).all() and (reference == PASSED).all()
 
