@@ -162,9 +162,9 @@ def family_contacts(family, rng, grasps=3):
 
 
 def test_enumerate_with_and_without_the_filter_write_the_same_rows_on_every_family():
-    """All C(12, 4) grasps of 12 contacts per family; margins and forces too; --no-margin gives the same rows."""
+    """All C(12, 4) grasps of 12 contacts per family, the ill-conditioned ones too; margins and forces too; --no-margin gives the same rows."""
     rng = np.random.default_rng(11)
-    for name, family in grasp_families.ALL.items():
+    for name, family in {**grasp_families.ALL, **grasp_families.ILL_CONDITIONED}.items():
         contacts = family_contacts(family, rng)
         options = ExactOptions(certificates=True)
         filtered = enumerate_grasps(contacts, MU, workers=1, exact=options)
