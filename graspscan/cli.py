@@ -390,7 +390,15 @@ def enumerate_command(
 
     if mesh is None and contacts is None:
         raise typer.BadParameter("give a MESH or --contacts FILE")
-    sampling = [name for name, value in (("-n", n), ("--seed", seed), ("--sampler", sampler), ("--normals", normals)) if value is not None]
+    labelled_sample = sample_rejected is not None  # --seed also draws the --sample-rejected fraction
+    sampling = [
+        name
+        for name, value in (
+            ("-n", n), ("--seed", None if labelled_sample else seed), ("--sampler", sampler), ("--normals", normals),
+            ("--neighbors", neighbors), ("--min-planarity", min_planarity),
+        )
+        if value is not None
+    ]
     if contacts is not None and sampling:
         err.print(
             f"error: {', '.join(sampling)} only apply to sampling on a MESH; --contacts {escape(str(contacts))} gives the contacts",
@@ -407,6 +415,8 @@ def enumerate_command(
     labelled = 1.0 if all_grasps else sample_rejected
     if labelled is not None and with_quality:
         raise typer.BadParameter("--quality rates force-closure grasps; run graspscan quality on a labelled file instead")
+    if no_margin and with_quality:
+        raise typer.BadParameter("--quality picks grasps by margin; drop --no-margin (or run graspscan quality on the file)")
     request = None
     try:
         friction = resolve_mu(mu, friction_angle)

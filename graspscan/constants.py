@@ -87,6 +87,17 @@ class Tolerances:
     #: resolution near 1); a wider bracket sends the grasp to the next solver.
     margin_gap: float = 1e-7
 
+    #: The batched interior-point method (``exact/batched.py``) leaves to
+    #: Clarabel the grasps whose grasp matrix has sigma_min(G) below this times
+    #: ||G||_F (its estimate 1 / ||R^-1||_F, within sqrt(6) of sigma_min): they
+    #: are near ``rank``, where the verdict is a rank test, not the SOCP.
+    batched_condition: float = 1e-6
+
+    #: The batched method calls a grasp settled only when its float64 bounds
+    #: clear their threshold by this much (t is at most mu; the rounding of the
+    #: bounds is about 1e-15). ``certificate`` re-checks them rigorously anyway.
+    batched_rounding: float = 1e-12
+
     #: ... and for the one retry, on a fresh solver with iterative refinement,
     #: of a grasp whose first solve proved no verdict.
     solver_gap_tight: float = 1e-12

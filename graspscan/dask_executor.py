@@ -95,9 +95,9 @@ def check_scheduler_address(address: str) -> str:
     return address
 
 
-def contacts_token(contacts: Contacts, mu: float, use_filter: bool, labels: tuple = ()) -> str:
-    """A name for (contacts, mu, filter, labels): equal inputs give equal tokens on every machine."""
-    problem = f"{contacts_sha256(contacts)} {float(mu).hex()} {bool(use_filter)}" + "".join(f" {x!r}" for x in labels)
+def contacts_token(contacts: Contacts, mu: float, use_filter: bool) -> str:
+    """A name for (contacts, mu, filter): equal inputs give equal tokens on every machine."""
+    problem = f"{contacts_sha256(contacts)} {float(mu).hex()} {bool(use_filter)}"
     return hashlib.sha256(problem.encode()).hexdigest()
 
 
@@ -145,8 +145,6 @@ class DaskExecutor:
         As for ``ChunkEvaluator``; scattered to the workers once.
     retries : int
         Times a task that raises is run again.
-    labels : tuple
-        ``(labelled, label_seed)`` of ``ChunkEvaluator`` for a labelled run, else empty.
     """
 
     def __init__(

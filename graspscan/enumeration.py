@@ -22,7 +22,7 @@ from .combinations import FINGERS, ChunkPlan, check_rank_space
 from .contacts import Contacts
 from .errors import InvalidInputError
 from .executors import Executor, check_scheduler, default_workers, make_executor
-from .exact import ExactStage
+from .exact import METHODS
 from .pipeline import (
     DEFAULT_CHUNK_SIZE,
     ChunkEvaluator,
@@ -129,7 +129,8 @@ class GraspEnumeration:
             self.exact = replace(self.exact, labelled=labelled, label_seed=label_seed)
         if self.exact.labelled is not None and not 0.0 <= float(self.exact.labelled) <= 1.0:
             raise InvalidInputError(f"the sampled fraction of rejected grasps must be in [0, 1], got {self.exact.labelled}")
-        ExactStage(mu, method=self.exact.method)  # validate the method before any worker starts
+        if self.exact.method not in METHODS:  # before any worker starts
+            raise InvalidInputError(f"exact method must be one of {', '.join(METHODS)}, got {self.exact.method!r}")
         self.workers = default_workers() if workers is None else int(workers)
         if self.workers < 1:
             raise InvalidInputError(f"workers must be >= 1, got {workers}")

@@ -28,7 +28,7 @@ import pyarrow.parquet as pq
 from .combinations import FINGERS
 from .contacts import Contacts, _write_atomically, read_contacts, write_contacts_parquet
 from .errors import InvalidInputError, MeshError, OutputError
-from .output import METADATA_KEY, check_output_path, contacts_path_for, read_run_metadata
+from .output import METADATA_KEY, check_contacts_pair, check_output_path, contacts_path_for, read_run_metadata
 from .quality import QUALITY_COLUMNS, STATUS_NAMES, grasp_qualities, torque_frame
 
 __all__ = [
@@ -184,9 +184,15 @@ def run_quality(
     if not replace_input:
         _refuse_inputs(contacts_path_for(output), [path])
     table, metadata = _read_grasps(path)
-    contacts = read_contacts(contacts_path_for(path))
+    contacts = read_contacts(check_contacts_pair(path, metadata))
     ids = _grasp_ids(table, contacts, path)
-    rows = _select(table.column("margin").to_numpy().astype(np.float64), top, min_margin)
+    if "margin" in table.column_names:
+        margins = table.column("margin").to_numpy().astype(np.float64)
+    elif top is not None or min_margin is not None:
+        raise OutputError(f"{path} has no margins (a --no-margin run): --top and --min-margin need them")
+    else:
+        margins = np.zeros(len(ids))  # all rows, in file order
+    rows = _select(margins, top, min_margin)
     solid = _object_mesh(metadata, Path(mesh) if mesh else None)
     origin, length = torque_frame(contacts.points, solid, torque_origin)
     if torque_origin is not None:
@@ -288,7 +294,7 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
         raise InvalidInputError(f"format must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
     _refuse_inputs(output, [path, contacts_path_for(path)])
     metadata = read_run_metadata(path)
-    contacts = read_contacts(contacts_path_for(path))
+    contacts = read_contacts(check_contacts_pair(path, metadata))
     try:
         parquet = pq.ParquetFile(path)
     except (OSError, pa.ArrowException) as error:

@@ -400,6 +400,9 @@ _METADATA_SCHEMA = {
     "certificates": ((bool,), False),
     "exact": (_TEXT, False),
     "ranks": ((list,) + _NONE, False),
+    "labelled": (_NUMBER + _NONE, False),
+    "label_seed": (_INTEGER + _NONE, False),
+    "object": (_TEXT, False),
     CONTACTS_DIGEST_KEY: (_TEXT, False),
 }
 
@@ -445,9 +448,10 @@ def run_metadata_problem(metadata) -> str:
         if not _is_a(value, _INTEGER) or value < 0:
             shown = "missing" if name not in counts else f"{_type_name(value)}"
             return f"counts.{name} must be an integer >= 0, got {shown}"
-    undecided = counts.get("undecided", 0)  # since the certified exact stage
-    if not _is_a(undecided, _INTEGER) or undecided < 0:
-        return f"counts.undecided must be an integer >= 0, got {_type_name(undecided)}"
+    for name in ("undecided", "clarabel"):  # since the certified exact stage
+        value = counts.get(name, 0)
+        if not _is_a(value, _INTEGER) or value < 0:
+            return f"counts.{name} must be an integer >= 0, got {_type_name(value)}"
     return ""
 
 

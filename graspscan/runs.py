@@ -233,6 +233,7 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         "filter": request.use_filter,
         "margin": request.margin,
         "certificates": request.certificates,
+        "exact": request.exact_method,  # the methods agree to 1e-7, not to the bit: a resumed file keeps one
         "chunk_size": enumeration.chunk_size,
         "grasps": enumeration.total,
         "ranks": list(enumeration.rank_range) if request.ranks is not None else None,

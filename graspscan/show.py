@@ -49,7 +49,7 @@ import trimesh
 from trimesh.visual import TextureVisuals
 from trimesh.visual.material import PBRMaterial
 
-from .exact import contact_frames, force_closure_margin
+from .exact import FORCE_CLOSURE, contact_frames, force_closure_margin
 from .combinations import FINGERS
 from .contacts import Contacts, _write_atomically, read_contacts
 from .errors import InvalidInputError, MeshError, MissingExtraError, OutputError
@@ -208,6 +208,9 @@ def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = Non
         table = pq.read_table(path, columns=[c for c in _GRASP_COLUMNS if c in names])
     except (OSError, pa.ArrowException) as error:
         raise OutputError(f"cannot read the grasps of {path}: {' '.join(str(error).split())}") from None
+    if "verdict" in names:  # a labelled run (--all-grasps): only its force-closure rows are grasps to show
+        verdicts = pq.read_table(path, columns=["verdict"]).column("verdict").to_numpy()
+        table = table.filter(pa.array(verdicts == FORCE_CLOSURE))  # the exact stage's code, as pipeline writes it
     ids = np.column_stack([table.column(c).to_numpy().astype(np.int64) for c in "ijkl"]).reshape(-1, FINGERS)
     if "margin" in table.column_names:
         margins = table.column("margin").to_numpy().astype(np.float64)

@@ -67,19 +67,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: A grasp is settled with its margin when (t_hi - t_lo) / mu is at most this:
-#: the resolution of the float32 margin column.
-MARGIN_GAP = 1e-7
+from ..constants import tol
 
-#: Grasps whose grasp matrix has sigma_min(G) below this times ||G||_F (the
-#: estimate 1 / ||R^-1||_F, within sqrt(6) of sigma_min) are never settled
-#: here: they are near the rank threshold of the exact stage, whose verdict
-#: there is a rank test, not the SOCP; Clarabel and the rank test decide them.
-CONDITION_GUARD = 1e-6
-
-#: A bound decides a verdict only when it clears zero by this much (t is at
-#: most mu; float64 rounding of the bounds is about 1e-15).
-ROUNDING_GUARD = 1e-12
+# The tolerances live in ``constants.tol`` (each explained there); short names here.
+MARGIN_GAP = tol.margin_gap  # a margin is settled when (t_hi - t_lo) / mu is at most this
+CONDITION_GUARD = tol.batched_condition  # sigma_min below this times ||G||_F: left to Clarabel
+ROUNDING_GUARD = tol.batched_rounding  # a bound decides a verdict only when it clears this
 
 #: Interior-point iterations before a grasp is given up (sent to Clarabel).
 MAX_ITERATIONS = 40
@@ -538,7 +531,8 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
     def is_settled(lo, hi, apart):
         if want_margin:
             return (apart < -ROUNDING_GUARD) | ((lo > ROUNDING_GUARD) & (hi - lo <= MARGIN_GAP * mu))
-        return (apart < -ROUNDING_GUARD) | (lo > ROUNDING_GUARD)
+        # force closure is t* > mu tol.margin (the stage's threshold), not t* > 0
+        return (apart < -ROUNDING_GUARD) | (lo > mu * tol.margin + ROUNDING_GUARD)
 
     settled = conditioned & is_settled(t_lo, t_hi, separation)
     active = np.flatnonzero(~settled & conditioned)
