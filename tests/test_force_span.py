@@ -45,6 +45,11 @@ PRISM_DIRECTIONS = np.array(
 )
 
 
+def LONG_ANGLES(*angles):  # noqa: N802 (reads as a constant list in the parametrize lines)
+    """More cone angles for the same check, run with -m long (the default run keeps 10 degrees)."""
+    return [pytest.param(angle, marks=pytest.mark.long) for angle in angles]
+
+
 # --------------------------------------------------------------------------
 # geometry helpers for the oracles
 # --------------------------------------------------------------------------
@@ -300,7 +305,7 @@ def test_pair_hull_contains_sampled_positive_combinations(theta_deg):
             assert in_pair_hull(y, na, nb, theta), (na, nb, y)
 
 
-@pytest.mark.parametrize("theta_deg", [5.0, 10.0, 20.0])
+@pytest.mark.parametrize("theta_deg", [10.0, *LONG_ANGLES(5.0, 20.0)])
 def test_pair_hull_classification_is_tight(theta_deg):
     """§4.2: inside => near a sampled arc of the hull; outside => the dual grid cannot certify inside."""
     theta = math.radians(theta_deg)
@@ -525,7 +530,7 @@ def mixed_grasps(rng, count):
     return normals
 
 
-@pytest.mark.parametrize("theta_deg", [10.0, 5.0, 20.0, 40.0])
+@pytest.mark.parametrize("theta_deg", [10.0, *LONG_ANGLES(5.0, 20.0, 40.0)])
 def test_paper_test_decides_the_dual_predicate(theta_deg):
     """Paper §4: PASS <=> -n4 in int Psi(F'1 u F'2 u F'3) <=> no unit v: v.n_i >= sin 2 theta, v.n4 >= 0."""
     theta = math.radians(theta_deg)
@@ -557,7 +562,7 @@ def test_reference_decides_proposition_3_3(theta_deg):
     assert decided > 70 and rejected > 5
 
 
-@pytest.mark.parametrize("theta_deg", [10.0, 5.0, 20.0, 40.0])
+@pytest.mark.parametrize("theta_deg", [10.0, *LONG_ANGLES(5.0, 20.0, 40.0)])
 def test_rejected_grasps_truly_do_not_span_and_spanning_ones_pass(theta_deg):
     """Soundness: reject => the four friction cones do not span R^3 (linprog and dual grid)."""
     theta = math.radians(theta_deg)
