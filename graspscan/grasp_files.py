@@ -26,7 +26,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .combinations import FINGERS
-from .contacts import Contacts, _write_atomically, read_contacts, write_contacts_parquet
+from .contacts import Contacts, _write_atomically, read_contacts
 from .errors import InvalidInputError, MeshError, OutputError
 from .output import METADATA_KEY, check_contacts_pair, check_output_path, contacts_path_for, read_run_metadata
 from .quality import QUALITY_COLUMNS, STATUS_NAMES, grasp_qualities, torque_frame
@@ -41,6 +41,10 @@ __all__ = [
 ]
 
 EXPORT_FORMATS = ("wide", "jsonl", "npz")
+
+#: The file names each export format may have.
+EXPORT_SUFFIXES = {"wide": (".parquet",), "jsonl": (".jsonl", ".json"), "npz": (".npz",)}
+
 _AXES = "xyz"
 
 
@@ -122,7 +126,7 @@ def _object_mesh(metadata: dict, mesh: Path | None):
     if mesh is not None:
         return load_mesh(mesh)
     recorded = metadata.get("mesh")
-    if not recorded:
+    if not recorded or metadata.get("object") == "cloud":  # a point cloud has no mesh: the contacts' centroid
         return None
     if not Path(recorded).exists():
         raise MeshError(f"the run's mesh {recorded} is not there: give --mesh PATH (or --torque-origin X Y Z)")
@@ -224,9 +228,10 @@ def run_quality(
         "statuses": statuses,
     }
     kept = kept.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
+    if not replace_input:  # the contacts' very bytes: the metadata's contacts digest then names the copy too
+        source = check_contacts_pair(path, metadata).read_bytes()
+        _write_atomically(contacts_path_for(output), lambda handle: handle.write(source))
     _write_atomically(output, lambda handle: pq.write_table(kept, handle))
-    if not replace_input:
-        write_contacts_parquet(contacts, contacts_path_for(output))
     return QualitySummary(
         output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses
     )
@@ -293,6 +298,10 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
     if fmt not in EXPORT_FORMATS:
         raise InvalidInputError(f"format must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
     _refuse_inputs(output, [path, contacts_path_for(path)])
+    suffixes = EXPORT_SUFFIXES[fmt]
+    if output.suffix.lower() not in suffixes:  # a name that promises another format would mislead every reader
+        named = f"a {output.suffix} name" if output.suffix else "a name without an extension"
+        raise OutputError(f"-o {output}: {named}, but --format {fmt} writes {' or '.join(suffixes)}; name it so, or pick the --format")
     metadata = read_run_metadata(path)
     contacts = read_contacts(check_contacts_pair(path, metadata))
     try:

@@ -283,6 +283,8 @@ def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
     if best is not None and ids is not None:
         raise InvalidInputError("give --best K or four contact ids, not both")
     if ids is None:
+        if best is not None and best > 0 and np.isnan(run.margins).all() and len(run.margins):
+            raise InvalidInputError(f"{run.path} has no margins (a --no-margin run): --best K needs them; name the grasp by its ids or --rank")
         best = 0 if best is None else best
         if total == 0:
             raise InvalidInputError(f"{run.path} holds no force-closure grasps: name one with --grasp I J K L")

@@ -64,12 +64,13 @@ def test_quality_top_k_writes_a_new_file_and_leaves_the_input_alone(rated_run, t
     assert read_contacts(tmp_path / "run.quality.contacts.parquet") == read_contacts(tmp_path / "run.contacts.parquet")
     meta = json.loads(pq.ParquetFile(tmp_path / "run.quality.parquet").metadata.metadata[b"graspscan"])
     assert meta["quality"]["torque_origin"] == [0.1, 0.0, 0.0]
+    assert invoke("info", tmp_path / "run.quality.parquet").exit_code == 0  # the new pair reads like any run's
 
 
 @pytest.mark.parametrize("fmt", ["wide", "jsonl", "npz"])
 def test_export_round_trips_the_fingers_of_every_grasp(rated_run, tmp_path, fmt):
     """Positions and normals read back from each format equal the contacts file's rows of each grasp."""
-    out = tmp_path / f"grasps.{fmt}"
+    out = tmp_path / ("grasps." + {"wide": "parquet"}.get(fmt, fmt))
     result = invoke("export", rated_run, "--format", fmt, "-o", out)
     assert result.exit_code == 0, result.output
     grasps = pq.read_table(rated_run)
