@@ -203,17 +203,24 @@ def _interrupt_exit_code(error: KeyboardInterrupt) -> int:
 
 
 class _TerminateAsInterrupt:
-    """SIGTERM raises ``Terminated`` (a KeyboardInterrupt) in the main thread, like Ctrl-C."""
+    """SIGTERM raises ``Terminated`` (a KeyboardInterrupt) in the main thread, like Ctrl-C.
+
+    SIGINT is made to interrupt too: a job started with ``&`` from a
+    non-interactive shell inherits it ignored, and ``kill -INT`` would then do
+    nothing while the run goes on.
+    """
 
     def __enter__(self):
         def handler(signum, frame):
             raise Terminated
 
         self.previous = signal.signal(signal.SIGTERM, handler)
+        self.previous_interrupt = signal.signal(signal.SIGINT, signal.default_int_handler)
         return self
 
     def __exit__(self, *exc):
         signal.signal(signal.SIGTERM, self.previous)
+        signal.signal(signal.SIGINT, self.previous_interrupt)
 
 
 def _progress_hooks(progress) -> dict:
