@@ -50,6 +50,7 @@ import pyarrow.parquet as pq
 
 from .contacts import Contacts
 from .errors import CheckpointError, ContactsError, InvalidInputError, OutputError
+from .output import sha256_of_file
 from .pipeline import Counts
 
 #: Seconds of finished chunks gathered into one segment file: at most about
@@ -94,8 +95,7 @@ def contacts_sha256(contacts: Contacts) -> str:
 def file_sha256(path: str | os.PathLike) -> str:
     """SHA-256 hex digest of an input file's bytes."""
     try:
-        with open(path, "rb") as handle:
-            return hashlib.file_digest(handle, "sha256").hexdigest()
+        return sha256_of_file(path)
     except OSError as error:
         raise ContactsError(f"cannot read {path}: {error.strerror or error}") from None
 

@@ -456,7 +456,7 @@ def _read_text(path: Path):
         try:
             values = [float(word) for word in content]
         except ValueError:
-            word = next(w for w in content if not _is_number(w))
+            word = next(w for w in content if not is_number(w))
             raise ContactsError(
                 f"contacts file {path}, line {number}: {word!r} is not a number"
             ) from None
@@ -468,7 +468,8 @@ def _read_text(path: Path):
     return array[:, :3], array[:, 3:], None, lambda i: f"line {line_numbers[i]}"
 
 
-def _is_number(word: str) -> bool:
+def is_number(word: str) -> bool:
+    """Whether a text field reads as a float (a header word does not)."""
     try:
         float(word)
     except ValueError:

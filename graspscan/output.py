@@ -121,7 +121,7 @@ class GraspFileWriter:
         parameters = {key: metadata[key] for key in CONTACTS_METADATA_KEYS if key in metadata}
         staged = stage_contacts_parquet(contacts, contacts_path, metadata=parameters)
         try:
-            metadata = {**metadata, CONTACTS_DIGEST_KEY: _sha256_of(staged)}
+            metadata = {**metadata, CONTACTS_DIGEST_KEY: sha256_of_file(staged)}
             self.writer.add_key_value_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
             self.writer.close()
             self.writer = None
@@ -177,7 +177,8 @@ def _switch_pair(new_contacts: Path, contacts_path: Path, new_grasps: Path, gras
             backup.unlink(missing_ok=True)
 
 
-def _sha256_of(path: str | os.PathLike) -> str:
+def sha256_of_file(path: str | os.PathLike) -> str:
+    """SHA-256 hex digest of a file's bytes (raises OSError if it cannot be read)."""
     with open(path, "rb") as handle:
         return hashlib.file_digest(handle, "sha256").hexdigest()
 
@@ -487,7 +488,7 @@ def check_contacts_pair(grasps_path: str | os.PathLike, metadata: Mapping | None
     if recorded is None or not contacts_path.exists():
         return contacts_path  # an older file, or no contacts: the reader says what it needs
     try:
-        actual = _sha256_of(contacts_path)
+        actual = sha256_of_file(contacts_path)
     except OSError as error:
         raise OutputError(f"cannot read {contacts_path}: {error.strerror or error}") from None
     if actual != recorded:

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import tol
+from ..contacts import is_number
 from ..errors import CloudError
 
 __all__ = ["Cloud", "cloud_kind", "read_cloud", "check_cloud_points"]
@@ -132,9 +133,9 @@ def cloud_kind(path: str | os.PathLike) -> str | None:
     data = [row for row in data if row]
     if len(head) == _SNIFF_BYTES:
         data = data[:-1]  # the last sniffed line may be cut short
-    if data and not all(_is_number(word) for word in data[0]):
+    if data and not all(is_number(word) for word in data[0]):
         data = data[1:]  # one header line
-    if data and all(len(row) == len(data[0]) in (3, 6) and all(_is_number(w) for w in row) for row in data):
+    if data and all(len(row) == len(data[0]) in (3, 6) and all(is_number(w) for w in row) for row in data):
         return "text"
     return None
 
@@ -374,7 +375,7 @@ def _read_text(path: Path):
     if first is None:
         raise CloudError(f"cloud {path} holds no points")
     row = _split_row(lines[first].split("#", 1)[0])
-    header = not all(_is_number(word) for word in row)
+    header = not all(is_number(word) for word in row)
     skip = first + 1 if header else first
     sample = next(line for line in lines[skip:] if line.split("#", 1)[0].strip()) if skip < len(lines) else ""
     delimiter = next((s for s in (",", ";") if s in sample), None)
@@ -386,10 +387,3 @@ def _read_text(path: Path):
         raise CloudError(f"cloud {path}: expected 3 (x y z) or 6 (x y z nx ny nz) columns, got {table.shape[1]}")
     return table[:, :3], (table[:, 3:] if table.shape[1] == 6 else None)
 
-
-def _is_number(word: str) -> bool:
-    try:
-        float(word)
-    except ValueError:
-        return False
-    return True
