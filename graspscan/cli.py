@@ -21,7 +21,7 @@ import typer
 from . import __version__
 from .constants import DEFAULT_FRICTION_ANGLE_DEG
 from .errors import GraspscanError, InvalidInputError
-from .validation import check_mu
+from .validation import check_extension, check_mu
 
 app = typer.Typer(
     name="graspscan",
@@ -124,19 +124,6 @@ def main(
 def plural(count: int, noun: str) -> str:
     """``1 grasp``, ``2 grasps``, ``10,626 grasps``."""
     return f"{count:,} {noun}" if count == 1 else f"{count:,} {noun}s"
-
-
-def check_extension(path: Path | None, option: str, kind: str, suffixes: tuple[str, ...]) -> None:
-    """Refuse an output name whose extension names another format than the one written.
-
-    Raises
-    ------
-    InvalidInputError
-        ``path``'s extension (case aside) is none of ``suffixes``.
-    """
-    if path is not None and path.suffix.lower() not in suffixes:
-        named = f"a {path.suffix} name" if path.suffix else "a name without an extension"
-        raise InvalidInputError(f"{option} {path}: {named}, but it writes {kind}; give a name ending {' or '.join(suffixes)}")
 
 
 def fail(error: Exception) -> typer.Exit:

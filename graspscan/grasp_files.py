@@ -30,6 +30,7 @@ from .contacts import Contacts, _write_atomically, read_contacts
 from .errors import InvalidInputError, MeshError, OutputError
 from .output import METADATA_KEY, check_contacts_pair, check_output_path, contacts_path_for, read_run_metadata
 from .quality import QUALITY_COLUMNS, STATUS_NAMES, grasp_qualities, torque_frame
+from .validation import check_extension
 
 __all__ = [
     "EXPORT_FORMATS",
@@ -298,10 +299,7 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
     if fmt not in EXPORT_FORMATS:
         raise InvalidInputError(f"format must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
     _refuse_inputs(output, [path, contacts_path_for(path)])
-    suffixes = EXPORT_SUFFIXES[fmt]
-    if output.suffix.lower() not in suffixes:  # a name that promises another format would mislead every reader
-        named = f"a {output.suffix} name" if output.suffix else "a name without an extension"
-        raise OutputError(f"-o {output}: {named}, but --format {fmt} writes {' or '.join(suffixes)}; name it so, or pick the --format")
+    check_extension(output, "-o", f"--format {fmt}", EXPORT_SUFFIXES[fmt])  # a name promising another format misleads
     metadata = read_run_metadata(path)
     contacts = read_contacts(check_contacts_pair(path, metadata))
     try:

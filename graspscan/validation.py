@@ -7,11 +7,25 @@ the expected shape and what it received.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from .constants import MAX_MU
 from .errors import InvalidInputError
+
+
+def check_extension(path: Path | None, option: str, kind: str, suffixes: tuple[str, ...]) -> None:
+    """Refuse an output name whose extension names another format than the one written.
+
+    Raises
+    ------
+    InvalidInputError
+        ``path``'s extension (case aside) is none of ``suffixes``.
+    """
+    if path is not None and path.suffix.lower() not in suffixes:
+        named = f"a {path.suffix} name" if path.suffix else "a name without an extension"
+        raise InvalidInputError(f"{option} {path}: {named}, but it writes {kind}; give a name ending {' or '.join(suffixes)}")
 
 
 def check_mu(mu: float) -> float:
