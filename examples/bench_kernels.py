@@ -33,10 +33,10 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import graspscan  # noqa: E402
-from graspscan.bench import machine_info  # noqa: E402
+from graspscan.run.bench import machine_info  # noqa: E402
 from graspscan.exact import FORCE_CLOSURE, UNDECIDED, ExactStage, clarabel_socp  # noqa: E402
-from graspscan.combinations import combinations_from_ranks, grasp_count  # noqa: E402
-from graspscan.span import PASSED, friction_half_angle, reasons_of  # noqa: E402
+from graspscan.ranks import combinations_from_ranks, grasp_count  # noqa: E402
+from graspscan.filter import PASSED, friction_half_angle, reasons_of  # noqa: E402
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 

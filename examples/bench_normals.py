@@ -4,7 +4,7 @@
 
 The cloud: uniform on a unit sphere (seeded), optionally with Gaussian noise
 of the given share of its size. The process is pinned to one core; what is
-timed is ``graspscan.cloud.prepare_cloud(cloud, "estimate")``: neighbours
+timed is ``graspscan.surface.cloud.prepare_cloud(cloud, "estimate")``: neighbours
 (cKDTree), PCA normals and planarity, the spanning-tree orientation and the
 inward test. Prints each run's wall and CPU seconds, the best of them, the
 machine's load average and the share of normals within 10 degrees of the
@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from graspscan.cloud import Cloud, prepare_cloud  # noqa: E402
+from graspscan.surface.cloud import Cloud, prepare_cloud  # noqa: E402
 
 
 def main():

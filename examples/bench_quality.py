@@ -18,9 +18,9 @@ import time
 import numpy as np
 
 import graspscan
-from graspscan.bench import bundled_objects
+from graspscan.run.bench import bundled_objects
 from graspscan.constants import DEFAULT_MU
-from graspscan.quality import grasp_qualities, torque_frame
+from graspscan.analysis.quality import grasp_qualities, torque_frame
 
 
 def main(count: int = 100) -> None:

@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from graspscan import Contacts, enumerate_grasps, force_closure_margin, load_mesh  # noqa: E402
-from graspscan.cloud import Cloud, prepare_cloud  # noqa: E402
-from graspscan.cloud.sampling import sample_cloud_contacts  # noqa: E402
+from graspscan.surface.cloud import Cloud, prepare_cloud  # noqa: E402
+from graspscan.surface.cloud.sampling import sample_cloud_contacts  # noqa: E402
 from graspscan.constants import DEFAULT_MU  # noqa: E402
 
 

@@ -37,7 +37,7 @@ import grasp_families  # noqa: E402
 from certified import certified_margins  # noqa: E402
 
 from graspscan.exact import force_closure_margin  # noqa: E402
-from graspscan.span import filter_reasons, filter_reasons_reference  # noqa: E402
+from graspscan.filter import filter_reasons, filter_reasons_reference  # noqa: E402
 
 PROVED_MARGIN = 1e-4  # "comfortably force closure" for the soundness count
 

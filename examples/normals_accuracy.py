@@ -22,7 +22,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 import cloud_shapes  # noqa: E402
 
 from graspscan import load_mesh  # noqa: E402
-from graspscan.cloud import Cloud, prepare_cloud  # noqa: E402
+from graspscan.surface.cloud import Cloud, prepare_cloud  # noqa: E402
 
 
 def shapes(n, rng):

@@ -12,9 +12,9 @@ from graspscan.exact import batched as batched_socp
 from graspscan.exact.batched import MARGIN_GAP, solve_batch
 from graspscan.exact.clarabel_socp import ClarabelSOCP
 from graspscan.exact.grasp_matrix import grasp_matrices, normalized_positions
-from graspscan.combinations import combinations_from_ranks, grasp_count
+from graspscan.ranks import combinations_from_ranks, grasp_count
 from graspscan.constants import tol
-from graspscan.span import PASSED, friction_half_angle, reasons_of
+from graspscan.filter import PASSED, friction_half_angle, reasons_of
 
 import grasp_families
 

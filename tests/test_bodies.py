@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from graspscan.bodies import Bodies, winding_numbers
-from graspscan.mesh import MeshWarning, clean_mesh, closed_shell_labels
-from graspscan.sampling import sample_contacts
+from graspscan.surface.bodies import Bodies, winding_numbers
+from graspscan.surface.mesh import MeshWarning, clean_mesh, closed_shell_labels
+from graspscan.surface.sampling import sample_contacts
 
 SHIFT = np.array([0.5, 0.3, 0.2])  # the second unit box, moved: they share the block [0, .5] x [-.2, .5] x [-.3, .5]
 # each box has 0.7 * 0.8 + 0.5 * 0.8 + 0.5 * 0.7 = 1.31 of its area inside the other, of 6

@@ -15,14 +15,14 @@ from typer.testing import CliRunner
 
 import graspscan
 import grasp_families
-from graspscan.bench import BUNDLED_OBJECTS
+from graspscan.run.bench import BUNDLED_OBJECTS
 from graspscan.cli import app
 from graspscan.constants import tol
 from graspscan.contacts import Contacts
 from graspscan.exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, certificate, clarabel_socp, decide, stage
 from graspscan.exact.grasp_matrix import contact_frames, grasp_matrices, normalized_positions
-from graspscan.enumeration import enumerate_grasps
-from graspscan.pipeline import ExactOptions
+from graspscan.run.enumeration import enumerate_grasps
+from graspscan.run.chunk import ExactOptions
 
 MU = math.tan(math.radians(10.0))
 MESHES = Path(__file__).resolve().parent.parent / "meshes"

@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from graspscan.cli import app
-from graspscan.combinations import combinations_from_ranks
+from graspscan.ranks import combinations_from_ranks
 from graspscan.contacts import read_contacts_metadata
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"

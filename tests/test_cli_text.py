@@ -10,10 +10,11 @@ import pytest
 import trimesh
 from typer.testing import CliRunner
 
-from graspscan.cli import app, plural
+from graspscan.cli import app
+from graspscan.cli.commands import plural
 from graspscan.contacts import read_contacts
-from graspscan.mesh import load_mesh
-from graspscan.sampling import facet_areas, facet_sampler_advice
+from graspscan.surface.mesh import load_mesh
+from graspscan.surface.sampling import facet_areas, facet_sampler_advice
 
 ROOT = Path(__file__).resolve().parent.parent
 BOX = ROOT / "meshes" / "box.stl"
@@ -47,7 +48,7 @@ def test_counts_read_as_numbers():
 
 
 def test_progress_shows_thousands_separators():
-    from graspscan import cli
+    from graspscan.cli import commands as cli
 
     progress = cli._progress()
     task = progress.add_task("enumerate", total=664668499500, found=0, rate="")
@@ -94,7 +95,7 @@ def test_show_refuses_a_png_of_another_name(tmp_path):
     assert result.exit_code == 1 and "--png" in result.output and not (tmp_path / "x.txt").exists()
 
 
-@pytest.mark.filterwarnings("always::graspscan.sampling.SamplingAdvice")  # shown by the CLI, as outside the tests
+@pytest.mark.filterwarnings("always::graspscan.surface.sampling.SamplingAdvice")  # shown by the CLI, as outside the tests
 def test_facet_sampler_advice_when_facet_areas_vary_more_than_100_fold(tmp_path):
     """A 200 x 1 x 1 bar: its two end facets get a third of the contacts on 1/400 of the area."""
     assert facet_sampler_advice(load_mesh(BOX)) is None
@@ -118,8 +119,8 @@ def test_a_seed_gives_the_same_contacts_in_any_unit_and_other_ones_for_another_f
     """README: the contacts depend on the triangles and their order, not on format or unit (issue 11)."""
     import numpy as np
 
-    from graspscan.mesh import clean_mesh
-    from graspscan.sampling import sample_contacts
+    from graspscan.surface.mesh import clean_mesh
+    from graspscan.surface.sampling import sample_contacts
 
     mesh = load_mesh(ROOT / "meshes" / "l_prism.stl")
     in_mm = clean_mesh(trimesh.Trimesh(mesh.vertices * 1000.0, mesh.faces, process=False))

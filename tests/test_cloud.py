@@ -16,12 +16,12 @@ from typer.testing import CliRunner
 import cloud_shapes
 from graspscan import Contacts, enumerate_grasps, load_mesh
 from graspscan.cli import app
-from graspscan.cloud import Cloud, cloud_kind, prepare_cloud, read_cloud
-from graspscan.cloud.normals import _smallest_eigen, orient_consistently, pca_normals, spatial_order, knn
-from graspscan.cloud.sampling import farthest_points, sample_cloud_contacts
+from graspscan.surface.cloud import Cloud, cloud_kind, prepare_cloud, read_cloud
+from graspscan.surface.cloud.normals import _smallest_eigen, orient_consistently, pca_normals, spatial_order, knn
+from graspscan.surface.cloud.sampling import farthest_points, sample_cloud_contacts
 from graspscan.constants import DEFAULT_MU
 from graspscan.errors import CloudError, InvalidInputError
-from graspscan.objects import CloudWarning, load_object, object_kind, sample_object
+from graspscan.surface.objects import CloudWarning, load_object, object_kind, sample_object
 
 MESHES = Path(__file__).resolve().parent.parent / "meshes"
 BUNDLED = ("box", "triangular_prism", "l_prism", "star_prism", "stepped_cross", "torus")

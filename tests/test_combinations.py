@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from graspscan.combinations import chunk_ranges, combinations_from_ranks, grasp_count, ranks_from_combinations
+from graspscan.ranks import chunk_ranges, combinations_from_ranks, grasp_count, ranks_from_combinations
 
 
 @pytest.mark.parametrize("n", [4, 5, 9, 23])

@@ -13,7 +13,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from graspscan.checkpoint import checkpoint_path_for
+from graspscan.run.checkpoint import checkpoint_path_for
 
 MESHES = Path(__file__).resolve().parent.parent / "meshes"
 BOX = MESHES / "box.stl"
@@ -117,7 +117,7 @@ def test_without_the_dask_extra_the_error_names_the_install_command(tmp_path):
 
 def test_the_core_package_never_imports_dask():
     script = (
-        "import sys, graspscan, graspscan.cli, graspscan.runs, graspscan.pipeline, graspscan.checkpoint; "
+        "import sys, graspscan, graspscan.cli, graspscan.run.request, graspscan.run.chunk, graspscan.run.checkpoint; "
         "graspscan.cli.app(['enumerate', '--help'], standalone_mode=False); "
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))"
     )

@@ -28,7 +28,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import graspscan
-from graspscan.span import PASSED, filter_reasons_reference
+from graspscan.filter import PASSED, filter_reasons_reference
 
 import grasp_families
 from certified import certified_margins

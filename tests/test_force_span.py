@@ -28,10 +28,10 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 from scipy.spatial import cKDTree
 
-import graspscan.force_span as force_span
+import graspscan.filter.force as force_span
 from graspscan.constants import tol
 from graspscan.errors import InvalidInputError
-from graspscan.force_span import force_test, force_test_reference, paper_force_test
+from graspscan.filter.force import force_test, force_test_reference, paper_force_test
 
 THETA_10 = math.atan(math.tan(math.radians(10.0)))  # the paper's friction angle
 OTHER_ANGLES_DEG = (5.0, 20.0, 40.0, 50.0)

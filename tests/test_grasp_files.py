@@ -12,8 +12,8 @@ from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.contacts import read_contacts
-from graspscan.grasp_files import export_columns
-from graspscan.quality import QUALITY_COLUMNS
+from graspscan.analysis.grasp_files import export_columns
+from graspscan.analysis.quality import QUALITY_COLUMNS
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 runner = CliRunner()

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import pytest
 
-from graspscan.bench import BUNDLED_OBJECTS
+from graspscan.run.bench import BUNDLED_OBJECTS
 
 ROOT = Path(__file__).resolve().parent.parent
-SOURCE_PARTS = ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md", "graspscan", "meshes")
+SOURCE_PARTS = ("pyproject.toml", "README.md", "graspscan")
 
 
 def _wheel_builder() -> str | None:
@@ -82,7 +82,7 @@ def test_wheel_installed_elsewhere_benches_the_bundled_meshes(tmp_path):
     elsewhere.mkdir()
     environment = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     where = subprocess.run(
-        [str(python), "-c", "import graspscan.bench as b; print(b.bundled_meshes_folder())"],
+        [str(python), "-c", "import graspscan.run.bench as b; print(b.bundled_meshes_folder())"],
         cwd=elsewhere, env=environment, capture_output=True, text=True,
     )
     assert where.returncode == 0, where.stderr[-2000:]

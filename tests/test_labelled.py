@@ -12,12 +12,12 @@ import pytest
 from typer.testing import CliRunner
 
 import graspscan
-from graspscan.checkpoint import checkpoint_path_for
+from graspscan.run.checkpoint import checkpoint_path_for
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
 from graspscan.errors import CheckpointError
-from graspscan.pipeline import VERDICT_FORCE_CLOSURE, VERDICT_NOT_COMPUTED, sampled
-from graspscan.runs import EnumerateRequest, run_enumerate
+from graspscan.run.chunk import VERDICT_FORCE_CLOSURE, VERDICT_NOT_COMPUTED, sampled
+from graspscan.run.request import EnumerateRequest, run_enumerate
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 N = 14

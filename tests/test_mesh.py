@@ -14,7 +14,7 @@ import pytest
 import trimesh
 
 from graspscan.errors import GraspscanError, MeshError
-from graspscan.mesh import (
+from graspscan.surface.mesh import (
     MESH_FORMATS,
     MeshWarning,
     clean_mesh,
@@ -126,7 +126,7 @@ def test_textured_obj_loads_without_pillow(tmp_path):
     script = (
         "import sys; sys.modules['PIL'] = None\n"  # any `import PIL` now fails
         "import warnings; warnings.simplefilter('error')\n"
-        "from graspscan.mesh import load_mesh\n"
+        "from graspscan.surface.mesh import load_mesh\n"
         f"mesh = load_mesh({str(path)!r})\n"
         "print(len(mesh.faces), mesh.is_watertight)\n"
     )

@@ -11,8 +11,8 @@ import pytest
 import graspscan
 from graspscan.constants import tol
 from graspscan.contacts import Contacts
-from graspscan.enumeration import enumerate_grasps
-from graspscan.pipeline import ChunkEvaluator
+from graspscan.run.enumeration import enumerate_grasps
+from graspscan.run.chunk import ChunkEvaluator
 
 MU = math.tan(math.radians(10.0))
 MESHES = Path(__file__).resolve().parent.parent / "meshes"

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 import graspscan
 from graspscan.constants import DEFAULT_MU, QUALITY_START_EDGES, QUALITY_WIDTH, tol
 from graspscan.errors import InvalidInputError
-from graspscan.quality import FLAT, INTERIOR, grasp_qualities, grasp_quality, torque_frame
+from graspscan.analysis.quality import FLAT, INTERIOR, grasp_qualities, grasp_quality, torque_frame
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 
@@ -193,7 +193,7 @@ def test_torque_frame_centre_of_mass_centroid_or_given():
 
 def test_a_hull_qhull_cannot_build_gives_epsilon_lo_zero_and_a_reason(monkeypatch):
     """Qhull failing on every hull: status HULL_FAILED, epsilon_lo = 0, upper bounds NaN, no exception."""
-    import graspscan.quality as quality
+    import graspscan.analysis.quality as quality
     from scipy.spatial import QhullError
 
     def failing(points):

@@ -14,11 +14,11 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from graspscan.checkpoint import CheckpointWarning, checkpoint_path_for
+from graspscan.run.checkpoint import CheckpointWarning, checkpoint_path_for
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
-from graspscan.output import OutputLock
-from graspscan.runs import EnumerateRequest, run_enumerate
+from graspscan.io.output import OutputLock
+from graspscan.run.request import EnumerateRequest, run_enumerate
 
 MESHES = Path(__file__).resolve().parent.parent / "meshes"
 BOX = MESHES / "box.stl"

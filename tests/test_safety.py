@@ -26,8 +26,8 @@ from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
-from graspscan.output import CONTACTS_DIGEST_KEY, contacts_path_for
-from graspscan.runs import EnumerateRequest, run_enumerate
+from graspscan.io.output import CONTACTS_DIGEST_KEY, contacts_path_for
+from graspscan.run.request import EnumerateRequest, run_enumerate
 
 MESHES = Path(__file__).resolve().parent.parent / "meshes"
 BOX = MESHES / "box.stl"
@@ -349,7 +349,7 @@ def test_an_unreadable_mesh_exits_1_with_one_line(tmp_path, monkeypatch):
             return denied(path) if Path(path) == mesh else real_open(path, *args, **kw)
 
         monkeypatch.setattr(os, "access", access)
-        monkeypatch.setattr("graspscan.mesh.open", mesh_open, raising=False)
+        monkeypatch.setattr("graspscan.surface.mesh.open", mesh_open, raising=False)
     for command in ("sample", "enumerate"):
         one_error_line(invoke(command, mesh, "-n", 8, "-o", tmp_path / "c.parquet"), "cannot read mesh", "Permission denied")
 

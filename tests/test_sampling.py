@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 import trimesh
 
-from graspscan import constants, sampling
+from graspscan import constants
+from graspscan.surface import sampling
 from graspscan.contacts import Contacts
 from graspscan.errors import InvalidInputError
-from graspscan.mesh import load_mesh
-from graspscan.sampling import convex_hull_2d, sample_contacts
+from graspscan.surface.mesh import load_mesh
+from graspscan.surface.sampling import convex_hull_2d, sample_contacts
 
 MESHES = Path(__file__).resolve().parent.parent / "meshes"
 POLYHEDRA = [

@@ -21,7 +21,7 @@ import pytest
 from typer.testing import CliRunner
 
 from graspscan.cli import app
-from graspscan.combinations import (
+from graspscan.ranks import (
     MAX_CONTACTS,
     ChunkPlan,
     _binomial_table,
@@ -32,9 +32,9 @@ from graspscan.combinations import (
 )
 from graspscan.constants import DEFAULT_MU
 from graspscan.contacts import Contacts, write_contacts_parquet
-from graspscan.enumeration import GraspEnumeration, RunEstimate, duration_text, enumerate_grasps, grasps_text
+from graspscan.run.enumeration import GraspEnumeration, RunEstimate, duration_text, enumerate_grasps, grasps_text
 from graspscan.errors import InvalidInputError
-from graspscan.runs import LARGE_RUN_GRASPS
+from graspscan.run.request import LARGE_RUN_GRASPS
 
 ROOT = Path(__file__).resolve().parent.parent
 BOX = ROOT / "meshes" / "box.stl"
@@ -136,7 +136,7 @@ def test_a_resumed_rank_range_run_evaluates_only_the_chunks_left():
 
 def test_a_chunk_is_evaluated_in_bounded_slices_with_the_same_result(monkeypatch):
     """A chunk of more than EVALUATION_BATCH grasps gives the rows and counts of evaluating it whole."""
-    from graspscan import pipeline
+    from graspscan.run import chunk as pipeline
 
     evaluator = pipeline.ChunkEvaluator(sphere_contacts(20), DEFAULT_MU)
     whole_range, whole_array = evaluator(100, 1900), evaluator.evaluate(np.arange(100, 1900, 3))
@@ -151,7 +151,7 @@ def test_a_chunk_is_evaluated_in_bounded_slices_with_the_same_result(monkeypatch
 
 def test_sliced_chunks_keep_their_certificates_and_labels(monkeypatch):
     """The optional columns (forces, reasons, verdicts) survive the slicing of a chunk."""
-    from graspscan import pipeline
+    from graspscan.run import chunk as pipeline
 
     options = pipeline.ExactOptions(certificates=True, labelled=1.0)
     evaluator = pipeline.ChunkEvaluator(sphere_contacts(20), DEFAULT_MU, exact=options)
@@ -181,8 +181,8 @@ def test_an_old_run_closes_checkpoint_segments_after_a_share_of_its_age(tmp_path
     """A run of 1e6 s (11 days) closes a segment after 1,000 s, not every 10 s: its segments grow as log(age)."""
     import pyarrow as pa
 
-    from graspscan import checkpoint
-    from graspscan.pipeline import Counts, grasp_schema
+    from graspscan.run import checkpoint
+    from graspscan.run.chunk import Counts, grasp_schema
 
     clock = [0.0]
     monkeypatch.setattr(checkpoint, "time", SimpleNamespace(monotonic=lambda: clock[0]))
@@ -252,7 +252,7 @@ def test_a_run_over_1e12_grasps_is_refused_in_one_line_without_yes(tmp_path):
 
 
 def test_yes_lets_a_large_run_past_the_size_check(monkeypatch):
-    from graspscan import runs
+    from graspscan.run import request as runs
 
     big = GraspEnumeration(sphere_contacts(3000), DEFAULT_MU, workers=1)
     runs.check_run_size(big, True, None)  # confirmed: no error
@@ -357,11 +357,11 @@ def reachable(graph, start):
 
 def test_graspscan_modules_import_each_other_without_a_circle():
     graph = import_graph()
-    assert {"graspscan.pipeline", "graspscan.dask_executor", "graspscan.checkpoint"} <= set(graph)
+    assert {"graspscan.run.chunk", "graspscan.run.dask", "graspscan.run.checkpoint"} <= set(graph)
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
     # the chunk worker knows no executor: the executors depend on it
-    assert not reachable(graph, "graspscan.pipeline") & {"graspscan.dask_executor", "graspscan.executors"}
-    assert "graspscan.pipeline" in graph["graspscan.dask_executor"] and "graspscan.pipeline" in graph["graspscan.executors"]
+    assert not reachable(graph, "graspscan.run.chunk") & {"graspscan.run.dask", "graspscan.run.executors"}
+    assert "graspscan.run.chunk" in graph["graspscan.run.dask"] and "graspscan.run.chunk" in graph["graspscan.run.executors"]
 
 
 def test_the_cycle_finder_finds_a_circle():
@@ -379,7 +379,7 @@ def test_the_core_imports_and_runs_with_dask_unimportable():
         "            attempts.append(name)\n"
         "            raise ImportError(name)\n"
         "sys.meta_path.insert(0, Block())\n"
-        "import graspscan.pipeline, graspscan.enumeration, graspscan.executors, graspscan.runs, graspscan.checkpoint\n"
+        "import graspscan.run.chunk, graspscan.run.enumeration, graspscan.run.executors, graspscan.run.request, graspscan.run.checkpoint\n"
         "import graspscan, graspscan.cli, numpy as np\n"
         "graspscan.cli.app(['enumerate', '--help'], standalone_mode=False)\n"
         "p = np.random.default_rng(0).normal(size=(8, 3)); p /= np.linalg.norm(p, axis=1, keepdims=True)\n"

@@ -19,8 +19,8 @@ from graspscan.cli import app
 from graspscan.exact import force_closure_margin
 from graspscan.contacts import Contacts, read_contacts
 from graspscan.errors import InvalidInputError
-from graspscan.mesh import MeshWarning, load_mesh
-from graspscan.show import (
+from graspscan.surface.mesh import MeshWarning, load_mesh
+from graspscan.viz.show import (
     CONE_HEIGHT_FRACTION,
     SPHERE_RADIUS_FRACTION,
     GraspRun,
@@ -212,7 +212,7 @@ def test_missing_viz_extra_is_one_line_naming_the_install_command(box_run, tmp_p
 
 
 def test_importing_graspscan_never_imports_matplotlib():
-    code = "import sys, graspscan, graspscan.cli, graspscan.show; sys.exit('matplotlib' in sys.modules)"
+    code = "import sys, graspscan, graspscan.cli, graspscan.viz.show; sys.exit('matplotlib' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 

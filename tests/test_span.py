@@ -17,7 +17,7 @@ import pytest
 
 import graspscan
 from graspscan.constants import tol
-from graspscan.span import filter_reasons_reference
+from graspscan.filter import filter_reasons_reference
 
 import grasp_families
 

@@ -49,13 +49,13 @@ def test_the_public_api_still_imports_on_first_use():
     assert done.returncode == 0 and done.stdout.strip() == "True", done.stderr
 
 
-@pytest.mark.filterwarnings("always::graspscan.mesh.MeshWarning")  # shown by the CLI, as outside the tests
+@pytest.mark.filterwarnings("always::graspscan.surface.mesh.MeshWarning")  # shown by the CLI, as outside the tests
 def test_output_to_a_pipe_is_neither_wrapped_nor_truncated(tmp_path, monkeypatch):
     """Regression (issue 11): logs broke mid-number at 80 columns and the bench table read "Unf…"."""
     import trimesh
     from typer.testing import CliRunner
 
-    from graspscan import cli
+    from graspscan.cli import commands as cli
 
     monkeypatch.delenv("COLUMNS", raising=False)
     monkeypatch.setattr(cli, "out", cli._LazyConsole())

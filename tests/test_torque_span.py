@@ -1,4 +1,4 @@
-"""Tests of graspscan.torque_span: torque sets (paper §5) and torque tests 2-5 (§3.1).
+"""Tests of graspscan.filter.torque: torque sets (paper §5) and torque tests 2-5 (§3.1).
 
 Three kinds of oracle, none of which uses the fan construction under test:
 
@@ -25,11 +25,11 @@ from hypothesis import strategies as st
 from scipy import sparse
 from scipy.optimize import linprog, nnls
 
-from graspscan import torque_span as ts
+from graspscan.filter import torque as ts
 from graspscan.exact import force_closure_margin
 from graspscan.constants import tol
 from graspscan.errors import InvalidInputError
-from graspscan.torque_span import (
+from graspscan.filter.torque import (
     TorqueSet,
     TorqueSetKind,
     grasp_size,

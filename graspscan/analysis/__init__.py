@@ -1,0 +1,1 @@
+"""What comes after a run: one grasp checked, certificates verified, quality, exports."""

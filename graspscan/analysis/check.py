@@ -1,0 +1,116 @@
+"""``graspscan check``: which grasp of which file, and the friction its run used.
+
+``check`` takes a contacts file or a grasps file. A grasp is named by its four
+contact ids, by its (lexicographic) rank among the C(n, 4) grasps of the
+contacts, or, in a grasps file, by its place in margin order (``best``: 0 is
+the largest margin, as ``graspscan show --best``). The friction is the run's:
+a grasps file and the contacts file ``enumerate`` writes beside it record mu.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..ranks import FINGERS, combinations_from_ranks, grasp_count
+from ..contacts import Contacts, read_contacts, read_contacts_metadata
+from ..errors import InvalidInputError
+
+__all__ = ["CheckTarget", "check_target"]
+
+_GRASP_COLUMNS = {"i", "j", "k", "l"}  # margin too, unless a --no-margin run
+
+
+@dataclass(frozen=True, eq=False)
+class CheckTarget:
+    """One grasp to check.
+
+    Parameters
+    ----------
+    contacts : Contacts
+        The run's contacts.
+    ids : tuple of 4 int
+        The grasp's contact ids.
+    run_mu : float or None
+        The friction coefficient the file records (its run's), None if it
+        records none (a text file, or contacts that ``sample`` wrote).
+    """
+
+    contacts: Contacts
+    ids: tuple[int, int, int, int]
+    run_mu: float | None
+
+
+def _is_grasps_file(path: Path) -> bool:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return _GRASP_COLUMNS <= set(pq.read_schema(path).names)
+    except (OSError, pa.ArrowException):
+        return False  # a text file, or no Parquet: read_contacts says what is wrong
+
+
+def check_target(
+    path: str | os.PathLike, ids=None, *, rank: int | None = None, best: int | None = None
+) -> CheckTarget:
+    """The grasp that ``graspscan check`` is asked about.
+
+    Parameters
+    ----------
+    path : path-like
+        A contacts file (Parquet or text), or a grasps Parquet written by
+        ``graspscan enumerate`` (its contacts are the ``.contacts.parquet``
+        beside it).
+    ids : sequence of 4 int, optional
+        Contact ids, in any order.
+    rank : int, optional
+        The grasp of this lexicographic rank among the C(n, 4) grasps.
+    best : int, optional
+        Grasps file only: the grasp at this place in margin order (0 = the
+        largest margin, ties in row order).
+
+    Exactly one of ``ids``, ``rank`` and ``best`` names the grasp.
+
+    Raises
+    ------
+    InvalidInputError
+        Not exactly one of them, ids that are not 4 distinct contact ids, a
+        rank or place out of range, ``best`` on a contacts file.
+    ContactsError, OutputError
+        The file (or the contacts file beside a grasps file) cannot be read.
+    """
+    path = Path(path)
+    given = sum(x is not None for x in (ids, rank, best))
+    if given != 1:
+        raise InvalidInputError("name the grasp by four contact ids I J K L, by --rank R or by --best K (one of them)")
+    if _is_grasps_file(path):
+        from ..viz.show import read_grasp_run, select_grasp
+
+        run = read_grasp_run(path)
+        contacts, run_mu = run.contacts, run.mu
+        if best is not None:
+            return CheckTarget(contacts, select_grasp(run, best=best).ids, run_mu)
+    else:
+        if best is not None:
+            raise InvalidInputError(f"--best needs a grasps file (margins), not the contacts file {path}")
+        from ..io.output import check_pair_beside
+
+        check_pair_beside(path)  # a run's contacts file must still be its grasps file's
+        contacts = read_contacts(path)
+        recorded = read_contacts_metadata(path).get("mu")
+        run_mu = float(recorded) if recorded is not None else None
+    n = len(contacts)
+    if rank is not None:
+        total = grasp_count(n)
+        if not 0 <= rank < total:
+            raise InvalidInputError(f"rank {rank} is out of range: {n} contacts have {total:,} grasps (ranks 0..{total - 1:,})")
+        chosen = combinations_from_ranks(np.array([rank]), n)[0]
+        return CheckTarget(contacts, tuple(int(c) for c in chosen), run_mu)
+    chosen = [int(c) for c in ids]
+    if len(chosen) != FINGERS or len(set(chosen)) != FINGERS or min(chosen) < 0 or max(chosen) >= n:
+        raise InvalidInputError(f"contact ids must be 4 distinct ids in 0..{n - 1}, got {chosen}")
+    return CheckTarget(contacts, tuple(chosen), run_mu)

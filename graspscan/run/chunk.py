@@ -1,0 +1,328 @@
+"""The chunk worker: one chunk of grasps in, its force-closure rows and counts out.
+
+One chunk is the unit of work everywhere: ranks [a, b) of the C(n, 4)
+four-finger grasps in lexicographic order (``combinations``). A worker gathers
+the chunk's (K, 4, 3) points and normals, runs the positive-span filter
+(``span``), sends the survivors to the exact stage (``exact``) and returns
+the force-closure rows with the chunk's counts.
+
+This module depends on no executor: the executors that run chunks
+(``executors``: in process, a local pool; ``dask_executor``: a Dask cluster)
+depend on it, and ``enumeration`` plans the chunks and hands them to one.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pyarrow as pa
+
+from ..ranks import FINGERS, combinations_from_ranks
+from ..contacts import Contacts
+from ..exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, ExactStage
+from ..filter.reasons import PASSED, REJECTED_BY_FORCE, friction_half_angle, reasons_of
+
+#: Grasps per chunk unless told otherwise: large enough for the vectorized
+#: filter to run at full speed, small enough that a chunk's arrays stay tens
+#: of megabytes.
+DEFAULT_CHUNK_SIZE = 50_000
+
+#: One unit of work: a rank range [start, stop) or an ascending array of ranks.
+Task = tuple[int, int] | np.ndarray
+
+#: Grasps a worker evaluates at once (``evaluate_task`` slices larger chunks):
+#: a slice whose grasps all reach the exact test holds about 2.7 kB a grasp
+#: (filter arrays and the conic programs' data), so ~30 MB, while the filter
+#: runs at the same speed per grasp as on 50,000.
+EVALUATION_BATCH = 10_000
+
+#: Chunks submitted ahead of the one being written, per worker: keeps every
+#: worker busy while bounding the driver's memory.
+LOOKAHEAD_PER_WORKER = 2
+
+
+@dataclass
+class Counts:
+    """What a run (or a chunk) did with its grasps.
+
+    grasps = rejected_force + rejected_torque + exact_checks, and
+    exact_checks >= force_closure + undecided. ``undecided``: grasps the exact
+    stage could prove neither force closure nor not (``exact.certificate``);
+    they are not written (treated as not force closure).
+    """
+
+    grasps: int = 0
+    rejected_force: int = 0
+    rejected_torque: int = 0
+    exact_checks: int = 0
+    force_closure: int = 0
+    undecided: int = 0
+    #: exact checks that went to Clarabel (``--exact auto``: those the batched method left).
+    clarabel: int = 0
+
+    def add(self, other: Counts) -> None:
+        for name, value in asdict(other).items():
+            setattr(self, name, getattr(self, name) + value)
+
+    def as_dict(self) -> dict[str, int]:
+        return asdict(self)
+
+
+@dataclass
+class Timing:
+    """Seconds a worker spent in each stage of a chunk (gathering counts as filter)."""
+
+    filter_s: float = 0.0
+    exact_s: float = 0.0
+
+    def add(self, other: Timing) -> None:
+        self.filter_s += other.filter_s
+        self.exact_s += other.exact_s
+
+
+@dataclass
+class ChunkResult:
+    """The force-closure grasps of ranks [start, stop).
+
+    combinations : (m, 4) int64, rows i < j < k < l in rank order (the Dask
+        executor's come back in the output's uint16/uint32, to travel light)
+    margins : (m,) float32
+    forces : (m, 12) float64 or None
+        The force-closure certificates (``ExactOptions.certificates``).
+    """
+
+    start: int
+    stop: int
+    combinations: np.ndarray
+    margins: np.ndarray
+    counts: Counts = field(default_factory=Counts)
+    timing: Timing = field(default_factory=Timing)
+    forces: np.ndarray | None = None
+    #: Labelled runs only (``ExactOptions.labelled``): the rows are every kept
+    #: grasp, not just the force-closure ones; reasons (m,) int8 are the filter's codes
+    #: (``span``), verdicts (m,) int8 ``VERDICT_*``, margins NaN where not computed.
+    reasons: np.ndarray | None = None
+    verdicts: np.ndarray | None = None
+
+
+#: The exact verdict of a labelled row: not computed (the filter rejected the
+#: grasp), or the exact stage's code (``exact``: not force closure, force
+#: closure, undecided).
+VERDICT_NOT_COMPUTED = -1
+VERDICT_NOT_FORCE_CLOSURE, VERDICT_FORCE_CLOSURE, VERDICT_UNDECIDED = NOT_FORCE_CLOSURE, FORCE_CLOSURE, UNDECIDED
+
+
+def sampled(ranks: np.ndarray, fraction: float, seed: int) -> np.ndarray:
+    """Whether each grasp is in the seeded sample of ``fraction`` of all grasps.
+
+    A hash of (rank, seed) (splitmix64) compared with the fraction: the same
+    grasps are drawn whatever the chunks, workers or resumption.
+
+    Parameters
+    ----------
+    ranks : (K,) int64
+
+    Returns
+    -------
+    (K,) bool
+    """
+    with np.errstate(over="ignore"):
+        x = ranks.astype(np.uint64) + np.uint64(seed % 2**64) * np.uint64(0x9E3779B97F4A7C15)
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        x = x ^ (x >> np.uint64(31))
+    return (x >> np.uint64(11)).astype(np.float64) * 2.0**-53 < fraction
+
+
+@dataclass(frozen=True)
+class ExactOptions:
+    """How the exact stage runs, and which rows a chunk returns.
+
+    margin : bool
+        False: verdicts only (no margin column; the stage stops at a proof).
+    certificates : bool
+        Return each force-closure grasp's forces (its proof) for the output.
+    method : {"auto", "clarabel"}
+        ``exact.decide``'s solver choice.
+    labelled : float or None
+        None: the rows are the force-closure grasps. A fraction F in [0, 1]:
+        the rows are labelled grasps (``ChunkResult.reasons``/``verdicts``):
+        every grasp the exact test decided, and the seeded sample
+        (``sampled``) of F of those the filter rejected; 1 keeps every grasp
+        (``--all-grasps``, ``--sample-rejected F``).
+    label_seed : int
+        The sample's seed.
+    """
+
+    margin: bool = True
+    certificates: bool = False
+    method: str = "auto"
+    labelled: float | None = None
+    label_seed: int = 0
+
+
+class ChunkEvaluator:
+    """Evaluates chunks of one contact set: filter, then the exact test.
+
+    Parameters
+    ----------
+    contacts : Contacts
+        n contacts (points and unit inward normals, each (n, 3)).
+    mu : float
+        Coulomb friction coefficient.
+    use_filter : bool
+        False sends every grasp to the exact test.
+    exact : ExactOptions, optional
+    """
+
+    def __init__(self, contacts: Contacts, mu: float, use_filter: bool = True, exact: ExactOptions | None = None):
+        self.points = np.ascontiguousarray(contacts.points, dtype=np.float64)
+        self.normals = np.ascontiguousarray(contacts.normals, dtype=np.float64)
+        self.n = len(self.points)
+        self.theta = friction_half_angle(mu)
+        self.use_filter = use_filter
+        self.exact = ExactOptions() if exact is None else exact
+        self.stage = ExactStage(mu, want_margin=self.exact.margin, method=self.exact.method)
+
+    def __call__(self, start: int, stop: int) -> ChunkResult:
+        """Evaluate the grasps of ranks [start, stop)."""
+        return self.evaluate(np.arange(start, stop, dtype=np.int64))
+
+    def evaluate(self, ranks: np.ndarray) -> ChunkResult:
+        """Evaluate the grasps of the given ranks (ascending), e.g. a random sample.
+
+        Parameters
+        ----------
+        ranks : (K,) int64
+        """
+        started = time.perf_counter()
+        combos = combinations_from_ranks(ranks, self.n)
+        points, normals = self.points[combos], self.normals[combos]  # (K, 4, 3) each
+        counts = Counts(grasps=len(ranks))
+        labelled = self.exact.labelled
+        reasons = None
+        if self.use_filter or labelled is not None:
+            reasons = reasons_of(points, normals, self.theta)
+        if self.use_filter:
+            survivors = np.flatnonzero(reasons == PASSED)
+            counts.rejected_force = int(np.count_nonzero(reasons == REJECTED_BY_FORCE))
+            counts.rejected_torque = counts.grasps - counts.rejected_force - survivors.size
+        else:
+            survivors = np.arange(len(ranks))
+        filtered = time.perf_counter()
+        counts.exact_checks = int(survivors.size)
+        decided = self.stage.decide(points[survivors], normals[survivors])
+        closure = decided.verdict == FORCE_CLOSURE
+        counts.force_closure = int(np.count_nonzero(closure))
+        counts.undecided = int(np.count_nonzero(decided.verdict == UNDECIDED))
+        counts.clarabel = int(np.count_nonzero(decided.by_clarabel))
+        timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
+        first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
+        if labelled is not None:
+            return self._labelled_result(ranks, combos, survivors, decided, reasons, counts, timing)
+        forces = decided.forces[closure] if self.exact.certificates else None
+        margins = decided.margin[closure].astype(np.float32)
+        return ChunkResult(first, last, combos[survivors[closure]], margins, counts, timing, forces)
+
+    def _labelled_result(self, ranks, combos, survivors, decided, reasons, counts, timing) -> ChunkResult:
+        """A labelled chunk: the exact test's grasps and the sampled filter rejections
+        (every grasp when ``labelled`` is 1), with (K,) float32 margins and int8 verdicts."""
+        all_margins = np.full(len(ranks), np.nan, dtype=np.float32)
+        all_margins[survivors] = decided.margin
+        verdicts = np.full(len(ranks), VERDICT_NOT_COMPUTED, dtype=np.int8)
+        verdicts[survivors] = decided.verdict
+        keep = verdicts != VERDICT_NOT_COMPUTED
+        if self.exact.labelled >= 1.0:
+            keep[:] = True
+        elif self.exact.labelled > 0.0:
+            keep |= sampled(ranks, self.exact.labelled, self.exact.label_seed)
+        forces = decided_forces_of(decided, survivors, len(ranks))[keep] if self.exact.certificates else None
+        first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
+        return ChunkResult(
+            first, last, combos[keep], all_margins[keep], counts, timing, forces, reasons=reasons[keep], verdicts=verdicts[keep]
+        )
+
+
+def decided_forces_of(decided, survivors: np.ndarray, count: int) -> np.ndarray:
+    """(count, 12) forces of a chunk's grasps: the exact stage's proof where it gave one, NaN elsewhere."""
+    forces = np.full((count, 12), np.nan)
+    forces[survivors] = decided.forces
+    return forces
+
+
+def evaluate_task(evaluator: ChunkEvaluator, task: Task) -> ChunkResult:
+    """A task is a rank range (start, stop) or an ascending array of ranks.
+
+    A task of more than ``EVALUATION_BATCH`` grasps is evaluated in slices of
+    that many and the slices' results joined, so a worker's memory is bounded
+    whatever the chunk size and however many grasps survive the filter.
+    """
+    if isinstance(task, np.ndarray):
+        if len(task) <= EVALUATION_BATCH:
+            return evaluator.evaluate(task)
+        slices = range(0, len(task), EVALUATION_BATCH)
+        return joined_results([evaluator.evaluate(task[a : a + EVALUATION_BATCH]) for a in slices])
+    start, stop = task
+    if stop - start <= EVALUATION_BATCH:
+        return evaluator(start, stop)
+    slices = range(start, stop, EVALUATION_BATCH)
+    return joined_results([evaluator(a, min(a + EVALUATION_BATCH, stop)) for a in slices])
+
+
+def joined_results(parts: list[ChunkResult]) -> ChunkResult:
+    """One result for consecutive parts of a chunk (in rank order): rows concatenated, counts and times added."""
+    counts, timing = Counts(), Timing()
+    for part in parts:
+        counts.add(part.counts)
+        timing.add(part.timing)
+    def joined(name: str) -> np.ndarray | None:  # an optional column (forces, labels): present in every part or none
+        values = [getattr(part, name) for part in parts]
+        return None if values[0] is None else np.concatenate(values)
+
+    return ChunkResult(
+        parts[0].start,
+        parts[-1].stop,
+        joined("combinations"),
+        joined("margins"),
+        counts,
+        timing,
+        forces=joined("forces"),
+        reasons=joined("reasons"),
+        verdicts=joined("verdicts"),
+    )
+
+
+#: The certificate column: the 12 float64 forces (contact frames, normal
+#: component first, contact by contact) that prove a row force closure.
+FORCES_TYPE = pa.list_(pa.float64(), 12)
+
+
+def grasp_schema(n: int, margin: bool = True, certificates: bool = False, labelled: bool = False) -> pa.Schema:
+    """design.md's grasp rows: contact ids (uint16, uint32 past 65535), margin, and optionally forces.
+
+    Labelled rows (``--all-grasps``, ``--sample-rejected``) add ``reason``
+    (int8, the filter's code of ``span``) and ``verdict`` (int8, ``VERDICT_*``);
+    their margin is NaN where the exact test did not run.
+    """
+    index_type = pa.uint16() if n <= 65536 else pa.uint32()
+    fields = [(name, index_type) for name in "ijkl"]
+    fields += [("margin", pa.float32())] if margin else []
+    fields += [("forces", FORCES_TYPE)] if certificates else []
+    fields += [("reason", pa.int8()), ("verdict", pa.int8())] if labelled else []
+    return pa.schema(fields)
+
+
+def record_batch(result: ChunkResult, schema: pa.Schema) -> pa.RecordBatch:
+    """A chunk's rows as a record batch of ``schema``."""
+    index_dtype = schema.field("i").type.to_pandas_dtype()
+    columns = [pa.array(result.combinations[:, c].astype(index_dtype)) for c in range(FINGERS)]
+    if "margin" in schema.names:
+        columns.append(pa.array(result.margins))
+    if "forces" in schema.names:
+        forces = np.ascontiguousarray(result.forces, dtype=np.float64).reshape(-1)
+        columns.append(pa.FixedSizeListArray.from_arrays(pa.array(forces), 12))
+    if "reason" in schema.names:
+        columns += [pa.array(result.reasons), pa.array(result.verdicts)]
+    return pa.RecordBatch.from_arrays(columns, schema=schema)

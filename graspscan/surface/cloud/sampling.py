@@ -1,0 +1,124 @@
+"""Picking n contacts among a cloud's points.
+
+Only points whose neighbourhood is planar are candidates: the point and its
+K - 1 nearest neighbours must all have planarity >= ``min_planarity``
+(``OrientedCloud.patch_planarity``). On an edge or a corner the neighbourhood
+has no single tangent plane, so the normal there is not the one a finger
+would meet, and a point whose neighbourhood just reaches over an edge has a
+tilted normal while its own planarity is still high. The default threshold
+follows the cloud's noise (``default_min_planarity``). Two seeded samplers:
+
+- ``"fps"`` (the default for clouds): farthest-point sampling, a first point
+  drawn at random, then each next one the candidate farthest from those
+  already taken: even coverage of the surface, whatever the scan's density;
+- ``"uniform"``: n distinct candidates drawn uniformly.
+
+Estimated normals at the contacts are refined by a quadric fit
+(``normals.quadric_normals``) where the surface is curved and clean. The
+contacts keep the id of the cloud point each one is (``Contacts.point_ids``,
+the ``point`` column of the contacts Parquet).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...contacts import Contacts
+from ...errors import CloudError, InvalidInputError
+from .normals import OrientedCloud, quadric_normals
+
+__all__ = ["CLOUD_SAMPLERS", "DEFAULT_MIN_PLANARITY", "default_min_planarity", "farthest_points", "sample_cloud_contacts"]
+
+#: Names of the cloud samplers.
+CLOUD_SAMPLERS = ("fps", "uniform")
+#: The default threshold: min(DEFAULT_MIN_PLANARITY, 1 - NOISE_FACTOR times
+#: the median planarity deficit). Measured on 20,000-point clouds of the
+#: bundled meshes (K = 16): with 0.99 no noise-free candidate is more than
+#: 0.01 degree off its face's normal (0.95: up to 1.9 degrees, 0.9: up to 14);
+#: with 0.5% noise the median deficit is about 0.04 and 3 times it keeps
+#: 15-40% of the points.
+DEFAULT_MIN_PLANARITY = 0.99
+NOISE_FACTOR = 3.0
+#: Farthest-point sampling runs over at most this many candidates (a seeded
+#: random subset of more): n passes over them cost n x this.
+FPS_POOL = 200_000
+
+
+def default_min_planarity(cloud: OrientedCloud) -> float:
+    """The planarity threshold for contacts when none is given (see ``DEFAULT_MIN_PLANARITY``)."""
+    deficit = 1.0 - float(np.median(cloud.planarity))
+    return min(DEFAULT_MIN_PLANARITY, 1.0 - NOISE_FACTOR * deficit)
+
+
+def farthest_points(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices of n points by farthest-point sampling, the first one drawn by ``rng``.
+
+    Parameters
+    ----------
+    points : (m, 3) float, m >= n
+    n : int
+
+    Returns
+    -------
+    chosen : (n,) int64, distinct, in the order taken
+    """
+    chosen = np.empty(n, dtype=np.int64)
+    chosen[0] = rng.integers(len(points))
+    distance = np.full(len(points), np.inf)
+    for step in range(1, n):
+        offset = points - points[chosen[step - 1]]
+        np.minimum(distance, np.einsum("ij,ij->i", offset, offset), out=distance)
+        chosen[step] = int(np.argmax(distance))
+    return chosen
+
+
+def sample_cloud_contacts(
+    cloud: OrientedCloud,
+    n: int,
+    rng: np.random.Generator,
+    sampler: str = "fps",
+    min_planarity: float | None = None,
+) -> Contacts:
+    """n contacts at points of ``cloud`` whose neighbourhood has planarity >= ``min_planarity``.
+
+    ``min_planarity`` None is ``default_min_planarity(cloud)``.
+
+    Returns
+    -------
+    contacts : Contacts
+        Points and inward normals of the chosen cloud points, ``point_ids``
+        their ids in the cloud; ascending ids for ``"uniform"``, the order
+        taken for ``"fps"``.
+
+    Raises
+    ------
+    InvalidInputError
+        ``sampler`` is not a cloud sampler, or ``min_planarity`` not in [0, 1].
+    CloudError
+        Fewer than n points are candidates.
+    """
+    if sampler not in CLOUD_SAMPLERS:
+        raise InvalidInputError(
+            f"--sampler {sampler} samples meshes, not point clouds: use {' or '.join(CLOUD_SAMPLERS)}"
+        )
+    if min_planarity is None:
+        min_planarity = default_min_planarity(cloud)
+    if not 0.0 <= min_planarity <= 1.0:
+        raise InvalidInputError(f"--min-planarity must be in [0, 1], got {min_planarity}")
+    candidates = np.flatnonzero(cloud.patch_planarity >= min_planarity)
+    if len(candidates) < n:
+        raise CloudError(
+            f"cloud {cloud.source}: only {len(candidates)} of its {len(cloud)} points have planar neighbourhoods >= "
+            f"{min_planarity:g}, fewer than the {n} contacts asked for (lower --min-planarity or -n)"
+        )
+    if sampler == "uniform":
+        ids = np.sort(rng.choice(candidates, size=n, replace=False))
+    else:
+        pool = candidates
+        if len(pool) > FPS_POOL:
+            pool = np.sort(rng.choice(pool, size=FPS_POOL, replace=False))
+        ids = pool[farthest_points(cloud.points[pool], n, rng)]
+    normals = cloud.normals[ids]
+    if cloud.normals_source == "estimated" and cloud.tree is not None:
+        normals = quadric_normals(cloud.points, cloud.tree, ids, cloud.normals, cloud.neighbors, cloud.tree_order)
+    return Contacts(cloud.points[ids], normals, point_ids=ids)

@@ -1,0 +1,1 @@
+"""Seeing grasps: glTF scenes and pictures (matplotlib, the ``viz`` extra)."""
