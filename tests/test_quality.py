@@ -204,3 +204,49 @@ def test_a_hull_qhull_cannot_build_gives_epsilon_lo_zero_and_a_reason(monkeypatc
     result = grasp_quality(points, normals, DEFAULT_MU, np.zeros(3), 1.0)
     assert result.status == quality.HULL_FAILED
     assert result.epsilon_lo == 0.0 and math.isnan(result.epsilon_hi)
+
+
+def _grasp_where_qhull_fails_in_the_second_round():
+    """A box grasp on which Qhull fails on the first seeded jitter of the 12-edge inscribed hull."""
+    points = np.array([
+        [0.9328288493890713, -0.699999988079071, -0.22965544642994407],
+        [0.648688758794882, -0.6999999880790709, -0.3631789223498866],
+        [0.9616706775524602, 0.699999988079071, -0.1855419844806947],
+        [0.4429766803881634, 0.699999988079071, -0.025354322475725888],
+    ])
+    normals = np.array([[0, 1, 0], [0, 1, 0], [0, -1, 0], [0, -1, 0]], dtype=float)
+    origin = np.array([0.24179052533278458, -0.023066559255110666, -0.2754546504338126])
+    return points, normals, 0.17632698070846498, origin, 1.632849918259322
+
+
+def test_a_qhull_failure_in_a_later_round_does_not_stop_refinement_short_of_the_width():
+    """The bracket reaches the target width (Qhull is retried), or the status says the hull failed."""
+    from graspscan.analysis.quality import HULL_FAILED
+
+    result = grasp_quality(*_grasp_where_qhull_fails_in_the_second_round())
+    assert result.status in (INTERIOR, HULL_FAILED)
+    if result.status == INTERIOR:
+        assert result.width <= QUALITY_WIDTH
+    assert 0.0 < result.epsilon_lo <= result.epsilon_hi
+
+
+def test_a_bracket_wider_than_the_target_after_a_qhull_failure_is_reported_as_hull_failed(monkeypatch):
+    """Qhull failing on every refined inscribed hull: status HULL_FAILED with the bounds that held, not INTERIOR."""
+    import graspscan.analysis.quality as quality
+    from scipy.spatial import ConvexHull, QhullError
+
+    grasp = _grasp_where_qhull_fails_in_the_second_round()
+    mu = grasp[2]
+
+    def failing_when_refined(points):
+        # the inscribed cones' edges have tangential force mu (the normals are +-y); refined ones have more edges
+        tangential = np.hypot(points[1:, 0], points[1:, 2])
+        if len(points) > 4 * QUALITY_START_EDGES + 1 and tangential.max() < 1.01 * mu:
+            raise QhullError("QH6271 qhull topology error: wide merge")
+        return ConvexHull(points)
+
+    assert grasp_quality(*grasp, adaptive=False).width > QUALITY_WIDTH  # the first round is not enough
+    monkeypatch.setattr(quality, "ConvexHull", failing_when_refined)
+    result = grasp_quality(*grasp)
+    assert result.status == quality.HULL_FAILED
+    assert 0.0 < result.epsilon_lo < result.epsilon_hi

@@ -40,9 +40,12 @@ final angles.
 The epsilon bracket is widened by ``tol.hull`` (times the wrenches' size) on
 each side for Qhull's rounding, so it holds in floating point. Grasps whose
 wrenches span fewer than six dimensions have epsilon = volume = 0 exactly
-(status ``FLAT``); a hull Qhull cannot build (status ``HULL_FAILED``) keeps
-the bounds that still hold (epsilon_lo = 0 at worst) and NaN for the others,
-never an exception.
+(status ``FLAT``). Qhull is retried on other seeded jitters when it fails;
+a hull it still cannot build (status ``HULL_FAILED``) keeps the bounds that
+still hold (epsilon_lo = 0 at worst) and NaN for the others, never an
+exception. A refined hull that fails stops the refinement: when the bracket
+is then wider than the target, the status is ``HULL_FAILED`` too (with both
+bounds finite), never ``INTERIOR``.
 """
 
 from __future__ import annotations
@@ -77,7 +80,7 @@ __all__ = [
 INTERIOR = 0  # the origin is inside the circumscribed W: a bracket with epsilon_hi > 0
 NOT_INTERIOR = 1  # not even the circumscribed W has the origin inside: epsilon is exactly 0
 FLAT = 2  # the wrenches span fewer than 6 dimensions: epsilon = volume = 0
-HULL_FAILED = 3  # Qhull could not build a hull: the bounds that held are kept (epsilon_lo >= 0), the rest NaN
+HULL_FAILED = 3  # Qhull could not build a hull, so the bracket may be wider than asked: the bounds that held are kept (epsilon_lo >= 0), the rest NaN
 STATUS_NAMES = {INTERIOR: "interior", NOT_INTERIOR: "not interior", FLAT: "flat", HULL_FAILED: "hull failed"}
 
 #: The columns ``graspscan quality`` adds, in order.
@@ -93,6 +96,9 @@ QUALITY_COLUMNS = (
 
 #: Facets refined per hull and round: the ones nearest the origin.
 _REFINED_FACETS = 4
+#: Seeded jitters tried per hull before it counts as failed (Qhull's facet
+#: merges fail on some jitters of a point set and not on others).
+_HULL_ATTEMPTS = 4
 
 
 @dataclass(frozen=True)
@@ -184,24 +190,30 @@ def _circumscribed(angles: list[np.ndarray], mu: float):
 
 
 def _hull(wrenches: np.ndarray, slack: float):
-    """Hull of conv({0}, wrenches), or None when Qhull fails.
+    """Hull of conv({0}, wrenches), or None when Qhull fails on every jitter tried.
 
     The wrenches are first moved by a seeded pseudo-random amount of at
     most ``slack / 10`` per coordinate (so by less than ``slack / 4``):
     points in general position keep Qhull clear of the facet merges that
     make it fail on the many coplanar edges of these cones. A move of
     every point by at most r changes the hull's support function, hence
-    epsilon, by at most r, which the caller's ``slack`` covers.
+    epsilon, by at most r, which the caller's ``slack`` covers. When Qhull
+    still fails, the next seed's jitter is tried, up to ``_HULL_ATTEMPTS``.
 
     Returns
     -------
     (epsilon, volume, normals (f, 6), offsets (f,)) for the f facets nearest the origin.
     """
-    jitter = np.random.default_rng(0).uniform(-0.1 * slack, 0.1 * slack, size=wrenches.shape)
-    points = np.vstack([np.zeros((1, 6)), wrenches + jitter])
-    try:
-        hull = ConvexHull(points)
-    except (QhullError, ValueError):
+    hull = None
+    for seed in range(_HULL_ATTEMPTS):
+        jitter = np.random.default_rng(seed).uniform(-0.1 * slack, 0.1 * slack, size=wrenches.shape)
+        points = np.vstack([np.zeros((1, 6)), wrenches + jitter])
+        try:
+            hull = ConvexHull(points)
+            break
+        except (QhullError, ValueError):
+            continue
+    if hull is None:
         return None
     offsets = -hull.equations[:, -1]  # distance of each facet's plane from the origin
     order = np.argsort(offsets)
@@ -278,12 +290,14 @@ def grasp_quality(
     scale = _wrench_sets(frames, arms, *_circumscribed(angles, mu))[0]
     slack = tol.hull * float(np.abs(scale).max())  # Qhull's rounding and the jitter, relative to the wrenches' size
     lo, inner = 0.0, None
+    cut_short = False  # refinement stopped by a hull Qhull could not build, not by the width or the edges
     while True:
         # Rounds refine the inscribed pyramids: lo from their hull, hi from the true
         # support function in its critical facets' directions.
         inscribed, _ = _wrench_sets(frames, arms, angles, [np.full(len(a), mu) for a in angles])
         hull = _hull(inscribed, slack)
         if hull is None:
+            cut_short = True
             break  # keep the last round's bound: it holds
         if inner is None and hull[0] == 0.0:
             # The origin is not inside the inscribed W: perhaps not even inside the circumscribed one,
@@ -316,6 +330,9 @@ def grasp_quality(
         return GraspQuality(lo, hi, inner[1], np.nan, (hi - lo) / hi if hi > 0 else 1.0, count, HULL_FAILED)
     hi = min(outer[0] + slack, support_bound + slack) if outer[0] > 0.0 else 0.0
     spread = (hi - lo) / hi if hi > 0.0 else 0.0
+    if hi > 0.0 and cut_short and spread > width:
+        # the bounds hold, but the bracket is wider than asked because Qhull failed: say so
+        return GraspQuality(lo, hi, inner[1], outer[1], spread, count, HULL_FAILED)
     return GraspQuality(lo, hi, inner[1], outer[1], spread, count, INTERIOR if hi > 0.0 else NOT_INTERIOR)
 
 
