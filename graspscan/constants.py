@@ -54,6 +54,18 @@ QUALITY_WIDTH = 0.02
 QUALITY_START_EDGES = 8
 QUALITY_MAX_EDGES = 64
 
+# --------------------------------------------------------------------------
+# point clouds: the size range they are computed in
+
+#: The smallest extent (largest side of the bounding box) of a point cloud.
+#: Normal estimation squares the cross product of two rows of a
+#: neighbourhood's scatter matrix: a product of eight point spacings, which
+#: must stay above float64's smallest normal number (2.2e-308). At 1e-30
+#: across with a million points (spacing ~1e-33) it is ~1e-264; a 3,000-point
+#: box cloud gives the same grasps at 1e-30 as at 1, and wrong normals at
+#: 1e-40. Clouds beyond ``MAX_MESH_COORDINATE`` are refused like meshes.
+MIN_CLOUD_EXTENT = 1e-30
+
 
 @dataclass(frozen=True)
 class Tolerances:

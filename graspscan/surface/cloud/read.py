@@ -18,8 +18,10 @@ flag:
   allowed and ``#`` comments.
 
 Bad clouds raise ``CloudError`` with one line: a non-finite coordinate, fewer
-than 4 points, all points on one plane or one line (here), duplicated points
-(``normals.prepare_cloud``, which finds them among the nearest neighbours).
+than 4 points, coordinates beyond ``MAX_MESH_COORDINATE`` (as meshes), all
+points at one place, an extent below ``MIN_CLOUD_EXTENT``, all points on one
+plane or one line (here), duplicated points (``normals.prepare_cloud``, which
+finds them among the nearest neighbours).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...constants import tol
+from ...constants import MAX_MESH_COORDINATE, MIN_CLOUD_EXTENT, tol
 from ...contacts import is_number
 from ...errors import CloudError
 
@@ -181,7 +183,9 @@ def check_cloud_points(points, normals=None, source: str = "(in memory)", kind: 
     ------
     CloudError
         Not (N, 3), a non-finite coordinate or normal, a zero normal, fewer
-        than 4 points, or all points on one plane or one line.
+        than 4 points, a coordinate beyond ``MAX_MESH_COORDINATE``, all points
+        at one place, an extent below ``MIN_CLOUD_EXTENT``, or all points on
+        one plane or one line.
     """
     points = np.array(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
@@ -198,12 +202,30 @@ def check_cloud_points(points, normals=None, source: str = "(in memory)", kind: 
         bad = np.flatnonzero(~np.isfinite(normals).all(axis=1))
         if bad.size:
             raise CloudError(f"cloud {source}: the normal of point {bad[0]} is not finite (NaN or inf)")
-        length = np.linalg.norm(normals, axis=1)
-        zero = np.flatnonzero(~(length > 0.0))
+        largest = np.abs(normals).max(axis=1)
+        zero = np.flatnonzero(~(largest > 0.0))
         if zero.size:
             raise CloudError(f"cloud {source}: the normal of point {zero[0]} is zero")
-        normals /= length[:, None]
-    centred = points - points.mean(axis=0)
+        # brought to about 1 by a power of two (exact) before the squares, which overflow
+        # from 1e154 and underflow below 1e-154
+        normals = np.ldexp(normals, -np.frexp(largest)[1][:, None])
+        normals /= np.linalg.norm(normals, axis=1)[:, None]
+    biggest = float(np.abs(points).max())
+    if biggest > MAX_MESH_COORDINATE:
+        raise CloudError(
+            f"cloud {source} has coordinates up to {biggest:.3g}: graspscan takes coordinates up to "
+            f"{MAX_MESH_COORDINATE:g} in magnitude (areas and volumes must fit in float64); rescale the cloud"
+        )
+    extent = float(np.ptp(points, axis=0).max())
+    if extent == 0.0:
+        raise CloudError(f"cloud {source}: all {len(points)} points coincide (no surface to grasp)")
+    if extent < MIN_CLOUD_EXTENT:
+        raise CloudError(
+            f"cloud {source} is {extent:.3g} across: too small to compute with (graspscan takes clouds at least "
+            f"{MIN_CLOUD_EXTENT:g} across); rescale the cloud"
+        )
+    # the flatness test is scale-free: computed at about size 1 (a power of two, exact)
+    centred = np.ldexp(points - points.mean(axis=0), -int(np.frexp(extent)[1]))
     spread = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred / len(points)), 0.0))  # ascending
     if spread[1] <= tol.flat_cloud * spread[2]:
         raise CloudError(f"cloud {source}: all points lie on one line (no surface to grasp)")
@@ -332,10 +354,10 @@ def _read_pcd(path: Path):
             key, *values = line.split()
             header[key.upper()] = values
     fields = header.get("FIELDS", [])
-    count = int(header.get("POINTS", header.get("WIDTH", ["0"]))[0])
-    sizes = header.get("SIZE", ["4"] * len(fields))
+    count = _pcd_counts(path, header, "POINTS" if "POINTS" in header else "WIDTH", ["0"])[0]
+    sizes = [str(size) for size in _pcd_counts(path, header, "SIZE", ["4"] * len(fields))]
     types = header.get("TYPE", ["F"] * len(fields))
-    counts = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
+    counts = _pcd_counts(path, header, "COUNT", ["1"] * len(fields))
     if not (len(fields) == len(sizes) == len(types) == len(counts)):
         raise CloudError(f"cannot read cloud {path}: PCD FIELDS, SIZE, TYPE and COUNT disagree")
     mode = header["DATA"][0].lower() if header["DATA"] else ""
@@ -358,6 +380,16 @@ def _read_pcd(path: Path):
     return _columns(table, fields, str(path), _NORMAL_NAMES["pcd"])
 
 
+def _pcd_counts(path: Path, header: dict, key: str, default: list[str]) -> list[int]:
+    """The values of a PCD header line that holds counts (POINTS, WIDTH, SIZE, COUNT): integers >= 0."""
+    values = header.get(key, default)
+    if not values:
+        raise CloudError(f"cannot read cloud {path}: the PCD {key} line has no value")
+    if not all(value.isascii() and value.isdigit() for value in values):
+        raise CloudError(f"cannot read cloud {path}: the PCD {key} line must hold counts (integers >= 0), got {' '.join(values)[:80]!r}")
+    return [int(value) for value in values]
+
+
 def _split_row(line: str) -> list[str]:
     for separator in (",", ";"):
         if separator in line:
@@ -377,7 +409,9 @@ def _read_text(path: Path):
     row = _split_row(lines[first].split("#", 1)[0])
     header = not all(is_number(word) for word in row)
     skip = first + 1 if header else first
-    sample = next(line for line in lines[skip:] if line.split("#", 1)[0].strip()) if skip < len(lines) else ""
+    sample = next((line for line in lines[skip:] if line.split("#", 1)[0].strip()), None)
+    if sample is None:
+        raise CloudError(f"cloud {path} holds no points (only a header line)")
     delimiter = next((s for s in (",", ";") if s in sample), None)
     try:
         table = np.loadtxt(lines[skip:], dtype=np.float64, delimiter=delimiter, comments="#", ndmin=2)
