@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 import cloud_shapes
 from graspscan import Contacts, enumerate_grasps, load_mesh
 from graspscan.cli import app
-from graspscan.surface.cloud import Cloud, cloud_kind, prepare_cloud, read_cloud
+from graspscan.surface.cloud import Cloud, check_cloud_points, cloud_kind, prepare_cloud, read_cloud
 from graspscan.surface.cloud.normals import _smallest_eigen, orient_consistently, pca_normals, spatial_order, knn
 from graspscan.surface.cloud.sampling import farthest_points, sample_cloud_contacts
 from graspscan.constants import DEFAULT_MU
@@ -369,3 +369,114 @@ def test_enumerate_cloud_ply_without_normals(tmp_path, n, grasps):
     loaded = trimesh.load(scene)
     assert "points" in loaded.geometry and len(loaded.geometry["points"].vertices) == 4000
     assert "mesh" not in loaded.geometry
+
+
+# --------------------------------------------------------------------------
+# small and odd clouds
+
+
+def _cube_corners() -> np.ndarray:
+    return np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
+
+
+@pytest.mark.parametrize("count", [4, 8, 30])
+def test_a_cloud_of_4_to_30_points_spanning_3d_gives_contacts(tmp_path, count):
+    """Few points: no hull of an empty subset ("No points given"), no negative planarity threshold."""
+    path = tmp_path / f"k{count}.xyz"
+    np.savetxt(path, np.random.default_rng(0).normal(size=(count, 3)))
+    out = tmp_path / "c.parquet"
+    result = runner.invoke(app, ["sample", str(path), "-n", "4", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert pq.read_table(out).num_rows == 4
+
+
+def test_the_8_corners_of_a_cube_give_contacts_and_a_run(tmp_path):
+    path = tmp_path / "cube.xyz"
+    np.savetxt(path, _cube_corners())
+    contacts = sample_object(load_object(path), 8, rng=0)
+    assert len(contacts) == 8 and np.allclose(np.linalg.norm(contacts.normals, axis=1), 1.0)
+    result = runner.invoke(app, ["enumerate", str(path), "-n", "8", "-o", str(tmp_path / "g.parquet")])
+    assert result.exit_code == 0, result.output
+
+
+def _write_odd(tmp_path, case):
+    rng = np.random.default_rng(0)
+    if case == "header_and_blank_line":
+        path = tmp_path / "header.xyz"
+        path.write_text("x y z\n\n")
+        return path
+    if case == "pcd_points_without_value":
+        path = tmp_path / "nopoints.pcd"
+        rows = "".join(" ".join(f"{v:.6g}" for v in row) + "\n" for row in rng.normal(size=(5, 3)))
+        path.write_text("VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 5\nHEIGHT 1\n"
+                        "POINTS\nDATA ascii\n" + rows)
+        return path
+    path = tmp_path / f"{case}.npy"
+    points = {
+        "huge": lambda: rng.normal(size=(2000, 3)) * 1e200,
+        "identical": lambda: np.ones((50, 3)),
+        "tiny": lambda: rng.normal(size=(2000, 3)) * 1e-300,
+    }[case]()
+    np.save(path, points)
+    return path
+
+
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("header_and_blank_line", "holds no points"),
+        ("pcd_points_without_value", "the PCD POINTS line has no value"),
+        ("huge", "graspscan takes coordinates up to 1e+30"),
+        ("identical", "all 50 points coincide"),
+        ("tiny", "too small to compute with"),
+    ],
+)
+def test_an_odd_cloud_file_is_one_line_not_a_traceback(tmp_path, case, message):
+    path = _write_odd(tmp_path, case)
+    one_line_error(runner.invoke(app, ["sample", str(path), "-n", "4", "-o", str(tmp_path / "c.parquet")]), message)
+
+
+def test_a_cloud_of_huge_coordinates_is_one_line_in_bench_too(tmp_path):
+    path = _write_odd(tmp_path, "huge")
+    one_line_error(runner.invoke(app, ["bench", str(path), "-n", "8", "--grasps", "10", "--workers", "1"]),
+                   "graspscan takes coordinates up to 1e+30")
+
+
+@pytest.mark.parametrize("factor", [1e300, 1e-300])
+def test_normals_of_extreme_length_are_normalised_not_called_zero(factor):
+    points, inward = cloud_shapes.sphere(200, np.random.default_rng(5))
+    cloud = check_cloud_points(points, inward * factor)
+    np.testing.assert_allclose(cloud.normals, inward, atol=1e-15)
+
+
+def test_a_cloud_just_above_the_smallest_extent_is_read_and_told_flat_or_not():
+    """At MIN_CLOUD_EXTENT the flatness test still tells a sphere from a disc."""
+    from graspscan.constants import MIN_CLOUD_EXTENT
+
+    points, _ = cloud_shapes.sphere(200, np.random.default_rng(5))
+    assert len(check_cloud_points(points * MIN_CLOUD_EXTENT)) == 200
+    with pytest.raises(CloudError, match="all points lie on one plane"):
+        check_cloud_points(np.column_stack((points[:, :2], np.zeros(200))) * MIN_CLOUD_EXTENT)
+
+
+@pytest.mark.parametrize("noise, extra", [(0.2, []), (0.0, ["--neighbors", "499"])])
+def test_a_computed_planarity_threshold_is_valid_and_never_reported_as_given(tmp_path, noise, extra):
+    """On a noisy cloud, or with neighbourhoods of the whole cloud, the default threshold is clamped to [0, 1]."""
+    from graspscan.surface.cloud.sampling import default_min_planarity
+
+    points, _ = cloud_shapes.sphere(500, np.random.default_rng(3))
+    points += np.random.default_rng(4).normal(size=points.shape) * noise
+    path = tmp_path / "noisy.xyz"
+    np.savetxt(path, points)
+    result = runner.invoke(app, ["sample", str(path), "-n", "4", "-o", str(tmp_path / "c.parquet"), *extra])
+    assert "--min-planarity must be" not in result.output
+    assert result.exit_code == 0, result.output
+    cloud = load_object(path, neighbors=int(extra[1]) if extra else None)
+    assert default_min_planarity(cloud) == 0.0
+
+
+def test_a_given_planarity_threshold_out_of_range_is_named_as_given(tmp_path):
+    path = tmp_path / "k30.xyz"
+    np.savetxt(path, np.random.default_rng(1).normal(size=(30, 3)))
+    one_line_error(runner.invoke(app, ["sample", str(path), "-n", "4", "--min-planarity", "-0.5"]),
+                   "--min-planarity must be in [0, 1], got -0.5")

@@ -358,9 +358,11 @@ def _hull_votes(points, normals, labels, components) -> tuple[np.ndarray, np.nda
     subset = np.arange(0, count, step)
     score = np.zeros(components)
     voters = np.zeros(components, dtype=np.int64)
+    if len(subset) < 4:  # no hull (none at all when no component is big enough to be tested)
+        return score, voters
     try:
         hull = ConvexHull(points[subset], qhull_options="Qc")
-    except QhullError:
+    except (QhullError, ValueError):
         return score, voters
     facet_normals = hull.equations[:, :3]
     outward = np.zeros((len(subset), 3))
@@ -533,6 +535,8 @@ def quadric_normals(points, tree, ids, normals, neighbors: int, tree_order=None)
     n = normals[ids]
     k = max(int(neighbors), QUADRIC_MIN_NEIGHBORS)
     k = min(k, len(points))
+    if k < QUADRIC_MIN_NEIGHBORS:  # a cloud too small for the fit: the PCA normals stay
+        return n.copy()
     _, near = tree.query(points[ids], k=k, workers=1)
     near = near.reshape(len(ids), k)
     if tree_order is not None:

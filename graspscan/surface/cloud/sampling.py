@@ -45,9 +45,15 @@ FPS_POOL = 200_000
 
 
 def default_min_planarity(cloud: OrientedCloud) -> float:
-    """The planarity threshold for contacts when none is given (see ``DEFAULT_MIN_PLANARITY``)."""
+    """The planarity threshold for contacts when none is given (see ``DEFAULT_MIN_PLANARITY``), in [0, 1].
+
+    On a very noisy or a small cloud (or with neighbourhoods of most of the
+    cloud) the median deficit passes 1 / NOISE_FACTOR and the formula goes
+    below 0; planarity is never below 0, so 0 takes the same points (all of
+    them) and is a valid threshold.
+    """
     deficit = 1.0 - float(np.median(cloud.planarity))
-    return min(DEFAULT_MIN_PLANARITY, 1.0 - NOISE_FACTOR * deficit)
+    return max(0.0, min(DEFAULT_MIN_PLANARITY, 1.0 - NOISE_FACTOR * deficit))
 
 
 def farthest_points(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -101,15 +107,20 @@ def sample_cloud_contacts(
         raise InvalidInputError(
             f"--sampler {sampler} samples meshes, not point clouds: use {' or '.join(CLOUD_SAMPLERS)}"
         )
-    if min_planarity is None:
+    given = min_planarity is not None
+    if not given:
         min_planarity = default_min_planarity(cloud)
-    if not 0.0 <= min_planarity <= 1.0:
+    elif not 0.0 <= min_planarity <= 1.0:
         raise InvalidInputError(f"--min-planarity must be in [0, 1], got {min_planarity}")
     candidates = np.flatnonzero(cloud.patch_planarity >= min_planarity)
     if len(candidates) < n:
+        threshold, advice = (
+            (f"{min_planarity:g}", "lower --min-planarity or -n") if given
+            else (f"{min_planarity:g} (the default for this cloud's noise)", "give a lower --min-planarity or -n")
+        )
         raise CloudError(
             f"cloud {cloud.source}: only {len(candidates)} of its {len(cloud)} points have planar neighbourhoods >= "
-            f"{min_planarity:g}, fewer than the {n} contacts asked for (lower --min-planarity or -n)"
+            f"{threshold}, fewer than the {n} contacts asked for ({advice})"
         )
     if sampler == "uniform":
         ids = np.sort(rng.choice(candidates, size=n, replace=False))
