@@ -1,11 +1,11 @@
 """The test oracle for "proved force closure": the exact stage's own proof.
 
-Soundness of the filter is relative to the exact stage (design.md): a grasp
+Soundness of the filter is relative to the exact stage: a grasp
 counts as force closure only where ``graspscan.exact`` proves it, with the
 primal certificate of ``exact/certificate.py`` (forces whose cone slacks
 exceed what the residual can move, given a rigorous bound on sigma_min).
 Clarabel, the solver of record, proposes the proofs here. Grasps with
-sigma_min / sigma_max ~ 1e-9 (issue 9), on which Clarabel alone reports a
+sigma_min / sigma_max ~ 1e-9, on which Clarabel alone reports a
 margin of 1, get no proof.
 """
 

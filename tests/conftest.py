@@ -1,8 +1,15 @@
-"""Shared test set-up: stable rich output and hypothesis profiles."""
+"""Shared test set-up: stable rich output, hypothesis profiles, and fixtures for the CLI and the bundled meshes.
+
+Plain values (paths, ``invoke``) are in ``tests/common.py``; these fixtures hand them to tests.
+"""
 
 import os
+from pathlib import Path
 
+import pytest
 from hypothesis import settings
+
+from tests import common
 
 # rich wraps to the terminal width: pin it so CLI output is the same everywhere.
 os.environ["COLUMNS"] = "160"
@@ -11,3 +18,35 @@ os.environ.setdefault("TERM", "dumb")
 settings.register_profile("default", deadline=None)
 settings.register_profile("soak", deadline=None, max_examples=2_000)  # HYPOTHESIS_PROFILE=soak for local soak runs
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+
+@pytest.fixture
+def cli_runner():
+    """The typer CliRunner the CLI tests share."""
+    return common.runner
+
+
+@pytest.fixture
+def cli():
+    """``cli(*args)`` runs ``graspscan *args`` in-process and returns the click Result (see common.invoke)."""
+    return common.invoke
+
+
+@pytest.fixture(scope="session")
+def meshes() -> Path:
+    """The folder of the bundled meshes."""
+    return common.MESHES
+
+
+@pytest.fixture(scope="session")
+def box_mesh() -> Path:
+    """The bundled 2 x 1.4 x 1 box."""
+    return common.BOX
+
+
+@pytest.fixture
+def out_dir(tmp_path) -> Path:
+    """An empty folder for a test's output files."""
+    folder = tmp_path / "out"
+    folder.mkdir()
+    return folder

@@ -3,7 +3,9 @@
 Each generator takes a numpy Generator and a count and returns
 ``points, normals`` of shape (count, 4, 3), normals unit and inward. The
 regular families sample contacts on simple solids; the degenerate families
-of design.md put exact zeros and ties into the filter's sign tests.
+put exact zeros and ties into the filter's sign tests. Every family's
+samples hold force-closure grasps, and the soundness checks assert that
+they do, so they can fail.
 """
 
 from __future__ import annotations
@@ -95,13 +97,34 @@ def coplanar_random_normals(rng, count):
 
 
 def collinear(rng, count):
-    """All four, or three of the four, contacts on one line; random normals."""
+    """All four, or three of the four, contacts on one line.
+
+    Four contacts on a line are never force closure (no contact force turns
+    the object about the line); they get random normals. Of the grasps with
+    contacts 0 to 2 on the line and contact 3 off it, half get random normals
+    and half are force closure by construction: contacts 0 and 1 pinch along
+    the line (normals along it, towards each other) and contacts 2 and 3
+    pinch across it (contact 3 off the line, normals along 3 - 2). The normal
+    forces balance, and contact 3's friction turns the object about the line,
+    so the grasp is force closure for any mu > 0.
+    """
     direction = _unit(rng.normal(size=(count, 1, 3)))
     origin = rng.normal(size=(count, 1, 3))
     points = origin + rng.normal(size=(count, 4, 1)) * direction
-    three = rng.random(count) < 0.5
-    points[three, 3] = rng.normal(size=(three.sum(), 3))
-    return points, _unit(rng.normal(size=(count, 4, 3)))
+    normals = _unit(rng.normal(size=(count, 4, 3)))
+    kind = rng.integers(0, 4, count)  # 0, 1: four on the line; 2: three, random normals; 3: three, two pinches
+    three = kind >= 2
+    points[three, 3] = rng.normal(size=(int(three.sum()), 3))
+    pinch = np.flatnonzero(kind == 3)
+    d = direction[pinch, 0]
+    across = _unit(np.cross(d, rng.normal(size=(pinch.size, 3))))  # a unit vector normal to the line
+    centre = origin[pinch, 0] + rng.normal(size=(pinch.size, 1)) * d
+    reach = rng.uniform(0.2, 1.5, (pinch.size, 3, 1))
+    points[pinch, 0], normals[pinch, 0] = centre - reach[:, 0] * d, d
+    points[pinch, 1], normals[pinch, 1] = centre + reach[:, 1] * d, -d
+    points[pinch, 2], normals[pinch, 2] = centre + rng.uniform(-1.0, 1.0, (pinch.size, 1)) * reach[:, 0] * d, across
+    points[pinch, 3], normals[pinch, 3] = points[pinch, 2] + reach[:, 2] * across, -across
+    return points, normals
 
 
 def parallel_normals(rng, count):
@@ -169,7 +192,7 @@ ALL = {**REGULAR, **DEGENERATE}
 
 
 # --------------------------------------------------------------------------
-# ill-conditioned families (issue 9): nearly degenerate, not exactly
+# ill-conditioned families: nearly degenerate, not exactly
 
 
 def _log_uniform(rng, low, high, shape):
@@ -190,7 +213,8 @@ def near_coincident_pairs(rng, count):
     """One or two pairs of contacts 1e-12 to 1e-4 apart (relative to unit size).
 
     The partner's normal is the same (a finger pair on one face), the
-    opposite (a pinch through a thin sheet, like issue 9's ``falsefc``) or
+    opposite (a pinch through a thin sheet, a false force closure for Clarabel
+    alone) or
     the same perturbed by up to 1e-9.
     """
     points, normals = _random_base(rng, count)
@@ -223,7 +247,7 @@ def nearly_collinear(rng, count):
 
 
 def nearly_coplanar(rng, count):
-    """Contacts and normals within 1e-12 to 1e-8 of one plane (issue 9's 5-degree grasp).
+    """Contacts and normals within 1e-12 to 1e-8 of one plane (like the five-degree grasp of test_ill_conditioned).
 
     Half on the box's side faces at z = 0 (in-plane axis normals), half with
     random in-plane positions and normals; then every z is perturbed.
@@ -240,7 +264,7 @@ def nearly_coplanar(rng, count):
 
 
 def perturbed_normals(rng, count):
-    """The exactly degenerate families with every normal perturbed by about 1e-9 (issue 9's ``viol``)."""
+    """The exactly degenerate families with every normal perturbed by about 1e-9."""
     names = ("box", "box_grid", "coplanar", "parallel_normals", "antipodal_pairs", "repeated_contact")
     pick = rng.integers(0, len(names), count)
     points, normals = np.empty((count, 4, 3)), np.empty((count, 4, 3))

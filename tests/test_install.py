@@ -19,8 +19,8 @@ from pathlib import Path
 import pytest
 
 from graspscan.run.bench import BUNDLED_OBJECTS
+from tests.common import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 SOURCE_PARTS = ("pyproject.toml", "README.md", "graspscan")
 
 
@@ -55,6 +55,7 @@ def _build_wheel(builder: str, tmp_path: Path) -> Path:
 
 
 @pytest.mark.long
+@pytest.mark.subprocess
 def test_wheel_installed_elsewhere_benches_the_bundled_meshes(tmp_path):
     """Regression: after `pip install .` elsewhere, `graspscan bench` said "bundled meshes not found"."""
     builder = _wheel_builder()

@@ -4,23 +4,15 @@ from __future__ import annotations
 
 import json
 import re
-from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.ranks import combinations_from_ranks
 from graspscan.contacts import read_contacts_metadata
-
-BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+from tests.common import BOX, invoke, runner
 
 
 def margin_of(output: str) -> float:
@@ -42,7 +34,7 @@ def test_the_contacts_file_records_the_runs_parameters(mu03_run):
 
 
 def test_check_on_the_contacts_file_uses_the_runs_friction(mu03_run):
-    """Regression (issue 11): check used 10 degrees on the contacts of a --mu 0.3 run."""
+    """Regression: check used 10 degrees on the contacts of a --mu 0.3 run."""
     contacts = mu03_run.with_name("mu03.contacts.parquet")
     rows = pq.read_table(mu03_run)
     low = int(np.argmin(rows.column("margin").to_numpy()))  # a grasp that needs the run's friction most
@@ -92,7 +84,7 @@ def test_check_best_on_a_contacts_file_is_refused(mu03_run):
 
 @pytest.mark.parametrize("option", [["-n", "10"], ["--seed", "3"], ["--sampler", "area"], ["--normals", "smooth"]])
 def test_contacts_with_a_sampling_option_is_refused_in_one_line(mu03_run, tmp_path, option):
-    """Regression (issue 11): --contacts silently ignored -n, --seed, --sampler and --normals."""
+    """Regression: --contacts silently ignored -n, --seed, --sampler and --normals."""
     out = tmp_path / "again.parquet"
     result = runner.invoke(app, ["enumerate", "--contacts", str(mu03_run.with_name("mu03.contacts.parquet")), *option, "-o", str(out)])
     lines = result.output.strip().splitlines()

@@ -8,19 +8,11 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
 
-from graspscan.cli import app
 from graspscan.contacts import read_contacts
 from graspscan.analysis.grasp_files import export_columns
 from graspscan.analysis.quality import QUALITY_COLUMNS
-
-BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+from tests.common import BOX, invoke
 
 
 @pytest.fixture(scope="module")

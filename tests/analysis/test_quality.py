@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,8 +13,7 @@ import graspscan
 from graspscan.constants import DEFAULT_MU, QUALITY_START_EDGES, QUALITY_WIDTH, tol
 from graspscan.errors import InvalidInputError
 from graspscan.analysis.quality import FLAT, INTERIOR, grasp_qualities, grasp_quality, torque_frame
-
-BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
+from tests.common import BOX
 
 
 def tetrahedron_grasp() -> tuple[np.ndarray, np.ndarray]:

@@ -13,17 +13,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
 
 from graspscan.cli import app
-
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
-BOX = MESHES / "box.stl"
-runner = CliRunner()
-
-
-def invoke(*args: str):
-    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+from tests.common import BOX, invoke, runner
 
 
 def grasp_rows(path: Path) -> np.ndarray:
@@ -58,6 +50,7 @@ def test_enumerate_default_output_is_mesh_stem_in_current_folder(tmp_path, monke
     assert "force closure" in result.output and "grasps/s" in result.output
 
 
+@pytest.mark.subprocess
 def test_same_seed_same_rows_for_one_and_two_workers_and_without_filter(tmp_path):
     outputs = {}
     for label, extra in {"w1": ["--workers", 1], "w2": ["--workers", 2], "nofilter": ["--workers", 2, "--no-filter"]}.items():
@@ -151,6 +144,7 @@ def test_existing_output_survives_a_failed_run(tmp_path):
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.subprocess
 def test_interrupt_stops_workers_and_leaves_no_output(tmp_path, signum):
     """A long run is signalled part-way: non-zero exit within seconds, nothing at the output path."""
     out = tmp_path / "big.parquet"

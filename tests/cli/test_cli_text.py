@@ -1,28 +1,19 @@
-"""What a newcomer reads: help text, numbers, file extensions, sampler advice (issue 11)."""
+"""What a newcomer reads: help text, numbers, file extensions, sampler advice."""
 
 from __future__ import annotations
 
 import json
 import re
-from pathlib import Path
 
 import pytest
 import trimesh
-from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.cli.commands import plural
 from graspscan.contacts import read_contacts
 from graspscan.surface.mesh import load_mesh
 from graspscan.surface.sampling import facet_areas, facet_sampler_advice
-
-ROOT = Path(__file__).resolve().parent.parent
-BOX = ROOT / "meshes" / "box.stl"
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
+from tests.common import BOX, MESHES, invoke, runner
 
 
 def test_help_has_no_literal_escapes_and_whole_command_summaries():
@@ -82,7 +73,7 @@ def test_sample_to_a_txt_name_writes_text(tmp_path):
     ],
 )
 def test_an_output_name_of_another_format_is_refused(tmp_path, args):
-    """Regression (issue 11): -o c5.txt and -o out.csv got Parquet bytes."""
+    """Regression: -o c5.txt and -o out.csv got Parquet bytes."""
     args = [str(a).replace("{tmp}", str(tmp_path)) for a in args]
     result = runner.invoke(app, args)
     lines = result.output.strip().splitlines()
@@ -116,13 +107,13 @@ def test_facet_sampler_advice_when_facet_areas_vary_more_than_100_fold(tmp_path)
 
 @pytest.mark.parametrize("sampler", ["facet", "area"])
 def test_a_seed_gives_the_same_contacts_in_any_unit_and_other_ones_for_another_face_order(sampler):
-    """README: the contacts depend on the triangles and their order, not on format or unit (issue 11)."""
+    """README: the contacts depend on the triangles and their order, not on format or unit."""
     import numpy as np
 
     from graspscan.surface.mesh import clean_mesh
     from graspscan.surface.sampling import sample_contacts
 
-    mesh = load_mesh(ROOT / "meshes" / "l_prism.stl")
+    mesh = load_mesh(MESHES / "l_prism.stl")
     in_mm = clean_mesh(trimesh.Trimesh(mesh.vertices * 1000.0, mesh.faces, process=False))
     a, b = sample_contacts(mesh, 100, rng=3, sampler=sampler), sample_contacts(in_mm, 100, rng=3, sampler=sampler)
     assert np.array_equal(a.faces, b.faces) and np.allclose(b.points, 1000.0 * a.points, rtol=0, atol=1e-9)

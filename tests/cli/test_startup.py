@@ -5,11 +5,11 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from tests.common import BOX, ROOT, runner
+
 HEAVY = ("trimesh", "clarabel", "scipy")  # each costs a tenth of a second or more to import
 
 PROBE = """
@@ -27,8 +27,9 @@ print(json.dumps(loaded))
 
 
 @pytest.mark.parametrize("argument", ["--version", "--help"])
+@pytest.mark.subprocess
 def test_cli_import_and_its_version_and_help_load_no_trimesh_clarabel_or_scipy(argument):
-    """Regression (issue 11): every command took 1.2 to 1.4 s to start, trimesh and the solver imported eagerly."""
+    """Regression: every command took 1.2 to 1.4 s to start, trimesh and the solver imported eagerly."""
     code = f"HEAVY = {HEAVY!r}\nARGUMENTS = [{argument!r}]\n" + PROBE
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
@@ -36,6 +37,7 @@ def test_cli_import_and_its_version_and_help_load_no_trimesh_clarabel_or_scipy(a
     assert loaded == {"import": [], "run": []}
 
 
+@pytest.mark.subprocess
 def test_the_public_api_still_imports_on_first_use():
     code = (
         "import sys, graspscan\n"
@@ -50,10 +52,10 @@ def test_the_public_api_still_imports_on_first_use():
 
 
 @pytest.mark.filterwarnings("always::graspscan.surface.mesh.MeshWarning")  # shown by the CLI, as outside the tests
+@pytest.mark.subprocess
 def test_output_to_a_pipe_is_neither_wrapped_nor_truncated(tmp_path, monkeypatch):
-    """Regression (issue 11): logs broke mid-number at 80 columns and the bench table read "Unf…"."""
+    """Regression: logs broke mid-number at 80 columns and the bench table read "Unf…"."""
     import trimesh
-    from typer.testing import CliRunner
 
     from graspscan.cli import commands as cli
 
@@ -64,13 +66,12 @@ def test_output_to_a_pipe_is_neither_wrapped_nor_truncated(tmp_path, monkeypatch
     box = trimesh.creation.box(extents=(1.0, 2.0, 3.0))
     # one triangle less: an open surface, which loads with a long one-line warning
     trimesh.Trimesh(box.vertices, box.faces[:-1], process=False).export(sheet)
-    runner = CliRunner()
     done = runner.invoke(cli.app, ["bench", str(sheet), "-n", "7", "--grasps", "20", "--workers", "1"])
     assert done.exit_code == 0, done.output
     assert "Unfiltered (s)" in done.stdout and "Exact us/query" in done.stdout and "…" not in done.stdout
     warning = [line for line in done.stderr.splitlines() if line.strip()]
     assert len(warning) == 1 and warning[0].startswith("warning: mesh") and warning[0].endswith("where the surface is open")
-    done = runner.invoke(cli.app, ["enumerate", str(ROOT / "meshes" / "box.stl"), "-n", "24", "-o", str(tmp_path / "b.parquet"), "--workers", "1"])
+    done = runner.invoke(cli.app, ["enumerate", str(BOX), "-n", "24", "-o", str(tmp_path / "b.parquet"), "--workers", "1"])
     assert done.exit_code == 0, done.output
     lines = done.stdout.splitlines()
     assert len(lines) == 2 and lines[0].startswith("10,626 grasps: ") and "grasps/s)" in lines[0] and lines[1].startswith("wrote ")

@@ -2,7 +2,6 @@
 
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +15,8 @@ from graspscan.ranks import combinations_from_ranks, grasp_count
 from graspscan.constants import tol
 from graspscan.filter import PASSED, friction_half_angle, reasons_of
 
-import grasp_families
+from tests import grasp_families
+from tests.common import MESHES
 
 MU = math.tan(math.radians(10.0))
 
@@ -34,7 +34,6 @@ class MarginSolver:
 
     def solve(self, g):
         return np.clip(self.socp.solve(g)[0] / self.mu, 0.0, 1.0)
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
 
 
 def family_grasp_matrices(name, count, seed):
@@ -71,6 +70,7 @@ def assert_agrees_with_clarabel(g, mu, reference=None):
 def test_settled_margins_and_verdicts_match_clarabel_on_every_family(name):
     g = family_grasp_matrices(name, 250, seed=sorted(grasp_families.ALL).index(name))
     result, verdicts, reference = assert_agrees_with_clarabel(g, MU)
+    assert (reference > tol.margin).any()  # force-closure grasps occur, so a contradicted one would show
     # Bounds hold whether or not the grasp settled (Clarabel's own accuracy is ~1e-9).
     np.testing.assert_array_less(result.t_lo / MU, reference + 1e-7)
     np.testing.assert_array_less(reference, np.maximum(result.t_hi, 0.0) / MU + 1e-7)
@@ -120,12 +120,13 @@ def test_forces_and_wrench_are_the_certificates_behind_the_bounds():
     assert f[..., 0].max() <= 1.0 + 1e-12
     slack = MU * f[..., 0] - np.linalg.norm(f[..., 1:], axis=-1)
     assert (slack.min(1)[closure] >= result.t_lo[closure] - 1e-14).all()
-    # The dual bound re-evaluated from the wrench alone (certificates.md).
+    # The dual bound re-evaluated from the wrench alone.
     w_g = (result.wrench[:, None, :] @ g)[:, 0].reshape(-1, 4, 3)
     tangent = np.linalg.norm(w_g[..., 1:], axis=-1)
     c = np.maximum(np.maximum(tangent, -w_g[..., 0] / MU), 0.0).sum(1)
     margin_rows = result.settled & ~(result.separation < 0)
-    t_hi = MU + w_g[margin_rows, :, 0].sum(1) / c[margin_rows]
+    pull, scale = w_g[margin_rows, :, 0].sum(1), c[margin_rows]
+    t_hi = MU + np.divide(pull, scale, out=np.zeros_like(pull), where=scale > 0)  # mu where c(w) = 0
     np.testing.assert_allclose(t_hi, result.t_hi[margin_rows], atol=1e-13)
     assert ((result.t_hi - result.t_lo)[margin_rows] <= MARGIN_GAP * MU).all()
     # A separating wrench pulls against every cone: no equilibrium inside them.
@@ -134,7 +135,7 @@ def test_forces_and_wrench_are_the_certificates_behind_the_bounds():
 
 
 def test_rank_deficient_and_ill_conditioned_grasps_are_never_settled():
-    """issue 9's false force closure (sigma ratio 1.2e-9), its filter violation and collinear contacts go to Clarabel."""
+    """A false force closure (sigma ratio 1.2e-9), a grasp with a 4.5e-10 lever arm (1.3e-9) and collinear contacts go to Clarabel."""
     false_closure = np.array(
         [
             [-0.19046537309058184, 0.07267815373515307, 0.8387220829147094, -0.0, -0.0, -1.0],
@@ -144,7 +145,7 @@ def test_rank_deficient_and_ill_conditioned_grasps_are_never_settled():
         ]
     )
     collinear = np.array([[0.0, 0, 0.5, 0, 0, -1], [0, 0, -0.5, 0, 0, 1], [0, 0, 0.2, 1, 0, 0], [0, 0, -0.1, -1, 0, 0]])
-    violated = np.array(  # issue 9's filter violation at 60 degrees (sigma ratio 1.3e-9)
+    violated = np.array(  # at 60 degrees Clarabel alone says force closure (sigma ratio 1.3e-9)
         [
             [0.8435700391807293, -0.7043600603153579, 1.3471643512015712, -1.0, 0.0, 0.0],
             [0.8435700391807293, -1.4087201204073692, 1.3471643507003086, -1.0, 0.0, 0.0],

@@ -1,20 +1,18 @@
-"""Proved verdicts of the exact stage: issue 9's grasps, the certificates, verify, --no-margin."""
+"""Proved verdicts of the exact stage: ill-conditioned grasps, the certificates, verify, --no-margin."""
 
 from __future__ import annotations
 
 import itertools
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
 
 import graspscan
-import grasp_families
+from tests import grasp_families
 from graspscan.run.bench import BUNDLED_OBJECTS
 from graspscan.cli import app
 from graspscan.constants import tol
@@ -23,37 +21,32 @@ from graspscan.exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, certifi
 from graspscan.exact.grasp_matrix import contact_frames, grasp_matrices, normalized_positions
 from graspscan.run.enumeration import enumerate_grasps
 from graspscan.run.chunk import ExactOptions
+from tests.common import MESHES, invoke
 
 MU = math.tan(math.radians(10.0))
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
-runner = CliRunner()
 
-# issue 9: two antipodal pinches whose paired contacts are 1e-9 apart (sigma_min/sigma_max 1.2e-9)
+# two antipodal pinches whose paired contacts are 1e-9 apart (sigma_min/sigma_max 1.2e-9): Clarabel alone says force closure
 FALSE_FC = """\
 -0.19046537309058184 0.07267815373515307 0.8387220829147094 -0.0 -0.0 -1.0
 0.4104882967418481 -0.4946937310665353 1.2853695063532447 0.0 1.0 0.0
 0.41048829537695164 -0.49469373085694274 1.285369506126515 -0.0 -1.0 -0.0
 -0.19046537289462842 0.07267815419590205 0.8387220842214574 0.0 0.0 1.0
 """
-# issue 9: at 60 degrees the filter rejected it while the old exact test said force closure
+# at 60 degrees Clarabel alone says force closure; contacts 1 and 2 are 4.5e-10 apart
 VIOL = """\
 0.8435700391807293 -0.7043600603153579 1.3471643512015712 -1.0 0.0 0.0
 0.8435700391807293 -1.4087201204073692 1.3471643507003086 -1.0 0.0 0.0
 0.8435700391807293 -1.4087201199606758 1.34716435095094 -9.313225754828403e-10 1.0 0.0
 0.8435700380617954 -0.7043600600920112 1.3471643507003086 9.313225754828403e-10 0.0 -1.0
 """
-# issue 9: at 5 degrees the filter's verdict depended on the contact order
+# normals within 1e-9 of one plane, at 5 degrees: a filter whose verdict depends on the contact order fails here
 ORDER_DEPENDENT = """\
 -0.42055834699391587 -0.08245124830609296 -4.5258337598799113e-10 -0.2585648633471705 -0.9659938982427679 1.444405477441211e-09
 8.801503009149309e-05 0.06664401296469544 6.139412188664021e-10 0.3519036283764602 -0.936036236657258 -5.409787340946421e-10
 -0.0529023207835853 -0.7838316204554173 -2.538679811283243e-10 -0.8357867475187426 0.54905419830108 -7.197819670608796e-11
 -0.5623744710246878 0.21563320743715036 -2.235676966727243e-10 0.43108437278098827 -0.9023116221927001 1.1630207671163122e-10
 """
-ISSUE_GRASPS = {"false_fc": (FALSE_FC, 10.0), "viol": (VIOL, 60.0), "order_dependent": (ORDER_DEPENDENT, 5.0)}
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+ILL_CONDITIONED_GRASPS = {"false_fc": (FALSE_FC, 10.0), "viol": (VIOL, 60.0), "order_dependent": (ORDER_DEPENDENT, 5.0)}
 
 
 def grasp_of(text):
@@ -66,20 +59,20 @@ def all_orders(points, normals):
     return np.stack([points[o] for o in orders]), np.stack([normals[o] for o in orders])
 
 
-@pytest.mark.parametrize("name", list(ISSUE_GRASPS))
-def test_issue_9_grasps_are_proved_not_force_closure_in_every_contact_order(name):
+@pytest.mark.parametrize("name", list(ILL_CONDITIONED_GRASPS))
+def test_ill_conditioned_grasps_are_proved_not_force_closure_in_every_contact_order(name):
     """falsefc, viol (60 deg) and the order-dependent one (5 deg): not force closure, proved, in all 24 orders."""
-    text, angle = ISSUE_GRASPS[name]
+    text, angle = ILL_CONDITIONED_GRASPS[name]
     points, normals = all_orders(*grasp_of(text))
     result = decide(points, normals, math.tan(math.radians(angle)))
     assert (result.verdict == NOT_FORCE_CLOSURE).all()
     assert (result.margin == 0.0).all() and np.isnan(result.forces).all()
 
 
-@pytest.mark.parametrize("name", list(ISSUE_GRASPS))
-def test_issue_9_grasps_give_the_same_rows_with_and_without_the_filter(name, tmp_path):
+@pytest.mark.parametrize("name", list(ILL_CONDITIONED_GRASPS))
+def test_ill_conditioned_grasps_give_the_same_rows_with_and_without_the_filter(name, tmp_path):
     """enumerate --contacts on the grasp: 0 rows whether the filter runs or not; check exits 0."""
-    text, angle = ISSUE_GRASPS[name]
+    text, angle = ILL_CONDITIONED_GRASPS[name]
     contacts = tmp_path / "grasp.txt"
     contacts.write_text(text)
     for flags in ([], ["--no-filter"]):
@@ -156,8 +149,13 @@ def test_blocks_bound_memory_and_change_nothing(monkeypatch):
 
 
 def family_contacts(family, rng, grasps=3):
-    """A contact set of 4 * grasps contacts from one test family."""
-    points, normals = family(rng, grasps)
+    """A contact set of 4 * grasps contacts from one test family; the first grasp is force closure."""
+    points, normals = family(rng, 200 * grasps)
+    closure = graspscan.force_closure_margin(points, normals, MU) > tol.margin
+    assert closure.any(), "no force-closure grasp in the family's sample"
+    first = int(np.argmax(closure))
+    chosen = [first] + [k for k in range(len(points)) if k != first][: grasps - 1]
+    points, normals = points[chosen], normals[chosen]
     return Contacts(points=points.reshape(-1, 3), normals=normals.reshape(-1, 3), faces=np.full(4 * grasps, -1))
 
 
@@ -173,7 +171,7 @@ def test_enumerate_with_and_without_the_filter_write_the_same_rows_on_every_fami
         # The same rows; the exact stage solves blocks of other grasps without the filter, so margins
         # agree to the certified 1e-7 and the forces differ but each proves its row (verify_certificates).
         ids = ["i", "j", "k", "l"]
-        assert table.select(ids).equals(other.select(ids)), name
+        assert table.num_rows > 0 and table.select(ids).equals(other.select(ids)), name
         assert np.abs(table["margin"].to_numpy() - other["margin"].to_numpy()).max(initial=0.0) <= 1e-7, name
         for rows in (table, other):
             chosen = np.stack([rows[c].to_numpy().astype(np.int64) for c in ids], axis=1)

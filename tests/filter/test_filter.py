@@ -19,7 +19,7 @@ import graspscan
 from graspscan.constants import tol
 from graspscan.filter import filter_reasons_reference
 
-import grasp_families
+from tests import grasp_families
 
 MU = math.tan(math.radians(10.0))
 DEFAULT_PER_FAMILY = 1_800
@@ -42,6 +42,7 @@ def check_sound_and_agreeing(name: str, count: int, mu: float, salt: int = 0) ->
     )
     margins = graspscan.force_closure_margin(points, normals, mu)
     closure = margins > tol.margin
+    assert closure.any(), f"{name}: no force-closure grasp in the sample, so soundness is not tested"
     rejected_closure = np.flatnonzero(closure & (fast != 0))
     assert rejected_closure.size == 0, (
         f"{name}: filter rejected {rejected_closure.size} force-closure grasps, first {rejected_closure[:5].tolist()} "
@@ -64,7 +65,7 @@ def test_filter_is_sound_and_vectorized_equals_reference(name):
 
 @pytest.mark.parametrize("name", sorted(grasp_families.ALL))
 def test_verdict_is_the_same_in_all_24_contact_orders(name):
-    """Issue 9: reordering the contacts never changes pass/reject (vectorized, 300 grasps x 24 orders)."""
+    """Reordering the contacts never changes pass/reject (vectorized, 300 grasps x 24 orders)."""
     points, normals = family_grasps(name, 300, salt=3)
     verdicts = np.array([
         graspscan.filter_reasons(points[:, list(o)], normals[:, list(o)], MU) == 0

@@ -568,9 +568,10 @@ def test_rejected_grasps_truly_do_not_span_and_spanning_ones_pass(theta_deg):
     theta = math.radians(theta_deg)
     normals = mixed_grasps(np.random.default_rng(11), 300)
     verdicts = force_test(normals, theta)
-    rejected_non_spanning = 0
+    rejected_non_spanning = spanning = 0
     for grasp, passes in zip(normals, verdicts):
         spans = friction_cones_span(grasp, theta)
+        spanning += spans is True
         assert passes == force_test_reference(grasp, theta)
         if not passes:
             assert spans is not True, grasp
@@ -579,6 +580,7 @@ def test_rejected_grasps_truly_do_not_span_and_spanning_ones_pass(theta_deg):
             rejected_non_spanning += 1
     if theta_deg <= 20.0:
         assert rejected_non_spanning > 20
+    assert spanning > 0  # the sample holds grasps whose cones span, which must pass
 
 
 def test_relaxation_passes_some_grasps_whose_cones_do_not_span():
@@ -732,8 +734,8 @@ def test_exact_ties_pass(theta_deg, normals):
     assert both(normals, math.radians(theta_deg)) == (True, True)
 
 
-def test_issue_9_five_degree_grasp_agrees_in_every_order():
-    """Regression (issue 9): nearly coplanar normals where the paper's §4.3 sliver pyramid tied.
+def test_nearly_coplanar_normals_where_the_sliver_pyramid_tied_agree_in_every_order():
+    """Regression: nearly coplanar normals where the paper's §4.3 sliver pyramid tied.
 
     The §4 reference passed its force test and the vectorized dual rejected.
     Its normals lie within 1e-9 of the plane z = 0 and span it, so the four

@@ -1,4 +1,4 @@
-"""The whole filter on ill-conditioned grasps (issue 9 item 4).
+"""The whole filter on ill-conditioned grasps.
 
 Families from tests/grasp_families.py ``ILL_CONDITIONED``: near-coincident
 pairs (1e-12 to 1e-4 apart), nearly collinear and nearly coplanar contacts,
@@ -6,11 +6,11 @@ normals perturbed by about 1e-9. On every grasp:
 
 - ``filter_reasons`` and ``filter_reasons_reference`` give the same reason;
 - the pass/reject verdict is the same under all 24 orders of the contacts;
-- sound: no rejected grasp is *proved* force closure. "Proved" is today's
+- sound: no rejected grasp is *proved* force closure. "Proved" is the
   exact stage (``force_closure_margin`` > 1e-4) confirmed by a primal
   certificate (tests/certified.py): the stage reports margin ~1 on grasps
   whose sigma_min / sigma_max ~ 1e-9 lets its residual move every slack
-  (issue 9's ``falsefc``), and those are not force closure by its own rule.
+  (``FALSEFC`` below), and those are not force closure by its own rule.
 
 Default run: a few hundred grasps per family and angle; ``-m long`` sweeps
 tens of thousands.
@@ -30,10 +30,10 @@ from hypothesis import strategies as st
 import graspscan
 from graspscan.filter import PASSED, filter_reasons_reference
 
-import grasp_families
-from certified import certified_margins
+from tests import grasp_families
+from tests.certified import certified_margins
 
-PROVED_MARGIN = 1e-4  # today's exact margin comfortably above rounding (issue 9 brief)
+PROVED_MARGIN = 1e-4  # an exact margin comfortably above rounding
 ORDERS = [list(order) for order in itertools.permutations(range(4))]
 
 
@@ -48,9 +48,9 @@ def verdicts_in_every_order(points, normals, mu, reference=False):
     return np.array([run(points[:, o], normals[:, o], mu) == PASSED for o in ORDERS])
 
 
-def rejected_proved_force_closure(points, normals, mu, reasons):
+def rejected_proved_force_closure(points, normals, mu, reasons, margins=None):
     """Indices of rejected grasps that are proved force closure (margin and certificate)."""
-    margins = graspscan.force_closure_margin(points, normals, mu)
+    margins = graspscan.force_closure_margin(points, normals, mu) if margins is None else margins
     suspects = np.flatnonzero((margins > PROVED_MARGIN) & (reasons != PASSED))
     if not suspects.size:
         return suspects
@@ -71,8 +71,11 @@ def check_family(name, count, reference_count, mu, salt=0):
     few = slice(0, max(reference_count // 10, 1))
     every_reference = verdicts_in_every_order(points[few], normals[few], mu, reference=True)
     assert (every_reference == every[0][few]).all(), f"{name}: reference verdict depends on the order"
-    # soundness against proved force closure
-    unsound = rejected_proved_force_closure(points, normals, mu, fast)
+    # soundness against proved force closure, on a sample that holds some
+    margins = graspscan.force_closure_margin(points, normals, mu)
+    closure = np.flatnonzero(margins > PROVED_MARGIN)[:20]
+    assert closure.size and (certified_margins(points[closure], normals[closure], mu) > 0.0).any(), f"{name}: no proved force closure"
+    unsound = rejected_proved_force_closure(points, normals, mu, fast, margins)
     assert unsound.size == 0, f"{name}: rejected proved force-closure grasps {unsound.tolist()[:5]}"
     return fast
 
@@ -113,7 +116,7 @@ def test_hypothesis_ill_conditioned_grasp(name, seed, angle):
 
 
 # --------------------------------------------------------------------------
-# issue 9's grasps
+# three ill-conditioned grasps where a filter can go wrong
 
 
 def _grasp(text):
@@ -147,7 +150,7 @@ def reasons_in_every_order(grasp, mu):
     return graspscan.filter_reasons(permuted_p, permuted_n, mu), filter_reasons_reference(permuted_p, permuted_n, mu)
 
 
-def test_issue_9_five_degree_grasp_is_rejected_by_both_in_every_order():
+def test_five_degree_grasp_the_reference_passed_is_rejected_by_both_in_every_order():
     """Regression: the §4 reference passed its force test where the vectorized dual rejected it.
 
     Its normals span the plane z = 0 to within 1e-9: the four friction cones
@@ -158,13 +161,13 @@ def test_issue_9_five_degree_grasp_is_rejected_by_both_in_every_order():
     assert (fast == 1).all() and (reference == 1).all()
 
 
-def test_issue_9_viol_force_closure_grasp_passes_in_every_order():
+def test_grasp_with_a_dropped_1e_10_lever_arm_passes_in_every_order():
     """Regression: at 60 degrees the filter rejected this grasp, which Clarabel alone calls force closure.
 
     Contacts 1 and 2 are 4.5e-10 apart; their lever arm was taken as zero
     (tol.coincident was 1e-9), which dropped a torque set. The exact stage
     proves it NOT force closure by its own definition (sigma_min(G) <=
-    tol.rank), so a rejection would be no soundness bug; the filter now passes
+    tol.rank), so a rejection would be no soundness bug; the filter passes
     it in every order, in both implementations, and leaves it to the exact stage.
     """
     mu = math.tan(math.radians(60.0))
@@ -173,7 +176,7 @@ def test_issue_9_viol_force_closure_grasp_passes_in_every_order():
     assert (fast == PASSED).all() and (reference == PASSED).all()
 
 
-def test_issue_9_falsefc_is_left_to_the_exact_stage():
+def test_false_force_closure_of_two_1e_9_pinches_is_left_to_the_exact_stage():
     """Two pinches 1e-9 wide: not force closure (no certificate); the filter may only pass it, consistently."""
     mu = math.tan(math.radians(10.0))
     assert certified_margins(*FALSEFC, mu) <= 0.0

@@ -347,7 +347,7 @@ def test_lever_arm_touching_the_cone_gives_a_plane_superset(offset):
 
 
 def test_repeated_contact_is_a_zero_set():
-    """Only an exactly repeated contact is the torque set {0}; a 1e-12 lever arm is a fan (issue 9)."""
+    """Only an exactly repeated contact is the torque set {0}; a 1e-12 lever arm is a fan."""
     assert tol.coincident == 0.0
     n = np.array([0.0, 0.0, 1.0])
     for r, kind in [
@@ -685,8 +685,9 @@ def test_rejected_grasps_are_not_force_closure(family, theta_deg, count):
     theta = math.radians(theta_deg)
     rejected = torque_tests(points, normals, theta) != 0
     assert 0 < rejected.sum() < rejected.size
-    margins = force_closure_margin(points[rejected], normals[rejected], math.tan(theta))
-    assert margins.max() <= tol.margin
+    margins = force_closure_margin(points, normals, math.tan(theta))
+    assert (margins > tol.margin).any()  # the sample holds force-closure grasps
+    assert margins[rejected].max() <= tol.margin
 
 
 def test_force_closure_grasps_pass_every_torque_test():

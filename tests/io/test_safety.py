@@ -1,7 +1,7 @@
-"""Data safety (issue 10): no input overwritten, one writer per output, the pair always matches,
-untrusted metadata read safely, and one line instead of a traceback.
+"""Data safety: no input overwritten, one writer per output, the pair always matches,
+checkpoint segments carry their run's identity, untrusted metadata read safely.
 
-The concurrent-writers repro runs with real processes in ``test_resume.py``
+Concurrent writers in real processes are tested in ``tests/run/test_resume.py``
 (``test_a_second_run_on_a_live_output_is_refused_naming_the_holder_and_resume_refuses_its_rows``).
 """
 
@@ -11,43 +11,20 @@ import errno
 import hashlib
 import json
 import os
-import resource
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-import trimesh
-from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
 from graspscan.io.output import CONTACTS_DIGEST_KEY, contacts_path_for
 from graspscan.run.request import EnumerateRequest, run_enumerate
-
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
-BOX = MESHES / "box.stl"
-ROOT = Path(__file__).resolve().parent.parent
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def one_error_line(result, *words: str) -> str:
-    """The result is exit 1 with exactly one line, an ``error:`` line holding ``words``; return it."""
-    assert result.exit_code == 1, result.output
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
-    lines = [line for line in result.output.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error:"), result.output
-    for word in words:
-        assert word in lines[0], lines[0]
-    return lines[0]
+from tests.common import BOX, ROOT, invoke, one_error_line, runner
 
 
 def snapshot(folder: Path) -> dict:
@@ -67,11 +44,12 @@ def small_run(tmp_path_factory) -> Path:
 
 
 # --------------------------------------------------------------------------
-# 1. no input is ever overwritten
+# no input is ever overwritten
 
 
+@pytest.mark.subprocess
 def test_no_input_is_overwritten_the_default_contacts_workflow_in_real_processes(tmp_path):
-    """The issue's repro: sample to ./contacts.parquet, then enumerate --contacts it with the default output."""
+    """sample to ./contacts.parquet, then enumerate --contacts it with the default output."""
     assert invoke("sample", BOX, "-n", 12, "-o", tmp_path / "contacts.parquet").exit_code == 0  # sample's default name
     contacts = (tmp_path / "contacts.parquet").read_bytes()
     done = subprocess.run(
@@ -117,7 +95,7 @@ def test_no_input_is_overwritten_an_output_equal_to_an_input_is_refused_before_a
 
 
 def test_default_output_name_keeps_the_full_stem(tmp_path, monkeypatch):
-    """part.v1.stl and part.v2.stl no longer both write ./part.parquet."""
+    """Regression: part.v1.stl and part.v2.stl both wrote ./part.parquet."""
     monkeypatch.chdir(tmp_path)
     shutil.copy(BOX, tmp_path / "part.v1.stl")
     assert invoke("enumerate", "part.v1.stl", "-n", 6, "-q", "--workers", 1).exit_code == 0
@@ -125,7 +103,7 @@ def test_default_output_name_keeps_the_full_stem(tmp_path, monkeypatch):
 
 
 # --------------------------------------------------------------------------
-# 3. the grasps/contacts pair always matches
+# the grasps/contacts pair always matches
 
 
 def test_the_pair_always_matches_a_failed_last_rename_leaves_the_old_pair(tmp_path, monkeypatch):
@@ -161,11 +139,11 @@ def test_the_pair_always_matches_the_grasps_record_their_contacts_digest_and_rea
 
 
 # --------------------------------------------------------------------------
-# 2. checkpoint segments carry their run's identity
+# checkpoint segments carry their run's identity
 
 
 def test_resume_ignores_segments_another_run_renamed_into_the_checkpoint(tmp_path):
-    """A run that lost its checkpoint (the issue's second run deleted it) keeps renaming segments into the
+    """A run that lost its checkpoint (a second run deleted it) keeps renaming segments into the
     folder; --resume must not trust them: the file is the uninterrupted run's."""
     settings = dict(mu=DEFAULT_MU, mesh_path=BOX, n=20, chunk_size=500, workers=1, checkpoint_interval_s=0.0)
     reference = run_enumerate(EnumerateRequest(output=tmp_path / "ref.parquet", seed=2, checkpoint=False, **{
@@ -195,7 +173,7 @@ def test_resume_ignores_segments_another_run_renamed_into_the_checkpoint(tmp_pat
 
 
 # --------------------------------------------------------------------------
-# 6, 7. untrusted metadata
+# untrusted metadata
 
 
 def forged(folder: Path, raw: bytes, name: str = "forged.parquet") -> Path:
@@ -240,120 +218,3 @@ def test_info_prints_metadata_as_plain_text_with_control_characters_escaped(tmp_
     assert "\x1b" not in result.output and "\u202e" not in result.output
     assert "[red]boom[/red]" in result.output and "[bold]x" in result.output
     assert "\\x1b[31mred" in result.output and "\\u202eevil" in result.output and "[blink]\\x1b[5m" in result.output
-
-
-# --------------------------------------------------------------------------
-# 8. tracebacks become one line
-
-
-def test_sample_to_a_read_only_folder_is_one_line(tmp_path, monkeypatch):
-    """On a read-only file system both creating the temporary file and removing it fail with EROFS."""
-    real_open = os.open
-
-    def read_only_open(path, flags, *args, **kwargs):
-        if Path(path).parent == tmp_path and flags & os.O_CREAT:
-            raise OSError(errno.EROFS, "Read-only file system", str(path))
-        return real_open(path, flags, *args, **kwargs)
-
-    real_unlink = Path.unlink
-
-    def read_only_unlink(self, missing_ok=False):
-        if self.parent == tmp_path:
-            raise OSError(errno.EROFS, "Read-only file system", str(self))
-        return real_unlink(self, missing_ok=missing_ok)
-
-    monkeypatch.setattr(os, "open", read_only_open)
-    monkeypatch.setattr(Path, "unlink", read_only_unlink)
-    one_error_line(invoke("sample", BOX, "-n", 8, "-o", tmp_path / "c.parquet"), "Read-only file system")
-
-
-@pytest.mark.parametrize("output", [".", "./"])
-def test_output_a_folder_name_is_one_line(tmp_path, monkeypatch, output):
-    monkeypatch.chdir(tmp_path)
-    one_error_line(invoke("enumerate", BOX, "-n", 6, "-o", output, "--workers", 1), "directory")
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_an_http_scheduler_address_is_refused_before_any_client_exists(tmp_path, monkeypatch):
-    """No Client is made for an address Dask cannot dial, so none is left to complain in __del__ later."""
-    distributed = pytest.importorskip("distributed")
-
-    def no_client(*args, **kwargs):
-        raise AssertionError("a Client was made")
-
-    monkeypatch.setattr(distributed, "Client", no_client)
-    result = invoke("enumerate", BOX, "-n", 6, "-o", tmp_path / "x.parquet", "--scheduler", "http://127.0.0.1:8786")
-    one_error_line(result, "http://127.0.0.1:8786", "not a Dask protocol")
-
-
-def test_out_of_memory_is_one_line(tmp_path):
-    """n = 65,537 under a 600 MB address-space limit: one line and exit 1, no MemoryError traceback."""
-    limit = 600 << 20
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    done = subprocess.run(
-        [sys.executable, "-m", "graspscan", "enumerate", str(BOX), "-n", "65537", "-q", "--workers", "1",
-         "-o", str(tmp_path / "big.parquet")],
-        capture_output=True, text=True, env=env, timeout=120,
-        preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (limit, limit)),
-    )
-    lines = [line for line in done.stderr.splitlines() if line.strip()]
-    assert done.returncode == 1 and len(lines) == 1 and lines[0].startswith("error:"), done.stderr
-    assert not (tmp_path / "big.parquet").exists()
-
-
-# --------------------------------------------------------------------------
-# 9. messages in the user's terms
-
-
-@pytest.mark.parametrize("mu", ["1e16", "1e15"])
-def test_a_huge_mu_is_refused_alike_by_enumerate_and_check_naming_the_largest_mu(tmp_path, mu):
-    contacts = tmp_path / "c.parquet"
-    assert invoke("sample", BOX, "-n", 8, "-o", contacts).exit_code == 0
-    for args in (["enumerate", BOX, "-n", 8, "-o", tmp_path / "x.parquet"], ["check", contacts, 0, 1, 2, 3]):
-        line = one_error_line(invoke(*args, "--mu", mu), "mu (friction coefficient) must be at most 1e+06")
-        assert "theta" not in line and "89.99994 degrees" in line
-
-
-def test_a_1e300_scale_mesh_is_one_clear_line_without_numpy_warnings(tmp_path):
-    mesh = trimesh.load_mesh(str(BOX))
-    for scale in (1e300, 1e150):
-        path = tmp_path / f"huge{scale:g}.obj"
-        lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in (mesh.vertices * scale).tolist()]
-        path.write_text("\n".join(lines + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.faces.tolist()]) + "\n")
-        one_error_line(invoke("enumerate", path, "-n", 8, "-o", tmp_path / "x.parquet"), "rescale the mesh")
-
-
-@pytest.mark.parametrize("content", [BOX.read_bytes()[:300], bytes(range(256)) * 4, b"\x00" * 10])
-def test_a_garbage_or_truncated_stl_is_a_clear_line(tmp_path, content):
-    path = tmp_path / "bad.stl"
-    path.write_bytes(content)
-    line = one_error_line(invoke("enumerate", path, "-n", 8, "-o", tmp_path / "x.parquet"), "not a valid STL file")
-    assert "charset" not in line
-
-
-def test_an_unreadable_mesh_exits_1_with_one_line(tmp_path, monkeypatch):
-    """As the README says for bad input (typer's own readable check exited 2)."""
-    mesh = tmp_path / "locked.stl"
-    shutil.copy(BOX, mesh)
-    mesh.chmod(0o000)
-    if os.geteuid() == 0:  # root reads anything: make the permission check and the open fail as for a user
-        real_access, real_open = os.access, open
-
-        def denied(path, *args, **kwargs):
-            raise PermissionError(errno.EACCES, "Permission denied", str(path))
-
-        def access(path, mode, **kw):
-            return False if Path(path) == mesh else real_access(path, mode, **kw)
-
-        def mesh_open(path, *args, **kw):
-            return denied(path) if Path(path) == mesh else real_open(path, *args, **kw)
-
-        monkeypatch.setattr(os, "access", access)
-        monkeypatch.setattr("graspscan.surface.mesh.open", mesh_open, raising=False)
-    for command in ("sample", "enumerate"):
-        one_error_line(invoke(command, mesh, "-n", 8, "-o", tmp_path / "c.parquet"), "cannot read mesh", "Permission denied")
-
-
-def test_workers_0_is_refused_alike_by_bench_and_enumerate(tmp_path):
-    for args in (["bench", BOX, "-n", 6, "--grasps", 10], ["enumerate", BOX, "-n", 6, "-o", tmp_path / "x.parquet"]):
-        one_error_line(invoke(*args, "--workers", 0), "workers must be >= 1, got 0")

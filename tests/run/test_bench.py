@@ -1,13 +1,14 @@
 """graspscan bench: the Table 1 experiment's JSON has every figure, consistent."""
 
 import json
-from pathlib import Path
 
-from typer.testing import CliRunner
+import pytest
 
 from graspscan.cli import app
 
-BOX = Path(__file__).resolve().parent.parent / "meshes" / "l_prism.stl"
+from tests.common import MESHES, runner
+
+L_PRISM = MESHES / "l_prism.stl"
 
 OBJECT_FIELDS = {
     "name", "grasps", "unfiltered_s", "filtered_s", "speedup", "solutions", "false_positives",
@@ -16,11 +17,12 @@ OBJECT_FIELDS = {
 }
 
 
+@pytest.mark.subprocess
 def test_bench_json_and_markdown_hold_consistent_figures(tmp_path):
     report_path, table_path = tmp_path / "bench.json", tmp_path / "bench.md"
-    result = CliRunner().invoke(
+    result = runner.invoke(
         app,
-        ["bench", str(BOX), "-n", "24", "--grasps", "3000", "--workers", "2", "--seed", "4",
+        ["bench", str(L_PRISM), "-n", "24", "--grasps", "3000", "--workers", "2", "--seed", "4",
          "--json", str(report_path), "--markdown", str(table_path)],
     )
     assert result.exit_code == 0, result.output
@@ -46,7 +48,7 @@ def test_bench_json_and_markdown_hold_consistent_figures(tmp_path):
 
 
 def test_bench_rejects_grasps_and_full_together():
-    result = CliRunner().invoke(app, ["bench", str(BOX), "--grasps", "10", "--full"])
+    result = runner.invoke(app, ["bench", str(L_PRISM), "--grasps", "10", "--full"])
     assert result.exit_code == 2
 
 
@@ -56,6 +58,6 @@ def test_bench_runs_on_a_mesh_that_is_not_bundled(tmp_path):
 
     wedge = tmp_path / "wedge.obj"
     trimesh.creation.cylinder(radius=1.0, height=0.5, sections=5).export(wedge)
-    result = CliRunner().invoke(app, ["bench", str(wedge), "-n", "10", "--grasps", "150", "--workers", "1"])
+    result = runner.invoke(app, ["bench", str(wedge), "-n", "10", "--grasps", "150", "--workers", "1"])
     assert result.exit_code == 0, result.output
     assert "wedge" in result.output and "mismatches between the pipelines: 0" in result.output

@@ -14,9 +14,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from graspscan.run.checkpoint import checkpoint_path_for
+from tests.common import BOX
 
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
-BOX = MESHES / "box.stl"
+pytestmark = pytest.mark.subprocess  # every test here starts processes: the CLI, a Dask cluster
+
 RUN = ["-n", "40", "--seed", "3", "--chunk-size", "1000"]  # 92 chunks, a few seconds on two workers
 
 

@@ -2,7 +2,6 @@
 
 import itertools
 import math
-from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -13,9 +12,9 @@ from graspscan.constants import tol
 from graspscan.contacts import Contacts
 from graspscan.run.enumeration import enumerate_grasps
 from graspscan.run.chunk import ChunkEvaluator
+from tests.common import MESHES
 
 MU = math.tan(math.radians(10.0))
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
 
 
 @pytest.fixture(scope="module")
@@ -46,6 +45,7 @@ def test_counts_add_up_and_filter_changes_nothing_but_the_work(box_contacts):
     assert unfiltered.counts.exact_checks == unfiltered.counts.grasps
 
 
+@pytest.mark.subprocess
 def test_two_workers_give_the_rows_of_one(box_contacts):
     one = enumerate_grasps(box_contacts, MU, workers=1, chunk_size=50).table()
     two = enumerate_grasps(box_contacts, MU, workers=2, chunk_size=50).table()

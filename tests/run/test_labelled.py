@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import math
 from itertools import combinations
-from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
 
 import graspscan
 from graspscan.run.checkpoint import checkpoint_path_for
@@ -18,14 +16,9 @@ from graspscan.constants import DEFAULT_MU
 from graspscan.errors import CheckpointError
 from graspscan.run.chunk import VERDICT_FORCE_CLOSURE, VERDICT_NOT_COMPUTED, sampled
 from graspscan.run.request import EnumerateRequest, run_enumerate
+from tests.common import BOX, invoke
 
-BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 N = 14
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
 
 
 def ids_of(table) -> np.ndarray:
@@ -50,6 +43,7 @@ def runs(tmp_path_factory):
     return folder
 
 
+@pytest.mark.subprocess
 def test_all_grasps_has_every_grasp_with_the_filters_reasons(runs):
     """C(n, 4) rows in rank order; reasons equal filter_reasons; margins only where the exact test ran."""
     table = pq.read_table(runs / "all.parquet")
@@ -66,6 +60,7 @@ def test_all_grasps_has_every_grasp_with_the_filters_reasons(runs):
     assert 0 < (verdict == VERDICT_FORCE_CLOSURE).sum() < (reasons == 0).sum() + 1
 
 
+@pytest.mark.subprocess
 def test_force_closure_rows_equal_the_normal_run(runs):
     """The verdict-1 rows of --all-grasps are the normal run's rows, margins included."""
     labelled = pq.read_table(runs / "all.parquet")
@@ -74,6 +69,7 @@ def test_force_closure_rows_equal_the_normal_run(runs):
     assert closure.select(normal.column_names).equals(normal)
 
 
+@pytest.mark.subprocess
 def test_sample_rejected_keeps_the_exact_tests_grasps_and_a_seeded_share(runs, tmp_path):
     """--sample-rejected 0.25: every exact-checked grasp, and the same sampled rejections whatever the workers."""
     everything = pq.read_table(runs / "all.parquet")

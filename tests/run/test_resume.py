@@ -12,26 +12,19 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
 
 from graspscan.run.checkpoint import CheckpointWarning, checkpoint_path_for
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
 from graspscan.io.output import OutputLock
 from graspscan.run.request import EnumerateRequest, run_enumerate
+from tests.common import BOX, MESHES, invoke, runner
 
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
-BOX = MESHES / "box.stl"
-runner = CliRunner()
 
 #: A run of about 150 chunks that takes a few seconds: long enough to be
 #: stopped part-way, short enough for the default test run.
 RUN = ["-n", "45", "--seed", "4", "--chunk-size", "1000"]
 CHUNKS = 149  # ceil(C(45, 4) / 1000)
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
 
 
 def metadata(path: Path) -> dict:
@@ -82,6 +75,7 @@ def interrupted_request(out: Path, mesh: Path = BOX, chunks: int = 5, **changes)
     return request
 
 
+@pytest.mark.subprocess
 def test_sigkill_of_the_process_group_then_resume_gives_the_uninterrupted_file(tmp_path, uninterrupted):
     """SIGKILL part-way (after some chunks are checkpointed); --resume finishes it; no checkpoint remains."""
     out = tmp_path / "box.parquet"
@@ -106,6 +100,7 @@ def test_sigkill_of_the_process_group_then_resume_gives_the_uninterrupted_file(t
     assert sorted(p.name for p in tmp_path.iterdir()) == ["box.contacts.parquet", "box.parquet"]
 
 
+@pytest.mark.subprocess
 def test_ctrl_c_keeps_the_finished_chunks_and_resume_completes_the_run(tmp_path, uninterrupted):
     out = tmp_path / "box.parquet"
     request = interrupted_request(out, chunks=7)
@@ -142,6 +137,7 @@ def test_resume_after_the_mesh_changed_is_refused(tmp_path):
     assert "cannot resume" in result.output and "mesh_sha256" in result.output, result.output
 
 
+@pytest.mark.subprocess
 def test_resume_with_no_checkpoint_starts_fresh(tmp_path, uninterrupted):
     out = tmp_path / "box.parquet"
     result = invoke("enumerate", BOX, *RUN, "-o", out, "--workers", 2, "--resume", "--quiet")
@@ -150,6 +146,7 @@ def test_resume_with_no_checkpoint_starts_fresh(tmp_path, uninterrupted):
     assert metadata(out)["resumed_grasps"] == 0
 
 
+@pytest.mark.subprocess
 def test_a_run_without_resume_replaces_a_stale_checkpoint_with_a_warning(tmp_path, uninterrupted):
     out = tmp_path / "box.parquet"
     request = interrupted_request(out)
@@ -160,6 +157,7 @@ def test_a_run_without_resume_replaces_a_stale_checkpoint_with_a_warning(tmp_pat
     assert not checkpoint_path_for(out).exists()
 
 
+@pytest.mark.subprocess
 def test_a_damaged_last_segment_is_recomputed(tmp_path, uninterrupted):
     """A segment that cannot be read (e.g. a disk fault) and those after it are dropped and evaluated again."""
     out = tmp_path / "box.parquet"
@@ -172,6 +170,7 @@ def test_a_damaged_last_segment_is_recomputed(tmp_path, uninterrupted):
     assert_same_run(out, uninterrupted)
 
 
+@pytest.mark.subprocess
 def test_no_checkpoint_writes_no_folder(tmp_path, uninterrupted):
     out = tmp_path / "box.parquet"
     request = EnumerateRequest(output=out, mu=DEFAULT_MU, mesh_path=BOX, n=45, seed=4, chunk_size=1000, workers=1, checkpoint=False)
@@ -181,8 +180,9 @@ def test_no_checkpoint_writes_no_folder(tmp_path, uninterrupted):
     assert invoke("enumerate", BOX, *RUN, "-o", out, "--no-checkpoint", "--resume").exit_code == 2  # contradictory
 
 
+@pytest.mark.subprocess
 def test_a_second_run_on_a_live_output_is_refused_naming_the_holder_and_resume_refuses_its_rows(tmp_path):
-    """One writer per output, the issue's repro with real processes: run A (seed 1) is working on
+    """One writer per output, with real processes: run A (seed 1) is working on
     out.parquet; run B (seed 4) on the same output exits 1 in one line naming A's pid and leaves A's
     checkpoint alone; A is SIGKILLed and the kernel drops its lock (the next run may take it); B's
     --resume refuses A's checkpoint, naming the seed, instead of writing A's rows as its own."""

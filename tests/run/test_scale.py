@@ -12,13 +12,11 @@ import time
 import tracemalloc
 from collections.abc import Iterator
 from math import comb
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.ranks import (
@@ -35,10 +33,7 @@ from graspscan.contacts import Contacts, write_contacts_parquet
 from graspscan.run.enumeration import GraspEnumeration, RunEstimate, duration_text, enumerate_grasps, grasps_text
 from graspscan.errors import InvalidInputError
 from graspscan.run.request import LARGE_RUN_GRASPS
-
-ROOT = Path(__file__).resolve().parent.parent
-BOX = ROOT / "meshes" / "box.stl"
-runner = CliRunner()
+from tests.common import BOX, ROOT, runner
 
 
 def sphere_contacts(n: int, seed: int = 0) -> Contacts:
@@ -232,7 +227,7 @@ def test_estimate_scales_a_timed_sample_to_the_run():
     assert estimate.describe().endswith("on 2 workers at this machine's rate")
 
 
-def test_estimate_text_reads_like_the_issue():
+def test_run_estimate_reads_as_grasps_and_a_rounded_duration():
     estimate = RunEstimate(grasps=3_374_999_250_000, seconds_per_grasp=14.8e-6, sampled=4000, workers=2)
     assert estimate.describe() == "3.4e12 grasps, about 290 days on 2 workers at this machine's rate"
     assert [duration_text(s) for s in (0.42, 12.3, 2280, 11_880, 5e13)] == [
@@ -368,6 +363,7 @@ def test_the_cycle_finder_finds_a_circle():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
 
 
+@pytest.mark.subprocess
 def test_the_core_imports_and_runs_with_dask_unimportable():
     """With dask and distributed blocked, every core module imports and a run works, and none tries to import them."""
     script = (
@@ -395,6 +391,7 @@ def test_the_core_imports_and_runs_with_dask_unimportable():
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.subprocess
 def test_peak_memory_script_passes_signals_to_the_command(tmp_path, signum):
     """A signal to the script stops the command it runs (which, started plainly in the background, it would not)."""
     marker = tmp_path / "pid"

@@ -39,7 +39,7 @@ def test_winding_numbers_are_one_inside_a_box_and_zero_outside():
 
 @pytest.mark.parametrize("sampler", ["facet", "area"])
 def test_no_contact_on_two_overlapping_boxes_lies_inside_the_other_box(sampler):
-    """Regression (issue 11): a multi-body mesh gave contacts inside the other bodies, where no finger reaches."""
+    """Regression: a multi-body mesh gave contacts inside the other bodies, where no finger reaches."""
     with pytest.warns(MeshWarning, match=r"2 overlapping bodies: about 22% of its surface area") as caught:
         mesh = clean_mesh(two_boxes(), name="two boxes")
     assert len(caught) == 1 and "\n" not in str(caught[0].message)

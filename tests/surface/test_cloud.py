@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import json
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import trimesh
-from typer.testing import CliRunner
 
-import cloud_shapes
+from tests import cloud_shapes
 from graspscan import Contacts, enumerate_grasps, load_mesh
 from graspscan.cli import app
 from graspscan.surface.cloud import Cloud, cloud_kind, prepare_cloud, read_cloud
@@ -22,10 +20,9 @@ from graspscan.surface.cloud.sampling import farthest_points, sample_cloud_conta
 from graspscan.constants import DEFAULT_MU
 from graspscan.errors import CloudError, InvalidInputError
 from graspscan.surface.objects import CloudWarning, load_object, object_kind, sample_object
+from tests.common import MESHES, runner
 
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
 BUNDLED = ("box", "triangular_prism", "l_prism", "star_prism", "stepped_cross", "torus")
-runner = CliRunner()
 
 
 def one_line_error(result, message: str) -> None:
@@ -339,9 +336,9 @@ def test_sphere_cloud_gives_the_force_closure_set_of_the_true_normals(tmp_path):
     assert len(a) > 500 and (margins <= 1e-3 + 1e-6).all(), (len(differ), margins.max(initial=0))
 
 
-@pytest.mark.parametrize("n, grasps", [(20, 4_845), pytest.param(60, 487_635, marks=pytest.mark.long)])
+@pytest.mark.parametrize("n, grasps", [(20, 4_845), pytest.param(60, 487_635, marks=[pytest.mark.long, pytest.mark.subprocess])])
 def test_enumerate_cloud_ply_without_normals(tmp_path, n, grasps):
-    """Done-when: `graspscan enumerate cloud.ply -n 60` on a PLY cloud with no normals from a mesh's surface.
+    """`graspscan enumerate cloud.ply -n 60` on a PLY cloud with no normals from a mesh's surface.
 
     n = 60 (about 10 s here) runs with -m long; the default run does the same with n = 20.
     """

@@ -24,9 +24,8 @@ from graspscan.surface.mesh import (
     planar_facet_labels,
     planar_facets,
 )
+from tests.common import MESHES, ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
-MESHES = ROOT / "meshes"
 
 #: The bundled meshes: (triangles, planar facets). Facets count groups of
 #: coplanar adjacent faces plus the faces in no group, as the facet sampler does.
@@ -120,6 +119,7 @@ def test_obj_with_material_and_texture_loads_geometry(tmp_path):
     assert_outward_box(load_mesh(textured_obj(tmp_path)))
 
 
+@pytest.mark.subprocess
 def test_textured_obj_loads_without_pillow(tmp_path):
     """With Pillow unimportable (as in a bare install) a textured OBJ still loads."""
     path = textured_obj(tmp_path)

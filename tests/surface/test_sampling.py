@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import gc
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +14,8 @@ from graspscan.contacts import Contacts
 from graspscan.errors import InvalidInputError
 from graspscan.surface.mesh import load_mesh
 from graspscan.surface.sampling import convex_hull_2d, sample_contacts
+from tests.common import MESHES
 
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
 POLYHEDRA = [
     "box.stl", "triangular_prism.stl", "l_prism.stl", "star_prism.stl", "stepped_cross.stl"
 ]

@@ -13,7 +13,6 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import trimesh
-from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.exact import force_closure_margin
@@ -28,17 +27,11 @@ from graspscan.viz.show import (
     read_grasp_run,
     select_grasp,
 )
+from tests.common import BOX, MESHES, invoke, runner
 
 #: GLB stores float32 positions: agreement to about 1e-7 of the object's size.
 FLOAT32 = 1e-6
-MESHES = Path(__file__).resolve().parent.parent / "meshes"
-BOX = MESHES / "box.stl"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
 
 
 def assert_one_line_error(result, message: str) -> None:
@@ -146,7 +139,7 @@ def test_best_0_is_the_largest_margin(box_run, tmp_path):
 
 
 def test_show_rank_is_refused_with_the_new_name(box_run, tmp_path):
-    """Regression (issue 11): "rank" meant margin order in show and lexicographic rank elsewhere."""
+    """Regression: "rank" meant margin order in show and lexicographic rank elsewhere."""
     result = invoke("show", box_run, "--rank", 0, "-o", tmp_path / "s.glb")
     assert result.exit_code == 2 and "--best" in result.output and not (tmp_path / "s.glb").exists()
 
@@ -211,6 +204,7 @@ def test_missing_viz_extra_is_one_line_naming_the_install_command(box_run, tmp_p
     assert list(tmp_path.iterdir()) == []  # failed before writing anything
 
 
+@pytest.mark.subprocess
 def test_importing_graspscan_never_imports_matplotlib():
     code = "import sys, graspscan, graspscan.cli, graspscan.viz.show; sys.exit('matplotlib' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
@@ -223,7 +217,7 @@ def test_a_run_from_contacts_renders_with_mesh_given(contacts_run, tmp_path):
 
 
 def test_a_run_from_contacts_without_mesh_draws_its_contacts_as_points(contacts_run, tmp_path):
-    """Issue 12: no mesh recorded or given, so the contacts stand in for the object (was: an error)."""
+    """No mesh recorded or given: the contacts stand in for the object instead of an error."""
     result = invoke("show", contacts_run, "-o", tmp_path / "s.glb")
     assert result.exit_code == 0, result.output
     scene = load_scene(tmp_path / "s.glb")
