@@ -28,6 +28,15 @@ def check_extension(path: Path | None, option: str, kind: str, suffixes: tuple[s
         raise InvalidInputError(f"{option} {path}: {named}, but it writes {kind}; give a name ending {' or '.join(suffixes)}")
 
 
+def is_number(word: str) -> bool:
+    """Whether a text field reads as a float (a header word does not)."""
+    try:
+        float(word)
+    except ValueError:
+        return False
+    return True
+
+
 def check_mu(mu: float) -> float:
     """Return ``mu`` as a float; it must be > 0 and at most ``constants.MAX_MU``."""
     try:

@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.ranks import combinations_from_ranks
-from graspscan.contacts import read_contacts_metadata
+from graspscan.io.contacts_file import read_contacts_metadata
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 runner = CliRunner()

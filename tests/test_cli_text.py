@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.cli.commands import plural
-from graspscan.contacts import read_contacts
+from graspscan.io.contacts_file import read_contacts
 from graspscan.surface.mesh import load_mesh
 from graspscan.surface.sampling import facet_areas, facet_sampler_advice
 

@@ -11,15 +11,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from graspscan import contacts as contacts_module
-from graspscan.contacts import (
-    CONTACT_COLUMNS,
-    Contacts,
-    contact_id_dtype,
-    read_contacts,
-    write_contacts_parquet,
-    write_contacts_text,
-)
+from graspscan.contacts import Contacts, contact_id_dtype
+from graspscan.io import contacts_file as contacts_module
+from graspscan.io.contacts_file import CONTACT_COLUMNS, read_contacts, write_contacts_parquet, write_contacts_text
 from graspscan.errors import ContactsError, InvalidInputError, OutputError
 
 

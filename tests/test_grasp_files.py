@@ -11,8 +11,8 @@ import pytest
 from typer.testing import CliRunner
 
 from graspscan.cli import app
-from graspscan.contacts import read_contacts
-from graspscan.analysis.grasp_files import export_columns
+from graspscan.io.contacts_file import read_contacts
+from graspscan.analysis.export import export_columns
 from graspscan.analysis.quality import QUALITY_COLUMNS
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"

@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 from graspscan.run.checkpoint import CheckpointWarning, checkpoint_path_for
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
-from graspscan.io.output import OutputLock
+from graspscan.io.lock import OutputLock
 from graspscan.run.request import EnumerateRequest, run_enumerate
 
 MESHES = Path(__file__).resolve().parent.parent / "meshes"

@@ -26,7 +26,8 @@ from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
-from graspscan.io.output import CONTACTS_DIGEST_KEY, contacts_path_for
+from graspscan.io.metadata import CONTACTS_DIGEST_KEY
+from graspscan.io.paths import contacts_path_for
 from graspscan.run.request import EnumerateRequest, run_enumerate
 
 MESHES = Path(__file__).resolve().parent.parent / "meshes"

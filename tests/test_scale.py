@@ -31,7 +31,8 @@ from graspscan.ranks import (
     ranks_from_combinations,
 )
 from graspscan.constants import DEFAULT_MU
-from graspscan.contacts import Contacts, write_contacts_parquet
+from graspscan.contacts import Contacts
+from graspscan.io.contacts_file import write_contacts_parquet
 from graspscan.run.enumeration import GraspEnumeration, RunEstimate, duration_text, enumerate_grasps, grasps_text
 from graspscan.errors import InvalidInputError
 from graspscan.run.request import LARGE_RUN_GRASPS
@@ -182,7 +183,8 @@ def test_an_old_run_closes_checkpoint_segments_after_a_share_of_its_age(tmp_path
     import pyarrow as pa
 
     from graspscan.run import checkpoint
-    from graspscan.run.chunk import Counts, grasp_schema
+    from graspscan.io.schema import grasp_schema
+    from graspscan.run.chunk import Counts
 
     clock = [0.0]
     monkeypatch.setattr(checkpoint, "time", SimpleNamespace(monotonic=lambda: clock[0]))

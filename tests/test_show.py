@@ -17,17 +17,14 @@ from typer.testing import CliRunner
 
 from graspscan.cli import app
 from graspscan.exact import force_closure_margin
-from graspscan.contacts import Contacts, read_contacts
+from graspscan.contacts import Contacts
+from graspscan.io.contacts_file import read_contacts
 from graspscan.errors import InvalidInputError
 from graspscan.surface.mesh import MeshWarning, load_mesh
-from graspscan.viz.show import (
-    CONE_HEIGHT_FRACTION,
-    SPHERE_RADIUS_FRACTION,
-    GraspRun,
-    friction_cones,
-    read_grasp_run,
-    select_grasp,
-)
+from graspscan.io.readers import GraspRun
+from graspscan.viz.scene import CONE_HEIGHT_FRACTION, SPHERE_RADIUS_FRACTION, friction_cones
+from graspscan.viz.view import read_shown_run as read_grasp_run
+from graspscan.viz.view import select_grasp
 
 #: GLB stores float32 positions: agreement to about 1e-7 of the object's size.
 FLOAT32 = 1e-6

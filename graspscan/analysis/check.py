@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from ..ranks import FINGERS, combinations_from_ranks, grasp_count
-from ..contacts import Contacts, read_contacts, read_contacts_metadata
+from ..contacts import Contacts
+from ..io.contacts_file import read_contacts, read_contacts_metadata
 from ..errors import InvalidInputError
 
 __all__ = ["CheckTarget", "check_target"]
@@ -88,7 +89,8 @@ def check_target(
     if given != 1:
         raise InvalidInputError("name the grasp by four contact ids I J K L, by --rank R or by --best K (one of them)")
     if _is_grasps_file(path):
-        from ..viz.show import read_grasp_run, select_grasp
+        from ..io.readers import read_grasp_run
+        from ..viz.view import select_grasp
 
         run = read_grasp_run(path)
         contacts, run_mu = run.contacts, run.mu
@@ -97,7 +99,7 @@ def check_target(
     else:
         if best is not None:
             raise InvalidInputError(f"--best needs a grasps file (margins), not the contacts file {path}")
-        from ..io.output import check_pair_beside
+        from ..io.metadata import check_pair_beside
 
         check_pair_beside(path)  # a run's contacts file must still be its grasps file's
         contacts = read_contacts(path)

@@ -16,13 +16,11 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
-from ..ranks import FINGERS
-from ..contacts import read_contacts
 from ..errors import OutputError
 from ..exact import FORCE_CLOSURE, verify_certificates
-from ..io.output import check_contacts_pair, read_run_metadata
+from ..io.readers import GraspFile, grasp_ids
+from ..ranks import FINGERS
 
 #: Rows checked per record batch.
 VERIFY_BATCH_ROWS = 65_536
@@ -77,19 +75,18 @@ def verify_file(path: str | os.PathLike, limit: int = 20) -> VerifyReport:
         The contacts file beside it is missing or malformed.
     """
     path = Path(path)
-    metadata = read_run_metadata(path)
-    mu = metadata.get("mu")
+    grasps = GraspFile(path)
+    mu = grasps.metadata.get("mu")
     if not isinstance(mu, (int, float)) or isinstance(mu, bool):
         raise OutputError(f"{path}: the graspscan metadata has no numeric mu")
-    parquet = pq.ParquetFile(path)
-    if "forces" not in parquet.schema_arrow.names:
+    if "forces" not in grasps.names:
         raise OutputError(f"{path} holds no certificates (write it with graspscan enumerate --certificates)")
-    contacts = read_contacts(check_contacts_pair(path, metadata))
+    contacts = grasps.contacts
     report = VerifyReport(path)
-    labelled = "verdict" in parquet.schema_arrow.names  # --all-grasps: only the rows it calls force closure claim a proof
+    labelled = "verdict" in grasps.names  # --all-grasps: only the rows it calls force closure claim a proof
     columns = ["i", "j", "k", "l", "forces"] + (["verdict"] if labelled else [])
-    for batch in parquet.iter_batches(batch_size=VERIFY_BATCH_ROWS, columns=columns):
-        ids = np.stack([batch.column(c).to_numpy(zero_copy_only=False).astype(np.int64) for c in "ijkl"], axis=1)
+    for batch in grasps.batches(VERIFY_BATCH_ROWS, columns):
+        ids = grasp_ids(batch)  # not checked against the contacts: a bad id is a failed row
         forces, reasons = _forces(batch.column("forces")), np.full(len(ids), "", dtype=object)
         bad_ids = (ids < 0).any(axis=1) | (ids >= len(contacts)).any(axis=1) | (np.diff(ids, axis=1) <= 0).any(axis=1)
         reasons[bad_ids] = f"contact ids not increasing in 0..{len(contacts) - 1}"

@@ -596,10 +596,10 @@ def sample(
     ] = Path("contacts.parquet"),
 ) -> None:
     """Sample n contacts on a mesh or a point cloud and write them as a contacts Parquet (or text, for a .txt name)."""
-    from ..contacts import write_contacts_parquet, write_contacts_text
+    from ..io.contacts_file import write_contacts_parquet, write_contacts_text
     from ..surface.mesh import mesh_sha256
     from ..surface.objects import load_object, sample_object
-    from ..io.output import check_outputs_are_not_inputs
+    from ..io.paths import check_outputs_are_not_inputs
 
     try:
         check_outputs_are_not_inputs({"contacts output": output}, {"mesh": mesh})
@@ -688,7 +688,7 @@ def info(
 
     from rich.text import Text
 
-    from ..io.output import check_contacts_pair, read_run_metadata
+    from ..io.metadata import check_contacts_pair, read_run_metadata
 
     try:
         metadata = read_run_metadata(path)
@@ -773,7 +773,8 @@ def show(
     Cones have their apex at the contact and open outward, along the line of
     the inward normal, with the run's half angle arctan(mu).
     """
-    from ..viz.show import describe_grasp, show_run
+    from ..viz.show import show_run
+    from ..viz.view import describe_grasp
 
     if rank is not None:
         err.print("error: show --rank is now --best K (the K-th largest margin); \"rank\" means the lexicographic rank")
@@ -819,8 +820,8 @@ def _quality_progress():
 
 
 def _rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: str, **options) -> None:
-    """``grasp_files.run_quality`` with a progress bar and a summary unless ``quiet``; errors as one line."""
-    from ..analysis.grasp_files import run_quality
+    """``quality_files.run_quality`` with a progress bar and a summary unless ``quiet``; errors as one line."""
+    from ..analysis.quality_files import run_quality
 
     progress = None if quiet else _quality_progress()
     hooks = {}
@@ -900,7 +901,7 @@ def export(
     file's other columns (quality, labels). npz: ids (K, 4), points (K, 4, 3),
     normals (K, 4, 3), margin (K,) and one (K,) array per other column.
     """
-    from ..analysis.grasp_files import export_grasps
+    from ..analysis.export import export_grasps
 
     try:
         rows = export_grasps(grasps, fmt.value, output)

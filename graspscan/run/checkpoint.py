@@ -37,7 +37,6 @@ import json
 import os
 import re
 import shutil
-import tempfile
 import time
 import uuid
 import warnings
@@ -50,7 +49,7 @@ import pyarrow.parquet as pq
 
 from ..contacts import Contacts
 from ..errors import CheckpointError, ContactsError, InvalidInputError, OutputError
-from ..io.output import sha256_of_file
+from ..io.files import commit, new_temporary, replace_file, sha256_of_file, sync_file
 from .chunk import Counts
 
 #: Seconds of finished chunks gathered into one segment file: at most about
@@ -188,7 +187,8 @@ class Checkpoint:
         try:
             folder.mkdir()
             manifest = {"format": CHECKPOINT_FORMAT, "run_id": run_id, "parameters": parameters}
-            _write_atomically(folder / MANIFEST_NAME, json.dumps(manifest, indent=1, sort_keys=True).encode())
+            data = json.dumps(manifest, indent=1, sort_keys=True).encode()
+            replace_file(folder / MANIFEST_NAME, lambda handle: handle.write(data))
         except OSError as error:
             raise OutputError(f"cannot write the checkpoint {folder}: {error.strerror or error}") from None
         return cls(folder, schema, interval_s, [], run_id)
@@ -238,9 +238,8 @@ class Checkpoint:
         self._writer = None
         final = self.folder / f"chunks-{self.run_id}-{self._open_first:09d}-{self.next_chunk:09d}.parquet"
         try:
-            _sync_file(self._open_path)
-            os.replace(self._open_path, final)
-            _sync_folder(self.folder)
+            sync_file(self._open_path)
+            commit(self._open_path, final)
         except OSError as error:
             raise OutputError(f"cannot write the checkpoint {final}: {error.strerror or error}") from None
         self.segments.append(Segment(self._open_first, self.next_chunk, final, self._open_counts))
@@ -269,11 +268,9 @@ class Checkpoint:
 
     def _open_segment(self, chunk: int) -> None:
         try:
-            handle, name = tempfile.mkstemp(prefix=".chunks-", suffix=".tmp", dir=self.folder)
+            self._open_path = new_temporary(self.folder / "chunks")
         except OSError as error:
             raise OutputError(f"cannot write the checkpoint {self.folder}: {error.strerror or error}") from None
-        os.close(handle)
-        self._open_path = Path(name)
         self._writer = pq.ParquetWriter(self._open_path, self.schema)
         self._open_first = chunk
         self._open_counts = Counts()
@@ -415,39 +412,3 @@ def _discard(folder: Path, schema: pa.Schema) -> None:
     shutil.rmtree(folder, ignore_errors=True)
     if folder.exists():
         raise OutputError(f"cannot replace the old checkpoint {folder}: remove it by hand")
-
-
-def _write_atomically(path: Path, data: bytes) -> None:
-    temporary = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(temporary, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        try:
-            temporary.unlink()
-        except OSError:  # a read-only folder: nothing was created
-            pass
-        raise
-    _sync_folder(path.parent)
-
-
-def _sync_file(path: Path) -> None:
-    with open(path, "rb+") as handle:
-        os.fsync(handle.fileno())
-
-
-def _sync_folder(folder: Path) -> None:
-    """Make a rename in ``folder`` durable (where the platform allows opening a folder)."""
-    try:
-        handle = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(handle)
-    except OSError:
-        pass
-    finally:
-        os.close(handle)

@@ -17,9 +17,8 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-import pyarrow as pa
 
-from ..ranks import FINGERS, combinations_from_ranks
+from ..ranks import combinations_from_ranks
 from ..contacts import Contacts
 from ..exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, ExactStage
 from ..filter.reasons import PASSED, REJECTED_BY_FORCE, friction_half_angle, reasons_of
@@ -292,37 +291,3 @@ def joined_results(parts: list[ChunkResult]) -> ChunkResult:
         reasons=joined("reasons"),
         verdicts=joined("verdicts"),
     )
-
-
-#: The certificate column: the 12 float64 forces (contact frames, normal
-#: component first, contact by contact) that prove a row force closure.
-FORCES_TYPE = pa.list_(pa.float64(), 12)
-
-
-def grasp_schema(n: int, margin: bool = True, certificates: bool = False, labelled: bool = False) -> pa.Schema:
-    """design.md's grasp rows: contact ids (uint16, uint32 past 65535), margin, and optionally forces.
-
-    Labelled rows (``--all-grasps``, ``--sample-rejected``) add ``reason``
-    (int8, the filter's code of ``span``) and ``verdict`` (int8, ``VERDICT_*``);
-    their margin is NaN where the exact test did not run.
-    """
-    index_type = pa.uint16() if n <= 65536 else pa.uint32()
-    fields = [(name, index_type) for name in "ijkl"]
-    fields += [("margin", pa.float32())] if margin else []
-    fields += [("forces", FORCES_TYPE)] if certificates else []
-    fields += [("reason", pa.int8()), ("verdict", pa.int8())] if labelled else []
-    return pa.schema(fields)
-
-
-def record_batch(result: ChunkResult, schema: pa.Schema) -> pa.RecordBatch:
-    """A chunk's rows as a record batch of ``schema``."""
-    index_dtype = schema.field("i").type.to_pandas_dtype()
-    columns = [pa.array(result.combinations[:, c].astype(index_dtype)) for c in range(FINGERS)]
-    if "margin" in schema.names:
-        columns.append(pa.array(result.margins))
-    if "forces" in schema.names:
-        forces = np.ascontiguousarray(result.forces, dtype=np.float64).reshape(-1)
-        columns.append(pa.FixedSizeListArray.from_arrays(pa.array(forces), 12))
-    if "reason" in schema.names:
-        columns += [pa.array(result.reasons), pa.array(result.verdicts)]
-    return pa.RecordBatch.from_arrays(columns, schema=schema)

@@ -42,7 +42,8 @@ from .._version import __version__
 from .checkpoint import contacts_sha256
 from ..contacts import Contacts
 from ..errors import GraspscanError, MissingExtraError
-from .chunk import LOOKAHEAD_PER_WORKER, ChunkEvaluator, ChunkResult, Task, evaluate_task, grasp_schema
+from .chunk import LOOKAHEAD_PER_WORKER, ChunkEvaluator, ChunkResult, Task, evaluate_task
+from ..io.schema import grasp_schema
 
 #: A task that raises is run again this many times before the run fails
 #: (a lost worker does not count: the scheduler reschedules its tasks itself,

@@ -31,9 +31,8 @@ from .chunk import (
     ExactOptions,
     Task,
     Timing,
-    grasp_schema,
-    record_batch,
 )
+from ..io.schema import grasp_schema, record_batch
 from ..filter.reasons import friction_half_angle
 
 #: Grasps in the timed sample behind ``GraspEnumeration.estimate``: tens of

@@ -17,21 +17,17 @@ from pathlib import Path
 from .. import __version__
 from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S, Checkpoint, checkpoint_path_for, contacts_sha256, file_sha256
 from ..ranks import FINGERS, grasp_count
-from ..contacts import Contacts, read_contacts
+from ..contacts import Contacts
+from ..io.contacts_file import read_contacts
 from .enumeration import GraspEnumeration, RunEstimate
 from ..errors import InvalidInputError
 from ..surface.mesh import mesh_sha256
 from ..surface.objects import is_cloud, load_object, sample_object
-from ..io.output import (
-    GraspFileWriter,
-    OutputLock,
-    check_not_a_contacts_file,
-    check_output_path,
-    check_outputs_are_not_inputs,
-    contacts_path_for,
-    lock_path_for,
-)
-from .chunk import Counts, ExactOptions, record_batch
+from ..io.lock import OutputLock, lock_path_for
+from ..io.paths import check_not_a_contacts_file, check_output_path, check_outputs_are_not_inputs, contacts_path_for
+from ..io.schema import record_batch
+from ..io.writer import GraspFileWriter
+from .chunk import Counts, ExactOptions
 from ..surface.sampling import SamplingAdvice, facet_sampler_advice
 from ..validation import check_mu
 

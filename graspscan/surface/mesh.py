@@ -28,7 +28,6 @@ that the paper's sampler (§7.2) draws from.
 from __future__ import annotations
 
 import codecs
-import hashlib
 import os
 import warnings
 from pathlib import Path
@@ -39,6 +38,7 @@ import trimesh
 from .bodies import Bodies
 from ..constants import MAX_MESH_COORDINATE, tol
 from ..errors import MeshError
+from ..io.files import sha256_of_file
 
 __all__ = [
     "MESH_FORMATS",
@@ -163,8 +163,7 @@ def mesh_sha256(path: str | os.PathLike) -> str:
     path = Path(path)
     _check_readable_file(path, allow_empty=True)
     try:
-        with open(path, "rb") as handle:
-            return hashlib.file_digest(handle, "sha256").hexdigest()
+        return sha256_of_file(path)
     except OSError as exc:
         raise MeshError(f"cannot read mesh {path}: {exc.strerror or exc}") from exc
 

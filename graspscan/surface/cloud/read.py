@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ...constants import tol
-from ...contacts import is_number
+from ...validation import is_number
 from ...errors import CloudError
 
 __all__ = ["Cloud", "cloud_kind", "read_cloud", "check_cloud_points"]

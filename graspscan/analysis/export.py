@@ -1,0 +1,143 @@
+"""Every grasp of a run with its four fingers: ``export_grasps``.
+
+One row per grasp with the four fingers' positions and inward normals:
+``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, margin`` and whatever other
+columns the file has (quality, labels), as wide Parquet, JSON Lines or npz.
+The file is written under a temporary name beside its path and renamed when
+complete (``io.files``); an output that is one of the input files is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..errors import InvalidInputError
+from ..io.files import write_atomically
+from ..io.metadata import METADATA_KEY
+from ..io.paths import check_not_an_input, check_output_path, contacts_path_for
+from ..io.readers import GraspFile
+from ..ranks import FINGERS
+from ..validation import check_extension
+
+__all__ = ["EXPORT_FORMATS", "EXPORT_SUFFIXES", "export_columns", "export_grasps"]
+
+EXPORT_FORMATS = ("wide", "jsonl", "npz")
+
+#: The file names each export format may have.
+EXPORT_SUFFIXES = {"wide": (".parquet",), "jsonl": (".jsonl", ".json"), "npz": (".npz",)}
+
+_AXES = "xyz"
+
+
+def export_columns() -> list[str]:
+    """The per-finger columns after i, j, k, l: p0_x .. p3_z, then n0_x .. n3_z."""
+    return [f"{kind}{f}_{axis}" for kind in "pn" for f in range(FINGERS) for axis in _AXES]
+
+
+def _wide_batch(batch: pa.RecordBatch, grasps: GraspFile) -> pa.RecordBatch:
+    """A batch of ``grasps`` with the fingers' positions and normals inserted after i, j, k, l."""
+    ids, contacts = grasps.ids(batch), grasps.contacts
+    names = list("ijkl")
+    arrays = [batch.column(c) for c in names]
+    for kind, values in (("p", contacts.points), ("n", contacts.normals)):
+        gathered = values[ids]  # (K, 4, 3)
+        for f in range(FINGERS):
+            for a, axis in enumerate(_AXES):
+                names.append(f"{kind}{f}_{axis}")
+                arrays.append(pa.array(gathered[:, f, a]))
+    for name in batch.schema.names:
+        if name not in "ijkl":
+            names.append(name)
+            arrays.append(batch.column(name))
+    return pa.RecordBatch.from_arrays(arrays, names=names)
+
+
+def _json_value(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None  # JSON has no NaN: a margin never computed (labelled runs) is null
+    return value
+
+
+def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, batch_rows: int = 65_536) -> int:
+    """One row per grasp with its four fingers: wide Parquet, JSON Lines or npz.
+
+    Parameters
+    ----------
+    path : path-like
+        A grasps Parquet with its ``.contacts.parquet`` beside it.
+    fmt : {"wide", "jsonl", "npz"}
+        wide: Parquet with ``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z`` and
+        the file's other columns (``margin``, quality, labels), its run
+        metadata kept. jsonl: one JSON object a line with the same keys
+        (NaN written as null). npz: ``ids (K, 4)``, ``points (K, 4, 3)``,
+        ``normals (K, 4, 3)``, ``margin (K,)`` and one (K,) array per other
+        column.
+    output : path-like
+        The file to write (refused when it is the grasps or contacts file).
+
+    Returns
+    -------
+    int
+        Rows written.
+    """
+    path = Path(path)
+    output = check_output_path(output)
+    if fmt not in EXPORT_FORMATS:
+        raise InvalidInputError(f"format must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
+    check_not_an_input(output, [path, contacts_path_for(path)])
+    check_extension(output, "-o", f"--format {fmt}", EXPORT_SUFFIXES[fmt])  # a name promising another format misleads
+    grasps = GraspFile(path)
+    metadata, contacts, parquet = grasps.metadata, grasps.contacts, grasps.parquet
+    metadata.pop("rows", None)
+    rows = 0
+
+    def batches():
+        nonlocal rows
+        for batch in grasps.batches(batch_rows):
+            rows += batch.num_rows
+            yield _wide_batch(batch, grasps)
+
+    if fmt == "wide":
+        def write(handle):
+            writer = None
+            for batch in batches():
+                if writer is None:
+                    schema = batch.schema.with_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
+                    writer = pq.ParquetWriter(handle, schema)
+                writer.write_batch(batch)
+            if writer is None:  # no rows: still a file with the columns
+                empty = _wide_batch(pa.RecordBatch.from_pylist([], schema=parquet.schema_arrow), grasps)
+                writer = pq.ParquetWriter(handle, empty.schema.with_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)}))
+            writer.close()
+    elif fmt == "jsonl":
+        def write(handle):
+            for batch in batches():
+                names = batch.schema.names
+                columns = [batch.column(n).to_pylist() for n in names]
+                lines = [
+                    json.dumps({n: _json_value(v) for n, v in zip(names, values)}, separators=(",", ":"))
+                    for values in zip(*columns)
+                ]
+                if lines:
+                    handle.write(("\n".join(lines) + "\n").encode())
+    else:
+        def write(handle):
+            table = parquet.read()
+            ids = grasps.ids(table)
+            arrays = {"ids": ids, "points": contacts.points[ids], "normals": contacts.normals[ids]}
+            for name in table.column_names:
+                if name not in "ijkl":
+                    arrays[name] = table.column(name).to_numpy()
+            nonlocal rows
+            rows = len(ids)
+            np.savez(handle, **arrays)
+
+    write_atomically(output, write)
+    return rows

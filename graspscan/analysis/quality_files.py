@@ -1,0 +1,185 @@
+"""Quality columns for a run's grasps file: ``run_quality``.
+
+``run_quality`` reads a grasps Parquet (``graspscan enumerate``'s output),
+computes the Ferrari-Canny bracket (``quality``) of all or some of its grasps
+and writes them, with the columns of ``quality.QUALITY_COLUMNS`` added, to a
+new Parquet (and a copy of the contacts beside it).
+
+Every file is written under a temporary name beside its path and renamed
+when complete (``io.files``); an output that is one of the input files is
+refused.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..errors import InvalidInputError, MeshError, OutputError
+from ..io.files import write_atomically
+from ..io.metadata import METADATA_KEY, check_contacts_pair
+from ..io.paths import check_not_an_input, check_output_path, contacts_path_for, stem_of
+from ..io.readers import GraspFile
+from .quality import QUALITY_COLUMNS, STATUS_NAMES, grasp_qualities, torque_frame
+
+__all__ = ["QualitySummary", "default_quality_path", "run_quality"]
+
+
+@dataclass(frozen=True)
+class QualitySummary:
+    """A finished ``run_quality``: rows written, the torque frame, the widest bracket."""
+
+    output: Path
+    rows: int
+    origin: tuple[float, float, float]
+    length: float
+    widest: float
+    elapsed_s: float
+    statuses: dict
+
+
+def default_quality_path(path: Path) -> Path:
+    """``box.parquet`` -> ``box.quality.parquet`` beside it."""
+    return path.with_name(stem_of(path) + ".quality.parquet")
+
+
+def _select(margins: np.ndarray, top: int | None, min_margin: float | None) -> np.ndarray:
+    """Row indices, ascending: the ``top`` largest margins (ties in row order) or those >= ``min_margin``."""
+    if top is not None and min_margin is not None:
+        raise InvalidInputError("give --top or --min-margin, not both")
+    if top is not None:
+        if top < 1:
+            raise InvalidInputError(f"--top must be >= 1, got {top}")
+        return np.sort(np.argsort(-margins, kind="stable")[:top])
+    if min_margin is not None:
+        if not math.isfinite(min_margin):
+            raise InvalidInputError(f"--min-margin must be a finite number, got {min_margin}")
+        return np.flatnonzero(margins >= min_margin)
+    return np.arange(len(margins))
+
+
+def _object_mesh(metadata: dict, mesh: Path | None):
+    """The object's mesh for the torque frame: the one given, the recorded one, or None (contacts only)."""
+    from ..surface.mesh import load_mesh
+
+    if mesh is not None:
+        return load_mesh(mesh)
+    recorded = metadata.get("mesh")
+    if not recorded or metadata.get("object") == "cloud":  # a point cloud has no mesh: the contacts' centroid
+        return None
+    if not Path(recorded).exists():
+        raise MeshError(f"the run's mesh {recorded} is not there: give --mesh PATH (or --torque-origin X Y Z)")
+    return load_mesh(recorded)
+
+
+def run_quality(
+    path: str | os.PathLike,
+    output: str | os.PathLike | None = None,
+    *,
+    top: int | None = None,
+    min_margin: float | None = None,
+    torque_origin=None,
+    mesh: str | os.PathLike | None = None,
+    workers: int = 1,
+    on_start: Callable[[int], None] | None = None,
+    on_progress: Callable[[int], None] | None = None,
+    replace_input: bool = False,
+) -> QualitySummary:
+    """Ferrari-Canny brackets of a run's grasps, written as a new grasps Parquet.
+
+    Parameters
+    ----------
+    path : path-like
+        A grasps Parquet with its ``.contacts.parquet`` beside it.
+    output : path-like, optional
+        Default ``STEM.quality.parquet`` beside ``path``; its contacts file
+        is written beside it too. Refused when it is ``path`` or its
+        contacts file (unless ``replace_input``).
+    top, min_margin
+        Only the ``top`` grasps of largest margin, or those with margin >=
+        ``min_margin``; the rows keep the file's (rank) order.
+    torque_origin : (3,) float, optional
+        Torque reference point; default the closed mesh's centre of mass,
+        else the contacts' centroid (``quality.torque_frame``).
+    mesh : path-like, optional
+        The object's mesh instead of the one the run recorded.
+    workers : int
+        Worker processes.
+    on_start, on_progress
+        ``on_start(rows)`` once the rows are chosen, ``on_progress(done)``
+        after each batch.
+    replace_input : bool
+        Allow ``output == path`` (``enumerate --quality``): the grasps are
+        read whole first and the file is replaced atomically.
+
+    Raises
+    ------
+    OutputError, ContactsError, MeshError, InvalidInputError
+    """
+    import time
+
+    started = time.perf_counter()
+    path = Path(path)
+    output = Path(output) if output is not None else default_quality_path(path)
+    check_output_path(output)
+    inputs = [contacts_path_for(path)] + ([] if replace_input else [path])
+    check_not_an_input(output, inputs)
+    if not replace_input:
+        check_not_an_input(contacts_path_for(output), [path])
+    grasps = GraspFile(path)
+    table, metadata = grasps.read(), grasps.metadata
+    contacts = grasps.contacts
+    ids = grasps.ids(table)
+    if "margin" in table.column_names:
+        margins = table.column("margin").to_numpy().astype(np.float64)
+    elif top is not None or min_margin is not None:
+        raise OutputError(f"{path} has no margins (a --no-margin run): --top and --min-margin need them")
+    else:
+        margins = np.zeros(len(ids))  # all rows, in file order
+    rows = _select(margins, top, min_margin)
+    solid = _object_mesh(metadata, Path(mesh) if mesh else None)
+    origin, length = torque_frame(contacts.points, solid, torque_origin)
+    if torque_origin is not None:
+        origin_from = "given"
+    elif solid is not None and solid.is_watertight:
+        origin_from = "mesh centre of mass"
+    else:
+        origin_from = "contacts centroid"
+    if on_start:
+        on_start(len(rows))
+    chosen = ids[rows]
+    columns = grasp_qualities(
+        contacts.points[chosen], contacts.normals[chosen], float(metadata["mu"]), origin, length,
+        workers=workers, on_progress=on_progress,
+    )
+    kept = table.drop_columns([c for c in QUALITY_COLUMNS if c in table.column_names]).take(pa.array(rows))
+    for name in QUALITY_COLUMNS:
+        kept = kept.append_column(name, pa.array(columns[name]))
+    statuses = {STATUS_NAMES[s]: int(np.count_nonzero(columns["quality_status"] == s)) for s in STATUS_NAMES}
+    widest = float(np.nanmax(columns["epsilon_width"])) if len(rows) else 0.0
+    metadata.pop("rows", None)
+    metadata["quality"] = {
+        "source": str(path.resolve()),
+        "selection": {"top": top, "min_margin": min_margin, "rows": int(len(rows)), "of": int(table.num_rows)},
+        "torque_origin": [float(x) for x in origin],
+        "torque_origin_from": origin_from,
+        "length": length,
+        "widest_epsilon_width": widest,
+        "statuses": statuses,
+    }
+    kept = kept.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
+    if not replace_input:  # the contacts' very bytes: the metadata's contacts digest then names the copy too
+        source = check_contacts_pair(path, metadata).read_bytes()
+        write_atomically(contacts_path_for(output), lambda handle: handle.write(source))
+    write_atomically(output, lambda handle: pq.write_table(kept, handle))
+    return QualitySummary(
+        output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses
+    )

@@ -1,0 +1,192 @@
+"""Writing a file atomically, and a file's digest: what every graspscan writer uses.
+
+A file is written under a temporary name ``.NAME.HEX.tmp`` in the folder it
+goes to (or another folder on the same file system), synced, renamed over
+its path (``os.replace``) and the folder synced, so the path holds either the
+old file or the whole new one, after a crash too. On any failure, or an
+interrupt, the temporary file is removed and the path is untouched.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import uuid
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import BinaryIO
+
+from ..errors import OutputError
+
+__all__ = [
+    "commit",
+    "new_temporary",
+    "remove_quietly",
+    "replace_file",
+    "sha256_of_file",
+    "stage_file",
+    "sync_file",
+    "sync_folder",
+    "write_atomically",
+]
+
+#: ``write(handle)``: writes a file's bytes to a binary handle.
+Write = Callable[[BinaryIO], object]
+
+
+def sha256_of_file(path: str | os.PathLike) -> str:
+    """SHA-256 hex digest of a file's bytes (raises OSError if it cannot be read)."""
+    with open(path, "rb") as handle:
+        return hashlib.file_digest(handle, "sha256").hexdigest()
+
+
+def new_temporary(path: Path, folder: Path | None = None) -> Path:
+    """Create an empty file ``.NAME.HEX.tmp`` for ``path`` in ``folder`` (default ``path``'s) and return it.
+
+    Its mode is what a plain ``open()`` gives a new file (the umask decides).
+
+    Raises
+    ------
+    OSError
+        The file cannot be created.
+    """
+    folder = path.parent if folder is None else Path(folder)
+    temporary = folder / f".{path.name}.{uuid.uuid4().hex[:12]}.tmp"
+    os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    return temporary
+
+
+def sync_file(path: Path) -> None:
+    """Flush a closed file's bytes to the disk."""
+    with open(path, "rb+") as handle:
+        os.fsync(handle.fileno())
+
+
+def sync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (where the platform allows opening a folder)."""
+    try:
+        handle = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(handle)
+    except OSError:
+        pass
+    finally:
+        os.close(handle)
+
+
+def remove_quietly(path: Path) -> None:
+    """Delete a temporary file if it is there; where that fails too (a read-only folder) leave it."""
+    try:
+        path.unlink()
+    except OSError:
+        pass
+
+
+def commit(temporary: Path, path: Path) -> Path:
+    """Rename a complete, synced ``temporary`` over ``path`` and sync ``path``'s folder.
+
+    Raises
+    ------
+    OSError
+        The rename failed (``temporary`` is left to the caller).
+    """
+    os.replace(temporary, path)
+    sync_folder(path.parent)
+    return path
+
+
+def _write_new(path: Path, write: Write) -> Path:
+    """Call ``write(handle)`` on a new temporary file for ``path``, synced; return it (removed on any failure)."""
+    temporary = new_temporary(path)
+    try:
+        with open(temporary, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+    except BaseException:
+        remove_quietly(temporary)
+        raise
+    return temporary
+
+
+def replace_file(path: Path, write: Write) -> Path:
+    """Write ``path`` atomically with ``write(handle)``, with no checks and no translation of errors.
+
+    For writers that report failures themselves (a checkpoint's manifest).
+
+    Raises
+    ------
+    OSError, or whatever ``write`` raises
+        Nothing is left behind and ``path`` is untouched.
+    """
+    temporary = _write_new(path, write)
+    try:
+        return commit(temporary, path)
+    except BaseException:
+        remove_quietly(temporary)
+        raise
+
+
+def _check_target(path: Path) -> None:
+    """Refuse a path that no file can be written to: a folder's name, a missing folder, a device or fifo."""
+    if not path.name:
+        raise OutputError(f"cannot write {path}: it names a folder, not a file")
+    directory = path.parent
+    if not directory.is_dir():
+        raise OutputError(f"cannot write {path}: directory {directory} does not exist")
+    if path.exists() and not path.is_file():
+        # os.replace would swap a device, fifo or folder for our file
+        raise OutputError(f"cannot write {path}: it exists and is not a regular file")
+
+
+@contextmanager
+def _reported_as_output_error(path: Path) -> Iterator[None]:
+    """Turn an OSError, or a pyarrow error (only a pyarrow already loaded can raise one), into a one-line OutputError."""
+    try:
+        yield
+    except BaseException as error:
+        arrow = sys.modules.get("pyarrow")
+        if isinstance(error, OSError) or (arrow is not None and isinstance(error, arrow.ArrowException)):
+            reason = error.strerror if isinstance(error, OSError) and error.strerror else error
+            raise OutputError(f"cannot write {path}: {reason}") from error
+        raise
+
+
+def stage_file(path: str | os.PathLike, write: Write) -> Path:
+    """Write a file for ``path`` completely under a temporary name beside it and return that name.
+
+    For writers that switch several files at once (``writer.GraspFileWriter``):
+    the caller renames the temporary file over ``path`` (``commit``), or deletes it.
+
+    Raises
+    ------
+    OutputError
+        The file cannot be written (nothing is left behind).
+    """
+    path = Path(path)
+    _check_target(path)
+    with _reported_as_output_error(path):
+        return _write_new(path, write)
+
+
+def write_atomically(path: str | os.PathLike, write: Write) -> Path:
+    """Write ``path`` with ``write(handle)``, atomically (the module docstring).
+
+    Returns
+    -------
+    path : Path
+        The file written.
+
+    Raises
+    ------
+    OutputError
+        The file cannot be written: ``path`` is untouched and nothing is left behind.
+    """
+    path = Path(path)
+    _check_target(path)
+    with _reported_as_output_error(path):
+        return replace_file(path, write)

@@ -1,0 +1,153 @@
+"""Where graspscan writes, checked before any work: no output over an input, no grasps over contacts.
+
+``box.parquet``'s contacts go to ``box.contacts.parquet`` beside it
+(``contacts_path_for``). Two paths name one file when they resolve alike or
+share an inode (``same_file``); an output is refused when it is an input, or
+a folder (a checkpoint) holding one.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..errors import OutputError, OutputInUseError
+from .contacts_file import CONTACT_COLUMNS
+
+__all__ = [
+    "CONTACTS_SUFFIX",
+    "check_not_a_contacts_file",
+    "check_not_an_input",
+    "check_output_path",
+    "check_outputs_are_not_inputs",
+    "contacts_path_for",
+    "same_file",
+    "stem_of",
+]
+
+
+#: How a run's contacts file is named after its grasps file's stem.
+CONTACTS_SUFFIX = ".contacts.parquet"
+
+
+def stem_of(path: str | os.PathLike) -> str:
+    """``box.parquet`` -> ``box`` (a name without ``.parquet`` stays whole)."""
+    name = Path(path).name
+    return name[: -len(".parquet")] if name.endswith(".parquet") else name
+
+
+def contacts_path_for(grasps_path: str | os.PathLike) -> Path:
+    """``box.parquet`` -> ``box.contacts.parquet`` (same folder)."""
+    return Path(grasps_path).with_name(stem_of(grasps_path) + CONTACTS_SUFFIX)
+
+
+def check_output_path(path: str | os.PathLike) -> Path:
+    """``path`` as a Path, if a file can be written there (its folder exists, it is no folder).
+
+    Raises
+    ------
+    OutputError
+        ``path`` is a directory or its folder does not exist.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise OutputError(f"output path {path} is a directory")
+    if not folder.is_dir():
+        raise OutputError(f"cannot write {path}: folder {folder} does not exist")
+    if path.exists() and not path.is_file():
+        # os.replace at the end would swap a device or fifo for the grasps file
+        raise OutputError(f"cannot write {path}: it exists and is not a regular file")
+    return path
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """True when ``a`` and ``b`` name one file: equal resolved paths, or the same inode (links count)."""
+    a, b = Path(a), Path(b)
+    try:
+        if a.resolve() == b.resolve():
+            return True
+    except (OSError, RuntimeError):  # a symlink loop: compare what can be compared
+        pass
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):  # one of them does not exist (yet)
+        return False
+
+
+def check_not_an_input(output: Path, inputs: Iterable[Path]) -> None:
+    """Refuse to write ``output`` when it is one of the files a command reads.
+
+    Raises
+    ------
+    OutputError
+        ``output`` is (a link to) one of ``inputs``.
+    """
+    for source in inputs:
+        if same_file(output, source):
+            raise OutputError(f"refusing to write {output}: it is the input file {source}")
+
+
+def check_outputs_are_not_inputs(outputs: Mapping[str, object], inputs: Mapping[str, object]) -> None:
+    """Refuse, before any work, to write any output over any input (or two outputs to one file).
+
+    Parameters
+    ----------
+    outputs, inputs : mapping of str to path-like or None
+        What each file is called in the message (``"grasps file"``,
+        ``"mesh"``) -> its path; None entries are skipped. An output that is
+        a folder (a checkpoint) also may not contain an input.
+
+    Raises
+    ------
+    OutputError
+        One line naming the output, the input and the file.
+    """
+    given_outputs = [(name, Path(path)) for name, path in outputs.items() if path is not None]
+    given_inputs = [(name, Path(path)) for name, path in inputs.items() if path is not None]
+    for out_name, out_path in given_outputs:
+        for in_name, in_path in given_inputs:
+            if same_file(out_path, in_path) or _inside(in_path, out_path):
+                raise OutputInUseError(
+                    f"refusing to write the {out_name} {out_path}: it is the {in_name} being read ({in_path}); "
+                    "choose another output path"
+                )
+    for index, (first_name, first) in enumerate(given_outputs):
+        for second_name, second in given_outputs[index + 1:]:
+            if same_file(first, second):
+                raise OutputInUseError(f"the {first_name} and the {second_name} are the same file {first}: give two paths")
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    """True when ``path`` lies inside the existing folder ``folder``."""
+    try:
+        return folder.is_dir() and path.resolve().is_relative_to(folder.resolve())
+    except (OSError, RuntimeError):
+        return False
+
+
+def check_not_a_contacts_file(path: str | os.PathLike) -> None:
+    """Refuse to write a grasps table over an existing contacts file (the contacts table's columns).
+
+    Raises
+    ------
+    OutputError
+        ``path`` holds a contacts table (written by ``sample`` or beside an
+        ``enumerate`` run's grasps).
+    """
+    path = Path(path)
+    if not path.is_file():
+        return
+    try:
+        names = pq.read_schema(path).names
+    except (OSError, pa.ArrowException):
+        return  # not Parquet: an ordinary file the run replaces when it is done
+    if tuple(names) == CONTACT_COLUMNS:
+        raise OutputInUseError(
+            f"refusing to write grasps over {path}: it is a contacts file (graspscan sample or a run's "
+            ".contacts.parquet); choose another output path"
+        )

@@ -1,0 +1,218 @@
+"""What ``graspscan show`` draws: a run with its object, and one grasp of it.
+
+A run is read back from its grasps Parquet and the ``.contacts.parquet``
+beside it (``io.readers``), with the mesh its metadata records (or one given
+instead), loaded on first use (``ShownRun``). A run without a mesh (its
+object was a point cloud, or its contacts came from a file) is drawn as
+points instead: the cloud's, at most ``SHOW_POINTS`` of them (evenly spread
+through the file), or else the run's contacts (``run_drawable``).
+
+One grasp is picked by its place in margin order (``best``: 0 = the largest
+margin, ties in row order) or by its four contact ids; a grasp that is not in
+the file (not force closure) gets its margin computed by the exact test.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from dataclasses import dataclass, fields
+from functools import cached_property
+
+import numpy as np
+import trimesh
+
+from ..errors import InvalidInputError, MeshError
+from ..exact import force_closure_margin
+from ..io.readers import GraspRun, read_grasp_run
+from ..ranks import FINGERS
+from ..surface.mesh import MeshWarning, load_mesh, mesh_sha256
+
+__all__ = [
+    "SHOW_POINTS",
+    "GraspView",
+    "ShownRun",
+    "describe_grasp",
+    "read_shown_run",
+    "run_drawable",
+    "select_grasp",
+]
+
+#: A cloud is drawn with at most this many of its points.
+SHOW_POINTS = 20_000
+
+
+class ShownRun(GraspRun):
+    """A run read back to be drawn: a ``GraspRun`` whose object's mesh is loaded on first use."""
+
+    @cached_property
+    def mesh(self) -> trimesh.Trimesh:
+        """The object's mesh, loaded once.
+
+        Raises
+        ------
+        MeshError
+            No mesh was given or recorded, the recorded one is gone, or it
+            cannot be read.
+
+        Warns
+        -----
+        MeshWarning
+            The recorded mesh file changed since the run (sha256 differs).
+        """
+        if self.mesh_path is None:
+            raise MeshError(f"{self.path.name} records no mesh (its contacts came from a file): give --mesh PATH")
+        if not self.mesh_given and not self.mesh_path.exists():
+            raise MeshError(f"the run's mesh {self.mesh_path} is not there: give --mesh PATH")
+        mesh = load_mesh(self.mesh_path)
+        recorded = self.metadata.get("mesh_sha256")
+        if not self.mesh_given and recorded and mesh_sha256(self.mesh_path) != recorded:
+            warnings.warn(
+                f"mesh {self.mesh_path} changed since the run (sha256 differs): contacts may be off its surface",
+                MeshWarning,
+                stacklevel=2,
+            )
+        return mesh
+
+    def mesh_or_none(self) -> trimesh.Trimesh | None:
+        """The mesh when one was given or recorded, else None (errors still raise); None for a point cloud."""
+        from ..surface.objects import object_kind
+
+        if self.mesh_path is None or (self.mesh_path.is_file() and object_kind(self.mesh_path) == "cloud"):
+            return None
+        return self.mesh
+
+
+def read_shown_run(path: str | os.PathLike, mesh: str | os.PathLike | None = None) -> ShownRun:
+    """Read a run's grasps, metadata and contacts (``io.readers.read_grasp_run``); the mesh is loaded on first use.
+
+    Raises
+    ------
+    OutputError, ContactsError
+        As ``read_grasp_run``.
+    """
+    run = read_grasp_run(path, mesh)
+    return ShownRun(**{field.name: getattr(run, field.name) for field in fields(GraspRun)})
+
+
+def run_drawable(run: ShownRun) -> trimesh.Trimesh | np.ndarray:
+    """What to draw the run's grasps on: its mesh, or (p, 3) points when it has none.
+
+    The points are the run's point cloud (at most ``SHOW_POINTS`` of them,
+    evenly spread through the file) when the recorded or given object is a
+    cloud, else the run's contacts.
+    """
+    from ..surface.objects import object_kind
+
+    if run.mesh_path is None:
+        return np.asarray(run.contacts.points)
+    if object_kind(run.mesh_path) == "cloud":
+        from ..surface.cloud import read_cloud
+
+        points = read_cloud(run.mesh_path).points
+        return np.asarray(points[:: max(1, -(-len(points) // SHOW_POINTS))])
+    return run.mesh
+
+
+@dataclass(frozen=True, eq=False)
+class GraspView:
+    """One grasp of a run, ready to draw.
+
+    Parameters
+    ----------
+    ids : tuple of 4 int
+        Contact ids, ascending (the file's i < j < k < l); finger f is ids[f].
+    points : (4, 3) float64
+        Contact positions.
+    normals : (4, 3) float64
+        Unit inward normals.
+    margin : float
+        The margin in the file, or computed when the grasp is not in it.
+    in_file : bool
+        Whether the grasp is a row of the file (i.e. force closure).
+    best : int or None
+        Its place in margin order among the file's grasps (0 = the largest
+        margin); None when not in the file. ("Rank" is kept for the
+        lexicographic rank of a grasp among the C(n, 4), as in file order.)
+    total : int
+        How many grasps the file holds.
+    mu : float
+        The run's friction coefficient.
+    """
+
+    ids: tuple[int, int, int, int]
+    points: np.ndarray
+    normals: np.ndarray
+    margin: float
+    in_file: bool
+    best: int | None
+    total: int
+    mu: float
+
+
+def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
+    """The grasp at place ``best`` in margin order (default 0), or the one of contacts ``ids``.
+
+    Margin order puts the file's grasps largest margin first, ties in row
+    order. Four ``ids`` in any order name a grasp whether or not it is in the
+    file; one that is not gets its margin computed (the exact test).
+
+    Raises
+    ------
+    InvalidInputError
+        Both were given, the place is out of range, or the ids are not four
+        distinct contact ids of the run.
+    """
+    total = len(run.margins)
+    if best is not None and ids is not None:
+        raise InvalidInputError("give --best K or four contact ids, not both")
+    if ids is None:
+        if best is not None and best > 0 and np.isnan(run.margins).all() and len(run.margins):
+            raise InvalidInputError(f"{run.path} has no margins (a --no-margin run): --best K needs them; name the grasp by its ids or --rank")
+        best = 0 if best is None else best
+        if total == 0:
+            raise InvalidInputError(f"{run.path} holds no force-closure grasps: name one with --grasp I J K L")
+        if not 0 <= best < total:
+            raise InvalidInputError(
+                f"--best {best} is out of range: {run.path} holds {total:,} grasps (0..{total - 1:,}, 0 = largest margin)"
+            )
+        row = int(run.margin_order[best])
+        return _view(run, tuple(int(c) for c in run.ids[row]), float(run.margins[row]), True, best)
+
+    n = len(run.contacts)
+    wanted = sorted(int(c) for c in ids)
+    if len(wanted) != FINGERS or len(set(wanted)) != FINGERS or wanted[0] < 0 or wanted[-1] >= n:
+        raise InvalidInputError(f"contact ids must be 4 distinct ids in 0..{n - 1}, got {list(ids)}")
+    rows = np.flatnonzero((run.ids == wanted).all(axis=1))
+    if rows.size == 0:
+        points, normals = run.contacts.points[wanted], run.contacts.normals[wanted]
+        margin = float(force_closure_margin(points, normals, run.mu))
+        return _view(run, tuple(wanted), margin, False, None)
+    row = int(rows[0])
+    where = np.flatnonzero(run.margin_order == row)
+    return _view(run, tuple(wanted), float(run.margins[row]), True, int(where[0]))
+
+
+def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, best: int | None) -> GraspView:
+    ids = list(ids)
+    return GraspView(
+        ids=tuple(ids),
+        points=run.contacts.points[ids].copy(),
+        normals=run.contacts.normals[ids].copy(),
+        margin=margin,
+        in_file=in_file,
+        best=best,
+        total=len(run.margins),
+        mu=run.mu,
+    )
+
+
+def describe_grasp(view: GraspView) -> str:
+    """One line: the contact ids, the margin and where the grasp stands."""
+    ids = ", ".join(str(c) for c in view.ids)
+    if view.in_file and math.isnan(view.margin):
+        return f"grasp ({ids}): force closure (margin not recorded: --no-margin run), row {view.best:,} of {view.total:,}"
+    if view.in_file:
+        return f"grasp ({ids}): margin {view.margin:.4g}, best {view.best:,} of {view.total:,} by margin (0 = largest)"
+    return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}"
