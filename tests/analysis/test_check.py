@@ -11,7 +11,7 @@ import pytest
 
 from graspscan.cli import app
 from graspscan.ranks import combinations_from_ranks
-from graspscan.contacts import read_contacts_metadata
+from graspscan.io.contacts_file import read_contacts_metadata
 from tests.common import BOX, invoke, runner
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from graspscan.contacts import read_contacts
-from graspscan.analysis.grasp_files import export_columns
+from graspscan.io.contacts_file import read_contacts
+from graspscan.analysis.export import export_columns
 from graspscan.analysis.quality import QUALITY_COLUMNS
 from tests.common import BOX, invoke
 

@@ -10,7 +10,7 @@ import trimesh
 
 from graspscan.cli import app
 from graspscan.cli.commands import plural
-from graspscan.contacts import read_contacts
+from graspscan.io.contacts_file import read_contacts
 from graspscan.surface.mesh import load_mesh
 from graspscan.surface.sampling import facet_areas, facet_sampler_advice
 from tests.common import BOX, MESHES, invoke, runner

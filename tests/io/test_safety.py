@@ -22,7 +22,8 @@ import pytest
 
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
-from graspscan.io.output import CONTACTS_DIGEST_KEY, contacts_path_for
+from graspscan.io.metadata import CONTACTS_DIGEST_KEY
+from graspscan.io.paths import contacts_path_for
 from graspscan.run.request import EnumerateRequest, run_enumerate
 from tests.common import BOX, ROOT, invoke, one_error_line, runner
 

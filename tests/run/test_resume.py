@@ -16,7 +16,7 @@ import pytest
 from graspscan.run.checkpoint import CheckpointWarning, checkpoint_path_for
 from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
-from graspscan.io.output import OutputLock
+from graspscan.io.lock import OutputLock
 from graspscan.run.request import EnumerateRequest, run_enumerate
 from tests.common import BOX, MESHES, invoke, runner
 

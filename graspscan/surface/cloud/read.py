@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ...constants import MAX_MESH_COORDINATE, MIN_CLOUD_EXTENT, tol
-from ...contacts import is_number
+from ...validation import is_number
 from ...errors import CloudError
 
 __all__ = ["Cloud", "cloud_kind", "read_cloud", "check_cloud_points"]
