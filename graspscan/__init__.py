@@ -18,7 +18,7 @@ _EXPORTS = {
     "Contacts": "contacts",
     "read_contacts": "contacts",
     "write_contacts_parquet": "contacts",
-    "MeshWarning": "surface.mesh",
+    "MeshWarning": "errors",
     "load_mesh": "surface.mesh",
     "mesh_sha256": "surface.mesh",
     "Counts": "run.chunk",

@@ -1,7 +1,10 @@
-"""graspscan's exception family.
+"""graspscan's exceptions and warnings.
 
-The library raises only these for bad input; the CLI catches
-``GraspscanError`` at its edge, prints one line and exits 1.
+The library raises only these errors for bad input; the CLI catches
+``GraspscanError`` at its edge, prints one line and exits 1 (2 for
+``OptionConflictError``, a usage error). Every warning the package issues is
+a ``GraspscanWarning``; the CLI shows each as one line, ``advice:`` for
+``SamplingAdvice`` and ``warning:`` for the others.
 """
 
 from __future__ import annotations
@@ -15,6 +18,14 @@ class InvalidInputError(GraspscanError, ValueError):
     """An argument has the wrong shape, a non-finite value or is out of range."""
 
 
+class OptionConflictError(InvalidInputError):
+    """Options that do not go together, or a missing choice: a usage error (the CLI exits 2, with its usage)."""
+
+
+class OptionNotApplicableError(OptionConflictError):
+    """An option that does nothing with the others given (sampling options beside a contacts file): one line, exit 2."""
+
+
 class MeshError(GraspscanError):
     """A mesh file is missing, unreadable, empty, non-finite or unusable."""
 
@@ -25,10 +36,6 @@ class ContactsError(GraspscanError):
 
 class OutputError(GraspscanError):
     """An output path cannot be written, or an output file cannot be read."""
-
-
-class SolverError(GraspscanError):
-    """The conic solver failed on a grasp even after a fresh retry."""
 
 
 class MissingExtraError(GraspscanError, ImportError):
@@ -45,3 +52,27 @@ class OutputInUseError(OutputError):
 
 class CloudError(GraspscanError):
     """A point cloud is missing, unreadable, malformed or unusable (NaN, too few, duplicated or flat points)."""
+
+
+class DistributedRunError(GraspscanError):
+    """The Dask cluster could not be reached, or lost a chunk for good."""
+
+
+class GraspscanWarning(UserWarning):
+    """Base class of every warning graspscan issues."""
+
+
+class MeshWarning(GraspscanWarning):
+    """A mesh loaded, but a defect in it may make some results wrong."""
+
+
+class SamplingAdvice(GraspscanWarning):
+    """Advice on the choice of sampler for a mesh (the sampling itself is sound)."""
+
+
+class CloudWarning(GraspscanWarning):
+    """A cloud loaded, with a note (e.g. its given normals pointed outward and were flipped)."""
+
+
+class CheckpointWarning(GraspscanWarning):
+    """A run replaced the checkpoint of an earlier, unfinished run."""

@@ -49,7 +49,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..contacts import Contacts
-from ..errors import CheckpointError, ContactsError, InvalidInputError, OutputError
+from ..errors import CheckpointError, CheckpointWarning, ContactsError, InvalidInputError, OutputError
 from ..io.output import sha256_of_file
 from .chunk import Counts
 
@@ -72,10 +72,6 @@ CHECKPOINT_FORMAT = 2
 MANIFEST_NAME = "manifest.json"
 SEGMENT_METADATA_KEY = "graspscan_checkpoint"
 _SEGMENT_NAME = re.compile(r"chunks-([0-9a-f]{32})-(\d+)-(\d+)\.parquet")
-
-
-class CheckpointWarning(UserWarning):
-    """A run replaced the checkpoint of an earlier, unfinished run."""
 
 
 def checkpoint_path_for(output: str | os.PathLike) -> Path:

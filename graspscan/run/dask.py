@@ -41,7 +41,7 @@ from collections.abc import Iterable, Iterator
 from .._version import __version__
 from .checkpoint import contacts_sha256
 from ..contacts import Contacts
-from ..errors import GraspscanError, MissingExtraError
+from ..errors import DistributedRunError, GraspscanError, MissingExtraError
 from .chunk import LOOKAHEAD_PER_WORKER, ChunkEvaluator, ChunkResult, Task, evaluate_task, grasp_schema
 
 #: A task that raises is run again this many times before the run fails
@@ -50,10 +50,6 @@ from .chunk import LOOKAHEAD_PER_WORKER, ChunkEvaluator, ChunkResult, Task, eval
 TASK_RETRIES = 2
 
 INSTALL_HINT = "pip install 'graspscan[dask]'"
-
-
-class DistributedRunError(GraspscanError):
-    """The Dask cluster could not be reached, or lost a chunk for good."""
 
 
 def import_distributed():

@@ -38,7 +38,7 @@ import trimesh
 
 from .bodies import Bodies
 from ..constants import MAX_MESH_COORDINATE, tol
-from ..errors import MeshError
+from ..errors import MeshError, MeshWarning
 
 __all__ = [
     "MESH_FORMATS",
@@ -62,10 +62,6 @@ _SKIP_MATERIALS = frozenset({"obj", "glb", "gltf"})
 
 # An exception's text is cut to this many characters in a one-line message.
 _MESSAGE_CHARS = 200
-
-
-class MeshWarning(UserWarning):
-    """A mesh loaded, but a defect in it may make some results wrong."""
 
 
 def load_mesh(path: str | os.PathLike) -> trimesh.Trimesh:

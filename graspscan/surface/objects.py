@@ -20,7 +20,7 @@ from .cloud.read import cloud_kind, read_cloud
 from .cloud.normals import OrientedCloud, prepare_cloud
 from .cloud.sampling import CLOUD_SAMPLERS, sample_cloud_contacts
 from ..contacts import Contacts
-from ..errors import InvalidInputError
+from ..errors import CloudWarning, InvalidInputError
 from .mesh import load_mesh
 from .sampling import SAMPLERS, _as_generator, _check_count, sample_contacts
 
@@ -32,10 +32,6 @@ CLOUD_NORMAL_MODES = ("auto", "given", "estimate")
 #: File names that are clouds whatever their content looks like (so a bad
 #: one gets the cloud reader's message, not "unsupported mesh type").
 CLOUD_SUFFIXES = (".xyz", ".txt", ".csv", ".pts", ".npy", ".pcd", ".parquet")
-
-
-class CloudWarning(UserWarning):
-    """A cloud loaded, with a note (e.g. its given normals pointed outward and were flipped)."""
 
 
 def object_kind(path: str | os.PathLike) -> str:

@@ -38,7 +38,7 @@ import trimesh
 
 from .. import constants
 from ..contacts import Contacts
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, SamplingAdvice
 from .bodies import Bodies
 from .mesh import closed_shell_labels, degenerate_faces, planar_facet_labels
 
@@ -148,10 +148,6 @@ def sample_contacts(
     if normals == "smooth":
         inward = -surface.smooth_normals(faces, weights, -inward)
     return Contacts(points, inward, faces)
-
-
-class SamplingAdvice(UserWarning):
-    """Advice on the choice of sampler for a mesh (the sampling itself is sound)."""
 
 
 def facet_areas(mesh: trimesh.Trimesh) -> np.ndarray:
