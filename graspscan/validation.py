@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .constants import MAX_MU
-from .errors import InvalidInputError
+from .constants import DEFAULT_FRICTION_ANGLE_DEG, MAX_MU
+from .errors import InvalidInputError, OptionConflictError
 
 
 def check_extension(path: Path | None, option: str, kind: str, suffixes: tuple[str, ...]) -> None:
@@ -42,6 +42,54 @@ def check_mu(mu: float) -> float:
             f"{math.degrees(math.atan(MAX_MU)):.5f} degrees), got {value:g}"
         )
     return value
+
+
+def check_friction_angle(theta: float) -> float:
+    """Return the cone half angle ``theta`` (radians) as a float in (0, pi/2)."""
+    try:
+        value = float(theta)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"theta must be a number, got {theta!r}") from None
+    if not math.isfinite(value) or not 0.0 < value < math.pi / 2:
+        raise InvalidInputError(f"theta (friction cone half angle, radians) must be in (0, pi/2), got {theta!r}")
+    return value
+
+
+def friction_coefficient(mu: float | None = None, friction_angle: float | None = None) -> float:
+    """mu from ``--mu`` or ``--friction-angle`` (degrees), the paper's 10 degrees when neither is given.
+
+    Raises
+    ------
+    OptionConflictError
+        Both are given.
+    InvalidInputError
+        The angle is not strictly between 0 and 90 degrees, or mu is out of
+        range (``check_mu``).
+    """
+    check_not_both("--mu", mu, "--friction-angle", friction_angle)
+    if mu is not None:
+        return check_mu(mu)
+    angle = DEFAULT_FRICTION_ANGLE_DEG if friction_angle is None else friction_angle
+    if not 0.0 < angle < 90.0:
+        raise InvalidInputError(f"--friction-angle must be between 0 and 90 degrees, got {angle}")
+    return check_mu(math.tan(math.radians(angle)))
+
+
+def friction_angle_deg(mu: float) -> float:
+    """The friction cone half angle arctan(mu), in degrees, as a run's metadata records it."""
+    return math.degrees(math.atan(mu))
+
+
+def check_not_both(first: str, first_value, second: str, second_value) -> None:
+    """Refuse two options that exclude each other (None or False is "not given"; 0 is given).
+
+    Raises
+    ------
+    OptionConflictError
+        ``give FIRST or SECOND, not both``.
+    """
+    if all(value is not None and value is not False for value in (first_value, second_value)):
+        raise OptionConflictError(f"give {first} or {second}, not both")
 
 
 def check_grasps(points, normals) -> tuple[np.ndarray, np.ndarray, bool]:

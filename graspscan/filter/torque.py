@@ -121,7 +121,7 @@ import numpy as np
 
 from ..constants import tol
 from ..errors import InvalidInputError
-from ..validation import check_grasps
+from ..validation import check_friction_angle, check_grasps
 
 __all__ = [
     "TorqueSet",
@@ -174,19 +174,6 @@ class TorqueSet:
 
 # --------------------------------------------------------------------------
 # validation and shared small pieces
-
-
-def check_friction_angle(theta: float) -> float:
-    """Return the cone half angle ``theta`` (radians) as a float in (0, pi/2)."""
-    try:
-        value = float(theta)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"theta must be a number, got {theta!r}") from None
-    if not math.isfinite(value) or not 0.0 < value < math.pi / 2:
-        raise InvalidInputError(
-            f"theta (friction cone half angle, radians) must be in (0, pi/2), got {theta!r}"
-        )
-    return value
 
 
 def _check_origin(k) -> int:
