@@ -1,14 +1,17 @@
-"""``graspscan check``: which grasp of which file, and the friction its run used.
+"""``graspscan check``: which grasp of which file, the friction its run used, and what each test says.
 
 ``check`` takes a contacts file or a grasps file. A grasp is named by its four
 contact ids, by its (lexicographic) rank among the C(n, 4) grasps of the
 contacts, or, in a grasps file, by its place in margin order (``best``: 0 is
 the largest margin, as ``graspscan show --best``). The friction is the run's:
 a grasps file and the contacts file ``enumerate`` writes beside it record mu.
+``check_grasp`` then runs the paper's five tests (``filter``) and the exact
+stage (``exact``) on that grasp.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,8 +21,9 @@ import numpy as np
 from ..ranks import FINGERS, combinations_from_ranks, grasp_count
 from ..contacts import Contacts, read_contacts, read_contacts_metadata
 from ..errors import InvalidInputError
+from ..validation import friction_coefficient
 
-__all__ = ["CheckTarget", "check_target"]
+__all__ = ["CheckResult", "CheckTarget", "check_grasp", "check_target"]
 
 _GRASP_COLUMNS = {"i", "j", "k", "l"}  # margin too, unless a --no-margin run
 
@@ -114,3 +118,97 @@ def check_target(
     if len(chosen) != FINGERS or len(set(chosen)) != FINGERS or min(chosen) < 0 or max(chosen) >= n:
         raise InvalidInputError(f"contact ids must be 4 distinct ids in 0..{n - 1}, got {chosen}")
     return CheckTarget(contacts, tuple(chosen), run_mu)
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """What ``graspscan check`` found about one grasp.
+
+    Parameters
+    ----------
+    ids : tuple of 4 int
+        The grasp's contact ids.
+    mu : float
+        The friction coefficient the grasp was checked with.
+    run_mu : float or None
+        The one its file records (None if it records none).
+    tests : tuple of (str, bool)
+        The paper's five tests in order (force space, then the torque space
+        about each contact) and whether each passes.
+    margin : float
+        The exact stage's margin.
+    verdict : int
+        The exact stage's code (``exact.FORCE_CLOSURE``, ``NOT_FORCE_CLOSURE``
+        or ``UNDECIDED``).
+    """
+
+    ids: tuple[int, int, int, int]
+    mu: float
+    run_mu: float | None
+    tests: tuple[tuple[str, bool], ...]
+    margin: float
+    verdict: int
+
+    @property
+    def runs_mu(self) -> bool:
+        """The grasp was checked with its run's friction."""
+        return self.run_mu is not None and self.mu == self.run_mu
+
+    @property
+    def differs_from_run(self) -> bool:
+        """Another friction than the run's was asked for."""
+        return self.run_mu is not None and not math.isclose(self.mu, self.run_mu, rel_tol=1e-12)
+
+    @property
+    def filter_passes(self) -> bool:
+        """Every one of the five tests passes: the filter sends the grasp to the exact stage."""
+        return all(passed for _, passed in self.tests)
+
+    @property
+    def unsound(self) -> bool:
+        """The filter rejects a grasp the exact stage proves force closure (a soundness bug)."""
+        from ..exact import FORCE_CLOSURE
+
+        return not self.filter_passes and self.verdict == FORCE_CLOSURE
+
+
+def check_grasp(
+    path: str | os.PathLike,
+    ids=None,
+    *,
+    rank: int | None = None,
+    best: int | None = None,
+    mu: float | None = None,
+    friction_angle: float | None = None,
+) -> CheckResult:
+    """``graspscan check``: one grasp's five test outcomes, exact margin and verdict.
+
+    Parameters
+    ----------
+    path, ids, rank, best
+        The grasp, as ``check_target`` names it.
+    mu, friction_angle : float, optional
+        The friction to check it with (``validation.friction_coefficient``);
+        default the run's, else the paper's 10 degrees.
+
+    Raises
+    ------
+    InvalidInputError, ContactsError, OutputError
+        As ``check_target``, or a friction out of range.
+    OptionConflictError
+        Both ``mu`` and ``friction_angle``.
+    """
+    from ..exact import decide
+    from ..filter.reasons import five_test_outcomes, friction_half_angle
+
+    target = check_target(path, ids, rank=rank, best=best)
+    given = mu is not None or friction_angle is not None
+    friction = friction_coefficient(mu, friction_angle) if given or target.run_mu is None else target.run_mu
+    chosen = list(target.ids)
+    points, normals = target.contacts.points[chosen], target.contacts.normals[chosen]
+    outcomes = five_test_outcomes(points, normals, friction_half_angle(friction))
+    decided = decide(points[None], normals[None], friction)
+    names = ["force space (§4)"] + [f"torque space about contact {c} (§5)" for c in chosen]
+    return CheckResult(
+        target.ids, friction, target.run_mu, tuple(zip(names, outcomes)), float(decided.margin[0]), int(decided.verdict[0])
+    )

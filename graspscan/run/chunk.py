@@ -23,11 +23,7 @@ from ..ranks import FINGERS, combinations_from_ranks
 from ..contacts import Contacts
 from ..exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, ExactStage
 from ..filter.reasons import PASSED, REJECTED_BY_FORCE, friction_half_angle, reasons_of
-
-#: Grasps per chunk unless told otherwise: large enough for the vectorized
-#: filter to run at full speed, small enough that a chunk's arrays stay tens
-#: of megabytes.
-DEFAULT_CHUNK_SIZE = 50_000
+from .options import ExactOptions
 
 #: One unit of work: a rank range [start, stop) or an ascending array of ranks.
 Task = tuple[int, int] | np.ndarray
@@ -134,33 +130,6 @@ def sampled(ranks: np.ndarray, fraction: float, seed: int) -> np.ndarray:
         x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
         x = x ^ (x >> np.uint64(31))
     return (x >> np.uint64(11)).astype(np.float64) * 2.0**-53 < fraction
-
-
-@dataclass(frozen=True)
-class ExactOptions:
-    """How the exact stage runs, and which rows a chunk returns.
-
-    margin : bool
-        False: verdicts only (no margin column; the stage stops at a proof).
-    certificates : bool
-        Return each force-closure grasp's forces (its proof) for the output.
-    method : {"auto", "clarabel"}
-        ``exact.decide``'s solver choice.
-    labelled : float or None
-        None: the rows are the force-closure grasps. A fraction F in [0, 1]:
-        the rows are labelled grasps (``ChunkResult.reasons``/``verdicts``):
-        every grasp the exact test decided, and the seeded sample
-        (``sampled``) of F of those the filter rejected; 1 keeps every grasp
-        (``--all-grasps``, ``--sample-rejected F``).
-    label_seed : int
-        The sample's seed.
-    """
-
-    margin: bool = True
-    certificates: bool = False
-    method: str = "auto"
-    labelled: float | None = None
-    label_seed: int = 0
 
 
 class ChunkEvaluator:

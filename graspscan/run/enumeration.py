@@ -22,18 +22,8 @@ from ..ranks import FINGERS, ChunkPlan, check_rank_space
 from ..contacts import Contacts
 from ..errors import InvalidInputError
 from .executors import Executor, check_scheduler, default_workers, make_executor
-from ..exact import METHODS
-from .chunk import (
-    DEFAULT_CHUNK_SIZE,
-    ChunkEvaluator,
-    ChunkResult,
-    Counts,
-    ExactOptions,
-    Task,
-    Timing,
-    grasp_schema,
-    record_batch,
-)
+from .chunk import ChunkEvaluator, ChunkResult, Counts, Task, Timing, grasp_schema, record_batch
+from .options import ExactOptions, ExecutionOptions
 from ..filter.reasons import friction_half_angle
 
 #: Grasps in the timed sample behind ``GraspEnumeration.estimate``: tens of
@@ -107,14 +97,13 @@ class GraspEnumeration:
         contacts: Contacts,
         mu: float,
         *,
-        workers=None,
-        use_filter=True,
-        chunk_size=None,
+        use_filter: bool = True,
         ranks=None,
-        scheduler=None,
         exact: ExactOptions | None = None,
-        labelled: float | None = None,
-        label_seed: int = 0,
+        execution: ExecutionOptions | None = None,
+        workers: int | None = None,
+        chunk_size: int | None = None,
+        scheduler: str | None = None,
     ):
         n = len(contacts)
         if n < FINGERS:
@@ -125,21 +114,12 @@ class GraspEnumeration:
         self.mu = mu
         self.use_filter = use_filter
         self.exact = ExactOptions() if exact is None else exact
-        if labelled is not None:
-            self.exact = replace(self.exact, labelled=labelled, label_seed=label_seed)
-        if self.exact.labelled is not None and not 0.0 <= float(self.exact.labelled) <= 1.0:
-            raise InvalidInputError(f"the sampled fraction of rejected grasps must be in [0, 1], got {self.exact.labelled}")
-        if self.exact.method not in METHODS:  # before any worker starts
-            raise InvalidInputError(f"exact method must be one of {', '.join(METHODS)}, got {self.exact.method!r}")
-        self.workers = default_workers() if workers is None else int(workers)
-        if self.workers < 1:
-            raise InvalidInputError(f"workers must be >= 1, got {workers}")
-        self.chunk_size = DEFAULT_CHUNK_SIZE if chunk_size is None else int(chunk_size)
-        if self.chunk_size < 1:
-            raise InvalidInputError(f"chunk size must be >= 1, got {chunk_size}")
-        if scheduler is not None:
-            check_scheduler(scheduler)
-        self.scheduler = scheduler
+        self.execution = execution_options(execution, workers=workers, chunk_size=chunk_size, scheduler=scheduler)
+        self.workers = worker_count(self.execution)
+        self.chunk_size = self.execution.chunk_grasps
+        self.scheduler = self.execution.scheduler
+        if self.scheduler is not None:
+            check_scheduler(self.scheduler)
         self.explicit_ranks: np.ndarray | None = None
         if ranks is None:
             self.rank_range = (0, space)
@@ -238,50 +218,56 @@ class GraspEnumeration:
         return pa.Table.from_batches(list(self), schema=self.schema)
 
 
+def worker_count(execution: ExecutionOptions) -> int:
+    """The local workers of ``execution``: those given, else all cores this process may run on."""
+    return default_workers() if execution.workers is None else int(execution.workers)
+
+
+def execution_options(execution: ExecutionOptions | None = None, **given) -> ExecutionOptions:
+    """``execution``, or one made of the keywords ``workers``, ``chunk_size``, ``scheduler`` (not both)."""
+    shorthand = {name: value for name, value in given.items() if value is not None}
+    if execution is not None and shorthand:
+        raise InvalidInputError(f"give execution or {', '.join(shorthand)}, not both")
+    return execution if execution is not None else ExecutionOptions(**shorthand)
+
+
 def enumerate_grasps(
     contacts: Contacts,
     mu: float,
     *,
-    workers=None,
-    use_filter=True,
-    chunk_size=None,
+    use_filter: bool = True,
     ranks=None,
-    scheduler=None,
     exact: ExactOptions | None = None,
-    labelled: float | None = None,
-    label_seed: int = 0,
-):
+    execution: ExecutionOptions | None = None,
+    workers: int | None = None,
+    chunk_size: int | None = None,
+    scheduler: str | None = None,
+) -> GraspEnumeration:
     """All force-closure grasps of ``contacts``, for planners.
 
     Parameters
     ----------
     contacts : Contacts
-        n >= 4 contacts (at most ``combinations.MAX_CONTACTS``).
+        n >= 4 contacts (at most ``ranks.MAX_CONTACTS``).
     mu : float
         Coulomb friction coefficient, > 0.
-    workers : int, optional
-        Worker processes; default all cores.
     use_filter : bool
         False sends every grasp to the exact test (same rows, slower).
-    chunk_size : int, optional
-        Grasps per chunk (default ``DEFAULT_CHUNK_SIZE``).
     ranks : range or (K,) int, optional
         Evaluate only these lexicographic ranks: a ``range(A, B)`` (a part of
         the grasp space, chunked lazily: any size) or an array (deduplicated
         and sorted); default all C(n, 4).
-    scheduler : str, optional
-        Address of a Dask distributed scheduler (``tcp://HOST:PORT``): run
-        the chunks on that cluster instead of local processes (``workers``
-        is then unused). Needs ``pip install 'graspscan[dask]'``.
     exact : ExactOptions, optional
         Verdicts only (``margin=False``), certificates in the rows
-        (``certificates=True``), the exact stage's method.
-    labelled : float, optional
-        Labelled grasps instead of the force-closure ones (``ExactOptions.labelled``):
-        every grasp the exact test decided and this seeded fraction of the
-        filter's rejections (1: every grasp), with ``reason`` and ``verdict``.
-    label_seed : int
-        The seed of that sample.
+        (``certificates=True``), the exact stage's method, labelled rows
+        (``labelled``: every grasp the exact test decided and a seeded
+        fraction of the filter's rejections, with ``reason`` and ``verdict``).
+    execution : ExecutionOptions, optional
+        Local workers (default all cores) or a Dask scheduler's address
+        (``tcp://HOST:PORT``, needs ``pip install 'graspscan[dask]'``), and
+        the grasps per chunk (default ``options.DEFAULT_CHUNK_SIZE``).
+    workers, chunk_size, scheduler : optional
+        Shorthands for ``execution`` (not with it).
 
     Returns
     -------
@@ -290,14 +276,6 @@ def enumerate_grasps(
         with ``counts`` and ``table()``.
     """
     return GraspEnumeration(
-        contacts,
-        mu,
-        workers=workers,
-        use_filter=use_filter,
-        chunk_size=chunk_size,
-        ranks=ranks,
-        scheduler=scheduler,
-        exact=exact,
-        labelled=labelled,
-        label_seed=label_seed,
+        contacts, mu, use_filter=use_filter, ranks=ranks, exact=exact, execution=execution,
+        workers=workers, chunk_size=chunk_size, scheduler=scheduler,
     )

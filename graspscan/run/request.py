@@ -1,8 +1,9 @@
 """Whole runs behind the CLI commands: contacts in, Parquet out, metadata.
 
-The CLI parses options into an ``EnumerateRequest`` and calls
-``run_enumerate``; everything a command does beyond parsing and printing
-lives here, so planners and scripts get the same behaviour as the shell.
+The CLI gathers a command's options into an ``EnumerateRequest`` and calls
+``run_enumerate`` (``run_sample`` for ``graspscan sample``); every rule a
+command follows beyond parsing and printing lives here and in ``options``,
+so planners and scripts get the same behaviour as the shell.
 """
 
 from __future__ import annotations
@@ -15,11 +16,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
-from .checkpoint import DEFAULT_CHECKPOINT_INTERVAL_S, Checkpoint, checkpoint_path_for, contacts_sha256, file_sha256
-from ..ranks import FINGERS, grasp_count
-from ..contacts import Contacts, read_contacts
+from .checkpoint import Checkpoint, checkpoint_path_for, contacts_sha256, file_sha256
+from ..ranks import grasp_count
+from ..contacts import Contacts, read_contacts, write_contacts_parquet, write_contacts_text
 from .enumeration import GraspEnumeration, RunEstimate
-from ..errors import InvalidInputError
+from ..errors import (
+    CheckpointError,
+    GraspscanError,
+    InvalidInputError,
+    OptionConflictError,
+    OptionNotApplicableError,
+    OutputInUseError,
+    SamplingAdvice,
+)
 from ..surface.mesh import mesh_sha256
 from ..surface.objects import is_cloud, load_object, sample_object
 from ..io.output import (
@@ -31,9 +40,10 @@ from ..io.output import (
     contacts_path_for,
     lock_path_for,
 )
-from .chunk import Counts, ExactOptions, record_batch
-from ..surface.sampling import SamplingAdvice, facet_sampler_advice
-from ..validation import check_mu
+from .chunk import Counts, record_batch
+from .options import CheckpointOptions, ExactOptions, ExecutionOptions, RowOptions, SamplingOptions
+from ..surface.sampling import facet_sampler_advice
+from ..validation import check_extension, check_mu, friction_angle_deg
 
 #: A run of more grasps than this starts only when confirmed (``yes``, the
 #: CLI's ``--yes``): C(1000, 4) ~ 4e10 takes days on two cores, 1e12 months.
@@ -42,11 +52,21 @@ LARGE_RUN_GRASPS = 10**12
 
 @dataclass(frozen=True)
 class EnumerateRequest:
-    """Everything ``graspscan enumerate`` was asked to do.
+    """Everything ``graspscan enumerate`` was asked to do, in the command's terms.
+
+    ``None`` means "not given" (the default applies); the option objects
+    ``sampling``, ``exact``, ``rows``, ``execution`` and ``checkpointing``
+    are the request with its defaults filled in, and are what the run uses.
+    The request checks itself on construction: which options go together
+    (``OptionConflictError``) and each option object's values.
 
     Exactly one of ``mesh_path`` (sample ``n`` contacts) or ``contacts_path``
     (read them) supplies the contacts; with both, the contacts come from the
-    file and the mesh is only recorded in the metadata.
+    file and the mesh is only recorded in the metadata. The sampling options
+    (``n``, ``seed``, ``sampler``, ``normals``, ``neighbors``,
+    ``min_planarity``) are refused beside a contacts file, except ``seed``
+    for a labelled run (it also draws the sample of rejected grasps).
+    ``output`` None is ``default_output_path``.
 
     ``scheduler`` (a Dask scheduler address) runs the chunks on that cluster
     instead of ``workers`` local processes. ``checkpoint`` records finished
@@ -62,26 +82,29 @@ class EnumerateRequest:
     [A, B) (None for an open end: 0 or C(n, 4)). A run of more than
     ``LARGE_RUN_GRASPS`` grasps needs ``yes``.
 
-    ``labelled`` (``--all-grasps`` = 1, ``--sample-rejected F`` = F) writes
-    labelled grasps instead of the force-closure ones: every grasp the exact
-    test decided and the fraction F of the filter's rejections drawn with
-    ``seed`` (``pipeline.sampled``), each with its reason and verdict.
+    ``labelled`` (``--all-grasps`` = 1, ``--sample-rejected F`` = F,
+    ``RowOptions.labelled_fraction``) writes labelled grasps instead of the
+    force-closure ones: every grasp the exact test decided and the fraction
+    F of the filter's rejections drawn with ``seed`` (``chunk.sampled``),
+    each with its reason and verdict.
     """
 
-    output: Path
+    output: Path | None
     mu: float
     mesh_path: Path | None = None
     contacts_path: Path | None = None
-    n: int = 100
-    seed: int = 0
+    n: int | None = None
+    seed: int | None = None
     sampler: str | None = None  # None: "facet" for a mesh, "fps" for a point cloud
-    normals: str = "face"  # a cloud: "face" (the default) or "auto", "given", "estimate"
+    normals: str | None = None  # None: "face"; a cloud: "face" (given if any, else estimated), "given", "estimate"
+    neighbors: int | None = None  # a point cloud's PCA neighbourhood K (None: chosen)
+    min_planarity: float | None = None  # a point cloud's contact candidates (None: the default)
     workers: int | None = None
     chunk_size: int | None = None
     use_filter: bool = True
     scheduler: str | None = None
     checkpoint: bool = True
-    checkpoint_interval_s: float = DEFAULT_CHECKPOINT_INTERVAL_S
+    checkpoint_interval_s: float | None = None
     resume: bool = False
     margin: bool = True
     certificates: bool = False
@@ -90,18 +113,99 @@ class EnumerateRequest:
     yes: bool = False
     labelled: float | None = None
 
-    neighbors: int | None = None  # a point cloud's PCA neighbourhood K (None: chosen)
-    min_planarity: float | None = None  # a point cloud's contact candidates (None: the default)
+    def __post_init__(self):
+        if self.mesh_path is None and self.contacts_path is None:
+            raise OptionConflictError("give a MESH or --contacts FILE")
+        if self.contacts_path is not None:
+            sampling = [
+                name
+                for name, value in (
+                    ("-n", self.n), ("--seed", self.seed if self.labelled is None else None), ("--sampler", self.sampler),
+                    ("--normals", self.normals), ("--neighbors", self.neighbors), ("--min-planarity", self.min_planarity),
+                )
+                if value is not None
+            ]
+            if sampling:
+                raise OptionNotApplicableError(
+                    f"{', '.join(sampling)} only apply to sampling on a MESH; --contacts {self.contacts_path} gives the contacts"
+                )
+        self.execution, self.checkpointing, self.rows, self.exact  # noqa: B018 - each checks its values
+        if self.contacts_path is None:
+            self.sampling.for_grasps()
+        check_mu(self.mu)
+        if self.output is None:
+            source, from_file = (self.mesh_path, False) if self.contacts_path is None else (self.contacts_path, True)
+            object.__setattr__(self, "output", default_output_path(source, contacts_file=from_file))
 
     @property
-    def exact_options(self) -> ExactOptions:
+    def sampling(self) -> SamplingOptions:
+        """How the contacts are sampled on ``mesh_path`` (defaults filled in)."""
+        return SamplingOptions.given(self.n, self.seed, self.sampler, self.normals, self.neighbors, self.min_planarity)
+
+    @property
+    def exact(self) -> ExactOptions:
+        """How the exact stage runs and which rows the chunks return."""
         return ExactOptions(
-            margin=self.margin,
-            certificates=self.certificates,
-            method=self.exact_method,
-            labelled=self.labelled,
-            label_seed=self.seed,
+            margin=self.margin, certificates=self.certificates, method=self.exact_method,
+            labelled=self.labelled, label_seed=self.sampling.seed,
         )
+
+    @property
+    def rows(self) -> RowOptions:
+        """The ranks the run covers and whether it writes labelled rows."""
+        return RowOptions(ranks=self.ranks, labelled=self.labelled)
+
+    @property
+    def execution(self) -> ExecutionOptions:
+        """Local workers or a Dask scheduler, and the chunk size."""
+        return ExecutionOptions(workers=self.workers, scheduler=self.scheduler, chunk_size=self.chunk_size)
+
+    @property
+    def checkpointing(self) -> CheckpointOptions:
+        """Whether the run keeps a checkpoint, how often it writes it, whether it resumes."""
+        return CheckpointOptions(enabled=self.checkpoint, resume=self.resume, interval_s=self.checkpoint_interval_s)
+
+    @property
+    def from_file(self) -> bool:
+        """The contacts are read from ``contacts_path``, not sampled."""
+        return self.contacts_path is not None
+
+
+def check_quality_after(request: EnumerateRequest) -> None:
+    """Refuse a request whose grasps cannot then be rated (``enumerate --quality``).
+
+    Raises
+    ------
+    OptionConflictError
+        Labelled rows (the rating takes force-closure grasps), or no margins
+        (it picks grasps by margin).
+    """
+    if request.labelled is not None:
+        raise OptionConflictError("--quality rates force-closure grasps; run graspscan quality on a labelled file instead")
+    if not request.margin:
+        raise OptionConflictError("--quality picks grasps by margin; drop --no-margin (or run graspscan quality on the file)")
+
+
+def resume_hint(request: EnumerateRequest | None, error: BaseException | None = None) -> str:
+    """How to continue a run that stopped (``error``, None for an interrupt) with finished chunks in its checkpoint.
+
+    '' if there are none, or if the run stopped because it may not resume
+    (``CheckpointError``) or may not start (``OutputInUseError``).
+    """
+    if isinstance(error, (CheckpointError, OutputInUseError)):
+        return ""
+    if request is None or not request.checkpoint or not Path(request.output).name:
+        return ""
+    if not any(checkpoint_path_for(request.output).glob("chunks-*")):
+        return ""
+    return f"; finished chunks kept in {checkpoint_path_for(request.output)}: the same command with --resume continues"
+
+
+def out_of_memory_error(request: EnumerateRequest | None) -> GraspscanError:
+    """The one line for a run that ran out of memory: the size of the run when it sampled its contacts."""
+    n = None if request is None or request.from_file else request.sampling.n
+    size = f" (n = {n:,} contacts, C(n, 4) = {math.comb(n, 4):,} grasps)" if n is not None and n >= 4 else ""
+    return GraspscanError(f"out of memory{size}; nothing was written")
 
 
 @dataclass(frozen=True)
@@ -136,7 +240,7 @@ def default_output_path(source: Path, *, contacts_file: bool = False) -> Path:
 
 
 def check_request_paths(request: EnumerateRequest) -> None:
-    """Refuse, before any work, outputs that are inputs, and a grasps file over a contacts file.
+    """Refuse, before any work, outputs that are inputs, a grasps file over a contacts file, a name not .parquet.
 
     The outputs are the grasps file, its contacts file, its checkpoint folder
     and its lock file; the inputs are the mesh and the contacts file.
@@ -145,6 +249,8 @@ def check_request_paths(request: EnumerateRequest) -> None:
     ------
     OutputError
         One line naming the output and the input it would destroy.
+    InvalidInputError
+        The output's name does not end in .parquet.
     """
     output = check_output_path(request.output)
     outputs = {
@@ -155,6 +261,7 @@ def check_request_paths(request: EnumerateRequest) -> None:
     }
     check_outputs_are_not_inputs(outputs, {"mesh": request.mesh_path, "contacts file": request.contacts_path})
     check_not_a_contacts_file(output)
+    check_extension(output, "-o", "Parquet", (".parquet",))
 
 
 def request_contacts(request: EnumerateRequest) -> Contacts:
@@ -171,38 +278,73 @@ def request_object_contacts(request: EnumerateRequest) -> tuple[Contacts, dict]:
     """
     if request.contacts_path is not None:
         return read_contacts(request.contacts_path), {}
-    if request.mesh_path is None:
-        raise InvalidInputError("give a mesh to sample contacts on, or --contacts FILE")
-    if request.n < FINGERS:
-        raise InvalidInputError(f"n must be at least 4 for four-finger grasps, got {request.n}")
-    obj = load_object(request.mesh_path, request.normals, request.neighbors)
-    contacts = sample_object(
-        obj, request.n, rng=request.seed, sampler=request.sampler, normals=request.normals,
-        min_planarity=request.min_planarity,
-    )
+    return sample_contacts_on(request.mesh_path, request.sampling)
+
+
+def sample_contacts_on(path: Path, sampling: SamplingOptions) -> tuple[Contacts, dict]:
+    """Contacts sampled on the mesh or point cloud at ``path``, and what the metadata records about it.
+
+    On a mesh, the facet sampler's advice (``SamplingAdvice``) is issued when
+    the facets' areas differ widely.
+    """
+    obj, contacts = _sampled(path, sampling)
     if not is_cloud(obj):
-        advice = facet_sampler_advice(obj) if (request.sampler or "facet") == "facet" else None
+        advice = facet_sampler_advice(obj) if sampling.mesh_sampler == "facet" else None
         if advice:
-            warnings.warn(f"{request.mesh_path.name}: {advice}", SamplingAdvice, stacklevel=2)
-        return contacts, {"object": "mesh", "sampler": request.sampler or "facet"}
+            warnings.warn(f"{path.name}: {advice}", SamplingAdvice, stacklevel=3)
+        return contacts, {"object": "mesh", "sampler": sampling.mesh_sampler}
     from ..surface.cloud.sampling import default_min_planarity
 
     return contacts, {
         "object": "cloud",
-        "sampler": request.sampler or "fps",
+        "sampler": sampling.sampler or "fps",
         "normals": obj.normals_source,
         "neighbors": obj.neighbors,
-        "min_planarity": default_min_planarity(obj) if request.min_planarity is None else request.min_planarity,
+        "min_planarity": default_min_planarity(obj) if sampling.min_planarity is None else sampling.min_planarity,
         "cloud_points": len(obj),
     }
 
 
+def _sampled(path: Path, sampling: SamplingOptions):
+    """The object at ``path`` and the contacts sampled on it."""
+    obj = load_object(path, sampling.normals, sampling.neighbors)
+    contacts = sample_object(
+        obj, sampling.n, rng=sampling.seed, sampler=sampling.sampler, normals=sampling.normals,
+        min_planarity=sampling.min_planarity,
+    )
+    return obj, contacts
+
+
+def run_sample(mesh: Path, output: Path, sampling: SamplingOptions) -> Contacts:
+    """``graspscan sample``: contacts sampled on a mesh or point cloud, written to ``output``.
+
+    A ``.txt`` name is written as text lines ``x y z nx ny nz``, any other
+    as a contacts Parquet whose metadata records the mesh and the sampling.
+
+    Raises
+    ------
+    OutputError
+        ``output`` is the mesh.
+    InvalidInputError
+        ``output`` ends neither in .parquet nor in .txt.
+    """
+    check_outputs_are_not_inputs({"contacts output": output}, {"mesh": mesh})
+    check_extension(output, "-o", "a contacts Parquet or text file", (".parquet", ".txt"))
+    contacts = _sampled(mesh, sampling)[1]
+    made = {
+        "version": __version__, "mesh": str(mesh.resolve()), "mesh_sha256": mesh_sha256(mesh), "n": sampling.n,
+        "seed": sampling.seed, "sampler": sampling.sampler, "normals": sampling.normals,
+    }
+    if output.suffix.lower() == ".txt":
+        write_contacts_text(contacts, output)
+    else:
+        write_contacts_parquet(contacts, output, metadata=made)
+    return contacts
+
+
 def request_ranks(request: EnumerateRequest, contacts: Contacts) -> range | None:
     """The request's rank range [A, B) with open ends filled in (None: all grasps)."""
-    if request.ranks is None:
-        return None
-    start, stop = request.ranks
-    return range(0 if start is None else start, grasp_count(len(contacts)) if stop is None else stop)
+    return request.rows.rank_range(grasp_count(len(contacts)))
 
 
 def check_run_size(enumeration: GraspEnumeration, yes: bool, estimate: RunEstimate | None) -> None:
@@ -222,27 +364,31 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
     bytes count). The contacts' own digest also catches a change in how a
     new numpy or trimesh samples the same mesh.
     """
-    from_file = request.contacts_path is not None
+    from_file, sampling, exact = request.from_file, request.sampling, request.exact
     return {
         "graspscan_version": __version__,
         "mu": request.mu,
         "n": len(contacts),
-        "seed": None if from_file else request.seed,
-        "sampler": None if from_file else request.sampler,
-        "normals": None if from_file else request.normals,
+        "seed": None if from_file else sampling.seed,
+        "sampler": None if from_file else sampling.sampler,
+        "normals": None if from_file else sampling.normals,
         "filter": request.use_filter,
-        "margin": request.margin,
-        "certificates": request.certificates,
-        "exact": request.exact_method,  # the methods agree to 1e-7, not to the bit: a resumed file keeps one
+        "margin": exact.margin,
+        "certificates": exact.certificates,
+        "exact": exact.method,  # the methods agree to 1e-7, not to the bit: a resumed file keeps one
         "chunk_size": enumeration.chunk_size,
         "grasps": enumeration.total,
         "ranks": list(enumeration.rank_range) if request.ranks is not None else None,
         "mesh_sha256": None if from_file else mesh_sha256(request.mesh_path),
         "contacts_file_sha256": file_sha256(request.contacts_path) if from_file else None,
         "contacts_sha256": contacts_sha256(contacts),
-        "labelled": request.labelled,
-        "label_seed": request.seed if request.labelled is not None else None,
+        **_labels(exact),
     }
+
+
+def _labels(exact: ExactOptions) -> dict:
+    """The labelled-rows part of a run's metadata and checkpoint parameters."""
+    return {"labelled": exact.labelled, "label_seed": exact.label_seed if exact.labelled is not None else None}
 
 
 def run_metadata(
@@ -252,7 +398,7 @@ def run_metadata(
 
     ``ranks`` is [A, B] for a run of the grasps of ranks [A, B) only, else None.
     """
-    mesh = request.mesh_path
+    mesh, sampling, exact = request.mesh_path, request.sampling, request.exact
     ranks = request_ranks(request, contacts)
     return {
         "version": __version__,
@@ -260,21 +406,20 @@ def run_metadata(
         "mesh_sha256": mesh_sha256(mesh) if mesh else None,
         "contacts_file": str(request.contacts_path.resolve()) if request.contacts_path else None,
         "mu": request.mu,
-        "friction_angle_deg": math.degrees(math.atan(request.mu)),
+        "friction_angle_deg": friction_angle_deg(request.mu),
         "n": len(contacts),
-        "seed": None if request.contacts_path else request.seed,
-        "sampler": None if request.contacts_path else request.sampler,
-        "normals": None if request.contacts_path else request.normals,
+        "seed": None if request.from_file else sampling.seed,
+        "sampler": None if request.from_file else sampling.sampler,
+        "normals": None if request.from_file else sampling.normals,
         "filter": request.use_filter,
-        "margin": request.margin,
-        "certificates": request.certificates,
-        "exact": request.exact_method,
+        "margin": exact.margin,
+        "certificates": exact.certificates,
+        "exact": exact.method,
         "ranks": [ranks.start, ranks.stop] if ranks else None,
         "counts": counts.as_dict(),
         "elapsed_s": round(elapsed_s, 3),
         "resumed_grasps": resumed,
-        "labelled": request.labelled,
-        "label_seed": request.seed if request.labelled is not None else None,
+        **_labels(exact),
     }
 
 
@@ -310,7 +455,6 @@ def run_enumerate(
         holds the output's lock (``OutputLock``).
     """
     started = time.perf_counter()
-    check_mu(request.mu)
     check_request_paths(request)
     with OutputLock(request.output):  # one writer per output: a second run is refused, naming this one's pid
         return _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate)
@@ -320,26 +464,21 @@ def _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate) ->
     """``run_enumerate`` once its output is locked."""
     contacts, object_info = request_object_contacts(request)
     enumeration = GraspEnumeration(
-        contacts,
-        request.mu,
-        workers=request.workers,
-        use_filter=request.use_filter,
-        chunk_size=request.chunk_size,
-        ranks=request_ranks(request, contacts),
-        scheduler=request.scheduler,
-        exact=request.exact_options,
+        contacts, request.mu, use_filter=request.use_filter, ranks=request_ranks(request, contacts),
+        exact=request.exact, execution=request.execution,
     )
     large = enumeration.total > LARGE_RUN_GRASPS and not request.yes
     estimate = enumeration.estimate() if on_estimate or large else None
     check_run_size(enumeration, request.yes, estimate)
     checkpoint = None
-    if request.checkpoint:
+    checkpointing = request.checkpointing
+    if checkpointing.enabled:
         checkpoint = Checkpoint.start(
             checkpoint_path_for(request.output),
             checkpoint_parameters(request, contacts, enumeration),
             enumeration.schema,
-            resume=request.resume,
-            interval_s=request.checkpoint_interval_s,
+            resume=checkpointing.resume,
+            **({} if checkpointing.interval_s is None else {"interval_s": checkpointing.interval_s}),
         )
     temporary_folder = checkpoint.folder if checkpoint else None
     with GraspFileWriter(request.output, enumeration.schema, temporary_folder=temporary_folder) as writer:

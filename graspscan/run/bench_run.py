@@ -1,0 +1,147 @@
+"""``graspscan bench`` as a whole: its options checked, every object benched, the report written.
+
+``bench`` holds the experiment (one object's unfiltered and filtered
+pipelines on the same grasps, the table); this module turns a command's
+options into a ``BenchRequest`` and runs it over the objects.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import InvalidInputError, OptionConflictError, OutputError
+from ..validation import check_mu, check_not_both, friction_angle_deg
+from .bench import DEFAULT_BENCH_GRASPS, ObjectResult, bench_object, bench_report, bundled_objects, markdown_table, object_for_path
+from .chunk import Counts
+from .enumeration import worker_count
+from .options import ExactOptions, ExecutionOptions, SamplingOptions
+
+#: ``--normals`` of bench: the bundled objects' own choice (smooth for the torus), or one for every mesh.
+BENCH_NORMALS = ("auto", "face", "smooth")
+
+
+@dataclass(frozen=True)
+class BenchRequest:
+    """Everything ``graspscan bench`` was asked to do (``None``: not given, the default applies).
+
+    meshes : tuple of Path
+        The objects; empty for the six bundled ones.
+    n, seed : int or None
+        Contacts per object and their sampling seed (``SamplingOptions``).
+    mu : float
+        Coulomb friction coefficient.
+    grasps : int or None
+        Random distinct grasps per object (None: ``DEFAULT_BENCH_GRASPS``);
+        ``full`` takes all C(n, 4) instead.
+    workers : int or None
+        Worker processes (None: all cores).
+    normals : {"auto", "face", "smooth"}
+    margin : bool
+        False: verdicts only, as ``enumerate --no-margin``.
+    exact_method : {"auto", "clarabel"}
+    json_path, markdown_path : Path or None
+        Where to write every figure as JSON, the table as Markdown.
+    """
+
+    mu: float
+    meshes: tuple[Path, ...] = ()
+    n: int | None = None
+    seed: int | None = None
+    grasps: int | None = None
+    full: bool = False
+    workers: int | None = None
+    normals: str = "auto"
+    margin: bool = True
+    exact_method: str = "auto"
+    json_path: Path | None = None
+    markdown_path: Path | None = None
+
+    def __post_init__(self):
+        check_not_both("--grasps", self.grasps, "--full", self.full)
+        if self.normals not in BENCH_NORMALS:
+            raise OptionConflictError("--normals must be auto, face or smooth")
+        check_mu(self.mu)
+        self.sampling.for_grasps()
+        if self.grasps is not None and self.grasps < 1:
+            raise InvalidInputError(f"--grasps must be >= 1, got {self.grasps}")
+        self.execution, self.exact  # noqa: B018 - each checks its values
+
+    @property
+    def sampling(self) -> SamplingOptions:
+        return SamplingOptions.given(n=self.n, seed=self.seed)
+
+    @property
+    def execution(self) -> ExecutionOptions:
+        return ExecutionOptions(workers=self.workers)
+
+    @property
+    def exact(self) -> ExactOptions:
+        return ExactOptions(margin=self.margin, method=self.exact_method)
+
+    @property
+    def sample(self) -> int | None:
+        """Grasps per object, None for all of them."""
+        return None if self.full else (self.grasps or DEFAULT_BENCH_GRASPS)
+
+
+@dataclass(frozen=True)
+class BenchRun:
+    """A finished bench: the report (``bench_report``), each object's result, the workers it ran on."""
+
+    request: BenchRequest
+    report: dict
+    results: list[ObjectResult]
+    workers: int
+
+    @property
+    def mismatches(self) -> int:
+        """Grasps on which the pipelines disagree: unfiltered vs filtered, batched vs Clarabel (0 when sound)."""
+        return sum(r.mismatches + r.clarabel_mismatches for r in self.results)
+
+
+def run_bench(
+    request: BenchRequest,
+    on_start: Callable[[int], None] | None = None,
+    on_chunk: Callable[[Counts], None] | None = None,
+) -> BenchRun:
+    """Bench every object of ``request`` and write its JSON and Markdown files if asked for.
+
+    ``on_start(total)`` is called before each pipeline with its grasp count,
+    ``on_chunk(counts)`` after each of its chunks.
+
+    Raises
+    ------
+    OutputError
+        A JSON or Markdown file cannot be written.
+    """
+    objects = [object_for_path(p, request.normals) for p in request.meshes] if request.meshes else bundled_objects()
+    sampling, workers = request.sampling, worker_count(request.execution)
+    results = [
+        bench_object(
+            item, n=sampling.n, mu=request.mu, seed=sampling.seed, grasps=request.sample, workers=workers,
+            on_start=(lambda label, total: on_start(total)) if on_start else None, on_chunk=on_chunk,
+            exact=request.exact,
+        )
+        for item in objects
+    ]
+    parameters = {
+        "n": sampling.n, "mu": request.mu, "friction_angle_deg": friction_angle_deg(request.mu), "seed": sampling.seed,
+        "grasps": "full" if request.full else request.sample, "meshes": [str(o.path) for o in objects],
+        "margin": request.margin, "exact": request.exact_method,
+    }
+    report = bench_report(results, parameters, workers)
+    if request.json_path:
+        _write_text(request.json_path, json.dumps(report, indent=2) + "\n")
+    if request.markdown_path:
+        _write_text(request.markdown_path, markdown_table(report))
+    return BenchRun(request, report, results, workers)
+
+
+def _write_text(path: Path, text: str) -> None:
+    try:
+        path.write_text(text)
+    except OSError as error:
+        raise OutputError(f"cannot write {path}: {error.strerror}") from None
