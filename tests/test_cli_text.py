@@ -11,7 +11,7 @@ import trimesh
 from typer.testing import CliRunner
 
 from graspscan.cli import app
-from graspscan.cli.commands import plural
+from graspscan.cli.text import plural
 from graspscan.contacts import read_contacts
 from graspscan.surface.mesh import load_mesh
 from graspscan.surface.sampling import facet_areas, facet_sampler_advice
@@ -48,9 +48,9 @@ def test_counts_read_as_numbers():
 
 
 def test_progress_shows_thousands_separators():
-    from graspscan.cli import commands as cli
+    from graspscan.cli.progress import enumerate_progress
 
-    progress = cli._progress()
+    progress = enumerate_progress()
     task = progress.add_task("enumerate", total=664668499500, found=0, rate="")
     progress.update(task, completed=150000)
     column = next(c for c in progress.columns if "task.total" in getattr(c, "text_format", ""))

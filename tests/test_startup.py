@@ -55,7 +55,7 @@ def test_output_to_a_pipe_is_neither_wrapped_nor_truncated(tmp_path, monkeypatch
     import trimesh
     from typer.testing import CliRunner
 
-    from graspscan.cli import commands as cli
+    from graspscan.cli import application as cli
 
     monkeypatch.delenv("COLUMNS", raising=False)
     monkeypatch.setattr(cli, "out", cli._LazyConsole())

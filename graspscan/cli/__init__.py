@@ -1,5 +1,12 @@
-"""The ``graspscan`` command line (typer): options in, library calls, one line out per error."""
+"""The ``graspscan`` command line (typer): options in, library calls, one line out per error.
 
-from .commands import app, main
+``application`` holds the app and its consoles, ``options`` every shared
+option, ``edge`` the handling of errors, interrupts and warnings that every
+command runs inside; each other module is one group of commands, registered
+on import (in the order ``--help`` lists them).
+"""
 
-__all__ = ["app", "main"]
+from .application import app
+from . import enumerate, bench, sample, inspect, results  # noqa: E402,F401 - registers the commands
+
+__all__ = ["app"]

@@ -1,0 +1,202 @@
+"""``graspscan enumerate``: every force-closure grasp of an object's contacts, to Parquet."""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from . import application
+from .application import app
+from .edge import CommandEdge
+from .options import (
+    Contacts,
+    Exact,
+    ExactMethod,
+    FrictionAngle,
+    MinPlanarity,
+    Mu,
+    Neighbors,
+    NoMargin,
+    Normals,
+    Quiet,
+    SamplerChoice,
+    Seed,
+    Workers,
+    value,
+)
+from .progress import enumerate_hooks, enumerate_progress
+from .text import plural
+
+
+def rank_range(text: str | None) -> tuple[int | None, int | None] | None:
+    """``--ranks A:B`` as (A, B); an empty side is open (``A:`` to the last grasp, ``:B`` from the first)."""
+    if text is None:
+        return None
+    start, colon, stop = text.partition(":")
+    try:
+        if not colon:
+            raise ValueError
+        return (int(start) if start.strip() else None, int(stop) if stop.strip() else None)
+    except ValueError:
+        raise typer.BadParameter(f"--ranks takes A:B (grasps of ranks A to B - 1), got {text!r}") from None
+
+
+@app.command("enumerate", short_help="Every force-closure grasp of n contacts, to Parquet.")
+def enumerate_command(
+    mesh: Annotated[Optional[Path], typer.Argument(
+            help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF) or point cloud (PLY, XYZ/TXT/CSV, NPY, Parquet, PCD).",
+            readable=False,
+        )] = None,
+    n: Contacts = None,
+    mu: Mu = None,
+    friction_angle: FrictionAngle = None,
+    seed: Seed = None,
+    sampler: SamplerChoice = None,
+    normals: Normals = None,
+    neighbors: Neighbors = None,
+    min_planarity: MinPlanarity = None,
+    contacts: Annotated[
+        Optional[Path],
+        typer.Option("--contacts", help="Contacts Parquet or text file (x y z nx ny nz) instead of sampling.", readable=False),
+    ] = None,
+    output: Annotated[
+        Optional[Path],
+        typer.Option("-o", "--output", help="Grasps Parquet [default: ./STEM.parquet; ./STEM.grasps.parquet with --contacts]."),
+    ] = None,
+    workers: Workers = None,
+    chunk_size: Annotated[Optional[int], typer.Option("--chunk-size", help="Grasps per chunk.")] = None,
+    no_filter: Annotated[bool, typer.Option("--no-filter", help="Send every grasp to the exact test.")] = False,
+    scheduler: Annotated[
+        Optional[str],
+        typer.Option(
+            "--scheduler",
+            help="Run the chunks on this Dask scheduler's cluster (tcp://HOST:PORT) instead of local workers; "
+            "needs pip install 'graspscan[dask]'.",
+        ),
+    ] = None,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            "--resume",
+            help="Continue an interrupted run of the same command from its checkpoint (refused if any parameter "
+            "or the mesh changed); with no checkpoint, start fresh.",
+        ),
+    ] = False,
+    no_checkpoint: Annotated[
+        bool, typer.Option("--no-checkpoint", help="Keep no checkpoint (a killed run cannot resume; no extra disk).")
+    ] = False,
+    checkpoint_interval: Annotated[
+        Optional[float],
+        typer.Option("--checkpoint-interval", help="Seconds of finished chunks per checkpoint write [default: 10]."),
+    ] = None,
+    no_margin: NoMargin = False,
+    certificates: Annotated[
+        bool,
+        typer.Option(
+            "--certificates", help="Store each row's proof: a forces column (12 float64); graspscan verify re-checks it."
+        ),
+    ] = False,
+    exact: Exact = ExactMethod.auto,
+    ranks: Annotated[
+        Optional[str],
+        typer.Option(
+            "--ranks",
+            metavar="A:B",
+            help="Only the grasps of lexicographic ranks A..B-1 (A: or :B leave one end open).",
+        ),
+    ] = None,
+    yes: Annotated[
+        bool, typer.Option("--yes", help="Start a run of more than 1e12 grasps (refused without it).")
+    ] = False,
+    quiet: Quiet = False,
+    with_quality: Annotated[
+        bool, typer.Option("--quality", help="Then add the Ferrari-Canny columns of graspscan quality to OUT.")
+    ] = False,
+    all_grasps: Annotated[
+        bool,
+        typer.Option("--all-grasps", help="Write every grasp, labelled: the filter's reason, the exact verdict (-1 not computed, 0 not force closure, 1 force closure, 2 undecided), the margin (NaN if not computed)."),
+    ] = False,
+    sample_rejected: Annotated[
+        Optional[float],
+        typer.Option("--sample-rejected", help="Like --all-grasps, but only this fraction (drawn with --seed) of the grasps the filter rejected."),
+    ] = None,
+) -> None:
+    """Find every force-closure grasp of n sampled contacts and write them to Parquet.
+
+    Writes OUT (one row per force-closure grasp: i, j, k, l, margin, in rank
+    order) and OUT's .contacts.parquet beside it. The files appear only when
+    the run is complete.
+
+    While it runs, finished chunks are recorded in the hidden folder
+    .OUT.checkpoint beside OUT; after Ctrl-C, SIGTERM or a kill, the same
+    command with --resume continues from them and writes the same file an
+    uninterrupted run would. The folder is removed when the run finishes.
+    A run without --resume replaces a leftover checkpoint (with a warning).
+
+    Before the first chunk it prints the number of grasps and how long they
+    take at this machine's rate (from a short timed sample). C(n, 4) grows
+    as n^4: a run of more than 1e12 grasps starts only with --yes.
+    """
+    from ..run.enumeration import worker_count
+    from ..run.options import RowOptions
+    from ..run.request import (
+        EnumerateRequest, check_quality_after, check_request_paths, out_of_memory_error, resume_hint, run_enumerate,
+    )
+    from ..validation import friction_coefficient
+    from .results import rate_grasps  # quality's command module: registered after this one
+
+    progress = None if quiet else enumerate_progress()
+    with CommandEdge("workers stopped, no output written", signals=True) as edge:
+        rows = rank_range(ranks)
+        request = EnumerateRequest(
+            output=output,
+            mu=friction_coefficient(mu, friction_angle),
+            mesh_path=mesh,
+            contacts_path=contacts,
+            n=n,
+            seed=seed,
+            sampler=value(sampler),
+            normals=value(normals),
+            neighbors=neighbors,
+            min_planarity=min_planarity,
+            workers=workers,
+            chunk_size=chunk_size,
+            use_filter=not no_filter,
+            scheduler=scheduler,
+            checkpoint=not no_checkpoint,
+            checkpoint_interval_s=checkpoint_interval,
+            resume=resume,
+            margin=not no_margin,
+            certificates=certificates,
+            exact_method=value(exact),
+            ranks=rows,
+            yes=yes,
+            labelled=RowOptions.labelled_fraction(all_grasps, sample_rejected),
+        )
+        if with_quality:
+            check_quality_after(request)
+        edge.explain = lambda error: resume_hint(request, error)
+        edge.out_of_memory = lambda: out_of_memory_error(request)
+        check_request_paths(request)  # an output that is an input is the worse mistake: said first
+        with progress or contextlib.nullcontext():
+            summary = run_enumerate(request, **(enumerate_hooks(progress) if progress else {}))
+    if not quiet:
+        counts = summary.counts
+        resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
+        undecided = f" ({counts.undecided:,} undecided, not written)" if counts.undecided else ""
+        application.out.print(
+            f"{plural(summary.total, 'grasp')}{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
+            f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
+            f"[green]{counts.force_closure:,} force closure[/]{undecided} in {summary.elapsed_s:.2f} s "
+            f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",
+            highlight=False,
+        )
+    if with_quality:
+        # Post-processing the finished file: it is read whole, then replaced atomically with the rated one.
+        rate_grasps(
+            summary.output, summary.output, quiet, f"{summary.output} stays as enumerate wrote it, without quality",
+            replace_input=True, workers=worker_count(request.execution),
+        )

@@ -1,0 +1,162 @@
+"""``graspscan check``, ``info``, ``verify`` and ``show``: one grasp, a run's metadata, its proofs, a picture."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from . import application
+from .application import app
+from .edge import CommandEdge
+from .options import GraspsFile, MeshOfRun, RunFrictionAngle, RunMu
+from .text import Table, printable
+
+
+@app.command(short_help="One grasp: the paper's five tests, the margin, the verdict.")
+def check(
+    file: Annotated[Path, typer.Argument(help="Contacts file (Parquet or text), or a grasps Parquet from enumerate.", readable=False)],
+    ids: Annotated[
+        Optional[list[int]], typer.Argument(help="The grasp's four contact ids I J K L.", metavar="ID", show_default=False)
+    ] = None,
+    rank: Annotated[
+        Optional[int], typer.Option("--rank", help="The grasp of this lexicographic rank among the C(n, 4) (file order).")
+    ] = None,
+    best: Annotated[
+        Optional[int], typer.Option("--best", help="Grasps file: the grasp at this place in margin order, 0 = largest.")
+    ] = None,
+    mu: RunMu = None,
+    friction_angle: RunFrictionAngle = None,
+) -> None:
+    """One grasp: the outcome of each of the paper's five tests, the margin and the verdict.
+
+    The friction is the run's, as the grasps file or the contacts file of an
+    enumerate run records it (10 degrees for contacts from elsewhere);
+    --mu or --friction-angle overrides it, with a note.
+    """
+    from ..analysis.check import check_grasp
+    from ..exact import FORCE_CLOSURE, UNDECIDED
+
+    with CommandEdge():
+        result = check_grasp(file, ids or None, rank=rank, best=best, mu=mu, friction_angle=friction_angle)
+    if result.differs_from_run:
+        application.err.print(f"note: mu = {result.mu:.6g} differs from the run's mu = {result.run_mu:.6g}", highlight=False)
+    source = " (the run's)" if result.runs_mu else ""
+    report = Table(title=f"grasp {list(result.ids)}, mu = {result.mu:.6g}{source}")
+    report.add_column("test")
+    report.add_column("outcome")
+    for name, passed in result.tests:
+        report.add_row(name, "[green]passes[/]" if passed else "[red]rejects[/]")
+    application.out.print(report)
+    verdict = {FORCE_CLOSURE: "force closure"}.get(result.verdict, "not force closure")
+    if result.verdict == UNDECIDED:
+        verdict += " (undecided: float64 proves neither)"
+    filter_word = "passes" if result.filter_passes else "rejects"
+    application.out.print(f"filter {filter_word}; exact margin {result.margin:.6g}; verdict: {verdict}", highlight=False)
+    if result.unsound:  # would be a soundness bug: say so loudly
+        application.err.print("[red]filter rejected a force-closure grasp: please report this[/]")
+        raise typer.Exit(code=1)
+
+
+@app.command(short_help="A run's metadata and counts.")
+def info(
+    path: GraspsFile,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metadata as JSON (for scripts).")] = False,
+) -> None:
+    """The run's metadata and counts, readable (every value in full)."""
+    import json
+
+    from rich.text import Text
+
+    from ..io.output import check_contacts_pair, read_run_metadata
+
+    with CommandEdge():
+        metadata = read_run_metadata(path)
+        check_contacts_pair(path, metadata)
+    if as_json:
+        typer.echo(json.dumps(metadata, indent=2, sort_keys=True))
+        return
+    counts = metadata.pop("counts", {})
+    table = Table(title=Text(printable(str(path))), show_header=False)
+    table.add_column("key", no_wrap=True)
+    table.add_column("value", overflow="fold")  # a sha256 or a path folds onto the next line, never cut to "…"
+    for key, value in metadata.items():
+        shown = f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else f"{value}"
+        table.add_row(Text(printable(str(key))), Text(printable(shown)))
+    for key, value in counts.items():
+        shown = f"{value:,}" if isinstance(value, int) else printable(f"{value}")  # a later version's count: any JSON
+        table.add_row(Text(f"count: {printable(str(key))}"), Text(shown))
+    application.out.print(table)
+
+
+@app.command(short_help="Re-check every row's force-closure proof.")
+def verify(
+    grasps: Annotated[
+        Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate --certificates.", readable=False)
+    ],
+) -> None:
+    """Re-check every row's force-closure proof against the contacts file beside it (mu from the metadata).
+
+    Prints each row that fails and exits 1 if any does.
+    """
+    from ..analysis.verify import verify_file
+
+    with CommandEdge():
+        report = verify_file(grasps)
+    err = application.err
+    for failure in report.failures:
+        err.print(f"row {failure.row} {failure.ids}: {failure.reason}", highlight=False, markup=False)
+    if report.failed > len(report.failures):
+        err.print(f"... and {report.failed - len(report.failures):,} more", highlight=False, markup=False)
+    if not report.ok:
+        err.print(f"{report.failed:,} of {report.rows:,} rows failed", highlight=False, markup=False)
+        raise typer.Exit(code=1)
+    application.out.print(f"{grasps}: all {report.rows:,} certificates prove force closure", highlight=False, markup=False)
+
+
+@app.command(short_help="See a grasp: a glTF scene or a picture.")
+def show(
+    grasps: GraspsFile,
+    best: Annotated[
+        Optional[int], typer.Option("--best", help="The grasp at this place in margin order, 0 = largest [default: 0].")
+    ] = None,
+    rank: Annotated[Optional[int], typer.Option("--rank", hidden=True)] = None,  # the old name of --best: refused
+    grasp: Annotated[
+        Optional[tuple[int, int, int, int]], typer.Option("--grasp", help="The grasp of these four contact ids (in the file or not).")
+    ] = None,
+    output: Annotated[
+        Optional[Path], typer.Option("-o", "--output", help="glTF binary scene [default: ./STEM.bestK.glb if no picture is asked for].")
+    ] = None,
+    mesh: MeshOfRun = None,
+    png: Annotated[Optional[Path], typer.Option("--png", help="A picture of the grasp (needs graspscan[viz]).")] = None,
+    summary_png: Annotated[
+        Optional[Path], typer.Option("--summary-png", help="Margins histogram and contact use of all grasps (needs graspscan[viz]).")
+    ] = None,
+) -> None:
+    """See a grasp: the mesh, its four contacts and their friction cones as a glTF scene or a picture.
+
+    Cones have their apex at the contact and open outward, along the line of
+    the inward normal, with the run's half angle arctan(mu).
+    """
+    if rank is not None:
+        application.err.print(
+            "error: show --rank is now --best K (the K-th largest margin); \"rank\" means the lexicographic rank"
+        )
+        raise typer.Exit(code=2)
+    from ..validation import check_extension
+    from ..viz.show import check_show_paths, describe_grasp, show_run
+
+    with CommandEdge():
+        outputs = {"scene": output, "picture": png, "summary picture": summary_png}
+        existing = {role: path for role, path in outputs.items() if path is not None and path.exists()}
+        if existing:  # only an existing file can be an input: that refusal is said before a wrong extension
+            check_show_paths(grasps, mesh, existing)
+        check_extension(output, "-o", "a glTF binary scene", (".glb",))
+        check_extension(png, "--png", "a PNG picture", (".png",))
+        check_extension(summary_png, "--summary-png", "a PNG picture", (".png",))
+        result = show_run(grasps, best=best, ids=grasp, scene=output, mesh=mesh, png=png, summary_png=summary_png)
+    if result.view is not None:
+        application.out.print(describe_grasp(result.view), highlight=False)
+    for path in result.written:
+        application.out.print(f"wrote {path}", highlight=False, markup=False)

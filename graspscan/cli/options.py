@@ -1,0 +1,100 @@
+"""Every option shared by several commands, defined once as an ``Annotated`` alias.
+
+Options given nowhere default to ``None`` ("not given"): the library fills
+in the defaults (``run.options``), and the help says which.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+
+class Sampler(str, Enum):
+    facet = "facet"
+    area = "area"
+    fps = "fps"  # point clouds: farthest-point sampling
+    uniform = "uniform"  # point clouds: uniform over the points
+
+
+class NormalsMode(str, Enum):
+    face = "face"
+    smooth = "smooth"
+    estimate = "estimate"  # point clouds: estimate even when the file has normals
+    given = "given"  # point clouds: the file's normals (an error if it has none)
+
+
+class ExactMethod(str, Enum):
+    auto = "auto"
+    clarabel = "clarabel"
+
+
+class ExportFormat(str, Enum):
+    wide = "wide"
+    jsonl = "jsonl"
+    npz = "npz"
+
+
+def value(choice: Enum | None) -> str | None:
+    """A choice option's string, None when it was not given."""
+    return None if choice is None else choice.value
+
+
+Contacts = Annotated[Optional[int], typer.Option("-n", help="Number of contacts to sample [default: 100].")]
+Seed = Annotated[Optional[int], typer.Option("--seed", help="Random seed for contact sampling [default: 0].")]
+Mu = Annotated[Optional[float], typer.Option("--mu", help="Coulomb friction coefficient (> 0).")]
+FrictionAngle = Annotated[
+    Optional[float], typer.Option("--friction-angle", help="Friction cone half angle in degrees [default: 10].")
+]
+RunMu = Annotated[Optional[float], typer.Option("--mu", help="Coulomb friction coefficient [default: the run's].")]
+RunFrictionAngle = Annotated[
+    Optional[float],
+    typer.Option("--friction-angle", help="Friction cone half angle in degrees [default: the run's, else 10]."),
+]
+SAMPLER_HELP = (
+    "meshes: facet, the paper's scheme, the same share of contacts on every planar facet whatever its area (meshes of "
+    "few, large faces), or area, uniform over the area (scanned or finely triangulated meshes); point clouds: fps "
+    "(farthest-point) or uniform"
+)
+SamplerChoice = Annotated[
+    Optional[Sampler], typer.Option("--sampler", help=f"{SAMPLER_HELP} [default: facet for a mesh, fps for a cloud].")
+]
+Normals = Annotated[
+    Optional[NormalsMode],
+    typer.Option(
+        "--normals",
+        help="Meshes: face normals, or smooth (interpolated) for curved meshes [default: face]. Point clouds: the "
+        "file's normals when it has them, else estimated; estimate or given to insist.",
+    ),
+]
+BenchNormals = Annotated[str, typer.Option("--normals", help="auto (smooth for the bundled torus), face or smooth.")]
+Neighbors = Annotated[
+    Optional[int],
+    typer.Option("--neighbors", help="Point clouds: PCA neighbourhood K for the normals [default: 16, more when noisy]."),
+]
+MinPlanarity = Annotated[
+    Optional[float],
+    typer.Option(
+        "--min-planarity",
+        help="Point clouds: contacts only where the point and its neighbours are this planar, in [0, 1] "
+        "[default: 0.99, lower on a noisy cloud].",
+    ),
+]
+Workers = Annotated[Optional[int], typer.Option("--workers", help="Worker processes [default: all cores].")]
+Exact = Annotated[
+    ExactMethod,
+    typer.Option(
+        "--exact",
+        help="Exact stage: auto (the batched interior-point method, Clarabel for what it leaves) or clarabel "
+        "(Clarabel for every grasp).",
+    ),
+]
+NoMargin = Annotated[bool, typer.Option("--no-margin", help="Verdicts only: no margin column (the fastest run).")]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no summary.")]
+MeshOfRun = Annotated[
+    Optional[Path], typer.Option("--mesh", help="The object's mesh [default: the one the run recorded].", readable=False)
+]
+GraspsFile = Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)]

@@ -1,0 +1,94 @@
+"""``graspscan quality`` and ``graspscan export``: a finished run's grasps rated, or written out with their fingers."""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from . import application
+from .application import app
+from .edge import CommandEdge
+from .options import ExportFormat, GraspsFile, MeshOfRun, Quiet, Workers
+from .progress import quality_hooks, quality_progress
+
+
+def rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: str, **options) -> None:
+    """``run_quality`` with a progress bar and a summary unless ``quiet``, inside the command's edge."""
+    from ..analysis.grasp_files import run_quality
+
+    progress = None if quiet else quality_progress()
+    with CommandEdge(interrupted, signals=True), progress or contextlib.nullcontext():
+        summary = run_quality(path, output, **(quality_hooks(progress) if progress else {}), **options)
+    if not quiet:
+        origin = ", ".join(f"{x:.6g}" for x in summary.origin)
+        application.out.print(
+            f"Ferrari-Canny bracket of {summary.rows:,} grasps in {summary.elapsed_s:.2f} s "
+            f"(torque origin ({origin}), length {summary.length:.6g}; widest bracket {100 * summary.widest:.2f}%)"
+            f"\nwrote {summary.output}",
+            highlight=False,
+            markup=False,
+        )
+
+
+@app.command(short_help="Ferrari-Canny epsilon and volume of a run's grasps, bracketed.")
+def quality(
+    grasps: GraspsFile,
+    output: Annotated[
+        Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.quality.parquet beside GRASPS].")
+    ] = None,
+    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin.")] = None,
+    min_margin: Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")] = None,
+    torque_origin: Annotated[
+        Optional[tuple[float, float, float]],
+        typer.Option("--torque-origin", help="Torque reference point X Y Z [default: the closed mesh's centre of mass, else the contacts' centroid]."),
+    ] = None,
+    mesh: MeshOfRun = None,
+    workers: Workers = None,
+    quiet: Quiet = False,
+) -> None:
+    """Ferrari-Canny quality of a run's grasps, bracketed on the true friction cones.
+
+    Writes the grasps (all, --top K or --min-margin X; in rank order) with
+    epsilon_lo <= epsilon <= epsilon_hi (the largest origin-centred ball in
+    the L1 grasp wrench space: normal forces summing to at most 1, torques
+    about the torque origin divided by the object's largest distance from
+    it), epsilon_width = (hi - lo) / hi (refined to at most 2%),
+    volume_lo <= volume <= volume_hi (the space's 6-D volume),
+    quality_edges and quality_status (0 interior, 1 not interior: epsilon
+    0, 2 flat: wrenches span fewer than 6 dimensions, 3 hull failed) to a
+    new file, with a copy of the contacts beside it. The input is never
+    overwritten.
+    """
+    from ..run.enumeration import worker_count
+    from ..run.options import ExecutionOptions
+    from ..validation import check_not_both
+
+    with CommandEdge():
+        check_not_both("--top", top, "--min-margin", min_margin)
+        local_workers = worker_count(ExecutionOptions(workers=workers))
+    rate_grasps(
+        grasps, output, quiet, "workers stopped, no output written",
+        top=top, min_margin=min_margin, torque_origin=torque_origin, mesh=mesh, workers=local_workers,
+    )
+
+
+@app.command(short_help="Every grasp with its four fingers, as wide Parquet, JSON Lines or npz.")
+def export(
+    grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate (or quality).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="The file to write.")],
+    fmt: Annotated[ExportFormat, typer.Option("--format", help="wide Parquet, JSON Lines or numpy npz.")] = ExportFormat.wide,
+) -> None:
+    """One row per grasp with its four fingers' positions and inward normals.
+
+    wide and jsonl: i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, margin and the
+    file's other columns (quality, labels). npz: ids (K, 4), points (K, 4, 3),
+    normals (K, 4, 3), margin (K,) and one (K,) array per other column.
+    """
+    from ..analysis.grasp_files import export_grasps
+
+    with CommandEdge():
+        rows = export_grasps(grasps, fmt.value, output)
+    application.out.print(f"wrote {rows:,} grasps to {output}", highlight=False, markup=False)

@@ -1,0 +1,37 @@
+"""``graspscan sample``: only the contacts, n sampled on a mesh or a point cloud."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from . import application
+from .application import app
+from .edge import CommandEdge
+from .options import Contacts, MinPlanarity, Neighbors, Normals, SamplerChoice, Seed, value
+from .text import plural
+
+
+@app.command(short_help="Only the contacts: n sampled on a mesh.")
+def sample(
+    mesh: Annotated[Path, typer.Argument(help="Mesh file or point cloud.", readable=False)],
+    n: Contacts = None,
+    seed: Seed = None,
+    sampler: SamplerChoice = None,
+    normals: Normals = None,
+    neighbors: Neighbors = None,
+    min_planarity: MinPlanarity = None,
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="Contacts file to write: .parquet, or .txt for text lines x y z nx ny nz.")
+    ] = Path("contacts.parquet"),
+) -> None:
+    """Sample n contacts on a mesh or a point cloud and write them as a contacts Parquet (or text, for a .txt name)."""
+    from ..run.options import SamplingOptions
+    from ..run.request import run_sample
+
+    with CommandEdge():
+        sampling = SamplingOptions.given(n, seed, value(sampler), value(normals), neighbors, min_planarity)
+        contacts = run_sample(mesh, output, sampling)
+    application.out.print(f"wrote {plural(len(contacts), 'contact')} to {output}", highlight=False)
