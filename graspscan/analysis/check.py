@@ -165,11 +165,23 @@ class CheckResult:
         return all(passed for _, passed in self.tests)
 
     @property
-    def unsound(self) -> bool:
-        """The filter rejects a grasp the exact stage proves force closure (a soundness bug)."""
+    def force_closure(self) -> bool:
+        """The exact stage proves the grasp force closure."""
         from ..exact import FORCE_CLOSURE
 
-        return not self.filter_passes and self.verdict == FORCE_CLOSURE
+        return self.verdict == FORCE_CLOSURE
+
+    @property
+    def undecided(self) -> bool:
+        """float64 proves neither force closure nor its absence (``exact.certificate``)."""
+        from ..exact import UNDECIDED
+
+        return self.verdict == UNDECIDED
+
+    @property
+    def unsound(self) -> bool:
+        """The filter rejects a grasp the exact stage proves force closure (a soundness bug)."""
+        return not self.filter_passes and self.force_closure
 
 
 def check_grasp(

@@ -36,7 +36,6 @@ def check(
     --mu or --friction-angle overrides it, with a note.
     """
     from ..analysis.check import check_grasp
-    from ..exact import FORCE_CLOSURE, UNDECIDED
 
     with CommandEdge():
         result = check_grasp(file, ids or None, rank=rank, best=best, mu=mu, friction_angle=friction_angle)
@@ -49,8 +48,8 @@ def check(
     for name, passed in result.tests:
         report.add_row(name, "[green]passes[/]" if passed else "[red]rejects[/]")
     application.out.print(report)
-    verdict = {FORCE_CLOSURE: "force closure"}.get(result.verdict, "not force closure")
-    if result.verdict == UNDECIDED:
+    verdict = "force closure" if result.force_closure else "not force closure"
+    if result.undecided:
         verdict += " (undecided: float64 proves neither)"
     filter_word = "passes" if result.filter_passes else "rejects"
     application.out.print(f"filter {filter_word}; exact margin {result.margin:.6g}; verdict: {verdict}", highlight=False)

@@ -90,6 +90,30 @@ class GraspEnumeration:
     the force-closure grasps ``i, j, k, l, margin`` in rank order;
     ``counts`` grows as chunks arrive. ``table()`` collects everything.
     Chunks are made as they are needed (``tasks``), never listed.
+
+    Parameters
+    ----------
+    contacts : Contacts
+        n >= 4 contacts (at most ``ranks.MAX_CONTACTS``).
+    mu : float
+        Coulomb friction coefficient, > 0.
+    use_filter : bool
+        False sends every grasp to the exact test (same rows, slower).
+    ranks : range or (K,) int, optional
+        Evaluate only these lexicographic ranks: a ``range(A, B)`` (a part of
+        the grasp space, chunked lazily: any size) or an array (deduplicated
+        and sorted); default all C(n, 4).
+    exact : ExactOptions, optional
+        Verdicts only (``margin=False``), certificates in the rows
+        (``certificates=True``), the exact stage's method, labelled rows
+        (``labelled``: every grasp the exact test decided and a seeded
+        fraction of the filter's rejections, with ``reason`` and ``verdict``).
+    execution : ExecutionOptions, optional
+        Local workers (default all cores) or a Dask scheduler's address
+        (``tcp://HOST:PORT``, needs ``pip install 'graspscan[dask]'``), and
+        the grasps per chunk (default ``options.DEFAULT_CHUNK_SIZE``).
+    workers, chunk_size, scheduler : optional
+        Shorthands for ``execution`` (not with it).
     """
 
     def __init__(
@@ -231,43 +255,8 @@ def execution_options(execution: ExecutionOptions | None = None, **given) -> Exe
     return execution if execution is not None else ExecutionOptions(**shorthand)
 
 
-def enumerate_grasps(
-    contacts: Contacts,
-    mu: float,
-    *,
-    use_filter: bool = True,
-    ranks=None,
-    exact: ExactOptions | None = None,
-    execution: ExecutionOptions | None = None,
-    workers: int | None = None,
-    chunk_size: int | None = None,
-    scheduler: str | None = None,
-) -> GraspEnumeration:
-    """All force-closure grasps of ``contacts``, for planners.
-
-    Parameters
-    ----------
-    contacts : Contacts
-        n >= 4 contacts (at most ``ranks.MAX_CONTACTS``).
-    mu : float
-        Coulomb friction coefficient, > 0.
-    use_filter : bool
-        False sends every grasp to the exact test (same rows, slower).
-    ranks : range or (K,) int, optional
-        Evaluate only these lexicographic ranks: a ``range(A, B)`` (a part of
-        the grasp space, chunked lazily: any size) or an array (deduplicated
-        and sorted); default all C(n, 4).
-    exact : ExactOptions, optional
-        Verdicts only (``margin=False``), certificates in the rows
-        (``certificates=True``), the exact stage's method, labelled rows
-        (``labelled``: every grasp the exact test decided and a seeded
-        fraction of the filter's rejections, with ``reason`` and ``verdict``).
-    execution : ExecutionOptions, optional
-        Local workers (default all cores) or a Dask scheduler's address
-        (``tcp://HOST:PORT``, needs ``pip install 'graspscan[dask]'``), and
-        the grasps per chunk (default ``options.DEFAULT_CHUNK_SIZE``).
-    workers, chunk_size, scheduler : optional
-        Shorthands for ``execution`` (not with it).
+def enumerate_grasps(contacts: Contacts, mu: float, **options) -> GraspEnumeration:
+    """All force-closure grasps of ``contacts``, for planners: ``GraspEnumeration(contacts, mu, **options)``.
 
     Returns
     -------
@@ -275,7 +264,4 @@ def enumerate_grasps(
         Iterable of record batches ``i, j, k, l, margin`` in rank order,
         with ``counts`` and ``table()``.
     """
-    return GraspEnumeration(
-        contacts, mu, use_filter=use_filter, ranks=ranks, exact=exact, execution=execution,
-        workers=workers, chunk_size=chunk_size, scheduler=scheduler,
-    )
+    return GraspEnumeration(contacts, mu, **options)
