@@ -18,7 +18,7 @@ _EXPORTS = {
     "Contacts": "contacts",
     "read_contacts": "io.contacts_file",
     "write_contacts_parquet": "io.contacts_file",
-    "MeshWarning": "surface.mesh",
+    "MeshWarning": "errors",
     "load_mesh": "surface.mesh",
     "mesh_sha256": "surface.mesh",
     "Counts": "run.chunk",
