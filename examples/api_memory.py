@@ -1,4 +1,4 @@
-"""Peak memory of ``graspscan.force_closure_margin`` on K random grasps (issue 10, item 5).
+"""Peak memory of ``graspscan.force_closure_margin`` on K random grasps.
 
     /usr/bin/time -v python examples/api_memory.py [K=1000000]
 

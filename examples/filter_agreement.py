@@ -15,7 +15,7 @@ friction angle,
     of them that a primal certificate (tests/certified.py) proves force closure
     ("unsound"). Only "unsound" is an error: today's exact stage reports
     margins near 1 on some grasps whose sigma_min / sigma_max ~ 1e-9 leaves
-    no proof (issue 9).
+    no proof.
 Exits 1 if any count but "rejected margin>1e-4" is non-zero.
 """
 

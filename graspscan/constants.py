@@ -1,7 +1,11 @@
 """The one place for graspscan's numerical tolerances and defaults.
 
-Every comparison against a small number in the package goes through ``tol``;
-no other module writes a literal like ``1e-9``.
+Tolerances are grouped by domain, one frozen object each: ``tol_filter``
+(the positive-span filter), ``tol_exact`` (the exact stage and its proofs),
+``tol_surface`` (meshes and contacts), ``tol_cloud`` (point clouds) and
+``tol_quality`` (Ferrari-Canny quality). Every comparison against a small
+number in the package goes through one of them; no other module writes a
+literal like ``1e-9``.
 """
 
 from __future__ import annotations
@@ -54,9 +58,6 @@ QUALITY_WIDTH = 0.02
 QUALITY_START_EDGES = 8
 QUALITY_MAX_EDGES = 64
 
-# --------------------------------------------------------------------------
-# point clouds: the size range they are computed in
-
 #: The smallest extent (largest side of the bounding box) of a point cloud.
 #: Normal estimation squares the cross product of two rows of a
 #: neighbourhood's scatter matrix: a product of eight point spacings, which
@@ -68,8 +69,35 @@ MIN_CLOUD_EXTENT = 1e-30
 
 
 @dataclass(frozen=True)
-class Tolerances:
-    """Tolerances, each with what it means."""
+class FilterTolerances:
+    """The positive-span filter's ties (paper §4 and §5)."""
+
+    #: A dot or triple product of unit vectors whose magnitude is at most this
+    #: is treated as exactly zero (the vector lies on the plane). Decisions at
+    #: such ties lean towards "passes", so the filter stays a necessary
+    #: condition.
+    sign: float = 1e-9
+
+    #: Two contacts closer than this, relative to the grasp's size, are the
+    #: same point: the relative position is zero and its torque set is {0}.
+    #: Zero: only an exactly repeated contact (or a lever arm whose square
+    #: underflows). A lever arm of 1e-10 is computed exactly (Sterbenz) and
+    #: its torque set is a true fan or plane; taking it as {0} rejected
+    #: grasps that a certificate proves force closure.
+    coincident: float = 0.0
+
+    #: In the force-space test, two unit normals whose cross product has
+    #: magnitude at most this are parallel (or antipodal). The tangent planes
+    #: and circle intersections between their cones are then too
+    #: ill-conditioned to use (a 1e-16 rounding of a normal moves them by about
+    #: 1e-16 / this, which must stay well below ``sign``); the test falls back
+    #: to a lenient bound for that pair.
+    parallel: float = 1e-6
+
+
+@dataclass(frozen=True)
+class ExactTolerances:
+    """The exact stage: what force closure means numerically, and its solvers."""
 
     #: A grasp is force closure iff rank(G) = 6 and its margin exceeds this
     #: (design.md), both PROVED (``exact.certificate``). The margin is t*/mu
@@ -80,10 +108,15 @@ class Tolerances:
     #: (its sigma_max is always in [2, 4.5], so this is a relative threshold
     #: too). Far above what float64 can blur: the rigorous bracket on sigma_min
     #: is ~1e-14 wide, and a solver's equilibrium residual (~1e-9) divided by
-    #: sigma_min stays below the slack it must not erase. At 1e-9 (the old
-    #: value) the grasps of issue 9 had sigma_min/sigma_max ~1.2e-9, of the
-    #: size of Clarabel's residual, and got wrong verdicts.
+    #: sigma_min stays below the slack it must not erase. At 1e-9 grasps with
+    #: sigma_min/sigma_max ~1.2e-9, of the size of Clarabel's residual, got
+    #: wrong verdicts.
     rank: float = 1e-6
+
+    #: A force-closure margin is written as t_lo/mu once the proved bracket
+    #: t_lo <= t* <= t_hi is at most this times mu wide (the float32 margin's
+    #: resolution near 1); a wider bracket sends the grasp to the next solver.
+    margin_gap: float = 1e-7
 
     #: Clarabel's duality-gap and feasibility tolerances (absolute and
     #: relative) for the margin run's solve, ...
@@ -94,46 +127,25 @@ class Tolerances:
     #: after ``clarabel_socp.VERDICT_ITERATIONS``) ...
     solver_gap_loose: float = 1e-4
 
-    #: A force-closure margin is written as t_lo/mu once the proved bracket
-    #: t_lo <= t* <= t_hi is at most this times mu wide (the float32 margin's
-    #: resolution near 1); a wider bracket sends the grasp to the next solver.
-    margin_gap: float = 1e-7
-
-    #: The batched interior-point method (``exact/batched.py``) leaves to
-    #: Clarabel the grasps whose grasp matrix has sigma_min(G) below this times
-    #: ||G||_F (its estimate 1 / ||R^-1||_F, within sqrt(6) of sigma_min): they
-    #: are near ``rank``, where the verdict is a rank test, not the SOCP.
-    batched_condition: float = 1e-6
-
-    #: The batched method calls a grasp settled only when its float64 bounds
-    #: clear their threshold by this much (t is at most mu; the rounding of the
-    #: bounds is about 1e-15). ``certificate`` re-checks them rigorously anyway.
-    batched_rounding: float = 1e-12
-
     #: ... and for the one retry, on a fresh solver with iterative refinement,
     #: of a grasp whose first solve proved no verdict.
     solver_gap_tight: float = 1e-12
 
-    #: In the positive-span filter, a dot or triple product of unit vectors
-    #: whose magnitude is at most this is treated as exactly zero (the vector
-    #: lies on the plane). Decisions at such ties lean towards "passes".
-    sign: float = 1e-9
+    #: The proposing interior-point method leaves to Clarabel the grasps whose
+    #: grasp matrix has sigma_min(G) below this times ||G||_F (its estimate
+    #: 1 / ||R^-1||_F, within sqrt(6) of sigma_min): they are near ``rank``,
+    #: where the verdict is a rank test, not the SOCP.
+    proposer_condition: float = 1e-6
 
-    #: Two contacts closer than this, relative to the grasp's size, are the
-    #: same point: the relative position is zero and its torque set is {0}.
-    #: Zero: only an exactly repeated contact (or a lever arm whose square
-    #: underflows). A lever arm of 1e-10 is computed exactly (Sterbenz) and
-    #: its torque set is a true fan or plane; taking it as {0} rejected
-    #: grasps that a certificate proves force closure (issue 9).
-    coincident: float = 0.0
+    #: The proposing method calls a grasp settled only when its float64 bounds
+    #: clear their threshold by this much (t is at most mu; the rounding of the
+    #: bounds is about 1e-15). ``certificate`` re-checks them rigorously anyway.
+    proposer_rounding: float = 1e-12
 
-    #: In the force-space test, two unit normals whose cross product has
-    #: magnitude at most this are parallel (or antipodal). The tangent planes
-    #: and circle intersections between their cones are then too
-    #: ill-conditioned to use (a 1e-16 rounding of a normal moves them by about
-    #: 1e-16 / this, which must stay well below ``sign``); the test falls back
-    #: to a lenient bound for that pair.
-    parallel: float = 1e-6
+
+@dataclass(frozen=True)
+class SurfaceTolerances:
+    """Meshes and the contacts sampled on them."""
 
     #: A mesh triangle whose height (twice its area over its longest edge) is at
     #: most this times the mesh's bounding-box diagonal is degenerate: it is
@@ -157,25 +169,49 @@ class Tolerances:
     #: far below any feature a finger could tell apart.
     covered_step: float = 1e-6
 
-    #: Qhull's facet offsets (``quality``) are trusted to this times the
-    #: largest wrench coordinate (Qhull's own roundoff is ~1e-14 of it); the
-    #: epsilon bracket is widened by that much on each side.
-    hull: float = 1e-9
 
-    #: A new cone edge within this many radians of an existing one is the
-    #: same edge (``quality``'s refinement).
-    quality_angle: float = 1e-9
+@dataclass(frozen=True)
+class CloudTolerances:
+    """Point clouds: flatness, duplicates, and the normal estimator's numerics."""
 
     #: A point cloud is flat (all on one plane, or one line) when its
     #: thickness across its least (second least) principal direction, the
     #: square root of that covariance eigenvalue, is at most this times its
     #: largest one: there is no inside to grasp.
-    flat_cloud: float = 1e-6
+    flat: float = 1e-6
 
     #: Two cloud points closer than this times the cloud's bounding-box
     #: diagonal are the same point (a duplicated point has no neighbourhood
     #: of its own and two contacts there would be one).
     duplicate_point: float = 1e-12
 
+    #: The smallest weight of an edge of the orientation graph (``normals``):
+    #: keeps a perfectly aligned pair from weighing zero, far below any real
+    #: misalignment.
+    edge_weight_floor: float = 1e-9
 
-tol = Tolerances()
+    #: Ridge added to a local quadric fit's normal equations, relative to
+    #: their trace: regularises a neighbourhood that is exactly planar or
+    #: collinear without moving a well-posed fit.
+    fit_ridge: float = 1e-12
+
+
+@dataclass(frozen=True)
+class QualityTolerances:
+    """Ferrari-Canny quality (``analysis.quality``)."""
+
+    #: Qhull's facet offsets are trusted to this times the largest wrench
+    #: coordinate (Qhull's own roundoff is ~1e-14 of it); the epsilon bracket
+    #: is widened by that much on each side.
+    hull: float = 1e-9
+
+    #: A new cone edge within this many radians of an existing one is the
+    #: same edge (the bracket's refinement).
+    same_edge_angle: float = 1e-9
+
+
+tol_filter = FilterTolerances()
+tol_exact = ExactTolerances()
+tol_surface = SurfaceTolerances()
+tol_cloud = CloudTolerances()
+tol_quality = QualityTolerances()

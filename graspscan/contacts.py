@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .constants import tol
+from .constants import tol_surface
 from .errors import InvalidInputError
 
 __all__ = ["Contacts", "contact_id_dtype"]
@@ -34,7 +34,7 @@ class Contacts:
     points : (n, 3) float
         Contact positions.
     normals : (n, 3) float
-        Unit normals pointing into the object (within ``tol.unit_normal``).
+        Unit normals pointing into the object (within ``tol_surface.unit_normal``).
     faces : (n,) int or None
         The mesh face each contact lies on, -1 where unknown (e.g. contacts
         read from a point cloud); None means all unknown.
@@ -65,7 +65,7 @@ class Contacts:
                 f"normals must have the shape of points {points.shape}, got {normals.shape}"
             )
         length = np.linalg.norm(normals, axis=1)
-        bad = np.flatnonzero(np.abs(length - 1.0) > tol.unit_normal)
+        bad = np.flatnonzero(np.abs(length - 1.0) > tol_surface.unit_normal)
         if bad.size:
             raise InvalidInputError(
                 f"normals must be unit vectors: normal {bad[0]} has length {length[bad[0]]:.17g}"

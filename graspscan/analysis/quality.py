@@ -37,7 +37,7 @@ when (hi - lo) / hi <= the target width (2% by default) or a cone has
 ``QUALITY_MAX_EDGES`` edges; the circumscribed hull is built once, on the
 final angles.
 
-The epsilon bracket is widened by ``tol.hull`` (times the wrenches' size) on
+The epsilon bracket is widened by ``tol_quality.hull`` (times the wrenches' size) on
 each side for Qhull's rounding, so it holds in floating point. Grasps whose
 wrenches span fewer than six dimensions have epsilon = volume = 0 exactly
 (status ``FLAT``). Qhull is retried on other seeded jitters when it fails;
@@ -59,7 +59,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ..exact.grasp_matrix import contact_frames
-from ..constants import QUALITY_MAX_EDGES, QUALITY_START_EDGES, QUALITY_WIDTH, tol
+from ..constants import QUALITY_MAX_EDGES, QUALITY_START_EDGES, QUALITY_WIDTH, tol_exact, tol_quality
 from ..errors import InvalidInputError
 from ..validation import check_grasps, check_mu
 
@@ -284,11 +284,11 @@ def grasp_quality(
     angles = [2.0 * np.pi * np.arange(edges) / edges for _ in range(4)]
     inscribed, _ = _wrench_sets(frames, arms, angles, [np.full(edges, mu)] * 4)
     singular = np.linalg.svd(inscribed, compute_uv=False)
-    if singular[-1] <= tol.rank * singular[0]:
+    if singular[-1] <= tol_exact.rank * singular[0]:
         return GraspQuality(0.0, 0.0, 0.0, 0.0, 0.0, edges, FLAT)
     support_bound = np.inf  # min over explored unit directions u of the true W's support h(u) >= epsilon
     scale = _wrench_sets(frames, arms, *_circumscribed(angles, mu))[0]
-    slack = tol.hull * float(np.abs(scale).max())  # Qhull's rounding and the jitter, relative to the wrenches' size
+    slack = tol_quality.hull * float(np.abs(scale).max())  # Qhull's rounding and the jitter, relative to the wrenches' size
     lo, inner = 0.0, None
     cut_short = False  # refinement stopped by a hull Qhull could not build, not by the width or the edges
     while True:
@@ -359,7 +359,7 @@ def _refinement(frames, arms, mu, inner):
 def _merge_angles(angles: np.ndarray, extra: np.ndarray, max_edges: int) -> np.ndarray:
     """Sorted ``angles`` in [0, 2 pi) with up to ``max_edges - len(angles)`` of ``extra`` added.
 
-    A new angle within ``tol.quality_angle`` of one already there (around
+    A new angle within ``tol_quality.same_edge_angle`` of one already there (around
     the circle) is dropped.
     """
     fresh: list[float] = []
@@ -368,7 +368,7 @@ def _merge_angles(angles: np.ndarray, extra: np.ndarray, max_edges: int) -> np.n
             break
         present = np.concatenate([angles, fresh])
         gap = np.abs(np.mod(present - angle + np.pi, 2.0 * np.pi) - np.pi)
-        if gap.min() > tol.quality_angle:
+        if gap.min() > tol_quality.same_edge_angle:
             fresh.append(float(angle))
     return np.sort(np.concatenate([angles, fresh])) if fresh else angles
 

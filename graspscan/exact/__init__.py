@@ -66,9 +66,9 @@ def force_closure_margin(points, normals, mu: float) -> np.ndarray:
     -------
     margin : (K,) float64, or a 0-d array for one (4, 3) grasp
         A proved lower bound on t*/mu of the design.md SOCP, in [0, 1] (within
-        ``tol.margin_gap`` = 1e-7 of it where force closure is proved); 0 where
+        ``tol_exact.margin_gap`` = 1e-7 of it where force closure is proved); 0 where
         rank(G) = 6 is not proved.
-        Above ``tol.margin`` exactly where force closure is proved.
+        Above ``tol_exact.margin`` exactly where force closure is proved.
         Invariant to rigid motion, uniform scaling and contact order.
         Memory is bounded: grasps go through in blocks of ``EXACT_BLOCK``.
     """

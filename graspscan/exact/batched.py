@@ -33,7 +33,7 @@ column by column over the batch axis (numpy's per-matrix LAPACK calls cost
 more than the whole step on 7 x 7 matrices). Grasps leave the batch as soon
 as they are settled.
 
-Bounds. certificates.md's, evaluated at the iterates:
+Bounds: those of ``certificate``, evaluated at the iterates:
 
 - primal, proves force closure: f = N y is an equilibrium up to rounding;
   the residual r = G f moves the exact equilibrium f - G^+ r by
@@ -67,12 +67,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..constants import tol
+from ..constants import tol_exact
 
-# The tolerances live in ``constants.tol`` (each explained there); short names here.
-MARGIN_GAP = tol.margin_gap  # a margin is settled when (t_hi - t_lo) / mu is at most this
-CONDITION_GUARD = tol.batched_condition  # sigma_min below this times ||G||_F: left to Clarabel
-ROUNDING_GUARD = tol.batched_rounding  # a bound decides a verdict only when it clears this
+# The tolerances live in ``constants.tol_exact`` (each explained there); short names here.
+MARGIN_GAP = tol_exact.margin_gap  # a margin is settled when (t_hi - t_lo) / mu is at most this
+CONDITION_GUARD = tol_exact.proposer_condition  # sigma_min below this times ||G||_F: left to Clarabel
+ROUNDING_GUARD = tol_exact.proposer_rounding  # a bound decides a verdict only when it clears this
 
 #: Interior-point iterations before a grasp is given up (sent to Clarabel).
 MAX_ITERATIONS = 40
@@ -531,8 +531,8 @@ def _solve_block(grasp_matrix: np.ndarray, mu: float, want_margin: bool) -> Batc
     def is_settled(lo, hi, apart):
         if want_margin:
             return (apart < -ROUNDING_GUARD) | ((lo > ROUNDING_GUARD) & (hi - lo <= MARGIN_GAP * mu))
-        # force closure is t* > mu tol.margin (the stage's threshold), not t* > 0
-        return (apart < -ROUNDING_GUARD) | (lo > mu * tol.margin + ROUNDING_GUARD)
+        # force closure is t* > mu tol_exact.margin (the stage's threshold), not t* > 0
+        return (apart < -ROUNDING_GUARD) | (lo > mu * tol_exact.margin + ROUNDING_GUARD)
 
     settled = conditioned & is_settled(t_lo, t_hi, separation)
     active = np.flatnonzero(~settled & conditioned)

@@ -19,8 +19,8 @@ orthonormal frames F*_i whose first column is the exact normal. Call its matrix 
 computed is G~ = fl(G*) (``grasp_matrices`` in float64). u = 2^-53 is the unit roundoff,
 gamma_k = k u / (1 - k u). Underflow and overflow are assumed absent (O(1) normalised data).
 
-graspscan's definition (tolerances in ``constants.tol``): a grasp is force closure iff
-sigma_min(G*) > tol.rank and t* > tau = fl(mu tol.margin). (sigma_max(G*) lies in [2, 4.5] for
+graspscan's definition (tolerances in ``constants.tol_exact``): a grasp is force closure iff
+sigma_min(G*) > tol_exact.rank and t* > tau = fl(mu tol_exact.margin). (sigma_max(G*) lies in [2, 4.5] for
 every normalised grasp, since G G' = sum_i [[I, Q_i'], [Q_i, Q_i Q_i']] with Q_i = [q_i]x,
 |q_i| <= 1: an absolute threshold on sigma_min is a relative one up to a factor 2.25.)
 A verdict is written only with a proof; with neither proof the grasp is UNDECIDED.
@@ -52,7 +52,7 @@ A verdict is written only with a proof; with neither proof the grasp is UNDECIDE
    sigma_lo = sqrt of that (times 1 - 2u), and by Weyl sigma_min(G*) >= sigma_lo - eps_G.
    c is the computed lambda_min(A) less a thousandth of it and less 64 u tr(A): the
    factorisation then completes unless lambda_min is within rounding of zero.
-   From above (to PROVE rank deficiency, sigma_min(G*) <= tol.rank): sigma_min(G~) <=
+   From above (to PROVE rank deficiency, sigma_min(G*) <= tol_exact.rank): sigma_min(G~) <=
    ||G~' y|| / ||y|| for any y (y: the computed eigenvector of lambda_min(A)), with
    ||G~' y|| <= ||fl(G~' y)|| + gamma_6 ||G~||_F ||y||, and sigma_min(G*) <= that + eps_G.
 
@@ -66,7 +66,7 @@ A verdict is written only with a proof; with neither proof the grasp is UNDECIDE
    S = max(1, max_i f_n,i + rho) is feasible for the program, and
        t* >= t_lo = (min_i [fl(s_i) - 4u(mu |f_n,i| + ||f_t,i||)] - sqrt(1 + mu^2) rho) / S,
    rounded down by 4 u |t_lo|. t_lo > 0 means f* lies strictly inside all four cones.
-   FORCE CLOSURE is proved iff sigma_lo* > tol.rank and t_lo > tau: then rank(G*) = 6 and the
+   FORCE CLOSURE is proved iff sigma_lo* > tol_exact.rank and t_lo > tau: then rank(G*) = 6 and the
    grasp has a strictly internal equilibrium, so every wrench is resisted.
 
 4. The dual proof: a wrench w (6 float64), proves t* <= t_hi (``dual_upper_bounds``)
@@ -82,7 +82,7 @@ A verdict is written only with a proof; with neither proof the grasp is UNDECIDE
    3-vector is within d_i = (||G~_i - G*_i|| + gamma_6 ||G~_i||_F) ||w|| of g*_i, c's terms
    are max(1, 1/mu)-Lipschitz, so c(w) and sum g_n,i are bracketed, and the bracket's worst
    end of mu + N / C (plus 4 u of rounding) is t_hi.
-   NOT FORCE CLOSURE is proved iff t_hi <= tau, or sigma_min(G*) <= tol.rank is proved
+   NOT FORCE CLOSURE is proved iff t_hi <= tau, or sigma_min(G*) <= tol_exact.rank is proved
    (section 2), or the filter rejected the grasp (its reasons are proofs of t* <= 0).
 
 A margin written by graspscan is t_lo / mu: a proved lower bound, with the true margin in
@@ -320,7 +320,7 @@ def verify_certificates(points, normals, mu: float, forces) -> np.ndarray:
 
     Plain numpy: builds G~ of each grasp, bounds its distance to the exact
     grasp's matrix, bounds sigma_min from below, and checks that the forces
-    prove sigma_min(G*) > tol.rank and t* > fl(mu tol.margin) (module
+    prove sigma_min(G*) > tol_exact.rank and t* > fl(mu tol_exact.margin) (module
     docstring, sections 1 to 3).
 
     Parameters
@@ -340,7 +340,7 @@ def verify_certificates(points, normals, mu: float, forces) -> np.ndarray:
     (K,) bool, or 0-d for one grasp
         True where the forces prove force closure.
     """
-    from ..constants import tol
+    from ..constants import tol_exact
     from ..errors import InvalidInputError
     from ..validation import check_grasps, check_mu
 
@@ -359,5 +359,5 @@ def verify_certificates(points, normals, mu: float, forces) -> np.ndarray:
         sigma_lo, _ = sigma_lower_bounds(g)
         eps_g = np.sqrt(np.sum(errors * errors, axis=-1)) * (1 + gamma(4))
         t_lo = primal_lower_bounds(g, errors, sigma_lo, f[finite], mu)
-        ok[finite] = (sigma_lo - eps_g > tol.rank) & (t_lo > mu * tol.margin)
+        ok[finite] = (sigma_lo - eps_g > tol_exact.rank) & (t_lo > mu * tol_exact.margin)
     return ok[0] if single else ok

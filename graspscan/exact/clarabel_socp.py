@@ -27,7 +27,7 @@ import clarabel
 import numpy as np
 from scipy import sparse
 
-from ..constants import tol
+from ..constants import tol_exact
 from ..validation import check_mu
 
 _N_EQ, _N_BOUND, _N_SOC_ROWS = 6, 4, 12
@@ -36,7 +36,7 @@ _T = 12  # index of t in x
 
 _ACCEPTED = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
 
-#: Settings profiles (tolerances in ``constants.tol``):
+#: Settings profiles (tolerances in ``constants.tol_exact``):
 #: ``loose`` finds a verdict's proof fast (--no-margin), ``fast`` is the
 #: margin run's default, ``tight`` the retry on a fresh solver with iterative
 #: refinement.
@@ -55,7 +55,7 @@ def _settings(profile: str) -> clarabel.DefaultSettings:
     settings.verbose = False
     settings.presolve_enable = False  # both needed for in-place data updates
     settings.input_sparse_dropzeros = False
-    gap = {"loose": tol.solver_gap_loose, "fast": tol.solver_gap, "tight": tol.solver_gap_tight}[profile]
+    gap = {"loose": tol_exact.solver_gap_loose, "fast": tol_exact.solver_gap, "tight": tol_exact.solver_gap_tight}[profile]
     settings.tol_gap_abs = settings.tol_gap_rel = gap
     settings.tol_feas = min(gap, settings.tol_feas)
     if profile == "tight":

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..constants import tol
+from ..constants import tol_exact
 from ..errors import InvalidInputError
 from ..validation import check_grasps, check_mu
 from .certificate import (
@@ -49,7 +49,7 @@ NOT_FORCE_CLOSURE, FORCE_CLOSURE, UNDECIDED = 0, 1, 2
 METHODS = ("auto", "clarabel")
 
 #: Grasps per block inside ``decide``: its arrays stay a few megabytes
-#: whatever the number of grasps (issue 10, item 5).
+#: whatever the number of grasps.
 EXACT_BLOCK = 4096
 
 
@@ -62,7 +62,7 @@ class ExactResult:
         deficiency or a dual certificate) or ``UNDECIDED``.
     margin : (K,) float64
         t_lo/mu in [0, 1] where rank(G) = 6 is proved, else 0: a proved lower
-        bound on the margin, > tol.margin exactly where force closure is proved.
+        bound on the margin, > tol_exact.margin exactly where force closure is proved.
     forces : (K, 12) float64
         The primal certificate (forces in contact frames) where force
         closure is proved; NaN elsewhere.
@@ -141,7 +141,7 @@ class ExactStage:
         self.mu = check_mu(mu)
         self.want_margin = bool(want_margin)
         self.method = method
-        self.threshold = self.mu * tol.margin  # tau: force closure iff t* > tau
+        self.threshold = self.mu * tol_exact.margin  # tau: force closure iff t* > tau
         profiles = ("fast",) if want_margin else ("loose", "fast")
         self.solvers = [ClarabelSOCP(self.mu, profile) for profile in profiles]
         self.retry = ClarabelSOCP(self.mu, "tight")
@@ -175,12 +175,12 @@ class ExactStage:
         errors = model_error(positions, frames)
         eps_g = np.sqrt(np.sum(errors * errors, axis=-1)) * (1 + gamma(4))
         sigma_lo, gram = sigma_lower_bounds(g)
-        full_rank = sigma_lo - eps_g > tol.rank
+        full_rank = sigma_lo - eps_g > tol_exact.rank
         deficient = np.zeros(count, dtype=bool)
         unsure = np.flatnonzero(~full_rank)
         if unsure.size:
             sigma_hi = sigma_upper_bounds(g[unsure], gram[unsure]) + eps_g[unsure]
-            deficient[unsure] = sigma_hi <= tol.rank
+            deficient[unsure] = sigma_hi <= tol_exact.rank
         result.verdict[deficient] = NOT_FORCE_CLOSURE
         result.t_hi[deficient] = self.mu  # rank decides; t* itself may be large
         pending = np.flatnonzero(~deficient)
@@ -224,8 +224,8 @@ class ExactStage:
         result.margin[rows] = np.where(invertible, np.clip(low / self.mu, 0.0, 1.0), 0.0)
         result.forces[rows[verdict != FORCE_CLOSURE]] = np.nan
         settled = verdict != UNDECIDED
-        if self.want_margin:  # a margin known to tol.margin_gap, or the next solver tries
-            settled &= (verdict == NOT_FORCE_CLOSURE) | (high - low <= tol.margin_gap * self.mu)
+        if self.want_margin:  # a margin known to tol_exact.margin_gap, or the next solver tries
+            settled &= (verdict == NOT_FORCE_CLOSURE) | (high - low <= tol_exact.margin_gap * self.mu)
         return rows[~settled]
 
 

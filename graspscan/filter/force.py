@@ -15,7 +15,7 @@ strictly inside the cones have ``w.f_i > 0``, so they cannot sum to zero.
     REJECT <=> the four caps C_1..C_4 have a common point (with a margin)
 
 The predicate is symmetric in the four contacts, so the verdict does not
-depend on their order (issue 9). Where the caps meet, their intersection is
+depend on their order. Where the caps meet, their intersection is
 a convex spherical polygon; it has a vertex (a point on two circles ``dC_i,
 dC_j`` inside the other two caps) or it is a whole cap ``C_i``, and then the
 centre ``n_i`` is in every cap. So these 4 + 12 candidates decide:
@@ -34,7 +34,7 @@ has v.n_i >= sin(2 theta) (i = 1, 2, 3) and v.n4 >= 0". It is sound (such a
 the fourth contact: on random grasps about 10% of the verdicts change when
 another contact is fourth, and its primal (hull) and dual forms tie on
 different quantities, so two implementations of it disagree on nearly
-coplanar normals (issue 9's 5-degree grasp: the sliver axes pyramid of §4.3,
+coplanar normals (a 5-degree grasp: the sliver axes pyramid of §4.3,
 ``det(n1, n2, n3) = 1.4e-9``). The exact predicate rejects every grasp the
 relaxation rejects (in any order) and more, at about the same cost. The
 paper's construction is kept as ``paper_force_test`` (its §4 errata below,
@@ -57,12 +57,12 @@ verdict is exactly order independent too.
 Tie policy
 ----------
 design.md: "where floating point makes a sign uncertain, it passes". The
-candidates are built on the circles ``w.n_i = sin(theta) + tol.sign`` and
+candidates are built on the circles ``w.n_i = sin(theta) + tol_filter.sign`` and
 are a witness only if they lie in every cap ``w.n_i >= sin(theta) +
-tol.sign / 2``: a rejected grasp has a direction ``w`` in all four caps by
-``tol.sign / 2``, far above the rounding of the candidates (at most about
-``3e-16 / tol.parallel``); a grasp whose caps only touch passes. Vertices
-of two normals whose cross product is at most ``tol.parallel`` are too
+tol_filter.sign / 2``: a rejected grasp has a direction ``w`` in all four caps by
+``tol_filter.sign / 2``, far above the rounding of the candidates (at most about
+``3e-16 / tol_filter.parallel``); a grasp whose caps only touch passes. Vertices
+of two normals whose cross product is at most ``tol_filter.parallel`` are too
 ill-conditioned to build and are skipped (a lenient loss only: if the caps'
 common part has no other vertex it holds the centre of one of the two).
 
@@ -95,8 +95,8 @@ Where the paper is wrong or silent in §4 (``paper_force_test``)
   of the axes pyramid is undefined and the printed decomposition leaves out a
   large part of a hull that is all of R^3.) When the axes are coplanar the
   axes pyramid has no interior and the pair regions already cover its plane.
-- Ties in ``paper_force_test`` pass within ``tol.sign``; two normals within
-  ``tol.parallel`` of parallel use a lenient enclosing cone.
+- Ties in ``paper_force_test`` pass within ``tol_filter.sign``; two normals within
+  ``tol_filter.parallel`` of parallel use a lenient enclosing cone.
 """
 
 from __future__ import annotations
@@ -106,7 +106,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..constants import tol
+from ..constants import tol_filter
 from ..errors import InvalidInputError
 
 __all__ = ["force_test", "force_test_reference", "paper_force_test"]
@@ -170,8 +170,8 @@ class _EnlargedCones:
 
     @property
     def are_half_spaces(self) -> bool:
-        """2 theta >= 90 deg (mu >= 1) within tol.sign: every grasp passes."""
-        return self.cos_enlarged <= 0.0 or self.sin_enlarged >= 1.0 - tol.sign
+        """2 theta >= 90 deg (mu >= 1) within tol_filter.sign: every grasp passes."""
+        return self.cos_enlarged <= 0.0 or self.sin_enlarged >= 1.0 - tol_filter.sign
 
 
 # --------------------------------------------------------------------------
@@ -198,7 +198,7 @@ def _unit(v):
 def _cap_levels(theta: float) -> tuple[float, float]:
     """(circle, member): candidates are built on ``w.n = circle`` and must have ``w.n >= member``."""
     sin_theta = math.sin(theta)
-    return sin_theta + tol.sign, sin_theta + 0.5 * tol.sign
+    return sin_theta + tol_filter.sign, sin_theta + 0.5 * tol_filter.sign
 
 
 _PAIRS = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
@@ -256,7 +256,7 @@ def force_test_reference(normals, theta: float) -> bool:
         k, l = (m for m in range(4) if m not in (i, j))
         w = _cross(axes[i], axes[j])
         sin_squared = _dot(w, w)
-        if not sin_squared > tol.parallel * tol.parallel:
+        if not sin_squared > tol_filter.parallel * tol_filter.parallel:
             continue  # (near) parallel pair: vertex too ill-conditioned (lenient)
         a, b = _vertex_parts(gram[i][j], sin_squared, circle)
         centre_k, centre_l = a * (gram[i][k] + gram[j][k]), a * (gram[i][l] + gram[j][l])
@@ -342,7 +342,7 @@ def _force_test_block(block: np.ndarray, circle: float, member: float) -> np.nda
             k, l = (m for m in range(4) if m not in (i, j))
             w = _cross(axes[i], axes[j])
             sin_squared = _dot(w, w)
-            usable = sin_squared > tol.parallel * tol.parallel
+            usable = sin_squared > tol_filter.parallel * tol_filter.parallel
             a, b = _vertex_parts(gram[i, j], sin_squared, circle)
             centre_k, centre_l = a * (gram[i, k] + gram[j, k]), a * (gram[i, l] + gram[j, l])
             spread_k, spread_l = b * _dot(w, axes[k]), b * _dot(w, axes[l])
@@ -403,14 +403,14 @@ def _cones_span(na: np.ndarray, nb: np.ndarray, cos_sum_of_half_angles: float) -
     """Two circular cones about the unit axes na, nb positively span R^3 (§4.1).
 
     They do iff one meets the negative of the other, i.e. iff angle(na, -nb)
-    is less than the sum of their half angles. Lenient: within tol.sign it spans.
+    is less than the sum of their half angles. Lenient: within tol_filter.sign it spans.
     """
-    return float(-na @ nb) > cos_sum_of_half_angles - tol.sign
+    return float(-na @ nb) > cos_sum_of_half_angles - tol_filter.sign
 
 
 def _in_cone(x: np.ndarray, axis: np.ndarray, cos_half_angle: float) -> bool:
     """x in the interior of the circular cone about the unit ``axis`` (lenient)."""
-    return float(x @ axis) > cos_half_angle - tol.sign
+    return float(x @ axis) > cos_half_angle - tol_filter.sign
 
 
 def _in_enlarged_pair_hull(x, na, nb, cones: _EnlargedCones) -> bool:
@@ -431,9 +431,9 @@ def _in_enlarged_pair_hull(x, na, nb, cones: _EnlargedCones) -> bool:
         return True
     axis_normal = np.cross(na, nb)
     sin_between = math.sqrt(float(axis_normal @ axis_normal))
-    if sin_between <= tol.parallel:
+    if sin_between <= tol_filter.parallel:
         # Paper silent: parallel axes, the hull is F'a itself. Within
-        # tol.parallel of parallel (not antipodal: that case spans, above), the
+        # tol_filter.parallel of parallel (not antipodal: that case spans, above), the
         # tangent planes are ill-conditioned; take the circular cone about
         # na + nb that encloses both cones, a superset of the hull (lenient).
         middle = (na + nb) / np.linalg.norm(na + nb)
@@ -441,7 +441,7 @@ def _in_enlarged_pair_hull(x, na, nb, cones: _EnlargedCones) -> bool:
         return _in_cone(x, middle, math.cos(cones.enlarged_half_angle + half_between))
     # §4.2 area 3): the four-sided pyramid between the cones.
     planes = _pair_pyramid_planes(na, nb, axis_normal / sin_between, cones.sin_enlarged)
-    return bool((planes @ x > -tol.sign).all())
+    return bool((planes @ x > -tol_filter.sign).all())
 
 
 def _pair_tangent_generators(na, nb, unit_axis_normal, sin_enlarged: float):
@@ -544,7 +544,7 @@ def _axes_fit_in_cap(n1, n2, n3, cos_radius: float) -> bool:
     farthest of the three points, is a cap that holds them, and the smallest
     such cap is among the candidates, so the best candidate decides (no
     "does it hold the third point" test, which would tie on repeated axes).
-    Lenient: within tol.sign of the radius the axes do not fit (then the three
+    Lenient: within tol_filter.sign of the radius the axes do not fit (then the three
     enlarged cones span R^3 and the grasp passes).
 
     Parameters
@@ -566,7 +566,7 @@ def _axes_fit_in_cap(n1, n2, n3, cos_radius: float) -> bool:
     length = math.sqrt(float(centre @ centre))
     if length > 0.0:  # zero only when two points coincide: a pair cap holds all
         best_cos = max(best_cos, abs(float(centre @ n1)) / length)
-    return best_cos > cos_radius + tol.sign
+    return best_cos > cos_radius + tol_filter.sign
 
 
 def _in_axes_pyramid(x, n1, n2, n3) -> bool:
@@ -574,16 +574,16 @@ def _in_axes_pyramid(x, n1, n2, n3) -> bool:
 
     §4.3 orders the axes so that the facet normal of (n1, n2) has a positive
     dot product with n3, i.e. by the sign of det(n1, n2, n3). When the axes are
-    coplanar (|det| <= tol.sign) the pyramid has no interior: it is a planar
+    coplanar (|det| <= tol_filter.sign) the pyramid has no interior: it is a planar
     wedge, inside the pair regions that were already tested, so it adds
     nothing. The facet normals need not be unit: the tolerance only matters
     on the facets, which lie inside the pair regions too.
     """
     facet_12, facet_23, facet_31 = np.cross(n1, n2), np.cross(n2, n3), np.cross(n3, n1)
     orientation = float(facet_12 @ n3)
-    if abs(orientation) <= tol.sign:
+    if abs(orientation) <= tol_filter.sign:
         return False
     sign = 1.0 if orientation > 0.0 else -1.0  # order (n1, n2, n3) or (n2, n1, n3)
-    return all(sign * float(facet @ x) > -tol.sign for facet in (facet_12, facet_23, facet_31))
+    return all(sign * float(facet @ x) > -tol_filter.sign for facet in (facet_12, facet_23, facet_31))
 
 

@@ -13,7 +13,7 @@ other three torque sets must positively span the torque space (§5,
 The condition is necessary, never sufficient: a rejected grasp is certainly
 not force closure; a passing one still needs the exact test (``closure``).
 
-Contact order (issue 9): the pass/reject verdict does not depend on the
+Contact order: the pass/reject verdict does not depend on the
 order of the four contacts, in either implementation, and both give the same
 reason on every grasp. The force test is symmetric in the contacts
 (``force_span``), and each torque test sees the other three contacts in a

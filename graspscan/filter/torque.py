@@ -20,19 +20,18 @@ arm ``r_i = p_i - p_k`` and torque set ``T_i = {r_i x f : f in F_i}``, which
 lies in the plane ``P_i`` perpendicular to ``r_i``. ``T_i`` is one of (§5):
 
 ZERO
-    ``|r_i| <= tol.coincident * size``: a repeated contact, ``T_i = {0}``.
+    ``|r_i| <= tol_filter.coincident * size``: a repeated contact, ``T_i = {0}``.
     The grasp *size* is the largest distance between two of its four
-    contacts. ``tol.coincident`` is 0: only an exactly repeated contact. A
+    contacts. ``tol_filter.coincident`` is 0: only an exactly repeated contact. A
     short lever arm still has a fan or plane of torque *directions*, and a
     grasp may need it: two pinches 1e-10 wide balance each other's small
-    torques with it, and a certificate proves some such grasps force closure
-    (issue 9).
+    torques with it, and a certificate proves some such grasps force closure.
 PLANE
     The line through ``r_i`` meets the interior of ``F_i``:
     ``|r_hat . n| > cos(theta)``, i.e. ``r_i`` *or* ``-r_i`` is inside the
     cone (the paper only names ``r_i``). When the line only touches the cone
     the set is an open half plane plus {0}; it, and every lever arm within
-    ``tol.sign`` of touching (``|r_hat . n| >= cos(theta) - tol.sign``), is
+    ``tol_filter.sign`` of touching (``|r_hat . n| >= cos(theta) - tol_filter.sign``), is
     taken as the whole plane: a superset, so the test stays sound.
 FAN
     Otherwise: the positive span of two boundary torques, an angle < pi.
@@ -40,7 +39,7 @@ FAN
 Tie policy
 ----------
 A dot or triple product of unit vectors whose magnitude is at most
-``tol.sign`` is a tie: the vector lies on the plane (the product is taken as
+``tol_filter.sign`` is a tie: the vector lies on the plane (the product is taken as
 0). Every tie is resolved towards "passes": at each decision of the case
 analysis a tie counts for the outcome "the sets span". On exactly degenerate
 input (collinear or coplanar contacts, repeated contacts, axis-aligned
@@ -52,10 +51,10 @@ spans their plane (§5.1.2), two parallel planes, a boundary vector on a plane
 set all pass, while a repeated or collinear boundary vector (no resolution
 of which makes the sets span) does not save a grasp. On NEARLY degenerate
 input (e.g. three contacts collinear to 1e-8) some of the products that
-vanish together in the limit fall below ``tol.sign`` and others not; the
+vanish together in the limit fall below ``tol_filter.sign`` and others not; the
 case analysis then passes some grasps whose sets do not span (specificity
 lost, not soundness) and may reject sets that span by a margin of order
-``tol.sign`` (far below what ``tol.margin`` calls force closure). Both
+``tol_filter.sign`` (far below what ``tol_exact.margin`` calls force closure). Both
 implementations take exactly the same decisions there too.
 
 Contact order
@@ -66,7 +65,7 @@ arithmetic the verdict does not depend on it; in floating point, near ties
 three contacts other than the origin in one canonical order, lexicographic
 in ``(x, y, z, nx, ny, nz)`` (``_lex_ranks``), so that the torque test about
 a contact is a function of the four contacts alone: the same verdict, with
-the same rounding, whatever order the caller gives (issue 9). The batch
+the same rounding, whatever order the caller gives. The batch
 code builds each set as before (a set depends on its own contact only) and
 reorders the three sets only for the grasps that go through the case
 analysis (``_fans_in_canonical_order``); its 20-sign decision for the other
@@ -119,7 +118,7 @@ from itertools import combinations
 
 import numpy as np
 
-from ..constants import tol
+from ..constants import tol_filter
 from ..errors import InvalidInputError
 from ..validation import check_friction_angle, check_grasps
 
@@ -225,10 +224,10 @@ def _triple(x, y, z) -> float:
 
 
 def _sign(value: float) -> int:
-    """-1, 0 or +1; a magnitude at most ``tol.sign`` is a tie (0)."""
-    if value > tol.sign:
+    """-1, 0 or +1; a magnitude at most ``tol_filter.sign`` is a tie (0)."""
+    if value > tol_filter.sign:
         return 1
-    if value < -tol.sign:
+    if value < -tol_filter.sign:
         return -1
     return 0
 
@@ -289,10 +288,10 @@ def torque_set_reference(position, normal, theta: float, size: float) -> TorqueS
     # The kind is decided by the same expressions, in the same order, as in
     # the batch code (``_fan_data``), so both round alike.
     rr = _dot3(r, r)
-    if rr <= tol.coincident**2 * (size * size):
+    if rr <= tol_filter.coincident**2 * (size * size):
         return TorqueSet(TorqueSetKind.ZERO, np.zeros(3), np.zeros((0, 3)))
     r_hat = r * (1.0 / math.sqrt(rr))
-    if abs(_dot3(r_hat, n)) >= math.cos(theta) - tol.sign:
+    if abs(_dot3(r_hat, n)) >= math.cos(theta) - tol_filter.sign:
         # The line through r meets int(F) (or touches F: a half plane, taken whole).
         return TorqueSet(TorqueSetKind.PLANE, r_hat, np.zeros((0, 3)))
 
@@ -336,7 +335,7 @@ def torque_set_reference(position, normal, theta: float, size: float) -> TorqueS
 
 def _common_normal(vectors):
     """Unit normal of the plane of (nearly) coplanar vectors; None if all parallel."""
-    best, best_norm = None, tol.sign
+    best, best_norm = None, tol_filter.sign
     for x, y in combinations(vectors, 2):
         c = _cross3(x, y)
         norm = math.sqrt(_dot3(c, c))
@@ -616,7 +615,7 @@ def _fan_data(r, rr, zero, n, cos_theta, sin_theta) -> _Fans:
         r_hat[c] *= inv
     d = _dot3(r_hat, n)
     abs_d = np.abs(d)
-    plane = abs_d >= cos_theta - tol.sign
+    plane = abs_d >= cos_theta - tol_filter.sign
     plane &= ~zero  # a ZERO set's direction means nothing
     # The projection of F along r_hat onto P is a 2-D cone about the
     # projection x = n - (r_hat . n) r_hat of n, of half angle alpha with
@@ -673,7 +672,7 @@ def torque_fans_from_contacts(positions, normals, theta: float, sizes):
     size = np.asarray(sizes, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         rr = _dot3(r, r)
-        zero = rr <= tol.coincident**2 * (size * size)
+        zero = rr <= tol_filter.coincident**2 * (size * size)
         fans = _fan_data(r, rr, zero, n, math.cos(theta), math.sin(theta))
     kinds = np.full(size.shape, TorqueSetKind.FAN, dtype=np.int8)
     kinds[fans.plane] = TorqueSetKind.PLANE
@@ -752,7 +751,7 @@ def _fan_plane_signs(fans):
     """
     signs = {}
     for i in range(3):
-        limit = np.where(fans[i].plane, tol.sign, tol.sign / fans[i].sin_2alpha)
+        limit = np.where(fans[i].plane, tol_filter.sign, tol_filter.sign / fans[i].sin_2alpha)
         for j in range(3):
             if j != i:
                 for e, g in enumerate((fans[j].a, fans[j].b)):
@@ -776,7 +775,7 @@ def _cross_plane_rejects(gens, signs):
         for e1 in range(2):
             c01 = _cross3(gens[0][e0], gens[1][e1])
             for e2 in range(2):
-                signs["e", e0, e1, e2] = _strict_signs(_dot3(c01, gens[2][e2]), tol.sign)
+                signs["e", e0, e1, e2] = _strict_signs(_dot3(c01, gens[2][e2]), tol_filter.sign)
     values = list(signs.values())
     product = values[0] * values[1]
     for v in values[2:]:
@@ -803,7 +802,7 @@ def _cross_plane_rejects(gens, signs):
 # grasps where some triple product is a tie. With a tie the separating-plane
 # formulation and the case analysis can resolve it differently (a near-
 # degenerate grasp can have some of the products that vanish together in
-# the exact limit above tol.sign and others below), so these grasps are
+# the exact limit above tol_filter.sign and others below), so these grasps are
 # decided exactly as the reference decides them: the same questions on the
 # same products, one mask per branch. Each function mirrors the scalar one
 # above of the same name without ``_batch``.
@@ -815,20 +814,20 @@ def _select(mask, x, y) -> tuple:
 
 
 def _batch_orient(x, y, z):
-    return _strict_signs(_triple(x, y, z), tol.sign)
+    return _strict_signs(_triple(x, y, z), tol_filter.sign)
 
 
 def _batch_common_normal(vectors):
     """Unit normal of the best-conditioned pair, and where one exists."""
     best = tuple(np.zeros(vectors[0][0].shape) for _ in range(3))
-    best_norm = np.full(vectors[0][0].shape, tol.sign)
+    best_norm = np.full(vectors[0][0].shape, tol_filter.sign)
     for x, y in combinations(vectors, 2):
         c = _cross3(x, y)
         norm = np.sqrt(_dot3(c, c))
         better = norm > best_norm
         best = _select(better, _scaled(c, 1.0 / norm), best)
         best_norm = np.where(better, norm, best_norm)
-    return best, best_norm > tol.sign
+    return best, best_norm > tol_filter.sign
 
 
 def _batch_coplanar_vectors_span(vectors, normal, found):
@@ -1008,8 +1007,8 @@ def _special_rejects(fans):
             present = is_fan[o][sel]
             for g in (fans[o].a, fans[o].b):
                 side = _dot3(axis, tuple(c[sel] for c in g))
-                above &= (side > tol.sign) | ~present
-                below &= (side < -tol.sign) | ~present
+                above &= (side > tol_filter.sign) | ~present
+                below &= (side < -tol_filter.sign) | ~present
         reject[sel] = above | below
     sel = np.flatnonzero(n_plane == 0)
     if sel.size:
@@ -1021,13 +1020,13 @@ def _zero_sets(pts, k, rr):
     """Which lever arms about contact k are ZERO (a repeated contact).
 
     pts : (4, 3, M) float; rr : list of three (M,) float, ``|p_i - p_k|^2``.
-    The exact test ``rr <= tol.coincident**2 * size**2`` (as in the reference)
+    The exact test ``rr <= tol_filter.coincident**2 * size**2`` (as in the reference)
     runs only where it can hold: size^2 <= 4 max_i rr_i by the triangle
     inequality.
     """
     longest = np.maximum(rr[0], rr[1])
     np.maximum(longest, rr[2], out=longest)
-    longest *= _SIZE_BOUND * tol.coincident**2
+    longest *= _SIZE_BOUND * tol_filter.coincident**2
     maybe = (rr[0] <= longest) | (rr[1] <= longest) | (rr[2] <= longest)
     zero = [np.zeros(longest.shape, dtype=bool) for _ in range(3)]
     idx = np.flatnonzero(maybe)
@@ -1197,13 +1196,13 @@ def _unit_normals(n):
 
 
 def _zero_limit(pts):
-    """``tol.coincident**2 * size**2`` per grasp; pts : (4, 3, M) float."""
+    """``tol_filter.coincident**2 * size**2`` per grasp; pts : (4, 3, M) float."""
     size_sq = np.zeros(pts.shape[2])
     for i, j in combinations(range(N_CONTACTS), 2):
         d = (pts[j, 0] - pts[i, 0], pts[j, 1] - pts[i, 1], pts[j, 2] - pts[i, 2])
         np.maximum(size_sq, _dot3(d, d), out=size_sq)
     size = np.sqrt(size_sq)  # rounded as ``grasp_size`` in the reference
-    return tol.coincident**2 * (size * size)
+    return tol_filter.coincident**2 * (size * size)
 
 
 def torque_test(points, normals, theta: float, k: int):

@@ -21,7 +21,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..constants import tol
+from ..constants import tol_surface
 from ..contacts import Contacts, contact_id_dtype
 from ..errors import ContactsError, InvalidInputError
 from ..validation import is_number
@@ -176,7 +176,7 @@ def read_contacts(path: str | os.PathLike) -> Contacts:
         raise ContactsError(f"contacts file {path}, {where(zero[0])}: the normal is zero")
     # normalise the normals that are not unit already, so a file graspscan
     # wrote reads back bit for bit
-    scale = np.where(np.abs(length - 1.0) > tol.unit_normal, length, 1.0)
+    scale = np.where(np.abs(length - 1.0) > tol_surface.unit_normal, length, 1.0)
     try:
         return Contacts(points, normals / scale[:, None], faces, point_ids)
     except InvalidInputError as exc:

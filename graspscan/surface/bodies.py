@@ -6,7 +6,7 @@ each body's surface that lies inside another body is on no surface a finger
 can touch. ``Bodies`` finds it:
 
 - a point p on a face of body A is *covered* when the point one short step
-  outward, p + s u (u the face's outward unit normal, s ``tol.covered_step``
+  outward, p + s u (u the face's outward unit normal, s ``tol_surface.covered_step``
   times the mesh's bounding-box diagonal), lies inside a closed body other
   than A. The step settles the points that lie on another body's surface: on
   two bodies that touch face to face the step goes into the other body
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..constants import tol
+from ..constants import tol_surface
 
 __all__ = ["Bodies", "winding_numbers"]
 
@@ -99,7 +99,7 @@ class Bodies:
     lower, upper : (count, 3) float64
         Each body's bounding box.
     step : float
-        The outward step, ``tol.covered_step`` times the mesh's size.
+        The outward step, ``tol_surface.covered_step`` times the mesh's size.
     """
 
     triangles: np.ndarray
@@ -124,7 +124,7 @@ class Bodies:
         for axis in range(3):
             np.minimum.at(lower[:, axis], corner_body[closed], corners[closed, axis])
             np.maximum.at(upper[:, axis], corner_body[closed], corners[closed, axis])
-        return cls(triangles, labels, count, lower, upper, tol.covered_step * scale)
+        return cls(triangles, labels, count, lower, upper, tol_surface.covered_step * scale)
 
     @property
     def may_overlap(self) -> bool:

@@ -6,7 +6,7 @@ needed), merges every geometry of a scene into one mesh with its transform
 applied, and then ``clean_mesh`` makes it safe to sample:
 
 - exact duplicate vertices are merged (STL stores a triangle soup);
-- degenerate triangles (flatter than ``tol.degenerate_face`` of the mesh's
+- degenerate triangles (flatter than ``tol_surface.degenerate_face`` of the mesh's
   size) and duplicate triangles (the same three vertices) are dropped;
 - inconsistent winding is repaired by walking each connected shell;
 - every closed shell with negative volume (inside out) is inverted, so that
@@ -36,7 +36,7 @@ import numpy as np
 import trimesh
 
 from .bodies import Bodies
-from ..constants import MAX_MESH_COORDINATE, tol
+from ..constants import MAX_MESH_COORDINATE, tol_surface
 from ..errors import MeshError, MeshWarning
 from ..io.files import sha256_of_file
 
@@ -178,7 +178,7 @@ def degenerate_faces(triangles: np.ndarray, scale: float) -> np.ndarray:
     -------
     degenerate : (m,) bool
         True where the triangle's height over its longest edge is at most
-        ``tol.degenerate_face * scale`` (or its longest edge is zero).
+        ``tol_surface.degenerate_face * scale`` (or its longest edge is zero).
     """
     triangles = np.asarray(triangles, dtype=np.float64)
     edges = triangles[:, [1, 2, 0]] - triangles
@@ -186,7 +186,7 @@ def degenerate_faces(triangles: np.ndarray, scale: float) -> np.ndarray:
     twice_area = np.linalg.norm(np.cross(edges[:, 0], -edges[:, 2]), axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         height = np.where(longest > 0.0, twice_area / longest, 0.0)
-    return (longest == 0.0) | (height <= tol.degenerate_face * scale)
+    return (longest == 0.0) | (height <= tol_surface.degenerate_face * scale)
 
 
 def planar_facet_labels(mesh: trimesh.Trimesh) -> np.ndarray:
@@ -197,7 +197,7 @@ def planar_facet_labels(mesh: trimesh.Trimesh) -> np.ndarray:
     strict: trimesh joins adjacent faces less than about a degree apart, and
     the joins chain, so on a finely tessellated curved surface its "facets"
     bend by tens of degrees. Here two adjacent faces join only when each one's
-    far vertex lies within ``tol.coplanar`` of the mesh's size from the other's
+    far vertex lies within ``tol_surface.coplanar`` of the mesh's size from the other's
     plane, and a group whose vertices stray further than that from its mean
     plane falls apart into single faces.
 
@@ -223,7 +223,7 @@ def planar_facet_labels(mesh: trimesh.Trimesh) -> np.ndarray:
     usable = ~degenerate_faces(triangles, scale)
     normals = np.zeros_like(cross)
     normals[usable] = cross[usable] / twice_area[usable, None]
-    limit = tol.coplanar * scale
+    limit = tol_surface.coplanar * scale
 
     pairs = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
     far = np.asarray(mesh.face_adjacency_unshared, dtype=np.int64).reshape(-1, 2)

@@ -10,7 +10,7 @@ from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation
 
 import graspscan
-from graspscan.constants import DEFAULT_MU, QUALITY_START_EDGES, QUALITY_WIDTH, tol
+from graspscan.constants import DEFAULT_MU, QUALITY_START_EDGES, QUALITY_WIDTH, tol_quality
 from graspscan.errors import InvalidInputError
 from graspscan.analysis.quality import FLAT, INTERIOR, grasp_qualities, grasp_quality, torque_frame
 from tests.common import BOX
@@ -143,7 +143,7 @@ def test_lo_le_hi_and_zero_for_every_grasp_that_is_not_force_closure():
     # the circumscribed pyramids lie inside cones of coefficient mu / cos(pi / 8) (the widest gap)
     wider = graspscan.force_closure_margin(points, normals, 1.001 * DEFAULT_MU / math.cos(math.pi / QUALITY_START_EDGES))
     assert (wider == 0).sum() > 0
-    assert (hi[wider == 0] <= 10 * tol.hull).all()
+    assert (hi[wider == 0] <= 10 * tol_quality.hull).all()
 
 
 def test_rigid_motion_of_object_and_torque_origin_keeps_the_bracket():

@@ -12,7 +12,7 @@ from graspscan.exact.batched import MARGIN_GAP, solve_batch
 from graspscan.exact.clarabel_socp import ClarabelSOCP
 from graspscan.exact.grasp_matrix import grasp_matrices, normalized_positions
 from graspscan.ranks import combinations_from_ranks, grasp_count
-from graspscan.constants import tol
+from graspscan.constants import tol_exact
 from graspscan.filter import PASSED, friction_half_angle, reasons_of
 
 from tests import grasp_families
@@ -23,7 +23,7 @@ MU = math.tan(math.radians(10.0))
 
 def full_rank(g):
     """(K,) bool: sigma_min(G) clears the exact stage's rank threshold (plain SVD: a test filter, not a proof)."""
-    return np.linalg.svd(g, compute_uv=False)[:, -1] > tol.rank
+    return np.linalg.svd(g, compute_uv=False)[:, -1] > tol_exact.rank
 
 
 class MarginSolver:
@@ -62,7 +62,7 @@ def assert_agrees_with_clarabel(g, mu, reference=None):
         np.testing.assert_array_less(run.t_lo[proved_closure] / mu - 1e-7, reference[proved_closure])
         np.testing.assert_array_less(reference[proved_not], 1e-7)
         # Clear-cut Clarabel verdicts are never contradicted.
-        assert not (proved_not & (reference > tol.margin)).any()
+        assert not (proved_not & (reference > tol_exact.margin)).any()
     return result, verdicts, reference
 
 
@@ -70,7 +70,7 @@ def assert_agrees_with_clarabel(g, mu, reference=None):
 def test_settled_margins_and_verdicts_match_clarabel_on_every_family(name):
     g = family_grasp_matrices(name, 250, seed=sorted(grasp_families.ALL).index(name))
     result, verdicts, reference = assert_agrees_with_clarabel(g, MU)
-    assert (reference > tol.margin).any()  # force-closure grasps occur, so a contradicted one would show
+    assert (reference > tol_exact.margin).any()  # force-closure grasps occur, so a contradicted one would show
     # Bounds hold whether or not the grasp settled (Clarabel's own accuracy is ~1e-9).
     np.testing.assert_array_less(result.t_lo / MU, reference + 1e-7)
     np.testing.assert_array_less(reference, np.maximum(result.t_hi, 0.0) / MU + 1e-7)

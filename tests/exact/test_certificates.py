@@ -14,8 +14,7 @@ import pytest
 import graspscan
 from tests import grasp_families
 from graspscan.run.bench import BUNDLED_OBJECTS
-from graspscan.cli import app
-from graspscan.constants import tol
+from graspscan.constants import tol_exact
 from graspscan.contacts import Contacts
 from graspscan.exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, certificate, clarabel_socp, decide, stage
 from graspscan.exact.grasp_matrix import contact_frames, grasp_matrices, normalized_positions
@@ -109,9 +108,9 @@ def test_bounds_bracket_the_margin_and_verify_accepts_exactly_the_proved_grasps(
         assert (result.t_lo <= result.t_hi + 1e-12).all(), name
         proved = certificate.verify_certificates(points, normals, MU, np.nan_to_num(result.forces))
         np.testing.assert_array_equal(proved, result.verdict == FORCE_CLOSURE, err_msg=name)
-        assert (result.margin > tol.margin).sum() == (result.verdict == FORCE_CLOSURE).sum(), name
+        assert (result.margin > tol_exact.margin).sum() == (result.verdict == FORCE_CLOSURE).sum(), name
         closure = result.verdict == FORCE_CLOSURE
-        assert ((result.t_hi - result.t_lo)[closure] <= tol.margin_gap * MU).all(), name
+        assert ((result.t_hi - result.t_lo)[closure] <= tol_exact.margin_gap * MU).all(), name
 
 
 def test_a_force_changed_by_more_than_the_bound_is_rejected():
@@ -151,7 +150,7 @@ def test_blocks_bound_memory_and_change_nothing(monkeypatch):
 def family_contacts(family, rng, grasps=3):
     """A contact set of 4 * grasps contacts from one test family; the first grasp is force closure."""
     points, normals = family(rng, 200 * grasps)
-    closure = graspscan.force_closure_margin(points, normals, MU) > tol.margin
+    closure = graspscan.force_closure_margin(points, normals, MU) > tol_exact.margin
     assert closure.any(), "no force-closure grasp in the family's sample"
     first = int(np.argmax(closure))
     chosen = [first] + [k for k in range(len(points)) if k != first][: grasps - 1]

@@ -10,7 +10,7 @@ from scipy.optimize import linprog
 
 import graspscan
 from graspscan.exact import grasp_matrices, normalized_positions
-from graspscan.constants import tol
+from graspscan.constants import tol_exact
 
 MU = math.tan(math.radians(10.0))
 
@@ -83,7 +83,7 @@ def test_four_contacts_on_one_face_are_not_force_closure():
     points = np.array([[0.1, 0.2, 0.5], [-0.3, 0.1, 0.5], [0.2, -0.4, 0.5], [-0.1, -0.2, 0.5]])
     normals = np.tile([0.0, 0.0, -1.0], (4, 1))
     assert not graspscan.is_force_closure(points, normals, MU)
-    assert graspscan.force_closure_margin(points, normals, MU) <= tol.margin
+    assert graspscan.force_closure_margin(points, normals, MU) <= tol_exact.margin
 
 
 def test_four_contacts_with_parallel_normals_on_different_planes_are_not_force_closure():

@@ -3,7 +3,7 @@
 The default run checks 12 families x 1,800 = 21,600 grasps at mu = tan 10°;
 ``pytest -m long`` checks 12 x 17,000 = 204,000 grasps at three friction
 angles. Every grasp's reason code must be identical in both implementations,
-and no grasp with margin > tol.margin may be rejected.
+and no grasp with margin > tol_exact.margin may be rejected.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import graspscan
-from graspscan.constants import tol
+from graspscan.constants import tol_exact
 from graspscan.filter import filter_reasons_reference
 
 from tests import grasp_families
@@ -41,7 +41,7 @@ def check_sound_and_agreeing(name: str, count: int, mu: float, salt: int = 0) ->
         f"first {mismatches[:5].tolist()}: fast {fast[mismatches[:5]].tolist()} ref {reference[mismatches[:5]].tolist()}"
     )
     margins = graspscan.force_closure_margin(points, normals, mu)
-    closure = margins > tol.margin
+    closure = margins > tol_exact.margin
     assert closure.any(), f"{name}: no force-closure grasp in the sample, so soundness is not tested"
     rejected_closure = np.flatnonzero(closure & (fast != 0))
     assert rejected_closure.size == 0, (

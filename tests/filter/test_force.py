@@ -29,7 +29,7 @@ from scipy.optimize import linprog
 from scipy.spatial import cKDTree
 
 import graspscan.filter.force as force_span
-from graspscan.constants import tol
+from graspscan.constants import tol_filter
 from graspscan.errors import InvalidInputError
 from graspscan.filter.force import force_test, force_test_reference, paper_force_test
 
@@ -337,7 +337,7 @@ def test_tangent_planes_touch_both_enlarged_cones(theta_deg):
     rng = np.random.default_rng(4)
     for na, nb in pointed_pair_cases(rng, theta, 40):
         cross = np.cross(na, nb)
-        if np.linalg.norm(cross) <= tol.parallel:
+        if np.linalg.norm(cross) <= tol_filter.parallel:
             continue
         upper, lower, t1a, t1b, t2a, t2b = force_span._pair_tangent_generators(na, nb, unit(cross), s)
         for plane in (upper, lower):
@@ -409,7 +409,7 @@ def test_enlarged_pair_that_spans_contains_everything():
 
 
 def test_parallel_pair_region_is_the_enlarged_cone():
-    """Paper silent: n_a = n_b, the region is F'a (up to tol.sign)."""
+    """Paper silent: n_a = n_b, the region is F'a (up to tol_filter.sign)."""
     theta = THETA_10
     na = unit([1.0, 2.0, 3.0])
     e1, _ = frame(na)
@@ -783,7 +783,7 @@ def parallel_antipodal_normals(rng, count):
 def nearly_parallel_normals(rng, count):
     """Random normals, one of them turned 1e-12 to 1e-3 rad from (or from minus) another.
 
-    Around tol.parallel the two implementations take different lenient
+    Around tol_filter.parallel the two implementations take different lenient
     fallbacks for the pair; they must still agree away from exact ties.
     """
     normals = random_units(rng, (count, 4))

@@ -165,13 +165,13 @@ def test_grasp_with_a_dropped_1e_10_lever_arm_passes_in_every_order():
     """Regression: at 60 degrees the filter rejected this grasp, which Clarabel alone calls force closure.
 
     Contacts 1 and 2 are 4.5e-10 apart; their lever arm was taken as zero
-    (tol.coincident was 1e-9), which dropped a torque set. The exact stage
+    (tol_filter.coincident was 1e-9), which dropped a torque set. The exact stage
     proves it NOT force closure by its own definition (sigma_min(G) <=
-    tol.rank), so a rejection would be no soundness bug; the filter passes
+    tol_exact.rank), so a rejection would be no soundness bug; the filter passes
     it in every order, in both implementations, and leaves it to the exact stage.
     """
     mu = math.tan(math.radians(60.0))
-    assert certified_margins(*VIOL, mu) <= 0.0  # not proved force closure: sigma_min below tol.rank
+    assert certified_margins(*VIOL, mu) <= 0.0  # not proved force closure: sigma_min below tol_exact.rank
     fast, reference = reasons_in_every_order(VIOL, mu)
     assert (fast == PASSED).all() and (reference == PASSED).all()
 

@@ -27,7 +27,7 @@ from scipy.optimize import linprog, nnls
 
 from graspscan.filter import torque as ts
 from graspscan.exact import force_closure_margin
-from graspscan.constants import tol
+from graspscan.constants import tol_exact, tol_filter
 from graspscan.errors import InvalidInputError
 from graspscan.filter.torque import (
     TorqueSet,
@@ -336,7 +336,7 @@ def test_torque_set_contains_sampled_torques_and_is_tight(case, theta_deg):
 
 @pytest.mark.parametrize("offset", [-1e-12, 0.0, 1e-12])
 def test_lever_arm_touching_the_cone_gives_a_plane_superset(offset):
-    """The line through r touching the cone (within tol.sign) is a half plane, taken as the plane."""
+    """The line through r touching the cone (within tol_filter.sign) is a half plane, taken as the plane."""
     rng = np.random.default_rng(7)
     n = _unit(rng.normal(size=3))
     r = _lever_arm_at(n, THETA_10 + offset, rng)
@@ -348,7 +348,7 @@ def test_lever_arm_touching_the_cone_gives_a_plane_superset(offset):
 
 def test_repeated_contact_is_a_zero_set():
     """Only an exactly repeated contact is the torque set {0}; a 1e-12 lever arm is a fan."""
-    assert tol.coincident == 0.0
+    assert tol_filter.coincident == 0.0
     n = np.array([0.0, 0.0, 1.0])
     for r, kind in [
         (np.zeros(3), TorqueSetKind.ZERO),
@@ -524,7 +524,7 @@ def _torque_space_margin(points, normals, theta, k):
     cones.append(clarabel.NonnegativeConeT(1))
     planes = 0
     for i in range(4):
-        if i == k or np.linalg.norm(r[i]) <= tol.coincident * size:
+        if i == k or np.linalg.norm(r[i]) <= tol_filter.coincident * size:
             continue
         r_hat = r[i] / np.linalg.norm(r[i])
         b1, b2 = _plane_basis(r_hat)
@@ -653,7 +653,7 @@ def test_degenerate_families_reach_the_case_analysis(monkeypatch):
 @pytest.mark.parametrize("count", [40, pytest.param(150, marks=pytest.mark.long)])
 @pytest.mark.parametrize("family", ["nearly_collinear", "nearly_repeated_1e-8", "barely_separate_contacts"])
 def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family, count):
-    """Partial ties (products that vanish together, some above tol.sign): no reject spans by more than ~tol.sign."""
+    """Partial ties (products that vanish together, some above tol_filter.sign): no reject spans by more than ~tol_filter.sign."""
     rng = np.random.default_rng(31)
     points, normals = FAMILIES[family](rng, count)
     rejects = 0
@@ -666,7 +666,7 @@ def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family, c
                 if torque_sets_span_reference(sets):
                     continue
                 rejects += 1
-                assert _lp_separation(sets) > -10 * tol.sign
+                assert _lp_separation(sets) > -10 * tol_filter.sign
     assert rejects > count  # the property is exercised, at the small size too
 
 
@@ -679,22 +679,22 @@ def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family, c
 )
 @pytest.mark.parametrize("count", [600, pytest.param(20_000, marks=pytest.mark.long)])
 def test_rejected_grasps_are_not_force_closure(family, theta_deg, count):
-    """Never reject a grasp whose exact margin exceeds tol.margin (the exact stage's SOCP)."""
+    """Never reject a grasp whose exact margin exceeds tol_exact.margin (the exact stage's SOCP)."""
     rng = np.random.default_rng([23, count])
     points, normals = FAMILIES[family](rng, count)
     theta = math.radians(theta_deg)
     rejected = torque_tests(points, normals, theta) != 0
     assert 0 < rejected.sum() < rejected.size
     margins = force_closure_margin(points, normals, math.tan(theta))
-    assert (margins > tol.margin).any()  # the sample holds force-closure grasps
-    assert margins[rejected].max() <= tol.margin
+    assert (margins > tol_exact.margin).any()  # the sample holds force-closure grasps
+    assert margins[rejected].max() <= tol_exact.margin
 
 
 def test_force_closure_grasps_pass_every_torque_test():
     """Sphere grasps at 40 degrees: many are force closure, and every one of those passes."""
     points, normals = _sphere(np.random.default_rng(29), 400)
     theta = math.radians(40.0)
-    closure = force_closure_margin(points, normals, math.tan(theta)) > tol.margin
+    closure = force_closure_margin(points, normals, math.tan(theta)) > tol_exact.margin
     assert closure.sum() > 50
     assert (torque_tests(points[closure], normals[closure], theta) == 0).all()
 

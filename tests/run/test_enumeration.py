@@ -8,7 +8,7 @@ import pyarrow as pa
 import pytest
 
 import graspscan
-from graspscan.constants import tol
+from graspscan.constants import tol_exact
 from graspscan.contacts import Contacts
 from graspscan.run.enumeration import enumerate_grasps
 from graspscan.run.chunk import ChunkEvaluator
@@ -27,7 +27,7 @@ def test_rows_are_every_force_closure_grasp_in_rank_order(box_contacts):
     table = enumerate_grasps(box_contacts, MU, workers=1, chunk_size=97).table()
     combos = np.array(list(itertools.combinations(range(len(box_contacts)), 4)))
     margins = graspscan.force_closure_margin(box_contacts.points[combos], box_contacts.normals[combos], MU)
-    closure = margins > tol.margin
+    closure = margins > tol_exact.margin
     expected = combos[closure]
     got = np.stack([table.column(c).to_numpy() for c in "ijkl"], axis=1)
     np.testing.assert_array_equal(got, expected)

@@ -11,7 +11,6 @@ import pytest
 
 import graspscan
 from graspscan.run.checkpoint import checkpoint_path_for
-from graspscan.cli import app
 from graspscan.constants import DEFAULT_MU
 from graspscan.errors import CheckpointError
 from graspscan.run.chunk import VERDICT_FORCE_CLOSURE, VERDICT_NOT_COMPUTED, sampled

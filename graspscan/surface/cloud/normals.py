@@ -5,7 +5,7 @@ points", §3.2): the normal at a point is the direction of least variance of
 its K nearest neighbours (the point included), found with
 ``scipy.spatial.cKDTree``. The eigenvalues l0 <= l1 <= l2 of that covariance
 give the point's planarity ``1 - 3 l0 / (l0 + l1 + l2)``: 1 on a plane, 0 where
-the neighbours spread equally in every direction (a corner). The issue's
+the neighbours spread equally in every direction (a corner). Pauly's
 "surface variation" l0 / (l0 + l1 + l2) is (1 - planarity) / 3.
 
 Orientation (Hoppe §3.3): a PCA normal has no sign. Signs are propagated over
@@ -54,7 +54,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from ...constants import tol
+from ...constants import tol_cloud
 from ...errors import CloudError
 from .read import Cloud
 
@@ -295,7 +295,7 @@ def _graph_edges(points, normals, indices, signed: bool):
     agree = dot if signed else np.abs(dot)
     keep = (agree >= math.cos(math.radians(EDGE_MAX_ANGLE_DEG))) & (tilt <= math.sin(math.radians(EDGE_MAX_TILT_DEG)))
     rows, columns = np.nonzero(keep)
-    weight = (1.0 - np.abs(dot[rows, columns])) + tilt[rows, columns] + 1e-9
+    weight = (1.0 - np.abs(dot[rows, columns])) + tilt[rows, columns] + tol_cloud.edge_weight_floor
     return rows.astype(np.int64), near[rows, columns], weight, dot[rows, columns]
 
 
@@ -556,7 +556,7 @@ def quadric_normals(points, tree, ids, normals, neighbors: int, tree_order=None)
     fits = []
     for design in (np.stack((x * x, x * y, y * y, x, y, one), axis=2), np.stack((x, y, one), axis=2)):
         gram = np.einsum("mki,mkj->mij", design, design)
-        ridge = 1e-12 * np.trace(gram, axis1=1, axis2=2)[:, None, None] * np.eye(gram.shape[1])
+        ridge = tol_cloud.fit_ridge * np.trace(gram, axis1=1, axis2=2)[:, None, None] * np.eye(gram.shape[1])
         coefficients = np.linalg.solve(gram + ridge, np.einsum("mki,mk->mi", design, z)[..., None])[..., 0]
         residual = np.sqrt(np.mean((z - np.einsum("mki,mi->mk", design, coefficients)) ** 2, axis=1))
         fits.append((coefficients, residual))
@@ -668,7 +668,7 @@ def prepare_cloud(cloud: Cloud, normals: str = "auto", neighbors: int | None = N
     _, distances, indices = knn(points, k, tree)
     scale = cloud.scale
     nearest = distances[:, 1]
-    same = np.flatnonzero(nearest <= tol.duplicate_point * scale)
+    same = np.flatnonzero(nearest <= tol_cloud.duplicate_point * scale)
     if same.size:
         i = int(same[0])
         j = int(indices[i, 1] if indices[i, 1] != i else indices[i, 0])

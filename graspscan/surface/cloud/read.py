@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...constants import MAX_MESH_COORDINATE, MIN_CLOUD_EXTENT, tol
+from ...constants import MAX_MESH_COORDINATE, MIN_CLOUD_EXTENT, tol_cloud
 from ...validation import is_number
 from ...errors import CloudError
 
@@ -227,9 +227,9 @@ def check_cloud_points(points, normals=None, source: str = "(in memory)", kind: 
     # the flatness test is scale-free: computed at about size 1 (a power of two, exact)
     centred = np.ldexp(points - points.mean(axis=0), -int(np.frexp(extent)[1]))
     spread = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred / len(points)), 0.0))  # ascending
-    if spread[1] <= tol.flat_cloud * spread[2]:
+    if spread[1] <= tol_cloud.flat * spread[2]:
         raise CloudError(f"cloud {source}: all points lie on one line (no surface to grasp)")
-    if spread[0] <= tol.flat_cloud * spread[2]:
+    if spread[0] <= tol_cloud.flat * spread[2]:
         raise CloudError(f"cloud {source}: all points lie on one plane (no inside to grasp)")
     for array in (points, normals):
         if array is not None:
