@@ -51,6 +51,7 @@ __all__ = [
     "filter_tolerances",
     "next_combination",
     "reason_of_grasp",
+    "reasons_of_grasps",
     "reasons_of_rank_array",
     "reasons_of_ranks",
     "survivors_of_rank_array",
@@ -1048,6 +1049,31 @@ def five_test_outcomes(points, normals, theta, sign, parallel, coincident):
         torque_test_about(2, p, n, cos_theta, sin_theta, sign, coincident),
         torque_test_about(3, p, n, cos_theta, sin_theta, sign, coincident),
     )
+
+
+@kernel
+def reasons_of_grasps(points, normals, theta, sign, parallel, coincident):
+    """Reason codes of K grasps given by their contacts (already gathered).
+
+    Parameters
+    ----------
+    points, normals : (K, 4, 3) float64
+        Contact positions and inward normals (any positive length,
+        normalised here as the numpy filter normalises them).
+    theta, sign, parallel, coincident : float
+        As ``reasons_of_ranks``.
+
+    Returns
+    -------
+    (K,) int8
+    """
+    constants = filter_constants(theta, sign, parallel, coincident)
+    reasons = np.empty(points.shape[0], dtype=np.int8)
+    for g in range(points.shape[0]):
+        check_grasp_arrays(points[g], normals[g])
+        p, n = grasp_from_arrays(points[g], normals[g])
+        reasons[g] = reason_of_contacts(p, n, constants)
+    return reasons
 
 
 # --------------------------------------------------------------------------
