@@ -1104,6 +1104,36 @@ def reason_of_combination(points, unit, i, j, k, l, constants):
 
 
 @kernel
+def reasons_of_rank_sequence(points, normals, ranks, start, count, theta, sign, parallel, coincident):
+    """The chunk loop: reason codes of ``count`` grasps, of ranks ``ranks`` if it is not empty, else start, start + 1, ...
+
+    The one copy of the compiled per-grasp code that the chunk entry points
+    share. A rank one above the previous is reached by the successor, any
+    other is unranked afresh.
+    """
+    n = points.shape[0]
+    check_rank_range(n, 0, 0)
+    total = binomial(n, 4)
+    given = ranks.shape[0] > 0
+    unit = unit_normals(normals)
+    constants = filter_constants(theta, sign, parallel, coincident)
+    reasons = np.empty(count, dtype=np.int8)
+    i, j, k, l = 0, 1, 2, 3
+    previous = -2
+    for g in range(count):
+        rank = ranks[g] if given else start + g
+        if rank < 0 or rank >= total:
+            raise ValueError("ranks must lie in [0, C(n, 4))")
+        if rank == previous + 1:
+            i, j, k, l = next_combination(i, j, k, l, n)
+        else:
+            i, j, k, l = combination_from_rank(rank, n)
+        previous = rank
+        reasons[g] = reason_of_combination(points, unit, i, j, k, l, constants)
+    return reasons
+
+
+@kernel
 def reasons_of_ranks(points, normals, start, stop, theta, sign, parallel, coincident):
     """Reason codes of the grasps of ranks [start, stop) of the C(n, 4) combinations.
 
@@ -1126,46 +1156,19 @@ def reasons_of_ranks(points, normals, start, stop, theta, sign, parallel, coinci
     (stop - start,) int8
         0 passed, 1 force test, 2 + c torque test about contact c.
     """
-    n = points.shape[0]
-    check_rank_range(n, start, stop)
-    unit = unit_normals(normals)
-    constants = filter_constants(theta, sign, parallel, coincident)
-    reasons = np.empty(stop - start, dtype=np.int8)
-    if stop == start:
-        return reasons
-    i, j, k, l = combination_from_rank(start, n)
-    for g in range(stop - start):
-        reasons[g] = reason_of_combination(points, unit, i, j, k, l, constants)
-        i, j, k, l = next_combination(i, j, k, l, n)
-    return reasons
+    check_rank_range(points.shape[0], start, stop)
+    no_ranks = np.empty(0, dtype=np.int64)
+    return reasons_of_rank_sequence(points, normals, no_ranks, start, stop - start, theta, sign, parallel, coincident)
 
 
 @kernel
 def reasons_of_rank_array(points, normals, ranks, theta, sign, parallel, coincident):
-    """Reason codes of the grasps of the given ranks (K,) int64 (ascending for speed).
+    """Reason codes of the grasps of the given ranks (K,) int64, each in [0, C(n, 4)).
 
-    As ``reasons_of_ranks``; a rank one above the previous is reached by the
-    successor, any other is unranked afresh.
+    As ``reasons_of_ranks``; ascending ranks are fastest (runs of
+    consecutive ranks are not unranked one by one).
     """
-    n = points.shape[0]
-    check_rank_range(n, 0, 0)
-    total = binomial(n, 4)
-    unit = unit_normals(normals)
-    constants = filter_constants(theta, sign, parallel, coincident)
-    reasons = np.empty(ranks.shape[0], dtype=np.int8)
-    i, j, k, l = 0, 1, 2, 3
-    previous = -2
-    for g in range(ranks.shape[0]):
-        rank = ranks[g]
-        if rank < 0 or rank >= total:
-            raise ValueError("ranks must lie in [0, C(n, 4))")
-        if rank == previous + 1:
-            i, j, k, l = next_combination(i, j, k, l, n)
-        else:
-            i, j, k, l = combination_from_rank(rank, n)
-        previous = rank
-        reasons[g] = reason_of_combination(points, unit, i, j, k, l, constants)
-    return reasons
+    return reasons_of_rank_sequence(points, normals, ranks, 0, ranks.shape[0], theta, sign, parallel, coincident)
 
 
 @kernel
@@ -1184,28 +1187,26 @@ def survivors_of_ranks(points, normals, start, stop, theta, sign, parallel, coin
         How many grasps the force test and the torque tests rejected
         (m + rejected_force + rejected_torque = stop - start).
     """
-    n = points.shape[0]
-    check_rank_range(n, start, stop)
-    unit = unit_normals(normals)
-    constants = filter_constants(theta, sign, parallel, coincident)
-    combinations = np.empty((stop - start, FINGERS), dtype=np.int64)
-    ranks = np.empty(stop - start, dtype=np.int64)
-    kept, rejected_force, rejected_torque = 0, 0, 0
+    reasons = reasons_of_ranks(points, normals, start, stop, theta, sign, parallel, coincident)
+    kept_count = 0
+    for g in range(reasons.shape[0]):
+        kept_count += reasons[g] == PASSED
+    combinations = np.empty((kept_count, FINGERS), dtype=np.int64)
+    ranks = np.empty(kept_count, dtype=np.int64)
+    kept, rejected_force = 0, 0
     if stop > start:
+        n = points.shape[0]
         i, j, k, l = combination_from_rank(start, n)
-        for g in range(stop - start):
-            reason = reason_of_combination(points, unit, i, j, k, l, constants)
-            if reason == PASSED:
+        for g in range(reasons.shape[0]):
+            if reasons[g] == PASSED:
                 combinations[kept, 0], combinations[kept, 1] = i, j
                 combinations[kept, 2], combinations[kept, 3] = k, l
                 ranks[kept] = start + g
                 kept += 1
-            elif reason == REJECTED_BY_FORCE:
+            elif reasons[g] == REJECTED_BY_FORCE:
                 rejected_force += 1
-            else:
-                rejected_torque += 1
             i, j, k, l = next_combination(i, j, k, l, n)
-    return combinations[:kept].copy(), ranks[:kept].copy(), rejected_force, rejected_torque
+    return combinations, ranks, rejected_force, reasons.shape[0] - kept - rejected_force
 
 
 @kernel
@@ -1215,8 +1216,7 @@ def survivors_of_rank_array(points, normals, ranks, theta, sign, parallel, coinc
     n = points.shape[0]
     kept_count = 0
     for g in range(reasons.shape[0]):
-        if reasons[g] == PASSED:
-            kept_count += 1
+        kept_count += reasons[g] == PASSED
     combinations = np.empty((kept_count, FINGERS), dtype=np.int64)
     kept_ranks = np.empty(kept_count, dtype=np.int64)
     kept, rejected_force = 0, 0

@@ -1,0 +1,162 @@
+"""Filter benchmark: the compiled kernel against the vectorized filter, one core.
+
+    python examples/bench_filter.py [--contacts 100] [--chunk 50000] [--seed 0] [--no-compile-times]
+
+Samples contacts on the bundled box with the paper's facet scheme and runs the
+positive-span filter on EVERY grasp (all C(n, 4) ranks, 3.9 M at n = 100),
+chunk by chunk as a worker does, and prints "filter incl. unrank and gather,
+one core, grasps/s" for
+
+  - vectorized: combinations_from_ranks + gather (K, 4, 3) + span.reasons_of;
+  - kernel: graspscan.filter.kernels.reasons_of_ranks (one compiled pass per
+    grasp), and survivors_of_ranks (the same, compacting the survivors);
+
+wall and CPU time (the CPU figure is the one to quote on a shared machine).
+The two paths' reason codes must be identical. Then, each in a fresh
+process: the kernels' compile time (an empty numba cache) and their cache
+load time (the cache just written).
+"""
+
+from __future__ import annotations
+
+import os
+
+# One core, one thread: pin before numpy loads its BLAS.
+for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(variable, "1")
+
+import argparse  # noqa: E402
+import datetime  # noqa: E402
+import math  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import graspscan  # noqa: E402
+from graspscan.bench import machine_info  # noqa: E402
+from graspscan.combinations import combinations_from_ranks, grasp_count  # noqa: E402
+from graspscan.filter import kernels  # noqa: E402
+from graspscan.span import friction_half_angle, reasons_of  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+BOX = REPO / "meshes" / "box.stl"
+
+#: Run in a fresh process: import, then the first call of each chunk entry point.
+FIRST_CALLS = """
+import time
+started, started_cpu = time.perf_counter(), time.process_time()
+import numpy as np
+from graspscan.filter import kernels
+imported, imported_cpu = time.perf_counter(), time.process_time()
+p, n = np.random.default_rng(0).normal(size=(2, 8, 3))
+args = (0.17, *kernels.filter_tolerances())
+kernels.reasons_of_ranks(p, n, 0, 10, *args)
+kernels.reasons_of_rank_array(p, n, np.arange(5), *args)
+kernels.survivors_of_ranks(p, n, 0, 10, *args)
+kernels.survivors_of_rank_array(p, n, np.arange(5), *args)
+print(imported - started, time.perf_counter() - imported, time.process_time() - imported_cpu)
+"""
+
+
+def timed(function):
+    """(result, wall seconds, CPU seconds) of one call."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = function()
+    return result, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def vectorized(points, normals, theta, start, stop, chunk):
+    reasons = np.empty(stop - start, dtype=np.int8)
+    for a in range(start, stop, chunk):
+        b = min(a + chunk, stop)
+        combos = combinations_from_ranks(np.arange(a, b, dtype=np.int64), len(points))
+        reasons[a - start : b - start] = reasons_of(points[combos], normals[combos], theta)
+    return reasons
+
+
+def kernel(points, normals, theta, start, stop, chunk):
+    reasons = np.empty(stop - start, dtype=np.int8)
+    tolerances = kernels.filter_tolerances()
+    for a in range(start, stop, chunk):
+        b = min(a + chunk, stop)
+        reasons[a - start : b - start] = kernels.reasons_of_ranks(points, normals, a, b, theta, *tolerances)
+    return reasons
+
+
+def survivors(points, normals, theta, start, stop, chunk):
+    tolerances = kernels.filter_tolerances()
+    kept = force = torque = 0
+    for a in range(start, stop, chunk):
+        combos, _, f, t = kernels.survivors_of_ranks(points, normals, a, min(a + chunk, stop), theta, *tolerances)
+        kept, force, torque = kept + len(combos), force + f, torque + t
+    return kept, force, torque
+
+
+def first_call_seconds(cache_dir: str) -> tuple[float, float, float]:
+    """(import, first calls, their CPU) seconds in a fresh process using the numba cache in ``cache_dir``."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir, "PYTHONPATH": str(REPO)}
+    out = subprocess.run([sys.executable, "-c", FIRST_CALLS], env=env, check=True, capture_output=True, text=True)
+    imported, calls, calls_cpu = out.stdout.split()
+    return float(imported), float(calls), float(calls_cpu)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--contacts", type=int, default=100)
+    parser.add_argument("--chunk", type=int, default=50_000, help="grasps per call, as a worker's chunk")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--friction-angle", type=float, default=10.0)
+    parser.add_argument("--no-compile-times", action="store_true", help="skip the fresh-process compile and cache-load runs")
+    args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+    theta = friction_half_angle(math.tan(math.radians(args.friction_angle)))
+    contacts = graspscan.sample_contacts(graspscan.load_mesh(BOX), args.contacts, rng=args.seed)
+    points = np.ascontiguousarray(contacts.points, dtype=np.float64)
+    normals = np.ascontiguousarray(contacts.normals, dtype=np.float64)
+    total = grasp_count(args.contacts)
+    kernel(points, normals, theta, 0, 1_000, args.chunk)  # compile or load outside the timing
+    survivors(points, normals, theta, 0, 1_000, args.chunk)
+
+    expected, vec_wall, vec_cpu = timed(lambda: vectorized(points, normals, theta, 0, total, args.chunk))
+    got, ker_wall, ker_cpu = timed(lambda: kernel(points, normals, theta, 0, total, args.chunk))
+    (kept, force, torque), sur_wall, sur_cpu = timed(lambda: survivors(points, normals, theta, 0, total, args.chunk))
+    differ = np.flatnonzero(got != expected)
+    counts = np.bincount(got, minlength=6)
+
+    machine = machine_info(workers=1)
+    print(f"date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC")
+    print(f"command: python {' '.join(sys.argv)}")
+    print(f"machine: {machine['cpu']}, {machine['cores']} cores visible, benchmark pinned to 1 core")
+    print(f"python {machine['python']}, numpy {machine['numpy']}, numba {__import__('numba').__version__}")
+    print(f"every grasp: {total:,} of {args.contacts} facet-sampled contacts on {BOX.name}, "
+          f"mu = tan({args.friction_angle:g} deg), chunks of {args.chunk:,}")
+    print("filter incl. unrank and gather, one core, grasps/s (wall; CPU):")
+    for name, wall, cpu in (("vectorized (numpy)", vec_wall, vec_cpu), ("kernel reasons_of_ranks", ker_wall, ker_cpu),
+                            ("kernel survivors_of_ranks", sur_wall, sur_cpu)):
+        print(f"  {name:26s} {total / wall:12,.0f}  ({wall:6.2f} s);  {total / cpu:12,.0f}  ({cpu:6.2f} s CPU)")
+    print(f"  kernel / vectorized: {vec_wall / ker_wall:.1f}x wall, {vec_cpu / ker_cpu:.1f}x CPU")
+    print(f"codes: passed {counts[0]:,}, force {counts[1]:,}, torque {counts[2:].sum():,} "
+          f"(about contacts 0..3: {', '.join(f'{c:,}' for c in counts[2:])})")
+    print(f"identical codes: {'yes' if differ.size == 0 else f'NO, {differ.size} grasps differ, ranks {differ[:5].tolist()}'}")
+    if (kept, force, torque) != (counts[0], counts[1], counts[2:].sum()):
+        raise SystemExit("survivors_of_ranks counts differ from reasons_of_ranks")
+    if differ.size:
+        raise SystemExit(1)
+    if not args.no_compile_times:
+        with tempfile.TemporaryDirectory() as cache:
+            imported, compiled, compiled_cpu = first_call_seconds(cache)
+            reimported, loaded, loaded_cpu = first_call_seconds(cache)
+        print(f"compile (fresh process, empty numba cache): {compiled:.1f} s ({compiled_cpu:.1f} s CPU) for the "
+              f"four chunk kernels, after importing graspscan.filter.kernels in {imported:.2f} s")
+        print(f"cache load (fresh process, cache written): {loaded:.2f} s ({loaded_cpu:.2f} s CPU), "
+              f"after the import in {reimported:.2f} s")
+
+
+if __name__ == "__main__":
+    main()
