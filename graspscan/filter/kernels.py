@@ -31,6 +31,12 @@ and so, like it, agree with the one-grasp reference
 - the same tie rule: a product of unit vectors within ``sign`` of zero is a
   tie, and every tie is resolved towards "passes" (design.md).
 
+The paper's errata and the deviations these tests make from it (a plane
+torque set when the LINE through the lever arm meets the cone, the order
+rule of §5.2.1, the exact force test instead of the §4 relaxation, repeated
+contacts) are listed in ``force_span`` and ``torque_span``; the comments
+here cite the section each step follows.
+
 Shapes: a vector is a tuple of three floats; a grasp's contacts are a tuple
 of four vectors (``points``, ``normals``, slots 0..3); contact arrays are
 (n, 3) float64.
@@ -578,10 +584,8 @@ def coplanar_wedge(w, normal, sign):
         is_first, is_last = True, True
         for j in range(4):
             if j != i:
-                side = orient(w[i], w[j], normal, sign)
-                along = side == 0 and dot(w[i], w[j]) > 0.0
-                is_first = is_first and (side > 0 or along)
-                is_last = is_last and (side < 0 or along)
+                is_first = is_first and counterclockwise_of(w[i], w[j], normal, sign)
+                is_last = is_last and clockwise_of(w[i], w[j], normal, sign)
         if is_first:
             first, has_first = w[i], True
         if is_last:
