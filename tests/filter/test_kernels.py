@@ -91,12 +91,13 @@ def check_against_vectorized(name, count, theta, salt=0):
 
 def check_against_reference(name, count, pick, theta, salt=0):
     """``pick`` grasps of ``count``, half passing and half rejected where the family has both."""
+    mu = math.tan(theta)
+    theta = friction_half_angle(mu)  # the reference takes mu: give the kernel the angle it uses
     points, normals = family_grasps(name, count, salt)
     reasons = kernel_reasons(points, normals, theta)
     passing, rejected = np.flatnonzero(reasons == PASSED), np.flatnonzero(reasons != PASSED)
     chosen = np.concatenate([passing[: pick // 2], rejected[: pick - min(pick // 2, passing.size)]])
     points, normals = points[chosen], normals[chosen]
-    mu = math.tan(theta)
     every = []
     for order in ORDERS:
         p, n = points[:, order], normals[:, order]
