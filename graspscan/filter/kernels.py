@@ -1031,8 +1031,10 @@ def reason_of_grasp(points, normals, theta, sign, parallel, coincident):
     int
     """
     check_grasp_arrays(points, normals)
-    p, n = grasp_from_arrays(points, normals)
-    return reason_of_contacts(p, n, filter_constants(theta, sign, parallel, coincident))
+    # One grasp is a batch of one: the per-grasp code is compiled once, in reasons_of_grasps.
+    batch_points = np.ascontiguousarray(points).reshape((1, FINGERS, 3))
+    batch_normals = np.ascontiguousarray(normals).reshape((1, FINGERS, 3))
+    return reasons_of_grasps(batch_points, batch_normals, theta, sign, parallel, coincident)[0]
 
 
 @kernel
