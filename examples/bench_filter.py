@@ -15,6 +15,13 @@ wall and CPU time (the CPU figure is the one to quote on a shared machine).
 The two paths' reason codes must be identical. Then, each in a fresh
 process: the kernels' compile time (an empty numba cache) and their cache
 load time (the cache just written).
+
+Measured 2026-12-16 17:12 UTC on an AMD EPYC (lscpu model name; 2 cores
+shared with other jobs, so quote CPU time), python 3.11.7, numpy 2.4.6,
+numba 0.68.1, ``python examples/bench_filter.py``: vectorized 0.80 M
+grasps/s, kernel 5.07 M grasps/s (survivors_of_ranks 5.05 M), identical
+codes on all 3,921,225 grasps; compile 27 s, cache load 0.6 s (after a
+0.4 s import). Runs under load gave 0.69-0.90 M and 4.6-5.1 M grasps/s CPU.
 """
 
 from __future__ import annotations
