@@ -44,10 +44,10 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import graspscan  # noqa: E402
-from graspscan.bench import machine_info  # noqa: E402
-from graspscan.combinations import combinations_from_ranks, grasp_count  # noqa: E402
+from graspscan.run.bench import machine_info  # noqa: E402
+from graspscan.ranks import combinations_from_ranks, grasp_count  # noqa: E402
 from graspscan.filter import kernels  # noqa: E402
-from graspscan.span import friction_half_angle, reasons_of  # noqa: E402
+from graspscan.filter import friction_half_angle, reasons_of  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 BOX = REPO / "meshes" / "box.stl"

@@ -49,7 +49,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..constants import tol
+from ..constants import tol_filter
 
 __all__ = [
     "combination_from_rank",
@@ -92,14 +92,14 @@ FAN = 2  # the positive span of two boundary torques
 SIZE_BOUND = 4.5
 
 
-def filter_tolerances(tolerances=tol) -> tuple[float, float, float]:
+def filter_tolerances(tolerances=tol_filter) -> tuple[float, float, float]:
     """The filter's tolerances as the kernels take them: (sign, parallel, coincident).
 
-    sign : a product of unit vectors within it of zero is a tie (``tol.sign``);
+    sign : a product of unit vectors within it of zero is a tie (``tol_filter.sign``);
     parallel : two unit normals whose cross product is at most it are parallel
-        for the force test (``tol.parallel``);
+        for the force test (``tol_filter.parallel``);
     coincident : two contacts within it (relative to the grasp size) are one
-        point, a ZERO torque set (``tol.coincident``).
+        point, a ZERO torque set (``tol_filter.coincident``).
     """
     return float(tolerances.sign), float(tolerances.parallel), float(tolerances.coincident)
 

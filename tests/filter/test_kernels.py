@@ -30,10 +30,10 @@ import numpy as np
 import pytest
 
 import graspscan
-from graspscan.combinations import MAX_CONTACTS, combinations_from_ranks, grasp_count
-from graspscan.constants import tol
+from graspscan.ranks import MAX_CONTACTS, combinations_from_ranks, grasp_count
+from graspscan.constants import tol_filter
 from graspscan.filter import kernels
-from graspscan.span import PASSED, filter_reasons_reference, five_test_outcomes, friction_half_angle, reasons_of
+from graspscan.filter import PASSED, filter_reasons_reference, five_test_outcomes, friction_half_angle, reasons_of
 from graspscan.validation import check_grasps
 
 import grasp_families
@@ -270,8 +270,8 @@ def test_theta_constants_are_computed_as_python_computes_them():
         theta = math.radians(float(degrees))
         circle, member, parallel_squared, cos_theta, sin_theta, _, _ = kernels.filter_constants(theta, *TOLERANCES)
         assert (sin_theta, cos_theta) == (math.sin(theta), math.cos(theta)), degrees
-        assert (circle, member) == (math.sin(theta) + tol.sign, math.sin(theta) + 0.5 * tol.sign)
-        assert parallel_squared == tol.parallel * tol.parallel
+        assert (circle, member) == (math.sin(theta) + tol_filter.sign, math.sin(theta) + 0.5 * tol_filter.sign)
+        assert parallel_squared == tol_filter.parallel * tol_filter.parallel
 
 
 # --------------------------------------------------------------------------
