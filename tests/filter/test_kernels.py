@@ -36,7 +36,7 @@ from graspscan.filter import kernels
 from graspscan.filter import PASSED, filter_reasons_reference, five_test_outcomes, friction_half_angle, reasons_of
 from graspscan.validation import check_grasps
 
-import grasp_families
+from tests import grasp_families
 
 REPO = Path(__file__).resolve().parents[2]
 BOX = REPO / "meshes" / "box.stl"
