@@ -194,6 +194,8 @@ def test_undecided_grasps_are_counted_and_not_written(monkeypatch, tmp_path):
 
     monkeypatch.setattr(clarabel_socp.ClarabelSOCP, "solve", useless)
     monkeypatch.setattr(stage, "_batched_candidates", lambda g, mu, want_margin: useless(None, g)[1:3])
+    # the compiled kernel proposes and checks its own proofs: it settles nothing here
+    monkeypatch.setattr(stage, "_compiled_block", lambda points, *args: stage.ExactResult.empty(len(points)))
     out = tmp_path / "box.parquet"
     result = invoke("enumerate", MESHES / "box.stl", "-n", 10, "-o", out, "--workers", 1)
     assert result.exit_code == 0, result.output

@@ -12,10 +12,12 @@ written as not force closure).
 The solvers, in order, for ``method``:
 
 - ``"clarabel"``: Clarabel on every grasp (the solver of record).
-- ``"auto"``: the batched interior-point method (``batched``) proposes
-  candidate (forces, wrench) proofs for the whole block first; they are
-  checked here exactly like Clarabel's, and only the grasps they do not
-  settle go on to Clarabel.
+- ``"auto"``: the compiled exact stage (``kernels.decide_grasps``) first:
+  per grasp, G~, its rank proof, an interior-point method and the compiled
+  certificate checks (``certificate_kernels``, the formulas of
+  ``certificate``). The grasps it settles keep its proved verdict, bounds,
+  margin and forces; only the rest go through the numpy path below (rank
+  deficiency, Clarabel, the retry), exactly as with ``"clarabel"``.
 
 Blocks of ``EXACT_BLOCK`` grasps bound the memory of a call of any size.
 """
@@ -38,6 +40,7 @@ from .certificate import (
     sigma_lower_bounds,
     sigma_upper_bounds,
 )
+from . import kernels
 from .batched import solve_batch
 from .clarabel_socp import ClarabelSOCP
 from .grasp_matrix import contact_frames, grasp_matrices, normalized_positions
@@ -45,8 +48,20 @@ from .grasp_matrix import contact_frames, grasp_matrices, normalized_positions
 #: Verdict codes of ``ExactResult.verdict``.
 NOT_FORCE_CLOSURE, FORCE_CLOSURE, UNDECIDED = 0, 1, 2
 
+assert (NOT_FORCE_CLOSURE, FORCE_CLOSURE) == (kernels.NOT_FORCE_CLOSURE, kernels.FORCE_CLOSURE)
+
 #: ``decide``'s methods (the CLI's ``--exact``).
 METHODS = ("auto", "clarabel")
+
+#: Not offered by the CLI: ``"batched"`` is the previous ``"auto"`` (the numpy
+#: batched interior-point method proposing proofs for the numpy checks), kept
+#: for comparison in ``examples/bench_kernels.py`` and the tests.
+_REFERENCE_METHODS = ("batched",)
+
+#: Interior-point iterations of the compiled kernel before a grasp is left to
+#: Clarabel, and the fraction of the step to the cone boundary an iterate takes.
+KERNEL_ITERATIONS = 40
+KERNEL_STEP_FRACTION = 0.99
 
 #: Grasps per block inside ``decide``: its arrays stay a few megabytes
 #: whatever the number of grasps (issue 10, item 5).
@@ -70,7 +85,7 @@ class ExactResult:
         Proved bounds t_lo <= t* <= t_hi (t_lo = -inf where nothing is proved).
     by_clarabel : (K,) bool
         The grasp went to Clarabel (all of them with ``method="clarabel"``;
-        with ``"auto"`` those the batched method did not settle).
+        with ``"auto"`` those the compiled kernel did not settle).
     """
 
     verdict: np.ndarray
@@ -99,6 +114,36 @@ class ExactResult:
     def __setitem__(self, rows, other: ExactResult) -> None:
         for name in self._FIELDS:
             getattr(self, name)[rows] = getattr(other, name)
+
+
+def _compiled_block(points: np.ndarray, normals: np.ndarray, mu: float, threshold: float, want_margin: bool) -> ExactResult:
+    """The compiled exact stage on a block (``kernels.decide_grasps``).
+
+    Parameters
+    ----------
+    points, normals : (K, 4, 3) float64
+        Validated (unit normals).
+    threshold : float
+        tau = fl(mu tol.margin).
+
+    Returns
+    -------
+    ExactResult
+        Proved rows have their final verdict (and margin, forces, bounds);
+        the others are ``UNDECIDED`` for the numpy path to take.
+    """
+    count = points.shape[0]
+    result = ExactResult.empty(count)
+    iterations = np.empty(count, dtype=np.int64)
+    kernels.decide_grasps(
+        np.ascontiguousarray(points), np.ascontiguousarray(normals), mu, threshold, tol.rank, tol.margin_gap,
+        tol.batched_condition, KERNEL_ITERATIONS, KERNEL_STEP_FRACTION, want_margin,
+        result.verdict, result.t_lo, result.t_hi, result.forces, iterations,
+    )
+    settled = result.verdict != UNDECIDED  # kernels.UNSETTLED
+    # rank(G*) = 6 is proved wherever the kernel settled a grasp
+    result.margin[settled] = np.clip(result.t_lo[settled] / mu, 0.0, 1.0)
+    return result
 
 
 def _batched_candidates(grasp_matrix: np.ndarray, mu: float, want_margin: bool):
@@ -136,7 +181,7 @@ class ExactStage:
     """
 
     def __init__(self, mu: float, want_margin: bool = True, method: str = "auto"):
-        if method not in METHODS:
+        if method not in METHODS + _REFERENCE_METHODS:
             raise InvalidInputError(f"exact method must be one of {', '.join(METHODS)}, got {method!r}")
         self.mu = check_mu(mu)
         self.want_margin = bool(want_margin)
@@ -165,6 +210,16 @@ class ExactStage:
         return result
 
     def _decide_block(self, points: np.ndarray, normals: np.ndarray) -> ExactResult:
+        if self.method != "auto" or points.shape[0] == 0:
+            return self._numpy_block(points, normals)
+        result = _compiled_block(points, normals, self.mu, self.threshold, self.want_margin)
+        left = np.flatnonzero(result.verdict == UNDECIDED)
+        if left.size:
+            result[left] = self._numpy_block(points[left], normals[left])
+        return result
+
+    def _numpy_block(self, points: np.ndarray, normals: np.ndarray) -> ExactResult:
+        """Rank proofs, then candidate proofs from Clarabel (after the batched method for ``"batched"``)."""
         count = points.shape[0]
         result = ExactResult.empty(count)
         if count == 0:
@@ -186,7 +241,7 @@ class ExactStage:
         pending = np.flatnonzero(~deficient)
         context = (g, gram, errors, sigma_lo, full_rank)
         candidates = None
-        if self.method == "auto" and pending.size:
+        if self.method == "batched" and pending.size:
             candidates = _batched_candidates(g[pending], self.mu, self.want_margin)
         if candidates is not None:
             pending = self._settle(result, pending, *candidates, context)
