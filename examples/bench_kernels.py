@@ -1,17 +1,20 @@
 """Kernel benchmark: the vectorized filter and the exact test on one core.
 
-    python examples/bench_kernels.py [--grasps 200000] [--contacts 100] [--seed 0]
+    python examples/bench_kernels.py [--grasps 200000] [--contacts 100] [--seed 0] [--survivors 0]
 
 Samples contacts on the bundled box with the paper's facet scheme, draws
 distinct random four-finger grasps, and prints
   - filter throughput (grasps per second, one core),
   - exact-stage cost (microseconds per grasp, one core, setup included), on
     all the random grasps (--exact) and on the filter's survivors alone for
-    each method (auto: the batched interior-point method, Clarabel for what
-    it leaves; clarabel: Clarabel for every grasp), with margins and verdicts
-    only (--no-margin), wall and CPU time, how many grasps went to Clarabel
-    and how many were undecided; the two methods' verdicts must agree and
-    their margins differ by at most 1e-7,
+    each method (auto: the compiled kernel, Clarabel for what it leaves;
+    batched: the previous auto, the numpy batched interior-point method;
+    clarabel: Clarabel for every grasp), with margins and verdicts only
+    (--no-margin), wall and CPU time, how many grasps went to Clarabel and
+    how many were undecided; the methods' verdicts must agree and their
+    margins differ by at most 1e-7,
+  - the compiled kernel's compile time (first call on a cold cache, in a
+    subprocess with an empty NUMBA_CACHE_DIR) and its load time from the cache,
   - the filter's specificity (non-force-closure grasps it rejects / all
     non-force-closure grasps), from the exact verdict of every grasp,
   - and checks soundness: no force-closure grasp was rejected.
@@ -26,7 +29,12 @@ for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(variable, "1")
 
 import argparse  # noqa: E402
+import datetime  # noqa: E402
 import math  # noqa: E402
+import shlex  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -71,6 +79,38 @@ class ClarabelCounter:
         clarabel_socp.ClarabelSOCP.solve = self._solve
 
 
+FIRST_CALL = """
+import time
+started = time.perf_counter()
+import numpy as np
+from graspscan.exact import ExactStage
+imported = time.perf_counter()
+points = np.array([[[1.0, 0, 0], [-1.0, 0, 0], [0, 0.7, 0], [0, -0.7, 0]]])
+ExactStage(0.176).decide(points, -points / np.linalg.norm(points, axis=-1, keepdims=True))
+print(imported - started, time.perf_counter() - imported)
+"""
+
+
+def first_call_seconds(cache_dir: str) -> tuple[float, float]:
+    """(import seconds, first decide seconds) in a fresh interpreter whose numba cache is ``cache_dir``."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
+    out = subprocess.run([sys.executable, "-c", FIRST_CALL], env=env, check=True, capture_output=True, text=True)
+    imported, first = (float(x) for x in out.stdout.split())
+    return imported, first
+
+
+def cpu_model() -> str:
+    try:
+        for line in subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout.splitlines():
+            if line.startswith("Model name:"):
+                return line.split(":", 1)[1].strip()
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    return "unknown"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--grasps", type=int, default=200_000)
@@ -79,7 +119,15 @@ def main() -> None:
     parser.add_argument("--friction-angle", type=float, default=10.0)
     parser.add_argument("--exact", choices=["auto", "clarabel"], default="auto")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--survivors", type=int, default=0, help="time the exact stage on this many survivors (0: all)")
+    parser.add_argument("--no-compile-time", action="store_true", help="skip the cold-cache compile measurement")
     args = parser.parse_args()
+    command = "python " + " ".join(shlex.quote(a) for a in sys.argv)
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    if not args.no_compile_time:
+        with tempfile.TemporaryDirectory() as cache:
+            compile_import, compile_first = first_call_seconds(cache)  # cold: compiles and writes the cache
+            _, cached_first = first_call_seconds(cache)  # warm: loads it
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 
@@ -105,12 +153,17 @@ def main() -> None:
 
     closure = verdicts == FORCE_CLOSURE
     passed = reasons == PASSED
-    survivor_count = max(np.count_nonzero(passed), 1)
+    timed = np.flatnonzero(passed)
+    if 0 < args.survivors < timed.size:
+        timed = np.sort(np.random.default_rng(args.seed).choice(timed, args.survivors, replace=False))
+    survivor_points, survivor_normals = points[timed], normals[timed]
+    survivor_count = max(timed.size, 1)
     survivors = {}
-    for method in ("auto", "clarabel"):
+    for method in ("auto", "batched", "clarabel"):
         for want_margin in (True, False):
             stage = ExactStage(mu, want_margin=want_margin, method=method)
-            run = lambda: stage.decide(points[passed], normals[passed])  # noqa: E731
+            stage.decide(survivor_points[:8], survivor_normals[:8])  # load the compiled kernel first
+            run = lambda: stage.decide(survivor_points, survivor_normals)  # noqa: E731
             wall = best_of(args.repeats, run) / survivor_count
             cpu = best_of(args.repeats, run, time.process_time) / survivor_count
             with ClarabelCounter() as sent:
@@ -120,27 +173,38 @@ def main() -> None:
     for key, (_, _, _, decided) in survivors.items():
         if not np.array_equal(decided.verdict, reference.verdict):
             raise SystemExit(f"verdicts of {key} differ from Clarabel's with margins")
-    margin_difference = np.abs(survivors["auto", True][3].margin - reference.margin).max(initial=0.0)
+    margin_difference = max(
+        np.abs(survivors[method, True][3].margin - reference.margin).max(initial=0.0) for method in ("auto", "batched")
+    )
     if margin_difference > 1e-7:
-        raise SystemExit(f"batched and Clarabel margins differ by {margin_difference:.2e} > 1e-7")
+        raise SystemExit(f"auto or batched and Clarabel margins differ by {margin_difference:.2e} > 1e-7")
     non_closure = ~closure
     specificity = np.count_nonzero(~passed & non_closure) / max(np.count_nonzero(non_closure), 1)
     unsound = np.count_nonzero(closure & ~passed)
 
     machine = machine_info(workers=1)
-    print(f"machine: {machine['cpu']}, {machine['cores']} cores visible, benchmark pinned to 1 core")
-    print(f"python {machine['python']}, numpy {machine['numpy']}, clarabel {machine['clarabel']}, graspscan {machine['graspscan']}")
+    import numba
+
+    print(f"command: {command}")
+    print(f"date: {date}")
+    print(f"machine: {cpu_model()} (lscpu), {machine['cores']} cores visible, benchmark pinned to 1 core")
+    print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"python {machine['python']}, numpy {machine['numpy']}, numba {numba.__version__}, clarabel {machine['clarabel']}, "
+          f"graspscan {machine['graspscan']}")
+    if not args.no_compile_time:
+        print(f"compiled kernel: first call on a cold cache {compile_first:.1f} s (compiles, writes the cache), "
+              f"from the cache {cached_first:.2f} s (import of graspscan.exact {compile_import:.2f} s)")
     print(f"{args.grasps:,} random grasps of {args.contacts} facet-sampled contacts on {BOX.name}, "
           f"mu = tan({args.friction_angle:g} deg)")
     print(f"filter:      {args.grasps / filter_seconds:,.0f} grasps/s  ({filter_seconds:.3f} s, best of 3)")
     print(f"exact stage: {exact_seconds / args.grasps * 1e6:.1f} us/grasp on all grasps  (--exact {args.exact}, setup "
           f"included, {exact_seconds:.1f} s; undecided {np.count_nonzero(verdicts == UNDECIDED)})")
-    print(f"exact stage per filter survivor ({np.count_nonzero(passed):,} survivors, best of {args.repeats}):")
+    print(f"exact stage per filter survivor ({timed.size:,} of {np.count_nonzero(passed):,} survivors, best of {args.repeats}):")
     for (method, want_margin), (wall, cpu, sent, decided) in survivors.items():
         mode = "margins" if want_margin else "verdicts only (--no-margin)"
         print(f"  --exact {method:8s} {mode:28s} {wall * 1e6:6.1f} us wall, {cpu * 1e6:6.1f} us CPU; "
               f"to Clarabel {sent / survivor_count:6.1%}; undecided {np.count_nonzero(decided.verdict == UNDECIDED)}")
-    print(f"  largest margin difference, auto vs clarabel: {margin_difference:.1e}")
+    print(f"  largest margin difference, auto or batched vs clarabel: {margin_difference:.1e}")
     print(f"specificity: {specificity:.4f}  (force closure {np.count_nonzero(closure):,}, "
           f"passed filter {np.count_nonzero(passed):,}, false positives {np.count_nonzero(passed & non_closure):,})")
     print(f"rejected by force test {np.count_nonzero(reasons == 1):,}, by torque tests {np.count_nonzero(reasons >= 2):,}")

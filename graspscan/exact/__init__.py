@@ -4,8 +4,11 @@ Modules, in the order they depend on each other:
 
 - ``grasp_matrix``: contact frames, normalised positions, the grasp matrix G;
 - ``clarabel_socp``: the design.md cone program solved by Clarabel (forces and dual wrench);
-- ``batched``: the same program for a whole block at once, by a batched interior-point method;
-- ``certificate``: the proofs (derivation in its docstring) and ``verify_certificates``;
+- ``certificate``: the proofs (derivation in its docstring) and ``verify_certificates`` (plain numpy);
+- ``certificate_kernels``: the same proofs' formulas compiled (numba), for one grasp at a time;
+- ``kernels``: the compiled exact stage: per grasp, an interior-point method whose iterates
+  ``certificate_kernels`` turns into proved verdicts;
+- ``batched``: the previous method, a batched interior-point method in numpy (kept for comparison);
 - ``stage``: ``decide``, the entry point the pipeline calls.
 """
 
