@@ -17,7 +17,14 @@ The solvers, in order, for ``method``:
   certificate checks (``certificate_kernels``, the formulas of
   ``certificate``). The grasps it settles keep its proved verdict, bounds,
   margin and forces; only the rest go through the numpy path below (rank
-  deficiency, Clarabel, the retry), exactly as with ``"clarabel"``.
+  deficiency, Clarabel, the retry), exactly as with ``"clarabel"``. The
+  kernel leaves alone what needs more than its checks: grasps near the rank
+  threshold (``tol.batched_condition``), rank-deficient ones, those at
+  t* = 0 without a strict separating wrench, and any it cannot bracket within
+  ``KERNEL_ITERATIONS``.
+- ``"batched"`` (not offered by the CLI): the numpy batched interior-point
+  method (``batched``) proposes candidate proofs for the numpy checks, then
+  Clarabel takes the rest: the previous ``"auto"``, for comparison.
 
 Blocks of ``EXACT_BLOCK`` grasps bound the memory of a call of any size.
 """
@@ -177,7 +184,7 @@ class ExactStage:
     want_margin : bool
         False: a verdict is enough (the first solve uses loose tolerances,
         a margin is not refined).
-    method : {"auto", "clarabel"}
+    method : {"auto", "clarabel"}, or "batched" for comparison (module docstring)
     """
 
     def __init__(self, mu: float, want_margin: bool = True, method: str = "auto"):
