@@ -19,7 +19,13 @@ another order. The derivation never relies on an order:
   where the analysis counts two roundings, which the gamma bounds would still
   cover, but the test keeps the machine code to the arithmetic the docstring
   describes;
-- ``math.sqrt`` is correctly rounded (IEEE 754) in numba as in numpy.
+- ``math.sqrt`` is correctly rounded (IEEE 754) in numba as in numpy;
+- non-finite candidates prove nothing (the numpy stage zeroes them before its
+  checks): ``primal_lower_bound`` returns -inf, ``dual_upper_bound`` mu. This
+  matters because Python's and numba's ``min``/``max`` may drop a NaN where
+  numpy's reductions propagate it. With finite inputs an overflow still
+  propagates: an infinite square makes ||f|| (or ||w||), hence rho (or the
+  spread of c), infinite, and the bound proves nothing.
 
 What differs on purpose, and why it is still covered:
 
@@ -252,6 +258,9 @@ def primal_lower_bound(g, eps_g, frobenius, sigma_lo, f, mu) -> float:
     float
         -inf where nothing is proved.
     """
+    for k in range(12):  # non-finite forces prove nothing (and NaN must not slip through min/max)
+        if not math.isfinite(f[k]):
+            return -np.inf
     sigma = sigma_lo - eps_g
     size = 0.0
     for k in range(12):
@@ -303,6 +312,9 @@ def dual_upper_bound(g, errors, block_norms, w, mu) -> float:
     float
         In (-inf, mu]; mu where the wrench proves nothing better.
     """
+    for r in range(6):  # a non-finite wrench proves nothing (the numpy stage zeroes it: t_hi = mu)
+        if not math.isfinite(w[r]):
+            return mu
     length = 0.0
     for r in range(6):
         length += w[r] * w[r]
