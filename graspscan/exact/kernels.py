@@ -45,8 +45,9 @@ Proofs, evaluated at the iterates (``certificate_kernels``):
 Margin mode: primal and dual proofs are evaluated once the iterate's own t
 and its dual estimate are within the margin gap; settled when
 t_hi <= tau or (t_lo > tau and t_hi - t_lo <= margin_gap mu).
-Verdict mode: the primal proof at every iterate, settled at the first
-t_lo > tau or t_hi <= tau.
+Verdict mode: the primal proof at the projected axes and at every iterate
+whose forces' float slacks clear tau (the proof can only be lower), settled
+at the first t_lo > tau or t_hi <= tau.
 
 Plain functions of scalars and arrays: tolerances come in as arguments, the
 workspace is allocated once per chunk. The small helpers of the iteration are
@@ -449,6 +450,21 @@ def _primal_bound(g, null, eps_g, frobenius, sigma_lo, y, mu, f) -> float:
 
 
 @_inlined
+def _slack_estimate(null, y, mu, f) -> float:
+    """min_i (mu f_n,i - ||f_t,i||) of f = N y scaled to max f_n <= 1 (left in f), in plain float:
+    ``primal_lower_bound`` of these forces is below it up to its rounding."""
+    _forces_of(null, y, f)
+    top = max(max(f[0], f[3]), max(f[6], f[9]))
+    if top > 1.0:
+        for k in range(12):
+            f[k] = f[k] / top
+    lowest = np.inf
+    for i in range(4):
+        lowest = min(lowest, mu * f[3 * i] - math.sqrt(f[3 * i + 1] * f[3 * i + 1] + f[3 * i + 2] * f[3 * i + 2]))
+    return lowest
+
+
+@_inlined
 def _is_settled(t_lo, t_hi, tau, gap, want_margin) -> bool:
     closure, not_closure = t_lo > tau, t_hi <= tau
     if closure and not_closure:  # a wrong proof: leave it to the next solver
@@ -498,12 +514,12 @@ def solve_grasp(
     for k in range(6):
         x[k] = null[0, k] + null[3, k] + null[6, k] + null[9, k]
     x[6] = 0.0
-    t = _primal_bound(g, null, eps_g, frobenius, sigma_lo, x, mu, f)
-    if t > t_lo:
-        t_lo = t
+    # A proof of force closure for verdicts; a margin (t_hi - t_lo <= gap) needs the iterations anyway.
+    if not want_margin and _slack_estimate(null, x, mu, f) > tau:
+        t_lo = primal_lower_bound(g, eps_g, frobenius, sigma_lo, f, mu)
         best[:] = f
-    if _is_settled(t_lo, t_hi, tau, gap_width, want_margin):
-        return t_lo, t_hi, 0
+        if _is_settled(t_lo, t_hi, tau, gap_width, want_margin):
+            return t_lo, t_hi, 0
 
     # Strictly feasible start: max f_n = 1/2, every cone slack mu / 4 above t or more.
     _forces_of(null, x, f)
@@ -582,10 +598,11 @@ def solve_grasp(
             if t_lo > 0.0 and hi - t_lo <= gap_width:
                 t_hi = min(t_hi, _wrench_bound(g, r, errors, block_norms, z, mu, False, dual, w, y7))
         else:  # the forces' own slacks often clear tau an iteration before t does
-            t = _primal_bound(g, null, eps_g, frobenius, sigma_lo, x, mu, f)
-            if t > t_lo:
-                t_lo = t
-                best[:] = f
+            if _slack_estimate(null, x, mu, f) > tau:  # the proof can only be lower: try it
+                t = primal_lower_bound(g, eps_g, frobenius, sigma_lo, f, mu)
+                if t > t_lo:
+                    t_lo = t
+                    best[:] = f
             if t_now <= tau and _dual_estimate(z, mu) <= tau:
                 t_hi = min(t_hi, _wrench_bound(g, r, errors, block_norms, z, mu, False, dual, w, y7))
         # A separating wrench is worth trying while t is negative, from the
