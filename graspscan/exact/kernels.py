@@ -96,16 +96,33 @@ _F, _G = range(2)
 # ---------------------------------------------------------------- null space of G~
 
 
+@_inlined
+def _dots(vector, rows, start, dots) -> None:
+    """dots[c] = sum_{i >= start} vector[i] rows[c, i] for the six rows, as six independent sums (i ascending)."""
+    d0 = d1 = d2 = d3 = d4 = d5 = 0.0
+    for i in range(start, 12):
+        v = vector[i]
+        d0 += v * rows[0, i]
+        d1 += v * rows[1, i]
+        d2 += v * rows[2, i]
+        d3 += v * rows[3, i]
+        d4 += v * rows[4, i]
+        d5 += v * rows[5, i]
+    dots[0], dots[1], dots[2], dots[3], dots[4], dots[5] = d0, d1, d2, d3, d4, d5
+
+
 @_kernel
-def null_space(g, a, vectors, betas, null, r) -> float:
+def null_space(g, at, nt, vectors, betas, null, r) -> float:
     """Householder QR of G~' (12 x 6): an orthonormal basis of null(G~) and R.
 
     Parameters
     ----------
     g : (6, 12) float64
-    a : (12, 6) float64, workspace
+    at, nt : (6, 12) float64, workspace
+        The columns of G~' (being reduced) and of N, as rows: each
+        reflection's six dot products then run in one pass.
     vectors : (6, 12) float64, workspace (the Householder vectors)
-    betas : (6,) float64, workspace
+    betas : (12,) float64, workspace (the Householder scalars, six dot products)
     null : (12, 6) float64, out
         Columns 6-11 of the orthogonal factor.
     r : (6, 6) float64, out
@@ -117,56 +134,55 @@ def null_space(g, a, vectors, betas, null, r) -> float:
         1 / ||r^-1||_F (0 if r is singular): at most sigma_min(r), at least
         sigma_min / sqrt(6).
     """
-    for i in range(12):
-        for j in range(6):
-            a[i, j] = g[j, i]
+    dots = betas[6:]
+    for c in range(6):
+        for i in range(12):
+            at[c, i] = g[c, i]
     for j in range(6):
         norm = 0.0
         for i in range(j, 12):
-            norm += a[i, j] * a[i, j]
+            norm += at[j, i] * at[j, i]
         norm = math.sqrt(norm)
-        alpha = -norm if a[j, j] >= 0.0 else norm
+        alpha = -norm if at[j, j] >= 0.0 else norm
         for i in range(j, 12):
-            vectors[j, i] = a[i, j]
+            vectors[j, i] = at[j, i]
         vectors[j, j] -= alpha
         vv = 0.0
         for i in range(j, 12):
             vv += vectors[j, i] * vectors[j, i]
         beta = 2.0 / vv if vv > 0.0 else 0.0
         betas[j] = beta
+        _dots(vectors[j], at, j, dots)  # the rows c < j are finished: their dots go unused
         for c in range(j, 6):
-            dot = 0.0
+            dot = dots[c] * beta
             for i in range(j, 12):
-                dot += vectors[j, i] * a[i, c]
-            dot *= beta
-            for i in range(j, 12):
-                a[i, c] -= dot * vectors[j, i]
-    for i in range(12):
-        for c in range(6):
-            null[i, c] = 1.0 if i == c + 6 else 0.0
-    for j in range(5, -1, -1):  # Q e_k = H_0 ... H_5 e_k
-        for c in range(6):
-            dot = 0.0
-            for i in range(j, 12):
-                dot += vectors[j, i] * null[i, c]
-            dot *= betas[j]
-            for i in range(j, 12):
-                null[i, c] -= dot * vectors[j, i]
+                at[c, i] -= dot * vectors[j, i]
     for i in range(6):
         for c in range(6):
-            r[i, c] = a[i, c] if c >= i else 0.0
+            r[i, c] = at[c, i] if c >= i else 0.0
+    for c in range(6):
+        for i in range(12):
+            nt[c, i] = 1.0 if i == c + 6 else 0.0
+    for j in range(5, -1, -1):  # Q e_k = H_0 ... H_5 e_k
+        _dots(vectors[j], nt, j, dots)
+        for c in range(6):
+            dot = dots[c] * betas[j]
+            for i in range(j, 12):
+                nt[c, i] -= dot * vectors[j, i]
+    for i in range(12):
+        for c in range(6):
+            null[i, c] = nt[c, i]
     # ||r^-1||_F column by column (an estimate: it only chooses the shift of section 2)
     squares = 0.0
     column = betas  # reused: the Householder scalars are no longer needed
-    inverse = vectors[0]  # reused likewise: 1 / r_ii
     for i in range(6):
-        inverse[i] = 1.0 / r[i, i]
+        dots[i] = 1.0 / r[i, i]
     for k in range(6):
         for i in range(5, -1, -1):
             total = 1.0 if i == k else 0.0
             for m in range(i + 1, 6):
                 total -= r[i, m] * column[m]
-            column[i] = total * inverse[i]
+            column[i] = total * dots[i]
             squares += column[i] * column[i]
     if math.isfinite(squares) and squares > 0.0:
         return 1.0 / math.sqrt(squares)
@@ -670,9 +686,10 @@ def decide_grasps(
     block_norms = np.empty(4)
     gram = np.empty((6, 6))
     factor = np.empty((6, 6))
-    qr = np.empty((12, 6))
+    columns = np.empty((6, 12))
+    basis = np.empty((6, 12))
     vectors = np.empty((6, 12))
-    betas = np.empty(6)
+    betas = np.empty(12)
     null = np.empty((12, 6))
     r = np.empty((6, 6))
     cones = np.empty((_CONE_ROWS, 16))
@@ -693,7 +710,7 @@ def decide_grasps(
         grasp_matrix_of(points[k], normals[k], q, frames, g)
         eps_g = model_errors(q, frames, errors)
         frobenius = grasp_norms(g, block_norms)
-        sigma_est = null_space(g, qr, vectors, betas, null, r)
+        sigma_est = null_space(g, columns, basis, vectors, betas, null, r)
         if not sigma_est > condition_guard * frobenius:
             continue
         trace = gram_of(g, gram)

@@ -265,10 +265,11 @@ def test_sigma_bound_from_the_kernels_shift_is_rigorous_and_within_sqrt_6():
     points, normals = grasp_families.convex_hull(np.random.default_rng(4), 200)
     p, n, _ = check_grasps(points, normals)
     q, fr, g, a, factor = np.empty((4, 3)), np.empty((4, 3, 3)), np.empty((6, 12)), np.empty((6, 6)), np.empty((6, 6))
-    qr, vectors, betas, null, r = np.empty((12, 6)), np.empty((6, 12)), np.empty(6), np.empty((12, 6)), np.empty((6, 6))
+    columns, basis, vectors, betas = np.empty((6, 12)), np.empty((6, 12)), np.empty((6, 12)), np.empty(12)
+    null, r = np.empty((12, 6)), np.empty((6, 6))
     for k in range(len(p)):
         certificate_kernels.grasp_matrix_of(p[k], n[k], q, fr, g)
-        estimate = kernels.null_space(g, qr, vectors, betas, null, r)
+        estimate = kernels.null_space(g, columns, basis, vectors, betas, null, r)
         np.testing.assert_allclose(null.T @ null, np.eye(6), atol=1e-14)
         assert np.abs(g @ null).max() < 1e-14
         np.testing.assert_allclose(r.T @ r, g @ g.T, atol=1e-13)
