@@ -376,3 +376,36 @@ def test_block_size_and_order_change_nothing(monkeypatch):
         np.testing.assert_allclose(getattr(shuffled, field), getattr(whole, field)[order], rtol=0, atol=1e-12)
     empty = decide(points[:0], normals[:0], MU)
     assert empty.verdict.shape == (0,) and empty.forces.shape == (0, 12)
+
+
+def test_compiled_checks_round_exactly_like_their_python_source():
+    """On the same inputs the compiled checks and their py_func give bit-identical G~, errors, sigma_lo, t_lo and t_hi.
+
+    The Python run does one IEEE double operation per written operation, which
+    is what certificate.py's analysis counts; equal bits show that the
+    compiled code rounds the same way (no contraction, no reordering).
+    """
+    points, normals = grasp_families.sphere(np.random.default_rng(1), 60)
+    found = run_kernel(points, normals)
+    differing = 0
+    for k in range(len(points)):
+        values = []
+        for compiled in (True, False):
+            def get(name):
+                function = getattr(certificate_kernels, name)
+                return function if compiled else function.py_func
+
+            q, frames, g, errors, norms = np.empty((4, 3)), np.empty((4, 3, 3)), np.empty((6, 12)), np.empty(4), np.empty(4)
+            a, factor = np.empty((6, 6)), np.empty((6, 6))
+            get("grasp_matrix_of")(points[k], normals[k], q, frames, g)
+            eps_g = get("model_errors")(q, frames, errors)
+            frobenius = get("grasp_norms")(g, norms)
+            trace = get("gram_of")(g, a)
+            sigma = get("sigma_lower_bound")(g, a, 0.5 * np.linalg.eigvalsh(a)[0], factor)
+            forces = np.nan_to_num(found["forces"][k]) + 0.0
+            low = get("primal_lower_bound")(g, eps_g, frobenius, sigma, forces, MU)
+            high = get("dual_upper_bound")(g, errors, norms, np.arange(1.0, 7.0), MU)
+            values.append(np.r_[g.ravel(), errors, eps_g, frobenius, trace, sigma, low, high])
+        differing += np.count_nonzero(values[0] != values[1])
+    assert differing == 0
+    assert (found["verdict"] == FORCE_CLOSURE).sum() > 10
