@@ -15,7 +15,10 @@ another order. The derivation never relies on an order:
   no ``fastmath`` (which would allow reassociation, reciprocals and
   contraction), and numba does not contract a*b + c into a fused
   multiply-add without it (``tests/exact/test_kernels.py`` reads the machine
-  code and finds no FMA instruction). A fused operation would round once
+  code and finds no FMA instruction, and checks that each compiled check
+  gives, bit for bit, what its ``py_func`` gives in Python, which performs
+  one IEEE operation per written operation). LLVM does not reorder float
+  sums or vectorise reductions without fast-math flags either. A fused operation would round once
   where the analysis counts two roundings, which the gamma bounds would still
   cover, but the test keeps the machine code to the arithmetic the docstring
   describes;
