@@ -17,7 +17,6 @@ and 60.
 from __future__ import annotations
 
 import itertools
-import json
 import math
 import os
 import subprocess
