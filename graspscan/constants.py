@@ -66,6 +66,14 @@ QUALITY_MAX_EDGES = 64
 #: 1e-40. Clouds beyond ``MAX_MESH_COORDINATE`` are refused like meshes.
 MIN_CLOUD_EXTENT = 1e-30
 
+#: A grasps file records its friction three times: ``mu`` and
+#: ``friction_angle_deg`` in its metadata, ``mu`` in its contacts file's.
+#: They agree when arctan(mu) in degrees, and the two mu, match to this
+#: relative tolerance (the same float64 written twice is equal; a libm of
+#: another platform may round arctan one ulp apart). A forged file differs by
+#: far more.
+RECORDED_FRICTION_RTOL = 1e-12
+
 
 @dataclass(frozen=True)
 class Tolerances:

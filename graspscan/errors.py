@@ -9,6 +9,22 @@ a ``GraspscanWarning``; the CLI shows each as one line, ``advice:`` for
 
 from __future__ import annotations
 
+import unicodedata
+
+
+def printable(text: str) -> str:
+    """``text`` with every control or format character (ANSI escapes, bidi marks, newlines) as a ``\\x..`` escape.
+
+    For any text a file says (its metadata, a path it records) that a
+    message quotes: a forged file cannot drive the terminal through it.
+    """
+    return "".join(
+        character.encode("unicode_escape").decode("ascii")
+        if unicodedata.category(character) in ("Cc", "Cf", "Cs", "Zl", "Zp")
+        else character
+        for character in text
+    )
+
 
 class GraspscanError(Exception):
     """Base class of every error graspscan raises on purpose."""

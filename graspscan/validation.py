@@ -48,7 +48,7 @@ def check_mu(mu: float) -> float:
     if value > MAX_MU:
         raise InvalidInputError(
             f"mu (friction coefficient) must be at most {MAX_MU:g} (a friction angle of "
-            f"{math.degrees(math.atan(MAX_MU)):.5f} degrees), got {value:g}"
+            f"{math.degrees(math.atan(MAX_MU)):.5f} degrees), got {value!r}"  # every digit: 1000001.0 is not 1e+06
         )
     return value
 

@@ -21,7 +21,7 @@ import numpy as np
 from ..ranks import FINGERS, combinations_from_ranks, grasp_count
 from ..contacts import Contacts
 from ..io.contacts_file import read_contacts, read_contacts_metadata
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, OutputError
 from ..validation import friction_coefficient
 
 __all__ = ["CheckResult", "CheckTarget", "check_grasp", "check_target"]
@@ -102,6 +102,11 @@ def check_target(
             return CheckTarget(contacts, select_grasp(run, best=best).ids, run_mu)
     else:
         if best is not None:
+            from ..io.metadata import parquet_file_problem
+
+            problem = parquet_file_problem(path)  # no such file, a folder, empty, cut short: say that
+            if problem:
+                raise OutputError(f"{problem}; --best needs a grasps file (margins) written by graspscan enumerate")
             raise InvalidInputError(f"--best needs a grasps file (margins), not the contacts file {path}")
         from ..io.metadata import check_pair_beside
 

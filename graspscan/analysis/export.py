@@ -41,9 +41,9 @@ def export_columns() -> list[str]:
     return [f"{kind}{f}_{axis}" for kind in "pn" for f in range(FINGERS) for axis in _AXES]
 
 
-def _wide_batch(batch: pa.RecordBatch, grasps: GraspFile) -> pa.RecordBatch:
-    """A batch of ``grasps`` with the fingers' positions and normals inserted after i, j, k, l."""
-    ids, contacts = grasps.ids(batch), grasps.contacts
+def _wide_batch(batch: pa.RecordBatch, grasps: GraspFile, ids: np.ndarray | None = None) -> pa.RecordBatch:
+    """A batch of ``grasps`` (its contact ids ``ids``, if read) with the fingers' positions and normals after i, j, k, l."""
+    ids, contacts = (grasps.ids(batch) if ids is None else ids), grasps.contacts
     names = list("ijkl")
     arrays = [batch.column(c) for c in names]
     for kind, values in (("p", contacts.points), ("n", contacts.normals)):
@@ -57,6 +57,21 @@ def _wide_batch(batch: pa.RecordBatch, grasps: GraspFile) -> pa.RecordBatch:
             names.append(name)
             arrays.append(batch.column(name))
     return pa.RecordBatch.from_arrays(arrays, names=names)
+
+
+def _npz_array(column: pa.ChunkedArray) -> np.ndarray:
+    """A column as a numpy array: (K,) for scalars, (K, size) for a fixed-size list (``forces``: (K, 12) float64).
+
+    Never an object array, which ``np.load`` reads only with ``allow_pickle``.
+    """
+    column = column.combine_chunks()
+    if pa.types.is_fixed_size_list(column.type):
+        size = column.type.list_size
+        if column.null_count:
+            rows = [[math.nan] * size if item is None else item for item in column.to_pylist()]
+            return np.array(rows, dtype=np.float64).reshape(-1, size)
+        return column.flatten().to_numpy(zero_copy_only=False).reshape(-1, size)
+    return column.to_numpy(zero_copy_only=False)
 
 
 def _json_value(value):
@@ -100,9 +115,12 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
 
     def batches():
         nonlocal rows
+        previous = None
         for batch in grasps.batches(batch_rows):
+            ids = grasps.ids(batch, previous, rows)  # rank order, across batches too
+            previous = ids[-1] if len(ids) else previous
             rows += batch.num_rows
-            yield _wide_batch(batch, grasps)
+            yield _wide_batch(batch, grasps, ids)
 
     if fmt == "wide":
         def write(handle):
@@ -134,7 +152,7 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
             arrays = {"ids": ids, "points": contacts.points[ids], "normals": contacts.normals[ids]}
             for name in table.column_names:
                 if name not in "ijkl":
-                    arrays[name] = table.column(name).to_numpy()
+                    arrays[name] = _npz_array(table.column(name))
             nonlocal rows
             rows = len(ids)
             np.savez(handle, **arrays)

@@ -23,7 +23,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..errors import InvalidInputError, MeshError, OutputError
+from ..errors import InvalidInputError, MeshError, OutputError, printable
 from ..io.files import write_atomically
 from ..io.metadata import METADATA_KEY, check_contacts_pair
 from ..io.paths import check_not_an_input, check_output_path, contacts_path_for, stem_of
@@ -76,7 +76,7 @@ def _object_mesh(metadata: dict, mesh: Path | None):
     if not recorded or metadata.get("object") == "cloud":  # a point cloud has no mesh: the contacts' centroid
         return None
     if not Path(recorded).exists():
-        raise MeshError(f"the run's mesh {recorded} is not there: give --mesh PATH (or --torque-origin X Y Z)")
+        raise MeshError(f"the run's mesh {printable(recorded)} is not there: give --mesh PATH (or --torque-origin X Y Z)")
     return load_mesh(recorded)
 
 

@@ -2,14 +2,21 @@
 
 A file written with ``enumerate --certificates`` carries, for each row, the
 12 float64 forces that prove it force closure (``exact.certificate``). This
-module reads the rows in record batches (memory bounded by one batch), takes
-mu from the file's metadata and the contacts from the contacts file beside
-it, and checks each proof with ``exact.verify_certificates`` -- which knows
-nothing of how the forces were found.
+module reads the rows in record batches (memory bounded by one batch) and
+checks each proof with ``exact.verify_certificates`` -- which knows nothing
+of how the forces were found -- against the contacts file beside it.
+
+The file is evidence, not authority. The friction is the one the user
+states (``mu`` or ``friction_angle``); without one, the run's, which the
+file's mu, its friction angle and its contacts file must all agree on.
+``io.readers.GraspFile`` refuses a file whose metadata, counts, rows and
+contacts contradict each other, or whose columns are not of their schema's
+types; a row repeated (or out of rank order) is refused too.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,10 +24,12 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
+from ..constants import RECORDED_FRICTION_RTOL
 from ..errors import OutputError
 from ..exact import FORCE_CLOSURE, verify_certificates
-from ..io.readers import GraspFile, grasp_ids
+from ..io.readers import GraspFile, grasp_ids, rank_order_problem
 from ..ranks import FINGERS
+from ..validation import friction_coefficient
 
 #: Rows checked per record batch.
 VERIFY_BATCH_ROWS = 65_536
@@ -28,7 +37,7 @@ VERIFY_BATCH_ROWS = 65_536
 
 @dataclass
 class Failure:
-    """One row whose certificate does not prove force closure."""
+    """One row whose certificate does not prove force closure (``row``: its place in the file, from 0)."""
 
     row: int
     ids: tuple[int, int, int, int]
@@ -40,10 +49,14 @@ class VerifyReport:
     """What ``verify_file`` found: ``rows`` checked, the ``failures`` among them (first ``limit``), their count.
 
     ``rows`` counts the rows that claim force closure: all of a grasps file's,
-    those with verdict 1 in a labelled (``--all-grasps``) file.
+    those with verdict 1 in a labelled (``--all-grasps``) file. ``mu`` is the
+    friction the proofs were checked under, ``run_mu`` the one the run
+    recorded.
     """
 
     path: Path
+    mu: float = math.nan
+    run_mu: float = math.nan
     rows: int = 0
     failed: int = 0
     failures: list[Failure] = field(default_factory=list)
@@ -52,8 +65,15 @@ class VerifyReport:
     def ok(self) -> bool:
         return self.failed == 0
 
+    @property
+    def runs_mu(self) -> bool:
+        """The proofs were checked under the run's own friction."""
+        return math.isclose(self.mu, self.run_mu, rel_tol=RECORDED_FRICTION_RTOL)
 
-def verify_file(path: str | os.PathLike, limit: int = 20) -> VerifyReport:
+
+def verify_file(
+    path: str | os.PathLike, limit: int = 20, *, mu: float | None = None, friction_angle: float | None = None
+) -> VerifyReport:
     """Re-check every row of a ``--certificates`` grasps file.
 
     Parameters
@@ -62,6 +82,9 @@ def verify_file(path: str | os.PathLike, limit: int = 20) -> VerifyReport:
         A grasps Parquet written by ``graspscan enumerate --certificates``.
     limit : int
         Failures kept in the report (all are counted).
+    mu, friction_angle : float, optional
+        The friction to check the proofs under (``validation.friction_coefficient``);
+        default the run's.
 
     Returns
     -------
@@ -70,23 +93,30 @@ def verify_file(path: str | os.PathLike, limit: int = 20) -> VerifyReport:
     Raises
     ------
     OutputError
-        Not a graspscan file, no ``forces`` column, no ``mu`` in the metadata.
+        Not a graspscan file, one that contradicts itself or is not of the
+        schema (``io.readers.GraspFile``), no ``forces`` column, a grasp twice.
+    InvalidInputError, OptionConflictError
+        A friction out of range, or both ``mu`` and ``friction_angle``.
     ContactsError
         The contacts file beside it is missing or malformed.
     """
     path = Path(path)
+    stated = mu is not None or friction_angle is not None
+    friction = friction_coefficient(mu, friction_angle) if stated else None
     grasps = GraspFile(path)
-    mu = grasps.metadata.get("mu")
-    if not isinstance(mu, (int, float)) or isinstance(mu, bool):
-        raise OutputError(f"{path}: the graspscan metadata has no numeric mu")
     if "forces" not in grasps.names:
         raise OutputError(f"{path} holds no certificates (write it with graspscan enumerate --certificates)")
+    run_mu = float(grasps.metadata["mu"])
     contacts = grasps.contacts
-    report = VerifyReport(path)
+    report = VerifyReport(path, mu=run_mu if friction is None else friction, run_mu=run_mu)
     labelled = "verdict" in grasps.names  # --all-grasps: only the rows it calls force closure claim a proof
     columns = ["i", "j", "k", "l", "forces"] + (["verdict"] if labelled else [])
+    first_row, previous = 0, None
     for batch in grasps.batches(VERIFY_BATCH_ROWS, columns):
         ids = grasp_ids(batch)  # not checked against the contacts: a bad id is a failed row
+        problem = rank_order_problem(ids, previous, first_row)
+        if problem:
+            raise OutputError(f"{path.name}: {problem}")
         forces, reasons = _forces(batch.column("forces")), np.full(len(ids), "", dtype=object)
         bad_ids = (ids < 0).any(axis=1) | (ids >= len(contacts)).any(axis=1) | (np.diff(ids, axis=1) <= 0).any(axis=1)
         reasons[bad_ids] = f"contact ids not increasing in 0..{len(contacts) - 1}"
@@ -97,24 +127,27 @@ def verify_file(path: str | os.PathLike, limit: int = 20) -> VerifyReport:
         proved = ~claimed & ~bad_ids  # a labelled row that claims no force closure has nothing to prove
         if good.size:
             picked = ids[good]
-            proved[good] = verify_certificates(contacts.points[picked], contacts.normals[picked], mu, forces[good])
+            proved[good] = verify_certificates(contacts.points[picked], contacts.normals[picked], report.mu, forces[good])
         reasons[~proved & ~bad_ids] = "the forces do not prove force closure"
         for offset in np.flatnonzero(~proved):
             if len(report.failures) < limit:
-                report.failures.append(Failure(report.rows + int(offset), tuple(int(c) for c in ids[offset]), reasons[offset]))
+                row = first_row + int(offset)  # the file's row, whatever the rows before claimed
+                report.failures.append(Failure(row, tuple(int(c) for c in ids[offset]), reasons[offset]))
         report.failed += int(np.count_nonzero(~proved))
         report.rows += int(np.count_nonzero(claimed))
+        first_row += len(ids)
+        previous = ids[-1] if len(ids) else previous
     return report
 
 
 def _forces(column: pa.Array) -> np.ndarray:
-    """(m, 12) float64 from the ``forces`` column (NaN rows for nulls)."""
+    """(m, 12) float64 from the ``forces`` column, fixed_size_list<double>[12] (NaN rows for nulls)."""
     column = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
-    values = column.flatten().to_numpy(zero_copy_only=False).astype(np.float64)
-    if len(values) != 3 * FINGERS * len(column) or column.null_count:
-        forces = np.full((len(column), 12), np.nan)
+    if column.null_count:
+        forces = np.full((len(column), 3 * FINGERS), np.nan)
         for row, item in enumerate(column.to_pylist()):
-            if item is not None and len(item) == 12:
-                forces[row] = item
+            if item is not None:
+                forces[row] = [np.nan if value is None else value for value in item]
         return forces
-    return values.reshape(-1, 12)
+    values = column.flatten().to_numpy(zero_copy_only=False).astype(np.float64)
+    return values.reshape(-1, 3 * FINGERS)

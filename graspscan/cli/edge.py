@@ -2,7 +2,8 @@
 
 Every command runs its library calls inside ``CommandEdge``:
 
-- ``GraspscanError``: one red line on stderr, exit status 1;
+- ``GraspscanError``: one red line on stderr, exit status 1 (control
+  characters escaped: a message may quote what a forged file says);
   ``OptionConflictError`` is a usage error (click's usage and exit 2),
   ``OptionNotApplicableError`` one line and exit 2;
 - Ctrl-C or SIGTERM: one ``interrupted`` line, exit status 128 + the
@@ -24,7 +25,7 @@ import typer
 
 from ..errors import GraspscanError, OptionConflictError, OptionNotApplicableError, SamplingAdvice
 from . import application
-from .text import escape
+from .text import escape, printable
 
 
 class Terminated(KeyboardInterrupt):
@@ -37,15 +38,15 @@ def interrupt_exit_code(error: KeyboardInterrupt) -> int:
 
 
 def fail(error: Exception) -> typer.Exit:
-    """One red line on stderr (the message is not read as markup) and exit status 1."""
-    application.err.print(f"[red]error:[/] {escape(str(error))}", highlight=False, soft_wrap=True)
+    """One red line on stderr (the message is not read as markup, its control characters escaped) and exit status 1."""
+    application.err.print(f"[red]error:[/] {escape(printable(str(error)))}", highlight=False, soft_wrap=True)
     return typer.Exit(code=1)
 
 
 def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """A warning as one line on stderr: ``advice: ...`` for sampling advice, ``warning: ...`` for the others."""
     label = "advice" if issubclass(category, SamplingAdvice) else "warning"
-    application.err.print(f"[yellow]{label}:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
+    application.err.print(f"[yellow]{label}:[/] {escape(printable(str(message)))}", highlight=False, soft_wrap=True)
 
 
 class CommandEdge:

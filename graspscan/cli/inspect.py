@@ -63,16 +63,19 @@ def info(
     path: GraspsFile,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metadata as JSON (for scripts).")] = False,
 ) -> None:
-    """The run's metadata and counts, readable (every value in full)."""
+    """The run's metadata and counts, readable (every value in full).
+
+    A file whose metadata, counts, rows and contacts contradict each other is
+    refused, as every command that reads it refuses it.
+    """
     import json
 
     from rich.text import Text
 
-    from ..io.metadata import check_contacts_pair, read_run_metadata
+    from ..io.readers import GraspFile
 
     with CommandEdge():
-        metadata = read_run_metadata(path)
-        check_contacts_pair(path, metadata)
+        metadata = GraspFile(path).metadata  # refused, one line, if it contradicts itself
     if as_json:
         typer.echo(json.dumps(metadata, indent=2, sort_keys=True))
         return
@@ -94,24 +97,37 @@ def verify(
     grasps: Annotated[
         Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate --certificates.", readable=False)
     ],
+    mu: RunMu = None,
+    friction_angle: RunFrictionAngle = None,
 ) -> None:
-    """Re-check every row's force-closure proof against the contacts file beside it (mu from the metadata).
+    """Re-check every row's force-closure proof against the contacts file beside it.
 
-    Prints each row that fails and exits 1 if any does.
+    The proofs are checked under --mu or --friction-angle when given, else
+    under the run's friction, which the file's mu, its friction angle and its
+    contacts file must agree on. A file that contradicts itself (its counts,
+    its rows, its contacts) or whose columns are not of their schema's types
+    is refused. Prints each row that fails and exits 1 if any does.
     """
     from ..analysis.verify import verify_file
 
     with CommandEdge():
-        report = verify_file(grasps)
+        report = verify_file(grasps, mu=mu, friction_angle=friction_angle)
     err = application.err
+    if not report.runs_mu:
+        err.print(f"note: mu = {report.mu:.6g} differs from the run's mu = {report.run_mu:.6g}", highlight=False)
     for failure in report.failures:
         err.print(f"row {failure.row} {failure.ids}: {failure.reason}", highlight=False, markup=False)
     if report.failed > len(report.failures):
         err.print(f"... and {report.failed - len(report.failures):,} more", highlight=False, markup=False)
     if not report.ok:
-        err.print(f"{report.failed:,} of {report.rows:,} rows failed", highlight=False, markup=False)
+        err.print(f"{report.failed:,} of {report.rows:,} rows failed at mu = {report.mu:.6g}", highlight=False, markup=False)
         raise typer.Exit(code=1)
-    application.out.print(f"{grasps}: all {report.rows:,} certificates prove force closure", highlight=False, markup=False)
+    source = " (the run's)" if report.runs_mu else ""
+    application.out.print(
+        f"{grasps}: all {report.rows:,} certificates prove force closure at mu = {report.mu:.6g}{source}",
+        highlight=False,
+        markup=False,
+    )
 
 
 @app.command(short_help="See a grasp: a glTF scene or a picture.")

@@ -5,6 +5,10 @@ rich is imported when a command first prints, not when the CLI starts.
 
 from __future__ import annotations
 
+from ..errors import printable  # the library's: every message quoting a file's text escapes it the same way
+
+__all__ = ["Table", "escape", "plural", "printable"]
+
 
 def escape(text: str) -> str:
     """rich's markup escape, imported when needed."""
@@ -23,15 +27,3 @@ def Table(*args, **kwargs):  # noqa: N802 - stands in for rich.table.Table
 def plural(count: int, noun: str) -> str:
     """``1 grasp``, ``2 grasps``, ``10,626 grasps``."""
     return f"{count:,} {noun}" if count == 1 else f"{count:,} {noun}s"
-
-
-def printable(text: str) -> str:
-    """``text`` with every control or format character (ANSI escapes, bidi marks, newlines) as a ``\\x..`` escape."""
-    import unicodedata
-
-    return "".join(
-        character.encode("unicode_escape").decode("ascii")
-        if unicodedata.category(character) in ("Cc", "Cf", "Cs", "Zl", "Zp")
-        else character
-        for character in text
-    )

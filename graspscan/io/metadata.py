@@ -5,6 +5,11 @@ grasps Parquet (design.md); ``read_run_metadata`` reads and checks them
 against their schema. The metadata records the sha256 of the contacts file's
 bytes (``CONTACTS_DIGEST_KEY``), so a grasps file read with another run's
 contacts is refused (``check_contacts_pair``, ``check_pair_beside``).
+
+A file is evidence, not authority: what it says must agree with itself
+before any command uses it (``check_run_consistency``): its mu with its
+friction angle and with its contacts file's mu, its n with its contacts,
+its counts with each other, with C(n, 4) (or its ranks) and with its rows.
 """
 
 from __future__ import annotations
@@ -18,7 +23,10 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..errors import OutputError
+from ..constants import RECORDED_FRICTION_RTOL
+from ..errors import GraspscanError, OutputError, printable
+from ..ranks import grasp_count
+from ..validation import friction_angle_deg
 from .files import sha256_of_file
 from .paths import CONTACTS_SUFFIX, contacts_path_for
 from .schema import METADATA_KEY
@@ -30,9 +38,19 @@ __all__ = [
     "METADATA_KEY",
     "check_contacts_pair",
     "check_pair_beside",
+    "check_run_consistency",
+    "contacts_evidence",
+    "counts_problem",
+    "parquet_file_problem",
     "read_run_metadata",
+    "run_consistency_problem",
     "run_metadata_problem",
 ]
+
+_PARQUET_MAGIC = b"PAR1"
+
+#: Columns only a contacts file has (a grasps file has i, j, k, l).
+_CONTACT_COLUMNS = {"x", "y", "z", "nx", "ny", "nz"}
 
 #: The metadata key under which a grasps file records the sha256 of the
 #: bytes of its contacts file: the pair is read only when they match.
@@ -47,21 +65,59 @@ CONTACTS_METADATA_KEYS = (
 )
 
 
+def parquet_file_problem(path: str | os.PathLike) -> str:
+    """What keeps ``path`` from being a Parquet file, in the user's words ('' if it may be one).
+
+    No such file, a folder, not a regular file (a device, a FIFO: never
+    opened), empty, not Parquet (no ``PAR1`` at its start), or cut short
+    (no ``PAR1`` at its end).
+    """
+    path = Path(path)
+    if not path.exists():
+        return f"no such file: {path}"
+    if path.is_dir():
+        return f"{path} is a folder, not a file"
+    if not path.is_file():
+        return f"{path} is not a regular file"
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(len(_PARQUET_MAGIC))
+            size = handle.seek(0, os.SEEK_END)
+            handle.seek(max(0, size - len(_PARQUET_MAGIC)))
+            tail = handle.read()
+    except OSError as error:
+        return f"cannot read {path}: {error.strerror or error}"
+    if size == 0:
+        return f"{path} is empty"
+    if head != _PARQUET_MAGIC:
+        return f"{path} is not a Parquet file"
+    if size < 2 * len(_PARQUET_MAGIC) or tail != _PARQUET_MAGIC:
+        return f"{path} is not a whole Parquet file (cut short?)"
+    return ""
+
+
 def read_run_metadata(path: str | os.PathLike) -> dict:
     """The ``graspscan`` metadata of a grasps file (with ``rows`` added), checked against its schema.
 
     Raises
     ------
     OutputError
-        The file is missing, not Parquet, has no graspscan metadata, or the
-        metadata is not valid (``check_run_metadata``): one line.
+        The file is missing, not Parquet (``parquet_file_problem``), a
+        contacts file, has no graspscan metadata, or the metadata is not
+        valid (``run_metadata_problem``): one line.
     """
+    problem = parquet_file_problem(path)
+    if problem:
+        raise OutputError(problem)
     try:
         parquet = pq.ParquetFile(path)
     except FileNotFoundError:
         raise OutputError(f"no such file: {path}") from None
     except (OSError, pa.ArrowInvalid) as error:
         raise OutputError(f"cannot read {path} as Parquet: {' '.join(str(error).split())}") from None
+    names = set(parquet.schema_arrow.names)
+    if _CONTACT_COLUMNS <= names and "i" not in names:
+        raise OutputError(f"{path} is a contacts file, not a grasps file{_grasps_beside(Path(path))}")
     raw = (parquet.metadata.metadata or {}).get(METADATA_KEY.encode())
     if raw is None:
         raise OutputError(f"{path} has no graspscan metadata (not written by graspscan enumerate?)")
@@ -76,6 +132,14 @@ def read_run_metadata(path: str | os.PathLike) -> dict:
         raise OutputError(f"{Path(path).name}: graspscan metadata is not valid: {problem}")
     metadata["rows"] = parquet.metadata.num_rows
     return metadata
+
+
+def _grasps_beside(contacts_path: Path) -> str:
+    """``: give its grasps file X.parquet`` when a run's contacts file has one beside it, else ''."""
+    if not contacts_path.name.endswith(CONTACTS_SUFFIX):
+        return ""
+    grasps_path = contacts_path.with_name(contacts_path.name[: -len(CONTACTS_SUFFIX)] + ".parquet")
+    return f" (give its grasps file {grasps_path})" if grasps_path.is_file() else ""
 
 
 COUNT_NAMES = ("grasps", "rejected_force", "rejected_torque", "exact_checks", "force_closure")
@@ -144,7 +208,13 @@ def run_metadata_problem(metadata) -> str:
         return f"'mu' must be a finite number > 0, got {mu!r}"
     if metadata["n"] < 4:
         return f"'n' must be at least 4, got {metadata['n']!r}"
-    counts = metadata["counts"]
+    return _count_types_problem(metadata["counts"])
+
+
+def _count_types_problem(counts) -> str:
+    """What is wrong with the types of a run's counts ('' if each is an integer >= 0)."""
+    if not isinstance(counts, Mapping):
+        return f"counts must be an object, got {_type_name(counts)}"
     for name in COUNT_NAMES:
         value = counts.get(name)
         if not _is_a(value, _INTEGER) or value < 0:
@@ -155,6 +225,171 @@ def run_metadata_problem(metadata) -> str:
         if not _is_a(value, _INTEGER) or value < 0:
             return f"counts.{name} must be an integer >= 0, got {_type_name(value)}"
     return ""
+
+
+def counts_problem(
+    counts: Mapping, rows: int, *, labelled: bool = False, fraction: float | None = None, subset: bool = False
+) -> str:
+    """What in a run's (or a chunk's) counts contradicts itself or the ``rows`` written ('' if nothing).
+
+    The counts' identity: grasps = rejected_force + rejected_torque +
+    exact_checks, and exact_checks >= force_closure + undecided (and >=
+    clarabel). The rows: one per force-closure grasp; a labelled file
+    (``--all-grasps``, ``--sample-rejected FRACTION``) holds every grasp of
+    the exact test and a sample of the filter's rejections, so exact_checks
+    <= rows <= grasps (all of them when ``fraction`` is 1, none of the
+    rejections when it is 0). ``subset``: the rows are a selection of those
+    (a quality file's ``--top K``), so only the upper bound holds.
+
+    Parameters
+    ----------
+    counts : mapping
+        The five counts of ``COUNT_NAMES`` (and optionally undecided, clarabel).
+    rows : int
+        The rows the file (or segment) holds.
+    """
+    problem = _count_types_problem(counts)
+    if problem:
+        return problem
+    grasps, rejected_force, rejected_torque, exact_checks, force_closure = (counts[name] for name in COUNT_NAMES)
+    undecided, clarabel = counts.get("undecided", 0), counts.get("clarabel", 0)
+    parts = rejected_force + rejected_torque + exact_checks
+    if parts != grasps:
+        return f"counts.grasps is {grasps:,} but rejected_force + rejected_torque + exact_checks is {parts:,}"
+    if force_closure + undecided > exact_checks or clarabel > exact_checks:
+        return (
+            f"counts.exact_checks is {exact_checks:,}, fewer than force_closure + undecided ({force_closure + undecided:,}) "
+            f"or clarabel ({clarabel:,})"
+        )
+    if not labelled:
+        low, high, what = (0 if subset else force_closure), force_closure, f"counts.force_closure is {force_closure:,}"
+    else:
+        low = exact_checks if fraction is None or fraction < 1 else grasps
+        high = exact_checks if fraction is not None and fraction <= 0 else grasps
+        low = 0 if subset else low
+        what = f"counts give {low:,}" + ("" if low == high else f" to {high:,}") + " labelled rows"
+    if not low <= rows <= high:
+        return f"{what} but the file holds {rows:,} rows"
+    return ""
+
+
+def _shown_number(value) -> str:
+    return repr(float(value)) if isinstance(value, float) else f"{value:,}"
+
+
+def _friction_problem(metadata: Mapping, contacts_metadata: Mapping | None) -> str:
+    """Whether the file's mu, its friction angle and its contacts file's mu and angle disagree ('' if they agree)."""
+    mu = float(metadata["mu"])
+    angle = metadata.get("friction_angle_deg")
+    if angle is not None and not math.isclose(friction_angle_deg(mu), angle, rel_tol=RECORDED_FRICTION_RTOL):
+        return (
+            f"mu {_shown_number(mu)} and friction_angle_deg {_shown_number(angle)} disagree "
+            f"(arctan(mu) is {friction_angle_deg(mu):.6g} degrees)"
+        )
+    for key in ("mu", "friction_angle_deg") if contacts_metadata else ():
+        if key not in contacts_metadata:
+            continue  # contacts ``sample`` wrote record no friction
+        theirs, ours = contacts_metadata[key], (mu if key == "mu" else friction_angle_deg(mu))
+        if not _is_a(theirs, _NUMBER) or not math.isclose(ours, theirs, rel_tol=RECORDED_FRICTION_RTOL):
+            return f"{key} is {_shown_number(ours)}, but its contacts file records {key} {_printable_value(theirs)}"
+    return ""
+
+
+def _printable_value(value) -> str:
+    """A JSON value a file records, as a message shows it (control characters escaped)."""
+    return _shown_number(value) if _is_a(value, _NUMBER) else printable(json.dumps(value)[:80])
+
+
+def run_consistency_problem(
+    metadata: Mapping,
+    *,
+    rows: int,
+    contacts_rows: int | None = None,
+    contacts_metadata: Mapping | None = None,
+    force_closure_rows: int | None = None,
+) -> str:
+    """What a grasps file says that contradicts the rest of what it says ('' if nothing).
+
+    Parameters
+    ----------
+    metadata : mapping
+        Its ``graspscan`` metadata, valid (``run_metadata_problem``).
+    rows : int
+        The rows it holds.
+    contacts_rows : int, optional
+        The contacts its contacts file holds (must be n).
+    contacts_metadata : mapping, optional
+        The contacts file's ``graspscan`` metadata (its mu must be the file's).
+    force_closure_rows : int, optional
+        A labelled file's rows of verdict force closure (must be
+        counts.force_closure).
+
+    Checked: mu against friction_angle_deg and the contacts file's mu; n
+    against the contacts; counts.grasps against C(n, 4), or B - A for a run
+    of ranks [A, B); the counts' identity and the rows (``counts_problem``);
+    a quality file's rows against its ``quality.selection``.
+    """
+    problem = _friction_problem(metadata, contacts_metadata)
+    if problem:
+        return problem
+    n, counts = metadata["n"], metadata["counts"]
+    if contacts_rows is not None and contacts_rows != n:
+        return f"n is {n:,} but its contacts file holds {contacts_rows:,} contacts"
+    total, ranks = grasp_count(n), metadata.get("ranks")
+    if ranks is None:
+        expected, of = total, f"n = {n:,} contacts make C(n, 4) = {total:,}"
+    elif len(ranks) == 2 and all(_is_a(r, _INTEGER) for r in ranks) and 0 <= ranks[0] <= ranks[1] <= total:
+        expected, of = ranks[1] - ranks[0], f"ranks [{ranks[0]:,}, {ranks[1]:,}) hold {ranks[1] - ranks[0]:,}"
+    else:
+        return f"ranks must be [A, B] with 0 <= A <= B <= C(n, 4) = {total:,}, got {_printable_value(ranks)}"
+    if _is_a(counts.get("grasps"), _INTEGER) and counts["grasps"] != expected:
+        return f"counts.grasps is {counts['grasps']:,} but {of} grasps"
+    labelled, fraction = metadata.get("labelled") is not None, metadata.get("labelled")
+    quality = metadata.get("quality")
+    selection = quality.get("selection") if isinstance(quality, Mapping) else None
+    subset = isinstance(selection, Mapping)
+    if subset:  # a quality file: the selected rows of its source's
+        chosen, of_rows = selection.get("rows"), selection.get("of")
+        if not (_is_a(chosen, _INTEGER) and _is_a(of_rows, _INTEGER) and chosen == rows and 0 <= rows <= of_rows):
+            return (
+                f"quality.selection says {_printable_value(chosen)} rows of {_printable_value(of_rows)}, "
+                f"but the file holds {rows:,} rows"
+            )
+        rows = of_rows
+    problem = counts_problem(counts, rows, labelled=labelled, fraction=fraction, subset=subset)
+    if problem:
+        return problem
+    if force_closure_rows is not None:
+        force_closure = counts["force_closure"]
+        if force_closure_rows > force_closure or (not subset and force_closure_rows != force_closure):
+            return f"counts.force_closure is {force_closure:,} but {force_closure_rows:,} rows have verdict force closure"
+    return ""
+
+
+def check_run_consistency(path: str | os.PathLike, metadata: Mapping, **evidence) -> None:
+    """Refuse, in one line, a grasps file whose metadata, counts, rows and contacts contradict each other.
+
+    Every reader of a grasps file calls this (``readers.GraspFile`` for
+    ``check``, ``show``, ``info``, ``verify``, ``quality``, ``export``).
+
+    Parameters
+    ----------
+    path : path-like
+        The file (for the message).
+    metadata : mapping
+        Its metadata (``read_run_metadata``: ``rows`` is the rows it holds).
+    **evidence
+        ``contacts_rows``, ``contacts_metadata``, ``force_closure_rows``
+        as ``run_consistency_problem`` takes them.
+
+    Raises
+    ------
+    OutputError
+        ``run_consistency_problem`` finds a contradiction.
+    """
+    problem = run_consistency_problem(metadata, rows=metadata["rows"], **evidence)
+    if problem:
+        raise OutputError(f"{Path(path).name} contradicts itself: {problem} (the file was changed or damaged)")
 
 
 def check_contacts_pair(grasps_path: str | os.PathLike, metadata: Mapping | None = None) -> Path:
@@ -224,3 +459,25 @@ def check_pair_beside(contacts_path: str | os.PathLike) -> None:
     except OutputError:  # not a graspscan grasps file (or a broken one): no pair to check
         return
     check_contacts_pair(grasps_path, metadata)
+    check_run_consistency(grasps_path, metadata, **contacts_evidence(contacts_path))
+
+
+def contacts_evidence(contacts_path: str | os.PathLike) -> dict:
+    """What a run's contacts file says about the run, for ``check_run_consistency``: its rows and its metadata.
+
+    Empty when there is no such file, or it is no Parquet file: its reader
+    then says what is wrong.
+    """
+    from .contacts_file import read_contacts_metadata
+
+    if parquet_file_problem(contacts_path):
+        return {}
+    try:
+        rows = pq.ParquetFile(contacts_path).metadata.num_rows
+    except (OSError, pa.ArrowException):
+        return {}
+    try:
+        recorded = read_contacts_metadata(contacts_path)
+    except GraspscanError:
+        recorded = {}
+    return {"contacts_rows": rows, "contacts_metadata": recorded if isinstance(recorded, Mapping) else {}}

@@ -1,11 +1,15 @@
 """Reading a grasps file back: its metadata, its rows, its contacts and its grasps' contact ids.
 
-Every command that reads a run (``show``, ``check``, ``verify``, ``quality``,
-``export``) opens it here. ``GraspFile`` checks the file's metadata
-(``metadata.read_run_metadata``) and reads the contacts file beside it only
-when it is the run's own (``metadata.check_contacts_pair``); ``grasp_ids``
-decodes the ``i, j, k, l`` columns into (K, 4) contact ids. ``read_grasp_run``
-gives a run's force-closure grasps with their margins (``GraspRun``).
+Every command that reads a run (``show``, ``check``, ``info``, ``verify``,
+``quality``, ``export``) opens it here. ``GraspFile`` checks the file's
+metadata (``metadata.read_run_metadata``), its columns' types against the
+schema (``grasp_columns_problem``), that the contacts file beside it is the
+run's own (``metadata.check_contacts_pair``) and that the metadata, the rows
+and the contacts agree (``metadata.check_run_consistency``) before anything
+is read; ``grasp_ids`` decodes the ``i, j, k, l`` columns into (K, 4) contact
+ids, and ``GraspFile.ids`` refuses rows out of rank order (a grasp twice).
+``read_grasp_run`` gives a run's force-closure grasps with their margins
+(``GraspRun``).
 """
 
 from __future__ import annotations
@@ -24,20 +28,106 @@ from ..contacts import Contacts
 from ..errors import OutputError
 from ..ranks import FINGERS
 from .contacts_file import read_contacts
-from .metadata import check_contacts_pair, read_run_metadata
+from .metadata import check_contacts_pair, check_run_consistency, contacts_evidence, read_run_metadata
 from .paths import contacts_path_for
-from .schema import ID_COLUMNS
+from .schema import FORCES_TYPE, ID_COLUMNS, grasp_schema
 
-__all__ = ["GraspFile", "GraspRun", "grasp_ids", "read_grasp_run"]
+__all__ = ["GraspFile", "GraspRun", "grasp_columns_problem", "grasp_ids", "rank_order_problem", "read_grasp_run"]
 
 #: A labelled file's ``verdict`` of force closure: the exact stage's code, as the chunk worker writes it.
 _FORCE_CLOSURE = 1
 
 
 def grasp_ids(rows: pa.Table | pa.RecordBatch) -> np.ndarray:
-    """(K, 4) int64 contact ids of the rows of a grasps table or record batch (columns i, j, k, l)."""
+    """(K, 4) int64 contact ids of the rows of a grasps table or record batch (columns i, j, k, l).
+
+    Raises
+    ------
+    OutputError
+        An id is missing (null).
+    """
+    for name in ID_COLUMNS:
+        if rows.column(name).null_count:
+            raise OutputError(f"column {name} has missing contact ids")
     columns = [rows.column(c).to_numpy(zero_copy_only=False).astype(np.int64) for c in ID_COLUMNS]
     return np.column_stack(columns).reshape(-1, FINGERS)
+
+
+def _is_forces_type(kind: pa.DataType) -> bool:
+    """``FORCES_TYPE`` whatever its item field is named (Parquet calls it ``element``)."""
+    return (
+        pa.types.is_fixed_size_list(kind) and kind.list_size == FORCES_TYPE.list_size
+        and kind.value_type == FORCES_TYPE.value_type
+    )
+
+
+def grasp_columns_problem(schema: pa.Schema, metadata: dict) -> str:
+    """What in a grasps file's columns is not design.md's schema ('' if they are).
+
+    Each of i, j, k, l is there, of ``schema.grasp_schema``'s id type for the
+    run's n (uint16, uint32 past 65,536 contacts); ``margin`` (float32),
+    ``forces`` (fixed_size_list<double>[12]), ``reason`` and ``verdict``
+    (int8), when present, are of theirs; a run that says it has margins,
+    certificates or labels has those columns. Other columns (quality,
+    exported fingers) are not checked.
+    """
+    expected = grasp_schema(metadata["n"], margin=True, certificates=True, labelled=True)
+    names = set(schema.names)
+    for name in (*ID_COLUMNS, "margin", "forces", "reason", "verdict"):
+        if name not in names:
+            continue
+        kind = schema.field(name).type
+        wanted = expected.field(name).type
+        if not (_is_forces_type(kind) if name == "forces" else kind == wanted):
+            if name == "forces":
+                wanted = "fixed_size_list<double>[12] (12 float64 forces a row)"
+            elif name in ID_COLUMNS:
+                wanted = f"{wanted} (contact ids of n = {metadata['n']:,} contacts)"
+            return f"column {name} must be {wanted}, got {kind}"
+    labelled = metadata.get("labelled") is not None
+    required = list(ID_COLUMNS)
+    required += ["margin"] if metadata.get("margin") is True else []
+    required += ["forces"] if metadata.get("certificates") is True else []
+    required += ["reason", "verdict"] if labelled else []
+    missing = [name for name in required if name not in names]
+    if missing:
+        return f"it has no column {', '.join(missing)}"
+    if "verdict" in names and "labelled" in metadata and not labelled:
+        return "it has a verdict column but its metadata says its rows are not labelled"
+    return ""
+
+
+def rank_order_problem(ids: np.ndarray, previous: np.ndarray | None = None, first_row: int = 0) -> str:
+    """Whether rows of contact ids break rank order ('' if each follows the one before).
+
+    A grasps file holds each grasp at most once, in rank order (the
+    lexicographic order of i, j, k, l), so every row is after the previous
+    one; a repeated row is a forged or damaged file.
+
+    Parameters
+    ----------
+    ids : (K, 4) int
+        The rows' contact ids.
+    previous : (4,) int, optional
+        The ids of the row before the first (the last of the previous batch).
+    first_row : int
+        The file row of ``ids[0]`` (for the message).
+    """
+    stacked = ids if previous is None else np.vstack((np.asarray(previous).reshape(1, FINGERS), ids))
+    if len(stacked) < 2:
+        return ""
+    step = np.diff(stacked, axis=0)
+    changed = step != 0
+    first = np.argmax(changed, axis=1)
+    after = changed.any(axis=1) & (step[np.arange(len(step)), first] > 0)
+    bad = np.flatnonzero(~after)
+    if not bad.size:
+        return ""
+    row = first_row + int(bad[0]) + (0 if previous is not None else 1)
+    this, before = tuple(int(c) for c in stacked[bad[0] + 1]), tuple(int(c) for c in stacked[bad[0]])
+    if this == before:
+        return f"rows {row - 1:,} and {row:,} are the same grasp {this}: a file holds each grasp once"
+    return f"row {row:,} {this} comes before row {row - 1:,} {before}: a file holds its grasps in rank order"
 
 
 class GraspFile:
@@ -68,6 +158,24 @@ class GraspFile:
             self.parquet = pq.ParquetFile(self.path)
         except (OSError, pa.ArrowException) as error:
             raise self._unreadable(error) from None
+        problem = grasp_columns_problem(self.parquet.schema_arrow, self.metadata)
+        if problem:
+            raise OutputError(f"{self.path.name} is not a grasps file of graspscan's schema: {problem}")
+        self._contacts_path = check_contacts_pair(self.path, self.metadata)
+        evidence = contacts_evidence(self._contacts_path)
+        if "verdict" in self.names:
+            evidence["force_closure_rows"] = self._force_closure_rows()
+        check_run_consistency(self.path, self.metadata, **evidence)
+
+    def _force_closure_rows(self) -> int:
+        """A labelled file's rows of verdict force closure, counted batch by batch."""
+        count = 0
+        for batch in self.batches(1 << 20, ["verdict"]):
+            verdicts = batch.column(0)
+            if verdicts.null_count:
+                raise OutputError(f"{self.path.name}: column verdict has missing values")
+            count += int(np.count_nonzero(verdicts.to_numpy() == _FORCE_CLOSURE))
+        return count
 
     def _unreadable(self, error: Exception) -> OutputError:
         return OutputError(f"cannot read the grasps of {self.path}: {' '.join(str(error).split())}")
@@ -88,7 +196,7 @@ class GraspFile:
         ContactsError
             It is missing or malformed.
         """
-        return read_contacts(check_contacts_pair(self.path, self.metadata))
+        return read_contacts(self._contacts_path)
 
     def read(self, columns: Sequence[str] | None = None) -> pa.Table:
         """The file's rows (all columns, or ``columns``) as one table.
@@ -107,13 +215,17 @@ class GraspFile:
         """The file's rows, ``batch_rows`` at a time (memory bounded by one batch)."""
         return self.parquet.iter_batches(batch_size=batch_rows, columns=None if columns is None else list(columns))
 
-    def ids(self, rows: pa.Table | pa.RecordBatch) -> np.ndarray:
+    def ids(self, rows: pa.Table | pa.RecordBatch, previous: np.ndarray | None = None, first_row: int = 0) -> np.ndarray:
         """(K, 4) int64 contact ids of ``rows`` (read from this file), checked against the run's contacts.
+
+        ``previous`` (the ids of the row before ``rows``, at file row
+        ``first_row - 1``) carries the rank-order check across batches.
 
         Raises
         ------
         OutputError
-            An id names no contact of the contacts file.
+            An id names no contact of the contacts file, or the rows are not
+            in rank order (``rank_order_problem``: a grasp twice).
         """
         ids = grasp_ids(rows)
         if ids.size and ids.max() >= len(self.contacts):
@@ -121,6 +233,9 @@ class GraspFile:
                 f"{self.path} refers to contact {ids.max()}, but {contacts_path_for(self.path)} "
                 f"holds {len(self.contacts)} contacts"
             )
+        problem = rank_order_problem(ids, previous, first_row)
+        if problem:
+            raise OutputError(f"{self.path.name}: {problem}")
         return ids
 
 
@@ -188,13 +303,14 @@ def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = Non
     grasps = GraspFile(path)
     names = grasps.names
     table = grasps.read([c for c in (*ID_COLUMNS, "margin", "verdict") if c in names])
+    ids = grasps.ids(table)  # every row: rank order holds for them all
     if "verdict" in names:
-        table = table.filter(pa.array(table.column("verdict").to_numpy() == _FORCE_CLOSURE))
+        closure = table.column("verdict").to_numpy() == _FORCE_CLOSURE
+        table, ids = table.filter(pa.array(closure)), ids[closure]
     if "margin" in names:
         margins = table.column("margin").to_numpy().astype(np.float64)
     else:  # a --no-margin run: verdicts only
         margins = np.full(table.num_rows, np.nan)
-    ids = grasps.ids(table)
     recorded = grasps.metadata.get("mesh")
     mesh_path = Path(mesh) if mesh is not None else (Path(recorded) if recorded else None)
     return GraspRun(grasps.path, grasps.metadata, ids, margins, grasps.contacts, mesh_path, mesh_given=mesh is not None)

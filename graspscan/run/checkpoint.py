@@ -50,6 +50,7 @@ import pyarrow.parquet as pq
 from ..contacts import Contacts
 from ..errors import CheckpointError, CheckpointWarning, ContactsError, InvalidInputError, OutputError
 from ..io.files import commit, new_temporary, replace_file, sha256_of_file, sync_file
+from ..io.metadata import counts_problem
 from .chunk import Counts
 
 #: Seconds of finished chunks gathered into one segment file: at most about
@@ -379,6 +380,8 @@ def _read_segment(path: Path, schema: pa.Schema, first: int, stop: int, run_id: 
         return None
     if not parquet.schema_arrow.equals(schema):
         return None
+    if counts_problem(record["counts"], parquet.metadata.num_rows, labelled="verdict" in schema.names):
+        return None  # counts that contradict themselves or the segment's rows: damage, not evidence
     return Segment(first, stop, path, counts)
 
 

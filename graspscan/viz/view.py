@@ -23,7 +23,7 @@ from functools import cached_property
 import numpy as np
 import trimesh
 
-from ..errors import InvalidInputError, MeshError
+from ..errors import InvalidInputError, MeshError, printable
 from ..exact import force_closure_margin
 from ..io.readers import GraspRun, read_grasp_run
 from ..ranks import FINGERS
@@ -63,13 +63,13 @@ class ShownRun(GraspRun):
         """
         if self.mesh_path is None:
             raise MeshError(f"{self.path.name} records no mesh (its contacts came from a file): give --mesh PATH")
-        if not self.mesh_given and not self.mesh_path.exists():
-            raise MeshError(f"the run's mesh {self.mesh_path} is not there: give --mesh PATH")
+        if not self.mesh_given and not self.mesh_path.exists():  # a path the file records: escaped
+            raise MeshError(f"the run's mesh {printable(str(self.mesh_path))} is not there: give --mesh PATH")
         mesh = load_mesh(self.mesh_path)
         recorded = self.metadata.get("mesh_sha256")
         if not self.mesh_given and recorded and mesh_sha256(self.mesh_path) != recorded:
             warnings.warn(
-                f"mesh {self.mesh_path} changed since the run (sha256 differs): contacts may be off its surface",
+                f"mesh {printable(str(self.mesh_path))} changed since the run (sha256 differs): contacts may be off its surface",
                 MeshWarning,
                 stacklevel=2,
             )
