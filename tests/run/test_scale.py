@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 import json
 import os
 import signal
@@ -34,7 +33,7 @@ from graspscan.io.contacts_file import write_contacts_parquet
 from graspscan.run.enumeration import GraspEnumeration, RunEstimate, duration_text, enumerate_grasps, grasps_text
 from graspscan.errors import InvalidInputError
 from graspscan.run.request import LARGE_RUN_GRASPS
-from tests.common import BOX, ROOT, runner
+from tests.common import BOX, ROOT, find_cycle, import_graph, reachable, runner
 
 
 def sphere_contacts(n: int, seed: int = 0) -> Contacts:
@@ -287,69 +286,6 @@ def test_a_contacts_file_of_70000_writes_uint32_ids(tmp_path):
     grasps = pq.read_table(out)
     assert grasps.num_rows > 0 and all(str(grasps.schema.field(c).type) == "uint32" for c in "ijkl")
     assert str(pq.read_schema(tmp_path / "g.contacts.parquet").field("id").type) == "uint32"
-
-
-# --- the import graph ---------------------------------------------------------
-
-
-def import_graph() -> dict[str, set[str]]:
-    """graspscan module -> the graspscan modules it imports anywhere (also inside functions)."""
-    package = ROOT / "graspscan"
-    modules = {}
-    for path in package.rglob("*.py"):
-        parts = path.relative_to(ROOT).with_suffix("").parts
-        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
-        modules[name] = (path, path.name == "__init__.py")
-    graph = {}
-    for name, (path, is_package) in modules.items():
-        here = name if is_package else name.rpartition(".")[0]
-        edges = set()
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                targets = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    anchor = here.rsplit(".", node.level - 1)[0] if node.level > 1 else here
-                    base = f"{anchor}.{base}" if base else anchor
-                # ``from . import x`` imports the submodule x if there is one, else a name of the package
-                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
-            else:
-                continue
-            edges |= {t for t in targets if t in modules and t != name}
-        graph[name] = edges
-    return graph
-
-
-def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
-    state: dict[str, int] = {}  # 1 on the path, 2 done
-    path: list[str] = []
-
-    def visit(node):
-        state[node] = 1
-        path.append(node)
-        for target in sorted(graph[node]):
-            if state.get(target) == 1:
-                return path[path.index(target):] + [target]
-            if target not in state and (cycle := visit(target)):
-                return cycle
-        state[node] = 2
-        path.pop()
-        return None
-
-    for node in sorted(graph):
-        if node not in state and (cycle := visit(node)):
-            return cycle
-    return None
-
-
-def reachable(graph, start):
-    seen, todo = set(), [start]
-    while todo:
-        for target in graph[todo.pop()] - seen:
-            seen.add(target)
-            todo.append(target)
-    return seen
 
 
 def test_graspscan_modules_import_each_other_without_a_circle():

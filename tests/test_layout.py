@@ -1,0 +1,77 @@
+"""The package's shape: imports flow one way, from the command line down to the core.
+
+cli -> run -> analysis, viz -> surface, filter, exact -> io -> core. A module
+may import its own layer and the layers below it, never one above: so each
+stage can be read, tested and replaced without the ones that use it.
+"""
+
+from __future__ import annotations
+
+import ast
+
+import pytest
+
+from tests.common import ROOT, import_graph
+
+#: Each top-level part of the package, and its layer (higher imports lower).
+LAYERS = {
+    "graspscan.errors": 0,
+    "graspscan.constants": 0,
+    "graspscan.codes": 0,
+    "graspscan.validation": 0,
+    "graspscan.contacts": 0,
+    "graspscan.ranks": 0,
+    "graspscan._version": 0,
+    "graspscan.io": 1,
+    "graspscan.surface": 2,
+    "graspscan.filter": 2,
+    "graspscan.exact": 2,
+    "graspscan.analysis": 3,
+    "graspscan.viz": 3,
+    "graspscan.run": 4,
+    "graspscan.cli": 5,
+}
+
+
+def layer_of(module: str) -> int | None:
+    """The layer of a graspscan module; None for the package itself and ``__main__`` (entry points)."""
+    parts = module.split(".")
+    return LAYERS.get(".".join(parts[:2])) if len(parts) > 1 else None
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Every import from a module to one of a higher layer, as 'a -> b'."""
+    found = []
+    for source, targets in sorted(graph.items()):
+        here = layer_of(source)
+        for target in sorted(targets):
+            there = layer_of(target)
+            if here is not None and there is not None and there > here:
+                found.append(f"{source} -> {target}")
+    return found
+
+
+def test_every_module_belongs_to_a_layer():
+    unplaced = [m for m in import_graph() if layer_of(m) is None and m not in ("graspscan", "graspscan.__main__")]
+    assert not unplaced, unplaced
+
+
+def test_no_import_runs_upward():
+    assert upward_imports(import_graph()) == []
+
+
+def test_an_upward_import_is_found():
+    graph = {"graspscan.io.writer": {"graspscan.run.chunk", "graspscan.errors"}, "graspscan.run.chunk": {"graspscan.io.writer"}}
+    assert upward_imports(graph) == ["graspscan.io.writer -> graspscan.run.chunk"]
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "graspscan" / "cli").glob("*.py")), ids=lambda p: p.name)
+def test_the_command_line_does_no_numerics(path):
+    """cli/ parses options and prints; numpy, scipy and the solver are the library's."""
+    imported = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            imported |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and not node.level:
+            imported.add(node.module.split(".")[0])
+    assert not imported & {"numpy", "scipy", "clarabel", "numba", "trimesh"}
