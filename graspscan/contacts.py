@@ -14,6 +14,7 @@ import numpy as np
 
 from .constants import tol
 from .errors import InvalidInputError
+from .validation import check_coordinates
 
 __all__ = ["Contacts", "contact_id_dtype"]
 
@@ -47,8 +48,9 @@ class Contacts:
     Raises
     ------
     InvalidInputError
-        A shape is wrong, a value is not finite, a normal is not unit length
-        or a face id is below -1.
+        A shape is wrong, a value is not finite, a coordinate is beyond
+        ``MAX_MESH_COORDINATE`` in magnitude (as meshes), a normal is not
+        unit length or a face id is below -1.
     """
 
     points: np.ndarray
@@ -58,6 +60,7 @@ class Contacts:
 
     def __post_init__(self) -> None:
         points = _as_float_rows("points", self.points)
+        check_coordinates(points)
         n = len(points)
         normals = _as_float_rows("normals", self.normals)
         if normals.shape != points.shape:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .constants import DEFAULT_FRICTION_ANGLE_DEG, MAX_MU
+from .constants import DEFAULT_FRICTION_ANGLE_DEG, MAX_MESH_COORDINATE, MAX_MU
 from .errors import InvalidInputError, OptionConflictError
 
 
@@ -101,6 +101,27 @@ def check_not_both(first: str, first_value, second: str, second_value) -> None:
         raise OptionConflictError(f"give {first} or {second}, not both")
 
 
+def check_coordinates(points: np.ndarray, name: str = "points") -> None:
+    """Refuse finite positions beyond ``MAX_MESH_COORDINATE`` in magnitude, as meshes are refused.
+
+    Past it, the squares and products the tests take overflow or lose the
+    contacts' geometry; the first such position is named.
+
+    Raises
+    ------
+    InvalidInputError
+        A coordinate of ``points`` (any shape, last axis x, y, z) is beyond the bound.
+    """
+    magnitude = np.abs(points).reshape(-1, 3).max(axis=1) if points.size else np.zeros(0)
+    beyond = np.flatnonzero(magnitude > MAX_MESH_COORDINATE)
+    if beyond.size:
+        first = int(beyond[0])
+        raise InvalidInputError(
+            f"{name} must be at most {MAX_MESH_COORDINATE:g} in magnitude, as a mesh's are (point {first} has a "
+            f"coordinate of {magnitude[first]:g}); rescale them"
+        )
+
+
 def check_grasps(points, normals) -> tuple[np.ndarray, np.ndarray, bool]:
     """Validate a batch of four-finger grasps.
 
@@ -117,6 +138,13 @@ def check_grasps(points, normals) -> tuple[np.ndarray, np.ndarray, bool]:
     normals : (K, 4, 3) float64, unit length
     single : bool
         True when one grasp of shape (4, 3) was given (results are 0-d).
+
+    Raises
+    ------
+    InvalidInputError
+        A shape is wrong, a value is not finite, a position is beyond
+        ``MAX_MESH_COORDINATE`` in magnitude (``check_coordinates``) or a
+        normal is zero.
     """
     p = np.asarray(points, dtype=np.float64)
     n = np.asarray(normals, dtype=np.float64)
@@ -129,6 +157,7 @@ def check_grasps(points, normals) -> tuple[np.ndarray, np.ndarray, bool]:
         p, n = p[None], n[None]
     if not (np.isfinite(p).all() and np.isfinite(n).all()):
         raise InvalidInputError("points and normals must be finite (found NaN or inf)")
+    check_coordinates(p)
     length = np.linalg.norm(n, axis=-1, keepdims=True)
     if (length == 0.0).any():
         raise InvalidInputError("normals must be non-zero vectors (found a zero normal)")

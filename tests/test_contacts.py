@@ -350,3 +350,21 @@ def test_writing_over_a_non_regular_file_is_refused_and_leaves_it(tmp_path):
     with pytest.raises(OutputError, match="not a regular file"):
         write_contacts_parquet(contacts, fifo)
     assert fifo.is_fifo() and sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
+
+
+@pytest.mark.parametrize("scale", [1e31, 1e154, 1e300])
+def test_contacts_and_grasps_beyond_1e30_are_refused_as_meshes_are(scale):
+    """Regression: meshes beyond 1e30 were refused, but Contacts and the grasp functions took any
+    finite coordinates (1e154: overflow warnings and wrong verdicts)."""
+    import graspscan
+    from graspscan.validation import check_grasps
+
+    contacts = random_contacts(6)
+    with pytest.raises(InvalidInputError, match=r"1e\+30"):
+        Contacts(contacts.points * scale, contacts.normals)
+    points, normals = contacts.points[:4] * scale, contacts.normals[:4]
+    with pytest.raises(InvalidInputError, match=r"1e\+30"):
+        check_grasps(points, normals)
+    with pytest.raises(InvalidInputError, match=r"1e\+30"):
+        graspscan.force_closure_margin(points, normals, 0.2)
+    Contacts(contacts.points * 1e29, contacts.normals)  # within the bound: kept

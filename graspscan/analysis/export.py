@@ -20,8 +20,9 @@ import pyarrow.parquet as pq
 
 from ..errors import InvalidInputError
 from ..io.files import write_atomically
+from ..io.lock import OutputLock
 from ..io.metadata import METADATA_KEY
-from ..io.paths import check_not_an_input, check_output_path, contacts_path_for
+from ..io.paths import check_not_a_contacts_file, check_not_an_input, check_output_path, contacts_path_for
 from ..io.readers import GraspFile
 from ..ranks import FINGERS
 from ..validation import check_extension
@@ -92,6 +93,7 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
     if fmt not in EXPORT_FORMATS:
         raise InvalidInputError(f"format must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
     check_not_an_input(output, [path, contacts_path_for(path)])
+    check_not_a_contacts_file(output)  # a run's contacts: its pair would break
     check_extension(output, "-o", f"--format {fmt}", EXPORT_SUFFIXES[fmt])  # a name promising another format misleads
     grasps = GraspFile(path)
     metadata, contacts, parquet = grasps.metadata, grasps.contacts, grasps.parquet
@@ -139,5 +141,6 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
             rows = len(ids)
             np.savez(handle, **arrays)
 
-    write_atomically(output, write)
+    with OutputLock(output):  # one writer per output
+        write_atomically(output, write)
     return rows

@@ -59,7 +59,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ..exact.grasp_matrix import contact_frames
-from ..constants import QUALITY_MAX_EDGES, QUALITY_START_EDGES, QUALITY_WIDTH, tol
+from ..constants import MAX_MESH_COORDINATE, QUALITY_MAX_EDGES, QUALITY_START_EDGES, QUALITY_WIDTH, tol
 from ..errors import InvalidInputError
 from ..validation import check_grasps, check_mu
 
@@ -143,7 +143,8 @@ def torque_frame(contact_points, mesh=None, origin=None) -> tuple[np.ndarray, fl
     Raises
     ------
     InvalidInputError
-        ``origin`` is not three finite numbers, or the object has no extent
+        ``origin`` is not three finite numbers of magnitude at most
+        ``MAX_MESH_COORDINATE`` (as meshes), or the object has no extent
         about it.
     """
     points = np.asarray(contact_points, dtype=np.float64).reshape(-1, 3)
@@ -151,6 +152,12 @@ def torque_frame(contact_points, mesh=None, origin=None) -> tuple[np.ndarray, fl
         centre = np.asarray(origin, dtype=np.float64)
         if centre.shape != (3,) or not np.isfinite(centre).all():
             raise InvalidInputError(f"the torque origin must be three finite numbers, got {origin!r}")
+        if np.abs(centre).max() > MAX_MESH_COORDINATE:
+            shown = ", ".join(f"{x:g}" for x in centre)
+            raise InvalidInputError(
+                f"--torque-origin {shown}: each coordinate must be at most {MAX_MESH_COORDINATE:g} in magnitude, "
+                "as a mesh's are"
+            )
     elif mesh is not None and mesh.is_watertight:
         centre = np.asarray(mesh.center_mass, dtype=np.float64)
     else:

@@ -5,9 +5,11 @@ computes the Ferrari-Canny bracket (``quality``) of all or some of its grasps
 and writes them, with the columns of ``quality.QUALITY_COLUMNS`` added, to a
 new Parquet (and a copy of the contacts beside it).
 
-Every file is written under a temporary name beside its path and renamed
-when complete (``io.files``); an output that is one of the input files is
-refused.
+The output's lock is held while it is written (``io.lock``); the grasps and
+the contacts copy are each written under a temporary name beside their paths
+and switched in together when both are complete (``io.writer.write_pair``),
+so a failure leaves the old pair. An output that is one of the input files,
+or a contacts file, is refused.
 """
 
 from __future__ import annotations
@@ -25,9 +27,14 @@ import pyarrow.parquet as pq
 
 from ..errors import InvalidInputError, MeshError, OutputError
 from ..io.files import write_atomically
+from ..io.lock import OutputLock
 from ..io.metadata import METADATA_KEY, check_contacts_pair
-from ..io.paths import check_not_an_input, check_output_path, contacts_path_for, stem_of
+from ..io.paths import (
+    check_not_a_contacts_file, check_not_an_input, check_output_path, check_pair_names_fit, contacts_path_for, stem_of,
+)
 from ..io.readers import GraspFile
+from ..io.writer import write_pair
+from ..validation import check_extension
 from .quality import QUALITY_COLUMNS, STATUS_NAMES, grasp_qualities, torque_frame
 
 __all__ = ["QualitySummary", "default_quality_path", "run_quality"]
@@ -67,10 +74,23 @@ def _select(margins: np.ndarray, top: int | None, min_margin: float | None) -> n
 
 
 def _object_mesh(metadata: dict, mesh: Path | None):
-    """The object's mesh for the torque frame: the one given, the recorded one, or None (contacts only)."""
+    """The object's mesh for the torque frame: the one given, the recorded one, or None (contacts only).
+
+    Raises
+    ------
+    MeshError
+        ``mesh`` is a point cloud (it has no centre of mass), or the
+        recorded mesh is not there.
+    """
     from ..surface.mesh import load_mesh
+    from ..surface.objects import object_kind
 
     if mesh is not None:
+        if object_kind(mesh) == "cloud":
+            raise MeshError(
+                f"--mesh {mesh} is a point cloud, and the torque frame needs a mesh (its centre of mass): "
+                "give --torque-origin X Y Z, or leave --mesh out for the contacts' centroid"
+            )
         return load_mesh(mesh)
     recorded = metadata.get("mesh")
     if not recorded or metadata.get("object") == "cloud":  # a point cloud has no mesh: the contacts' centroid
@@ -133,7 +153,24 @@ def run_quality(
     inputs = [contacts_path_for(path)] + ([] if replace_input else [path])
     check_not_an_input(output, inputs)
     if not replace_input:
+        check_pair_names_fit(output)
         check_not_an_input(contacts_path_for(output), [path])
+        check_not_a_contacts_file(output)
+        check_extension(output, "-o", "Parquet", (".parquet",))
+    with OutputLock(output):  # held by enumerate --quality already: taken again
+        return _rate_locked(
+            path, output, started, top=top, min_margin=min_margin, torque_origin=torque_origin, mesh=mesh,
+            workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input,
+        )
+
+
+def _rate_locked(
+    path: Path, output: Path, started: float, *, top, min_margin, torque_origin, mesh, workers, on_start, on_progress,
+    replace_input,
+) -> QualitySummary:
+    """``run_quality`` once its output is locked."""
+    import time
+
     grasps = GraspFile(path)
     table, metadata = grasps.read(), grasps.metadata
     contacts = grasps.contacts
@@ -176,10 +213,11 @@ def run_quality(
         "statuses": statuses,
     }
     kept = kept.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
-    if not replace_input:  # the contacts' very bytes: the metadata's contacts digest then names the copy too
+    if replace_input:  # enumerate --quality: the contacts beside it stay, and the digest still names them
+        write_atomically(output, lambda handle: pq.write_table(kept, handle))
+    else:  # the contacts' very bytes: the metadata's contacts digest then names the copy too
         source = check_contacts_pair(path, metadata).read_bytes()
-        write_atomically(contacts_path_for(output), lambda handle: handle.write(source))
-    write_atomically(output, lambda handle: pq.write_table(kept, handle))
+        write_pair(output, lambda handle: pq.write_table(kept, handle), lambda handle: handle.write(source))
     return QualitySummary(
         output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses
     )

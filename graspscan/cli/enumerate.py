@@ -140,6 +140,7 @@ def enumerate_command(
     take at this machine's rate (from a short timed sample). C(n, 4) grows
     as n^4: a run of more than 1e12 grasps starts only with --yes.
     """
+    from ..io.lock import OutputLock
     from ..run.enumeration import worker_count
     from ..run.options import RowOptions
     from ..run.request import (
@@ -148,55 +149,58 @@ def enumerate_command(
     from ..validation import friction_coefficient
     from .results import rate_grasps  # quality's command module: registered after this one
 
-    progress = None if quiet else enumerate_progress()
-    with CommandEdge("workers stopped, no output written", signals=True) as edge:
-        rows = rank_range(ranks)
-        request = EnumerateRequest(
-            output=output,
-            mu=friction_coefficient(mu, friction_angle),
-            mesh_path=mesh,
-            contacts_path=contacts,
-            n=n,
-            seed=seed,
-            sampler=value(sampler),
-            normals=value(normals),
-            neighbors=neighbors,
-            min_planarity=min_planarity,
-            workers=workers,
-            chunk_size=chunk_size,
-            use_filter=not no_filter,
-            scheduler=scheduler,
-            checkpoint=not no_checkpoint,
-            checkpoint_interval_s=checkpoint_interval,
-            resume=resume,
-            margin=not no_margin,
-            certificates=certificates,
-            exact_method=value(exact),
-            ranks=rows,
-            yes=yes,
-            labelled=RowOptions.labelled_fraction(all_grasps, sample_rejected),
-        )
+    with contextlib.ExitStack() as held:  # with --quality, the output stays locked until it is rated
+        progress = None if quiet else enumerate_progress()
+        with CommandEdge("workers stopped, no output written", signals=True) as edge:
+            rows = rank_range(ranks)
+            request = EnumerateRequest(
+                output=output,
+                mu=friction_coefficient(mu, friction_angle),
+                mesh_path=mesh,
+                contacts_path=contacts,
+                n=n,
+                seed=seed,
+                sampler=value(sampler),
+                normals=value(normals),
+                neighbors=neighbors,
+                min_planarity=min_planarity,
+                workers=workers,
+                chunk_size=chunk_size,
+                use_filter=not no_filter,
+                scheduler=scheduler,
+                checkpoint=not no_checkpoint,
+                checkpoint_interval_s=checkpoint_interval,
+                resume=resume,
+                margin=not no_margin,
+                certificates=certificates,
+                exact_method=value(exact),
+                ranks=rows,
+                yes=yes,
+                labelled=RowOptions.labelled_fraction(all_grasps, sample_rejected),
+            )
+            if with_quality:
+                check_quality_after(request)
+            edge.explain = lambda error: resume_hint(request, error)
+            edge.out_of_memory = lambda: out_of_memory_error(request)
+            check_request_paths(request)  # an output that is an input is the worse mistake: said first
+            if with_quality:
+                held.enter_context(OutputLock(request.output))
+            with progress or contextlib.nullcontext():
+                summary = run_enumerate(request, **(enumerate_hooks(progress) if progress else {}))
+        if not quiet:
+            counts = summary.counts
+            resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
+            undecided = f" ({counts.undecided:,} undecided, not written)" if counts.undecided else ""
+            application.out.print(
+                f"{plural(summary.total, 'grasp')}{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
+                f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
+                f"[green]{counts.force_closure:,} force closure[/]{undecided} in {summary.elapsed_s:.2f} s "
+                f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",
+                highlight=False,
+            )
         if with_quality:
-            check_quality_after(request)
-        edge.explain = lambda error: resume_hint(request, error)
-        edge.out_of_memory = lambda: out_of_memory_error(request)
-        check_request_paths(request)  # an output that is an input is the worse mistake: said first
-        with progress or contextlib.nullcontext():
-            summary = run_enumerate(request, **(enumerate_hooks(progress) if progress else {}))
-    if not quiet:
-        counts = summary.counts
-        resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
-        undecided = f" ({counts.undecided:,} undecided, not written)" if counts.undecided else ""
-        application.out.print(
-            f"{plural(summary.total, 'grasp')}{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
-            f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
-            f"[green]{counts.force_closure:,} force closure[/]{undecided} in {summary.elapsed_s:.2f} s "
-            f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",
-            highlight=False,
-        )
-    if with_quality:
-        # Post-processing the finished file: it is read whole, then replaced atomically with the rated one.
-        rate_grasps(
-            summary.output, summary.output, quiet, f"{summary.output} stays as enumerate wrote it, without quality",
-            replace_input=True, workers=worker_count(request.execution),
-        )
+            # Post-processing the finished file: it is read whole, then replaced atomically with the rated one.
+            rate_grasps(
+                summary.output, summary.output, quiet, f"{summary.output} stays as enumerate wrote it, without quality",
+                replace_input=True, workers=worker_count(request.execution),
+            )

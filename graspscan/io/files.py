@@ -1,7 +1,8 @@
 """Writing a file atomically, and a file's digest: what every graspscan writer uses.
 
 A file is written under a temporary name ``.NAME.HEX.tmp`` in the folder it
-goes to (or another folder on the same file system), synced, renamed over
+goes to (or another folder on the same file system; a long NAME is cut short
+with a digest, ``hidden_name``), synced, renamed over
 its path (``os.replace``) and the folder synced, so the path holds either the
 old file or the whole new one, after a crash too. On any failure, or an
 interrupt, the temporary file is removed and the path is untouched.
@@ -21,7 +22,10 @@ from typing import BinaryIO
 from ..errors import OutputError
 
 __all__ = [
+    "NAME_MAX",
+    "check_name_fits",
     "commit",
+    "hidden_name",
     "new_temporary",
     "remove_quietly",
     "replace_file",
@@ -30,10 +34,53 @@ __all__ = [
     "sync_file",
     "sync_folder",
     "write_atomically",
+    "write_failure",
 ]
 
 #: ``write(handle)``: writes a file's bytes to a binary handle.
 Write = Callable[[BinaryIO], object]
+
+#: The longest file name, in bytes, that Linux, macOS and their file systems accept.
+NAME_MAX = 255
+
+#: Hex digits of a long name's sha256 kept in the hidden names made from it.
+_NAME_DIGEST_DIGITS = 16
+
+
+def hidden_name(path: str | os.PathLike, suffix: str, folder: str | os.PathLike | None = None) -> Path:
+    """``folder/.NAME{suffix}`` for ``path`` named NAME (default folder: ``path``'s), within ``NAME_MAX`` bytes.
+
+    The lock, checkpoint and temporary files a writer makes beside its
+    output are named after it; when ``.NAME{suffix}`` would pass
+    ``NAME_MAX`` bytes, NAME is cut short and ends in ``~`` and 16 hex digits
+    of its sha256, so the name still stands for one output only.
+    """
+    path = Path(path)
+    folder = path.parent if folder is None else Path(folder)
+    name = os.fsencode(path.name)
+    room = NAME_MAX - len(os.fsencode(suffix)) - 1
+    if len(name) > room:
+        digest = hashlib.sha256(name).hexdigest()[:_NAME_DIGEST_DIGITS]
+        name = name[: room - 1 - len(digest)] + b"~" + digest.encode()
+    return folder / os.fsdecode(b"." + name + os.fsencode(suffix))
+
+
+def check_name_fits(path: str | os.PathLike, what: str = "", hint: str = "give a shorter output name with -o") -> None:
+    """Refuse a file name longer than ``NAME_MAX`` bytes, in one line, before the system says less.
+
+    Raises
+    ------
+    OutputError
+        ``path``'s name passes ``NAME_MAX`` bytes (``what``, if given, names
+        the file in the message; ``hint`` ends it).
+    """
+    path = Path(path)
+    length = len(os.fsencode(path.name))
+    if length > NAME_MAX:
+        named = f"the {what} " if what else ""
+        raise OutputError(
+            f"cannot write {named}{path}: its name is {length} bytes, and a file name is at most {NAME_MAX} bytes; {hint}"
+        )
 
 
 def sha256_of_file(path: str | os.PathLike) -> str:
@@ -52,8 +99,7 @@ def new_temporary(path: Path, folder: Path | None = None) -> Path:
     OSError
         The file cannot be created.
     """
-    folder = path.parent if folder is None else Path(folder)
-    temporary = folder / f".{path.name}.{uuid.uuid4().hex[:12]}.tmp"
+    temporary = hidden_name(path, f".{uuid.uuid4().hex[:12]}.tmp", folder)
     os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     return temporary
 
@@ -132,9 +178,10 @@ def replace_file(path: Path, write: Write) -> Path:
 
 
 def _check_target(path: Path) -> None:
-    """Refuse a path that no file can be written to: a folder's name, a missing folder, a device or fifo."""
+    """Refuse a path no file can be written to: a folder's name, a name too long, a missing folder, a device or fifo."""
     if not path.name:
         raise OutputError(f"cannot write {path}: it names a folder, not a file")
+    check_name_fits(path, hint="give a shorter name")
     directory = path.parent
     if not directory.is_dir():
         raise OutputError(f"cannot write {path}: directory {directory} does not exist")
@@ -151,9 +198,21 @@ def _reported_as_output_error(path: Path) -> Iterator[None]:
     except BaseException as error:
         arrow = sys.modules.get("pyarrow")
         if isinstance(error, OSError) or (arrow is not None and isinstance(error, arrow.ArrowException)):
-            reason = error.strerror if isinstance(error, OSError) and error.strerror else error
-            raise OutputError(f"cannot write {path}: {reason}") from error
+            raise write_failure(path, error) from error
         raise
+
+
+def write_failure(path: str | os.PathLike, error: BaseException) -> OutputError:
+    """The one line for a write that failed: ``cannot write PATH: File too large``.
+
+    An OSError is told by its errno alone (pyarrow's text around it repeats
+    itself: "Error writing bytes to file. Detail: [errno 27] File too large").
+    """
+    if isinstance(error, OSError) and error.errno is not None:
+        reason = os.strerror(error.errno)
+    else:
+        reason = " ".join(str(error).split())
+    return OutputError(f"cannot write {path}: {reason}")
 
 
 def stage_file(path: str | os.PathLike, write: Write) -> Path:

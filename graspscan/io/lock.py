@@ -1,8 +1,14 @@
 """One writer per output: an exclusive lock file beside it.
 
-``out/box.parquet`` is locked through ``out/.box.parquet.lock`` for the whole
-run (``OutputLock``), so a second run on the same output is refused with the
-first one's pid instead of both writing it.
+``out/box.parquet`` is locked through ``out/.box.parquet.lock`` while a
+command writes it (``OutputLock``), so a second writer of the same output is
+refused with the first one's pid instead of both writing it. Every command
+that writes takes the lock of its output: ``enumerate`` (through its
+``--quality`` phase too), ``quality``, ``export`` and ``sample``.
+
+The lock file is graspscan's own: it is opened without following a symbolic
+link and used only when it is a regular file with no other name, so a link,
+a fifo or a folder planted there is refused, and never written to.
 """
 
 from __future__ import annotations
@@ -10,17 +16,23 @@ from __future__ import annotations
 import errno
 import fcntl
 import os
+import stat
 from pathlib import Path
 
 from ..errors import OutputError, OutputInUseError
+from .files import hidden_name
 
 __all__ = ["OutputLock", "lock_path_for"]
 
+#: The locks this process holds: lock file -> [descriptor, how many ``OutputLock`` hold it].
+_HELD: dict[Path, list[int]] = {}
+
+_OPEN_FLAGS = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
+
 
 def lock_path_for(output: str | os.PathLike) -> Path:
-    """``out/box.parquet`` -> ``out/.box.parquet.lock`` (beside the resolved output)."""
-    output = Path(output).resolve()
-    return output.with_name(f".{output.name}.lock")
+    """``out/box.parquet`` -> ``out/.box.parquet.lock`` (beside the resolved output; a long name is cut short)."""
+    return hidden_name(Path(output).resolve(), ".lock")
 
 
 class OutputLock:
@@ -30,12 +42,16 @@ class OutputLock:
     ends (a SIGKILL too), so a killed run never blocks the next one. The
     file holds the holder's pid, for the message a second run prints; it is
     deleted on release (a waiter that locked the deleted file tries again).
+    A process that holds an output's lock may take it again (``enumerate
+    --quality`` holds it across both phases, and its quality phase takes it
+    too); it is released when the outermost holder releases it.
 
     Raises
     ------
     OutputError
-        Another process holds the lock (the message names its pid), or the
-        lock file cannot be created.
+        Another process holds the lock (``OutputInUseError``: the message
+        names its pid), the lock file cannot be created, or what is at its
+        path is not a lock file (a symbolic or hard link, a fifo, a folder).
     """
 
     def __init__(self, output: str | os.PathLike):
@@ -44,11 +60,13 @@ class OutputLock:
         self.descriptor: int | None = None
 
     def acquire(self) -> OutputLock:
+        held = _HELD.get(self.path)
+        if held is not None:
+            held[1] += 1
+            self.descriptor = held[0]
+            return self
         while True:
-            try:
-                descriptor = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as error:
-                raise OutputError(f"cannot lock {self.output}: {error.strerror or error}") from None
+            descriptor = self._open()
             try:
                 fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as error:
@@ -61,32 +79,85 @@ class OutputLock:
                     "wait for it to finish or choose another output path"
                 ) from None
             try:
-                same = os.fstat(descriptor).st_ino == os.stat(self.path).st_ino
+                same = os.fstat(descriptor).st_ino == os.lstat(self.path).st_ino
             except FileNotFoundError:
                 same = False
             if same:
                 break
             os.close(descriptor)  # the holder released and deleted it meanwhile: lock the new one
-        os.ftruncate(descriptor, 0)
-        os.write(descriptor, f"{os.getpid()}\n".encode())
+        try:
+            os.ftruncate(descriptor, 0)
+            os.write(descriptor, f"{os.getpid()}\n".encode())
+        except OSError:
+            pass  # the pid is only for another run's message; the lock holds without it
         self.descriptor = descriptor
+        _HELD[self.path] = [descriptor, 1]
         return self
+
+    def _open(self) -> int:
+        """The lock file, opened (created if missing): a regular file with one name, never through a link."""
+        try:
+            descriptor = os.open(self.path, _OPEN_FLAGS, 0o644)
+        except OSError as error:
+            raise OutputError(f"cannot lock {self.output}: {self._not_a_lock_file() or error.strerror or error}") from None
+        found = os.fstat(descriptor)
+        problem = None
+        if not stat.S_ISREG(found.st_mode):
+            problem = f"{self.path.name} is {_kind(found.st_mode)}, not a lock file"
+        elif found.st_nlink > 1:
+            problem = f"{self.path.name} is a hard link (one of {found.st_nlink} names of a file), not a lock file"
+        if problem is not None:
+            os.close(descriptor)
+            raise OutputError(f"cannot lock {self.output}: {problem}; remove it or choose another output path")
+        return descriptor
+
+    def _not_a_lock_file(self) -> str:
+        """Why the lock path could not be opened, when something other than a lock file is there ('' if not)."""
+        try:
+            found = os.lstat(self.path)
+        except OSError:
+            return ""
+        if stat.S_ISREG(found.st_mode):
+            return ""
+        return f"{self.path.name} is {_kind(found.st_mode)}, not a lock file; remove it or choose another output path"
 
     def release(self) -> None:
         if self.descriptor is None:
             return
+        held = _HELD.get(self.path)
+        self.descriptor = None
+        if held is None:
+            return
+        held[1] -= 1
+        if held[1] > 0:
+            return
+        del _HELD[self.path]
         try:
             self.path.unlink(missing_ok=True)  # still locked: no other run holds this inode
         except OSError:
             pass
-        os.close(self.descriptor)
-        self.descriptor = None
+        os.close(held[0])
 
     def __enter__(self) -> OutputLock:
         return self.acquire()
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+
+def _kind(mode: int) -> str:
+    """What a file of ``mode`` is, for a message: "a symbolic link", "a fifo", "a folder"..."""
+    if stat.S_ISLNK(mode):
+        return "a symbolic link"
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a fifo"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    return "not a regular file"
 
 
 def _read_pid(descriptor: int) -> str:

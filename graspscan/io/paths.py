@@ -17,6 +17,7 @@ import pyarrow.parquet as pq
 
 from ..errors import OutputError, OutputInUseError
 from .contacts_file import CONTACT_COLUMNS
+from .files import check_name_fits
 
 __all__ = [
     "CONTACTS_SUFFIX",
@@ -24,6 +25,7 @@ __all__ = [
     "check_not_an_input",
     "check_output_path",
     "check_outputs_are_not_inputs",
+    "check_pair_names_fit",
     "contacts_path_for",
     "same_file",
     "stem_of",
@@ -51,10 +53,12 @@ def check_output_path(path: str | os.PathLike) -> Path:
     Raises
     ------
     OutputError
-        ``path`` is a directory or its folder does not exist.
+        ``path`` is a directory, its folder does not exist, or its name is
+        longer than a file name may be (``files.NAME_MAX``).
     """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
+    check_name_fits(path)
     if path.is_dir():
         raise OutputError(f"output path {path} is a directory")
     if not folder.is_dir():
@@ -63,6 +67,18 @@ def check_output_path(path: str | os.PathLike) -> Path:
         # os.replace at the end would swap a device or fifo for the grasps file
         raise OutputError(f"cannot write {path}: it exists and is not a regular file")
     return path
+
+
+def check_pair_names_fit(grasps_path: str | os.PathLike) -> None:
+    """Refuse a grasps file whose name, or its contacts file's, is longer than a file name may be.
+
+    Raises
+    ------
+    OutputError
+        One line naming the file and the limit (``files.NAME_MAX`` bytes).
+    """
+    check_name_fits(grasps_path)
+    check_name_fits(contacts_path_for(grasps_path), "contacts file")
 
 
 def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:

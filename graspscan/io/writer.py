@@ -5,7 +5,10 @@ run's JSON metadata (``metadata``); ``box.contacts.parquet`` holds the
 contacts. Rows are written as row groups while the run goes, into a
 temporary file (``files``); the pair appears at its paths only when complete,
 so an interrupted or failed run leaves nothing at the output path and an
-existing pair there is untouched until the new one is whole.
+existing pair there is untouched until the new one is whole. Every command
+that writes a pair switches it with ``switch_pair`` (``enumerate`` through
+``GraspFileWriter``, ``quality`` through ``write_pair``); no command writes a
+file over another run's contacts (``check_not_a_runs_file``).
 """
 
 from __future__ import annotations
@@ -18,13 +21,16 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..contacts import Contacts
-from ..errors import OutputError
+from ..errors import OutputError, OutputInUseError
 from .contacts_file import stage_contacts_parquet
-from .files import new_temporary, sha256_of_file, sync_file, sync_folder
+from .files import (
+    Write, hidden_name, new_temporary, remove_quietly, sha256_of_file, stage_file, sync_file, sync_folder, write_failure,
+)
 from .metadata import CONTACTS_DIGEST_KEY, CONTACTS_METADATA_KEYS, METADATA_KEY
-from .paths import check_output_path, contacts_path_for
+from .paths import CONTACTS_SUFFIX, check_output_path, contacts_path_for
+from .schema import ID_COLUMNS
 
-__all__ = ["GraspFileWriter"]
+__all__ = ["GraspFileWriter", "check_not_a_runs_file", "switch_pair", "write_pair"]
 
 
 class GraspFileWriter:
@@ -51,18 +57,32 @@ class GraspFileWriter:
             self.temporary = new_temporary(self.path, temporary_folder)
         except OSError as error:
             raise OutputError(f"cannot write {self.path}: {error.strerror}") from None
-        self.writer = pq.ParquetWriter(self.temporary, schema)
+        try:
+            self.writer = pq.ParquetWriter(self.temporary, schema)
+        except (OSError, pa.ArrowException) as error:
+            self.temporary.unlink(missing_ok=True)
+            raise write_failure(self.path, error) from None
 
     def write(self, batch: pa.RecordBatch) -> None:
+        """Append ``batch``'s rows (none: nothing).
+
+        Raises
+        ------
+        OutputError
+            The rows cannot be written (a full disk, a file-size limit): one line.
+        """
         if batch.num_rows:
-            self.writer.write_batch(batch)
+            try:
+                self.writer.write_batch(batch)
+            except (OSError, pa.ArrowException) as error:
+                raise write_failure(self.path, error) from None
 
     def finish(self, metadata: dict, contacts: Contacts) -> None:
         """Write the contacts file, record its sha256 in the metadata, then switch the pair into place.
 
         The contacts are written completely under a temporary name first, so
         the grasps file's metadata can name their digest; then the two files
-        replace the old pair (``_switch_pair``): a failure leaves the old pair.
+        replace the old pair (``switch_pair``): a failure leaves the old pair.
         """
         contacts_path = contacts_path_for(self.path)
         parameters = {key: metadata[key] for key in CONTACTS_METADATA_KEYS if key in metadata}
@@ -73,17 +93,20 @@ class GraspFileWriter:
             self.writer.close()
             self.writer = None
             sync_file(self.temporary)
-            _switch_pair(staged, contacts_path, self.temporary, self.path)
-        except OSError as error:
-            raise OutputError(f"cannot write {self.path}: {error.strerror or error}") from None
+            switch_pair(staged, contacts_path, self.temporary, self.path)
+        except (OSError, pa.ArrowException) as error:
+            raise write_failure(self.path, error) from None
         finally:
             staged.unlink(missing_ok=True)
 
     def abort(self) -> None:
         if self.writer is not None:
-            self.writer.close()
+            try:
+                self.writer.close()
+            except (OSError, pa.ArrowException):
+                pass  # the file goes anyway
             self.writer = None
-        self.temporary.unlink(missing_ok=True)
+        remove_quietly(self.temporary)
 
     def __enter__(self) -> GraspFileWriter:
         return self
@@ -93,7 +116,41 @@ class GraspFileWriter:
             self.abort()
 
 
-def _switch_pair(new_contacts: Path, contacts_path: Path, new_grasps: Path, grasps_path: Path) -> None:
+def write_pair(grasps_path: str | os.PathLike, write_grasps: Write, write_contacts: Write) -> Path:
+    """Write a grasps file and its contacts file beside it as one switch: both change, or neither.
+
+    Each is written completely under a temporary name beside its path
+    (``files.stage_file``) before either is renamed (``switch_pair``), so a
+    full disk or an interrupt leaves the old pair, whole.
+
+    Returns
+    -------
+    path : Path
+        The grasps file written.
+
+    Raises
+    ------
+    OutputError
+        A file cannot be written (nothing is left behind).
+    """
+    grasps_path = Path(grasps_path)
+    contacts_path = contacts_path_for(grasps_path)
+    staged_contacts = stage_file(contacts_path, write_contacts)
+    staged_grasps = None
+    try:
+        staged_grasps = stage_file(grasps_path, write_grasps)
+        try:
+            switch_pair(staged_contacts, contacts_path, staged_grasps, grasps_path)
+        except OSError as error:
+            raise write_failure(grasps_path, error) from None
+    finally:
+        remove_quietly(staged_contacts)
+        if staged_grasps is not None:
+            remove_quietly(staged_grasps)
+    return grasps_path
+
+
+def switch_pair(new_contacts: Path, contacts_path: Path, new_grasps: Path, grasps_path: Path) -> None:
     """Rename a complete new (contacts, grasps) pair over the old one: both change, or neither.
 
     The contacts go first; if the grasps rename then fails, the old contacts
@@ -104,7 +161,7 @@ def _switch_pair(new_contacts: Path, contacts_path: Path, new_grasps: Path, gras
     """
     backup = None
     if contacts_path.is_file():
-        backup = contacts_path.with_name(f".{contacts_path.name}.{os.getpid()}.old")
+        backup = hidden_name(contacts_path, f".{os.getpid()}.old")
         try:
             backup.unlink(missing_ok=True)
             os.link(contacts_path, backup)
@@ -125,3 +182,57 @@ def _switch_pair(new_contacts: Path, contacts_path: Path, new_grasps: Path, gras
         if backup is not None:
             backup.unlink(missing_ok=True)
     sync_folder(grasps_path.parent)
+
+
+def check_not_a_runs_file(path: str | os.PathLike) -> None:
+    """Refuse to write a contacts file (``graspscan sample``) over a file of a run's pair.
+
+    A run's grasps file ``X.parquet`` (a Parquet with the grasp id columns),
+    or its contacts file ``X.contacts.parquet`` while ``X.parquet`` beside it
+    records it (its contacts digest is this file's, or it records none):
+    writing either breaks the pair. A contacts file no grasps file records
+    is the caller's to replace.
+
+    Raises
+    ------
+    OutputInUseError
+        One line naming the run.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return
+    if _grasps_digest(path)[0]:
+        raise OutputInUseError(
+            f"refusing to write contacts over {path}: it is a run's grasps file (its contacts are "
+            f"{contacts_path_for(path).name}); choose another output path"
+        )
+    if not path.name.endswith(CONTACTS_SUFFIX):
+        return
+    grasps_path = path.with_name(path.name[: -len(CONTACTS_SUFFIX)] + ".parquet")
+    is_grasps, recorded = _grasps_digest(grasps_path) if grasps_path.is_file() else (False, None)
+    if not is_grasps:
+        return
+    try:
+        records_it = recorded is None or recorded == sha256_of_file(path)
+    except OSError:
+        records_it = True
+    if records_it:
+        raise OutputInUseError(
+            f"refusing to write {path}: it is the contacts file of the run {grasps_path.name} beside it "
+            "(which records its sha256); choose another output path"
+        )
+
+
+def _grasps_digest(path: Path) -> tuple[bool, str | None]:
+    """Whether ``path`` is a grasps Parquet (it has the id columns), and the contacts digest its metadata records."""
+    try:
+        schema = pq.read_schema(path)
+    except (OSError, pa.ArrowException):
+        return False, None
+    if not set(ID_COLUMNS) <= set(schema.names):
+        return False, None
+    try:
+        recorded = json.loads((schema.metadata or {}).get(METADATA_KEY.encode(), b"{}")).get(CONTACTS_DIGEST_KEY)
+    except (ValueError, AttributeError, RecursionError):
+        recorded = None
+    return True, recorded if isinstance(recorded, str) else None

@@ -49,7 +49,7 @@ import pyarrow.parquet as pq
 
 from ..contacts import Contacts
 from ..errors import CheckpointError, CheckpointWarning, ContactsError, InvalidInputError, OutputError
-from ..io.files import commit, new_temporary, replace_file, sha256_of_file, sync_file
+from ..io.files import commit, hidden_name, new_temporary, replace_file, sha256_of_file, sync_file, write_failure
 from .chunk import Counts
 
 #: Seconds of finished chunks gathered into one segment file: at most about
@@ -64,9 +64,10 @@ DEFAULT_CHECKPOINT_INTERVAL_S = 10.0
 #: the work done (9 minutes of a 6-day run).
 SEGMENT_SHARE_OF_RUN = 0.001
 
-#: Bumped whenever the folder's layout changes; a checkpoint of another
-#: format is refused, like one of other parameters.
-CHECKPOINT_FORMAT = 2
+#: Bumped whenever the folder's layout, or the rows a chunk gives for the
+#: same parameters (which rejected grasps a labelled run samples), changes;
+#: a checkpoint of another format is refused, like one of other parameters.
+CHECKPOINT_FORMAT = 3
 
 MANIFEST_NAME = "manifest.json"
 SEGMENT_METADATA_KEY = "graspscan_checkpoint"
@@ -74,9 +75,8 @@ _SEGMENT_NAME = re.compile(r"chunks-([0-9a-f]{32})-(\d+)-(\d+)\.parquet")
 
 
 def checkpoint_path_for(output: str | os.PathLike) -> Path:
-    """``out/box.parquet`` -> ``out/.box.parquet.checkpoint`` (a folder)."""
-    output = Path(output)
-    return output.with_name(f".{output.name}.checkpoint")
+    """``out/box.parquet`` -> ``out/.box.parquet.checkpoint`` (a folder; a long name is cut short, ``hidden_name``)."""
+    return hidden_name(output, ".checkpoint")
 
 
 def contacts_sha256(contacts: Contacts) -> str:
@@ -214,7 +214,10 @@ class Checkpoint:
         # rows the metadata does not cover: ``close`` then drops the segment.
         self._recording = True
         if batch.num_rows:
-            self._writer.write_batch(batch)
+            try:
+                self._writer.write_batch(batch)
+            except (OSError, pa.ArrowException) as error:  # a full disk: the open segment is dropped on close
+                raise write_failure(f"the checkpoint {self.folder}", error) from None
         self._open_counts.add(counts)
         self.next_chunk += 1
         self._recording = False
@@ -229,15 +232,15 @@ class Checkpoint:
         record = {
             "run_id": self.run_id, "first": self._open_first, "stop": self.next_chunk, "counts": self._open_counts.as_dict()
         }
-        self._writer.add_key_value_metadata({SEGMENT_METADATA_KEY: json.dumps(record)})
-        self._writer.close()
-        self._writer = None
         final = self.folder / f"chunks-{self.run_id}-{self._open_first:09d}-{self.next_chunk:09d}.parquet"
         try:
+            self._writer.add_key_value_metadata({SEGMENT_METADATA_KEY: json.dumps(record)})
+            self._writer.close()
+            self._writer = None
             sync_file(self._open_path)
             commit(self._open_path, final)
-        except OSError as error:
-            raise OutputError(f"cannot write the checkpoint {final}: {error.strerror or error}") from None
+        except (OSError, pa.ArrowException) as error:
+            raise write_failure(f"the checkpoint {final}", error) from None
         self.segments.append(Segment(self._open_first, self.next_chunk, final, self._open_counts))
         self._open_path = None
 
@@ -267,7 +270,12 @@ class Checkpoint:
             self._open_path = new_temporary(self.folder / "chunks")
         except OSError as error:
             raise OutputError(f"cannot write the checkpoint {self.folder}: {error.strerror or error}") from None
-        self._writer = pq.ParquetWriter(self._open_path, self.schema)
+        try:
+            self._writer = pq.ParquetWriter(self._open_path, self.schema)
+        except (OSError, pa.ArrowException) as error:
+            self._open_path.unlink(missing_ok=True)
+            self._open_path = None
+            raise write_failure(f"the checkpoint {self.folder}", error) from None
         self._open_first = chunk
         self._open_counts = Counts()
         self._opened_at = time.monotonic()

@@ -112,8 +112,12 @@ VERDICT_NOT_FORCE_CLOSURE, VERDICT_FORCE_CLOSURE, VERDICT_UNDECIDED = NOT_FORCE_
 def sampled(ranks: np.ndarray, fraction: float, seed: int) -> np.ndarray:
     """Whether each grasp is in the seeded sample of ``fraction`` of all grasps.
 
-    A hash of (rank, seed) (splitmix64) compared with the fraction: the same
-    grasps are drawn whatever the chunks, workers or resumption.
+    A hash of (rank, seed) compared with the fraction: the same grasps are
+    drawn whatever the chunks, workers or resumption. The hash is
+    splitmix64's: the mix of the seed starts a sequence and rank r's hash is
+    the mix of its step r + 1, so rank 0 under seed 0 is drawn as rarely as
+    any other (the mix of 0 is 0). It is read as u in (0, 1), an odd
+    multiple of 2^-53: a fraction below 2^-53 draws no grasp, 1 draws all.
 
     Parameters
     ----------
@@ -124,11 +128,20 @@ def sampled(ranks: np.ndarray, fraction: float, seed: int) -> np.ndarray:
     (K,) bool
     """
     with np.errstate(over="ignore"):
-        x = ranks.astype(np.uint64) + np.uint64(seed % 2**64) * np.uint64(0x9E3779B97F4A7C15)
-        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        x = x ^ (x >> np.uint64(31))
-    return (x >> np.uint64(11)).astype(np.float64) * 2.0**-53 < fraction
+        start = _splitmix64(np.array([seed % 2**64], dtype=np.uint64) + _GOLDEN_GAMMA)
+        x = _splitmix64(start + (ranks.astype(np.uint64) + np.uint64(1)) * _GOLDEN_GAMMA)
+    return ((x >> np.uint64(11)) | np.uint64(1)).astype(np.float64) * 2.0**-53 < fraction
+
+
+#: splitmix64's increment, the odd integer nearest 2^64 / golden ratio.
+_GOLDEN_GAMMA = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _splitmix64(x: np.ndarray) -> np.ndarray:
+    """splitmix64's output mix of each uint64 (a bijection; wraps around, so call under ``errstate(over="ignore")``)."""
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
 
 
 class ChunkEvaluator:

@@ -33,9 +33,11 @@ from ..errors import (
 from ..surface.mesh import mesh_sha256
 from ..surface.objects import is_cloud, load_object, sample_object
 from ..io.lock import OutputLock, lock_path_for
-from ..io.paths import check_not_a_contacts_file, check_output_path, check_outputs_are_not_inputs, contacts_path_for
+from ..io.paths import (
+    check_not_a_contacts_file, check_output_path, check_outputs_are_not_inputs, check_pair_names_fit, contacts_path_for,
+)
 from ..io.schema import record_batch
-from ..io.writer import GraspFileWriter
+from ..io.writer import GraspFileWriter, check_not_a_runs_file
 from .chunk import Counts
 from .options import CheckpointOptions, ExactOptions, ExecutionOptions, RowOptions, SamplingOptions
 from ..surface.sampling import facet_sampler_advice
@@ -244,11 +246,13 @@ def check_request_paths(request: EnumerateRequest) -> None:
     Raises
     ------
     OutputError
-        One line naming the output and the input it would destroy.
+        One line naming the output and the input it would destroy, or an
+        output name longer than a file name may be.
     InvalidInputError
         The output's name does not end in .parquet.
     """
     output = check_output_path(request.output)
+    check_pair_names_fit(output)
     outputs = {
         "grasps file": output,
         "contacts output": contacts_path_for(output),
@@ -320,21 +324,26 @@ def run_sample(mesh: Path, output: Path, sampling: SamplingOptions) -> Contacts:
     Raises
     ------
     OutputError
-        ``output`` is the mesh.
+        ``output`` is the mesh, a run's grasps file or the contacts file a
+        run's grasps file records (``check_not_a_runs_file``), or another
+        process is writing it (``OutputLock``).
     InvalidInputError
         ``output`` ends neither in .parquet nor in .txt.
     """
+    check_output_path(output)
     check_outputs_are_not_inputs({"contacts output": output}, {"mesh": mesh})
     check_extension(output, "-o", "a contacts Parquet or text file", (".parquet", ".txt"))
-    contacts = _sampled(mesh, sampling)[1]
-    made = {
-        "version": __version__, "mesh": str(mesh.resolve()), "mesh_sha256": mesh_sha256(mesh), "n": sampling.n,
-        "seed": sampling.seed, "sampler": sampling.sampler, "normals": sampling.normals,
-    }
-    if output.suffix.lower() == ".txt":
-        write_contacts_text(contacts, output)
-    else:
-        write_contacts_parquet(contacts, output, metadata=made)
+    check_not_a_runs_file(output)
+    with OutputLock(output):
+        contacts = _sampled(mesh, sampling)[1]
+        made = {
+            "version": __version__, "mesh": str(mesh.resolve()), "mesh_sha256": mesh_sha256(mesh), "n": sampling.n,
+            "seed": sampling.seed, "sampler": sampling.sampler, "normals": sampling.normals,
+        }
+        if output.suffix.lower() == ".txt":
+            write_contacts_text(contacts, output)
+        else:
+            write_contacts_parquet(contacts, output, metadata=made)
     return contacts
 
 
@@ -476,8 +485,14 @@ def _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate) ->
             resume=checkpointing.resume,
             **({} if checkpointing.interval_s is None else {"interval_s": checkpointing.interval_s}),
         )
-    temporary_folder = checkpoint.folder if checkpoint else None
-    with GraspFileWriter(request.output, enumeration.schema, temporary_folder=temporary_folder) as writer:
+    try:
+        temporary_folder = checkpoint.folder if checkpoint else None
+        writer = GraspFileWriter(request.output, enumeration.schema, temporary_folder=temporary_folder)
+    except BaseException:
+        if checkpoint:
+            checkpoint.close()  # nothing finished yet: the folder goes
+        raise
+    with writer:
         if on_start:
             on_start(enumeration.total)
         resumed = 0

@@ -133,7 +133,8 @@ def test_the_pair_always_matches_the_grasps_record_their_contacts_digest_and_rea
     recorded = json.loads(pq.ParquetFile(grasps).metadata.metadata[b"graspscan"])[CONTACTS_DIGEST_KEY]
     assert recorded == hashlib.sha256(contacts.read_bytes()).hexdigest()
     assert invoke("info", grasps).exit_code == 0 and invoke("check", contacts, 0, 1, 2, 3).exit_code == 0
-    assert invoke("sample", BOX, "-n", 8, "--seed", 9, "-o", contacts).exit_code == 0  # another run's contacts
+    assert invoke("sample", BOX, "-n", 8, "--seed", 9, "-o", tmp_path / "other.parquet").exit_code == 0
+    shutil.copy(tmp_path / "other.parquet", contacts)  # another run's contacts (sample itself refuses to write there)
     for args in (["show", grasps, "-o", tmp_path / "s.glb"], ["info", grasps], ["check", contacts, 0, 1, 2, 3]):
         one_error_line(invoke(*args), "does not belong to", grasps.name)
     assert not (tmp_path / "s.glb").exists()

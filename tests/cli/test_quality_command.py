@@ -1,0 +1,68 @@
+"""``graspscan quality``'s options: each bad one is one line naming it, and an interrupt is the shell's code."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.common import BOX, ROOT, invoke, one_error_line
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("quality") / "a.parquet"
+    assert invoke("enumerate", BOX, "-n", 10, "-o", out, "--workers", 1, "-q").exit_code == 0
+    return out
+
+
+def test_quality_refuses_an_output_name_that_is_not_parquet(run, tmp_path):
+    """Regression: quality -o q.txt wrote Parquet to q.txt (and q.txt.contacts.parquet beside it)."""
+    one_error_line(invoke("quality", run, "-o", tmp_path / "q.txt", "-q", "--workers", 1), "-o", ".txt", ".parquet")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_quality_with_a_point_cloud_as_mesh_says_it_needs_a_mesh(run, tmp_path):
+    """Regression: quality --mesh cloud.xyz said "unsupported file type '.xyz'"."""
+    cloud = tmp_path / "cloud.xyz"
+    np.savetxt(cloud, np.random.default_rng(1).normal(size=(300, 3)))
+    line = one_error_line(invoke("quality", run, "--mesh", cloud, "-o", tmp_path / "q.parquet", "-q", "--workers", 1),
+                          "--mesh", "point cloud", "--torque-origin")
+    assert "unsupported" not in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cloud.xyz"]
+
+
+@pytest.mark.parametrize("origin", [["1e200", "0", "0"], ["0", "-1e31", "0"]])
+def test_a_torque_origin_beyond_1e30_is_one_line_naming_the_option(run, tmp_path, origin):
+    """Regression: --torque-origin 1e200 0 0 warned of an overflow, then said "all its points coincide"."""
+    result = invoke("quality", run, "--torque-origin", *origin, "-o", tmp_path / "q.parquet", "-q", "--workers", 1)
+    line = one_error_line(result, "--torque-origin", "1e+30")
+    assert "coincide" not in line
+
+
+def test_quality_refuses_workers_0(run, tmp_path):
+    one_error_line(invoke("quality", run, "--workers", 0, "-o", tmp_path / "q.parquet"), "workers must be >= 1, got 0")
+
+
+@pytest.mark.subprocess
+def test_sigterm_during_quality_exits_143(run, tmp_path):
+    """SIGTERM stops quality's workers with the shell's 128 + 15, like enumerate (it was 130)."""
+    big = tmp_path / "big.parquet"
+    assert invoke("enumerate", BOX, "-n", 40, "-o", big, "--workers", 1, "-q").exit_code == 0
+    process = subprocess.Popen(
+        [sys.executable, "-m", "graspscan", "quality", str(big), "-o", str(tmp_path / "q.parquet"), "--workers", "2"],
+        env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    time.sleep(3.0)
+    assert process.poll() is None, process.communicate()
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 143, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    assert not (tmp_path / "q.parquet").exists() and not (tmp_path / "q.contacts.parquet").exists()
