@@ -49,14 +49,15 @@ def test_a_write_error_in_enumerate_is_one_line_and_the_old_pair_survives(old_pa
 
 @pytest.mark.subprocess
 def test_enumerate_under_a_file_size_limit_is_one_line_and_the_old_pair_survives(old_pair):
-    """Regression: (ulimit -f 5; graspscan enumerate box.stl -n 30 -o a.parquet) was an Errno 27 traceback."""
+    """Regression: (ulimit -f 5; graspscan enumerate box.stl -n 30 -o a.parquet) was an Errno 27 traceback
+    (here a 2 KB limit and n = 20)."""
     old = pair_bytes(old_pair)
 
     def limit():
-        resource.setrlimit(resource.RLIMIT_FSIZE, (5 * 1024, 5 * 1024))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (2048, 2048))
 
     done = subprocess.run(
-        [sys.executable, "-m", "graspscan", "enumerate", str(BOX), "-n", "30", "-o", str(old_pair), "--workers", "1", "-q"],
+        [sys.executable, "-m", "graspscan", "enumerate", str(BOX), "-n", "20", "-o", str(old_pair), "--workers", "1", "-q"],
         env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True, timeout=120, preexec_fn=limit,
     )
     lines = [line for line in done.stderr.splitlines() if line.strip()]
