@@ -135,6 +135,12 @@ def check_grasps(points, normals) -> tuple[np.ndarray, np.ndarray, bool]:
     Returns
     -------
     points : (K, 4, 3) float64
+        Each grasp's positions times the power of two that brings its
+        largest coordinate into [0.5, 1) (``unit_scaled``). Exact, and a
+        grasp's verdict and margin do not depend on its scale, so they are
+        those of the given positions, without the underflow of squared lever
+        arms at 1e-200 or the overflow at 1e154. Callers whose result has
+        units (``analysis.quality``) use the given positions.
     normals : (K, 4, 3) float64, unit length
     single : bool
         True when one grasp of shape (4, 3) was given (results are 0-d).
@@ -158,7 +164,32 @@ def check_grasps(points, normals) -> tuple[np.ndarray, np.ndarray, bool]:
     if not (np.isfinite(p).all() and np.isfinite(n).all()):
         raise InvalidInputError("points and normals must be finite (found NaN or inf)")
     check_coordinates(p)
+    n = unit_scaled(n, axis=-1)
     length = np.linalg.norm(n, axis=-1, keepdims=True)
     if (length == 0.0).any():
         raise InvalidInputError("normals must be non-zero vectors (found a zero normal)")
-    return p, n / length, single
+    return unit_scaled(p, axis=(-2, -1)), n / length, single
+
+
+def unit_scaled(x: np.ndarray, axis=None) -> np.ndarray:
+    """``x`` times the power of two that brings its largest magnitude along ``axis`` into [0.5, 1).
+
+    Multiplying by a power of two is exact, and every later sum, product,
+    quotient and square root of the scaled values is the scaled one of the
+    originals: only underflow and overflow change, and they go. So a norm of
+    a vector of 1e300s, or a product of lever arms of 1e-200, comes out
+    right. Zeros stay zeros.
+
+    Parameters
+    ----------
+    x : (...) float64
+    axis : int, tuple of int or None
+        The axes whose largest magnitude sets the power (None: all).
+
+    Returns
+    -------
+    (...) float64
+    """
+    largest = np.abs(x).max(axis=axis, keepdims=True)
+    _, exponent = np.frexp(largest)
+    return np.ldexp(x, -exponent)

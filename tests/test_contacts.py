@@ -368,3 +368,13 @@ def test_contacts_and_grasps_beyond_1e30_are_refused_as_meshes_are(scale):
     with pytest.raises(InvalidInputError, match=r"1e\+30"):
         graspscan.force_closure_margin(points, normals, 0.2)
     Contacts(contacts.points * 1e29, contacts.normals)  # within the bound: kept
+
+
+@pytest.mark.parametrize("scale", [1e300, 1e-300])
+def test_a_text_contacts_file_with_normals_of_extreme_length_was_refused_as_zero(tmp_path, scale):
+    """Text normals times 1e300 overflowed their norm ("normal 0 has length 0"): they are normalised like any other length."""
+    rows = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.6, 0.8, 0.0]] * 2) + np.arange(4)[:, None] * [1, 0, 0, 0, 0, 0]
+    path = tmp_path / "c.txt"
+    np.savetxt(path, np.hstack([rows[:, :3], rows[:, 3:] * scale]))
+    contacts = read_contacts(path)
+    np.testing.assert_allclose(contacts.normals, rows[:, 3:], rtol=0, atol=1e-15)

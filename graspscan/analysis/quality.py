@@ -282,7 +282,8 @@ def grasp_quality(
     -------
     GraspQuality
     """
-    p, n, _ = check_grasps(points, normals)
+    _, n, _ = check_grasps(points, normals)
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 4, 3)  # the given positions: epsilon has units
     mu = check_mu(mu)
     if edges < 3:
         raise InvalidInputError(f"a polyhedral cone needs at least 3 edges, got {edges}")

@@ -24,7 +24,7 @@ import pyarrow.parquet as pq
 from ..constants import tol_surface
 from ..contacts import Contacts, contact_id_dtype
 from ..errors import ContactsError, InvalidInputError
-from ..validation import is_number
+from ..validation import is_number, unit_scaled
 from .files import stage_file, write_atomically
 from .schema import METADATA_KEY
 
@@ -170,15 +170,18 @@ def read_contacts(path: str | os.PathLike) -> Contacts:
         point_ids = None
     if len(points) == 0:
         raise ContactsError(f"contacts file {path} holds no contacts")
-    length = np.linalg.norm(normals, axis=1)
+    length = np.linalg.norm(unit_scaled(normals, axis=1), axis=1)  # 0 only for a zero normal, whatever its scale
     zero = np.flatnonzero(~(length > 0.0))
     if zero.size:
         raise ContactsError(f"contacts file {path}, {where(zero[0])}: the normal is zero")
     # normalise the normals that are not unit already, so a file graspscan
     # wrote reads back bit for bit
-    scale = np.where(np.abs(length - 1.0) > tol_surface.unit_normal, length, 1.0)
+    with np.errstate(over="ignore", under="ignore"):  # a huge or tiny normal is simply not unit
+        unit = np.abs(np.linalg.norm(normals, axis=1) - 1.0) <= tol_surface.unit_normal
+    scaled = unit_scaled(normals, axis=1)
+    normals = np.where(unit[:, None], normals, scaled / np.linalg.norm(scaled, axis=1)[:, None])
     try:
-        return Contacts(points, normals / scale[:, None], faces, point_ids)
+        return Contacts(points, normals, faces, point_ids)
     except InvalidInputError as exc:
         raise ContactsError(f"contacts file {path}: {exc}") from exc
 
