@@ -5,7 +5,21 @@ rejects most grasps cheaply; an exact second-order-cone test on the true
 quadratic Coulomb cones (Clarabel) decides the rest.
 """
 
+from typing import TYPE_CHECKING
+
 from ._version import __version__
+
+if TYPE_CHECKING:  # for type checkers and the API docs (griffe); at run time the names load lazily
+    from .contacts import Contacts
+    from .errors import MeshWarning
+    from .exact import decide, force_closure_margin, is_force_closure, verify_certificates
+    from .filter import filter_reasons, filter_reasons_reference, positive_span_filter
+    from .io.contacts_file import read_contacts, write_contacts_parquet
+    from .run.chunk import Counts
+    from .run.enumeration import GraspEnumeration, enumerate_grasps
+    from .surface.mesh import load_mesh, mesh_sha256
+    from .surface.objects import load_object, sample_object
+    from .surface.sampling import sample_contacts
 
 # The public names are imported on first use (PEP 562), so that ``import
 # graspscan`` and the command line's start (``graspscan --version``, ``-h``) do

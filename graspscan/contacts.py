@@ -43,14 +43,16 @@ class Contacts:
         For contacts picked from a point cloud: the id of the cloud point
         each one is (>= 0); None otherwise.
 
-    The arrays are stored as read-only float64 / int64 copies.
-
     Raises
     ------
     InvalidInputError
         A shape is wrong, a value is not finite, a coordinate is beyond
         ``MAX_MESH_COORDINATE`` in magnitude (as meshes), a normal is not
         unit length or a face id is below -1.
+
+    Notes
+    -----
+    The arrays are stored as read-only float64 / int64 copies.
     """
 
     points: np.ndarray
