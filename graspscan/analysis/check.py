@@ -22,7 +22,7 @@ from ..ranks import FINGERS, combinations_from_ranks, grasp_count
 from ..contacts import Contacts
 from ..io.contacts_file import read_contacts, read_contacts_metadata
 from ..errors import InvalidInputError, OutputError
-from ..validation import friction_coefficient
+from ..validation import check_grasps, friction_coefficient
 
 __all__ = ["CheckResult", "CheckTarget", "check_grasp", "check_target"]
 
@@ -224,9 +224,9 @@ def check_grasp(
     given = mu is not None or friction_angle is not None
     friction = friction_coefficient(mu, friction_angle) if given or target.run_mu is None else target.run_mu
     chosen = list(target.ids)
-    points, normals = target.contacts.points[chosen], target.contacts.normals[chosen]
-    outcomes = five_test_outcomes(points, normals, friction_half_angle(friction))
-    decided = decide(points[None], normals[None], friction)
+    points, normals, _ = check_grasps(target.contacts.points[chosen], target.contacts.normals[chosen])  # scale-free
+    outcomes = five_test_outcomes(points[0], normals[0], friction_half_angle(friction))
+    decided = decide(points, normals, friction)
     names = ["force space (§4)"] + [f"torque space about contact {c} (§5)" for c in chosen]
     return CheckResult(
         target.ids, friction, target.run_mu, tuple(zip(names, outcomes)), float(decided.margin[0]), int(decided.verdict[0])
