@@ -140,6 +140,7 @@ def enumerate_command(
     take at this machine's rate (from a short timed sample). C(n, 4) grows
     as n^4: a run of more than 1e12 grasps starts only with --yes.
     """
+    from ..run.compiled import load_kernels
     from ..run.enumeration import worker_count
     from ..run.options import RowOptions
     from ..run.request import (
@@ -181,6 +182,7 @@ def enumerate_command(
         edge.explain = lambda error: resume_hint(request, error)
         edge.out_of_memory = lambda: out_of_memory_error(request)
         check_request_paths(request)  # an output that is an input is the worse mistake: said first
+        load_kernels(None if quiet else lambda text, end="\n": application.err.print(text, end=end, highlight=False))
         with progress or contextlib.nullcontext():
             summary = run_enumerate(request, **(enumerate_hooks(progress) if progress else {}))
     if not quiet:

@@ -17,6 +17,7 @@ from .reasons import (
     reasons_of,
     reference_reason,
 )
+from .kernels import filter_tolerances, reasons_of_rank_array, survivors_of_rank_array, survivors_of_ranks
 
 __all__ = [
     "PASSED",

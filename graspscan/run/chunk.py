@@ -1,10 +1,12 @@
 """The chunk worker: one chunk of grasps in, its force-closure rows and counts out.
 
 One chunk is the unit of work everywhere: ranks [a, b) of the C(n, 4)
-four-finger grasps in lexicographic order (``combinations``). A worker gathers
-the chunk's (K, 4, 3) points and normals, runs the positive-span filter
-(``span``), sends the survivors to the exact stage (``exact``) and returns
-the force-closure rows with the chunk's counts.
+four-finger grasps in lexicographic order (``ranks``). A worker runs the
+compiled positive-span filter straight from the ranks (``filter``: unrank,
+gather the four contacts, the five tests, per grasp, in one pass), which
+hands back only the survivors and the counts of the rest; it gathers the
+survivors' (m, 4, 3) points and normals for the exact stage (``exact``) and
+returns the force-closure rows with the chunk's counts.
 
 This module depends on no executor: the executors that run chunks
 (``executors``: in process, a local pool; ``dask_executor``: a Dask cluster)
@@ -20,8 +22,16 @@ import numpy as np
 
 from ..ranks import combinations_from_ranks
 from ..contacts import Contacts
-from ..exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, ExactStage
-from ..filter.reasons import PASSED, REJECTED_BY_FORCE, friction_half_angle, reasons_of
+from ..exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, ExactResult, ExactStage
+from ..filter import (
+    PASSED,
+    REJECTED_BY_FORCE,
+    filter_tolerances,
+    friction_half_angle,
+    reasons_of_rank_array,
+    survivors_of_rank_array,
+    survivors_of_ranks,
+)
 from .options import ExactOptions
 
 #: One unit of work: a rank range [start, stop) or an ascending array of ranks.
@@ -146,16 +156,24 @@ class ChunkEvaluator:
     """
 
     def __init__(self, contacts: Contacts, mu: float, use_filter: bool = True, exact: ExactOptions | None = None):
-        self.points = np.ascontiguousarray(contacts.points, dtype=np.float64)
-        self.normals = np.ascontiguousarray(contacts.normals, dtype=np.float64)
+        # C-contiguous and writeable float64: the compiled kernels' one
+        # signature (a read-only array, e.g. unpickled on a Dask worker,
+        # would be another type and compile again).
+        self.points = np.require(contacts.points, dtype=np.float64, requirements=("C", "W"))
+        self.normals = np.require(contacts.normals, dtype=np.float64, requirements=("C", "W"))
         self.n = len(self.points)
         self.theta = friction_half_angle(mu)
+        self.tolerances = filter_tolerances()
         self.use_filter = use_filter
         self.exact = ExactOptions() if exact is None else exact
         self.stage = ExactStage(mu, want_margin=self.exact.margin, method=self.exact.method)
 
     def __call__(self, start: int, stop: int) -> ChunkResult:
         """Evaluate the grasps of ranks [start, stop)."""
+        if self.use_filter and self.exact.labelled is None and stop > start:
+            started = time.perf_counter()
+            found = survivors_of_ranks(self.points, self.normals, int(start), int(stop), self.theta, *self.tolerances)
+            return self._decided(start, stop, started, *found)
         return self.evaluate(np.arange(start, stop, dtype=np.int64))
 
     def evaluate(self, ranks: np.ndarray) -> ChunkResult:
@@ -165,38 +183,53 @@ class ChunkEvaluator:
         ----------
         ranks : (K,) int64
         """
+        ranks = np.require(ranks, dtype=np.int64, requirements=("C", "W"))
         started = time.perf_counter()
-        combos = combinations_from_ranks(ranks, self.n)
-        points, normals = self.points[combos], self.normals[combos]  # (K, 4, 3) each
-        counts = Counts(grasps=len(ranks))
-        labelled = self.exact.labelled
-        reasons = None
-        if self.use_filter or labelled is not None:
-            reasons = reasons_of(points, normals, self.theta)
-        if self.use_filter:
-            survivors = np.flatnonzero(reasons == PASSED)
-            counts.rejected_force = int(np.count_nonzero(reasons == REJECTED_BY_FORCE))
-            counts.rejected_torque = counts.grasps - counts.rejected_force - survivors.size
-        else:
-            survivors = np.arange(len(ranks))
-        filtered = time.perf_counter()
-        counts.exact_checks = int(survivors.size)
-        decided = self.stage.decide(points[survivors], normals[survivors])
-        closure = decided.verdict == FORCE_CLOSURE
-        counts.force_closure = int(np.count_nonzero(closure))
-        counts.undecided = int(np.count_nonzero(decided.verdict == UNDECIDED))
-        counts.clarabel = int(np.count_nonzero(decided.by_clarabel))
-        timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
-        if labelled is not None:
-            return self._labelled_result(ranks, combos, survivors, decided, reasons, counts, timing)
+        if self.exact.labelled is not None:
+            return self._labelled_result(ranks, first, last, started)
+        if self.use_filter:
+            found = survivors_of_rank_array(self.points, self.normals, ranks, self.theta, *self.tolerances)
+            return self._decided(first, last, started, *found)
+        return self._decided(first, last, started, combinations_from_ranks(ranks, self.n), ranks, 0, 0)
+
+    def _decided(self, first, last, started, combos, ranks, rejected_force, rejected_torque) -> ChunkResult:
+        """The exact stage on the (m, 4) grasps ``combos`` that reach it; ``first``..``last`` the chunk's ranks."""
+        counts = Counts(grasps=len(ranks) + rejected_force + rejected_torque)
+        counts.rejected_force, counts.rejected_torque = int(rejected_force), int(rejected_torque)
+        decided, filtered = self._exact(combos, counts)
+        closure = decided.verdict == FORCE_CLOSURE
+        timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         forces = decided.forces[closure] if self.exact.certificates else None
         margins = decided.margin[closure].astype(np.float32)
-        return ChunkResult(first, last, combos[survivors[closure]], margins, counts, timing, forces)
+        return ChunkResult(first, last, combos[closure], margins, counts, timing, forces)
 
-    def _labelled_result(self, ranks, combos, survivors, decided, reasons, counts, timing) -> ChunkResult:
+    def _exact(self, combos: np.ndarray, counts: Counts) -> tuple[ExactResult, float]:
+        """The exact stage on the grasps ``combos`` (m, 4): only they are gathered; ``counts`` gets its share.
+
+        Returns the stage's result and the clock when the gathering ended (the filter's time ends there).
+        """
+        points, normals = self.points[combos], self.normals[combos]  # (m, 4, 3) each
+        filtered = time.perf_counter()
+        counts.exact_checks = len(combos)
+        decided = self.stage.decide(points, normals)
+        counts.force_closure = int(np.count_nonzero(decided.verdict == FORCE_CLOSURE))
+        counts.undecided = int(np.count_nonzero(decided.verdict == UNDECIDED))
+        counts.clarabel = int(np.count_nonzero(decided.by_clarabel))
+        return decided, filtered
+
+    def _labelled_result(self, ranks, first, last, started) -> ChunkResult:
         """A labelled chunk: the exact test's grasps and the sampled filter rejections
         (every grasp when ``labelled`` is 1), with (K,) float32 margins and int8 verdicts."""
+        reasons = reasons_of_rank_array(self.points, self.normals, ranks, self.theta, *self.tolerances)
+        combos = combinations_from_ranks(ranks, self.n)
+        survivors = np.flatnonzero(reasons == PASSED) if self.use_filter else np.arange(len(ranks))
+        counts = Counts(grasps=len(ranks))
+        if self.use_filter:
+            counts.rejected_force = int(np.count_nonzero(reasons == REJECTED_BY_FORCE))
+            counts.rejected_torque = counts.grasps - counts.rejected_force - survivors.size
+        decided, filtered = self._exact(combos[survivors], counts)
+        timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         all_margins = np.full(len(ranks), np.nan, dtype=np.float32)
         all_margins[survivors] = decided.margin
         verdicts = np.full(len(ranks), VERDICT_NOT_COMPUTED, dtype=np.int8)
@@ -207,7 +240,6 @@ class ChunkEvaluator:
         elif self.exact.labelled > 0.0:
             keep |= sampled(ranks, self.exact.labelled, self.exact.label_seed)
         forces = decided_forces_of(decided, survivors, len(ranks))[keep] if self.exact.certificates else None
-        first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
         return ChunkResult(
             first, last, combos[keep], all_margins[keep], counts, timing, forces, reasons=reasons[keep], verdicts=verdicts[keep]
         )

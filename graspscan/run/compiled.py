@@ -1,0 +1,149 @@
+"""The compiled kernels, compiled once: loaded (or compiled) in the driver before any worker starts.
+
+The chunk worker's per-grasp path is compiled code (``filter.kernels``:
+unrank, gather, the five tests; ``exact.kernels``: the interior-point method
+and its proofs), ``@njit(cache=True)``: numba compiles each kernel on its
+first call for the argument types it gets and stores the machine code on
+disk, and later processes load it. Where: numba's own cache locators, in
+order -- ``NUMBA_CACHE_DIR`` if set; else the ``__pycache__`` folder beside
+the package's sources; else, when that folder is not writable (a system-wide
+or read-only install), a user-wide folder (numba's ``_UserWideCacheLocator``:
+``~/.cache/numba`` on Linux, the platform's user cache folder elsewhere),
+keyed by the source file's path so two installs never share an entry.
+
+``load_kernels`` calls every kernel the chunk worker calls, through the
+worker's own code (``ChunkEvaluator``, ``ExactStage``) on a few grasps, so the
+types -- and the cache entries -- are exactly the worker's. A run calls it in
+the driver before its timed sample (``GraspEnumeration.estimate``) and before
+its executor starts workers (``executors.make_executor``): a forked pool
+worker inherits the loaded kernels, a spawned one or a Dask worker on this
+install loads them from the cache; none compiles. The first run after an
+install (an empty cache) compiles them all, some tens of seconds on one core;
+``announce`` says so in one line.
+
+This module imports numba (through the kernels); nothing imports it before a
+run needs the kernels, so ``graspscan --version`` and ``--help`` do not.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The line ``load_kernels`` shows while it compiles (followed by the seconds it took).
+COMPILING = "compiling graspscan's kernels (first run after install)..."
+
+
+@dataclass(frozen=True)
+class KernelLoad:
+    """What ``load_kernels`` did in this process.
+
+    compiled : names of the kernels numba compiled (cache misses); empty when
+        every kernel came from the on-disk cache
+    loaded : names of the kernels loaded from the cache (cache hits)
+    seconds : wall time of the whole load
+    """
+
+    compiled: tuple[str, ...]
+    loaded: tuple[str, ...]
+    seconds: float
+
+    @property
+    def from_cache(self) -> bool:
+        """Every kernel was loaded from the cache: nothing was compiled."""
+        return not self.compiled
+
+
+_done: KernelLoad | None = None
+
+
+def _dispatchers() -> dict[str, object]:
+    """Every compiled function of the kernel modules, by qualified name."""
+    from numba.core.registry import CPUDispatcher
+
+    from ..exact import certificate_kernels, kernels as exact_kernels
+    from ..filter import kernels as filter_kernels
+
+    found = {}
+    for module in (filter_kernels, certificate_kernels, exact_kernels):
+        for name, value in vars(module).items():  # a kernel imported from another module is listed under its own
+            if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.__name__:
+                found[f"{module.__name__}.{name}"] = value
+    return found
+
+
+def _cache_events(dispatchers: dict[str, object]) -> tuple[set[str], set[str]]:
+    """(names with a cache miss, names with a cache hit) so far in this process."""
+    missed, hit = set(), set()
+    for name, dispatcher in dispatchers.items():
+        stats = dispatcher.stats
+        if sum(stats.cache_misses.values()):
+            missed.add(name)
+        if sum(stats.cache_hits.values()):
+            hit.add(name)
+    return missed, hit
+
+
+def _warm_up_steps() -> list[Callable[[], object]]:
+    """Calls that reach every kernel of the chunk worker with the worker's argument types.
+
+    The first is a small kernel: a miss there means an empty cache, and the
+    announcement comes before the long compilations, not after them.
+    """
+    from ..contacts import Contacts
+    from ..filter import kernels as filter_kernels
+    from .chunk import ChunkEvaluator
+    from .options import ExactOptions
+
+    # five contacts on a sphere, normals to its centre: grasps that pass the filter and reach the exact stage
+    points = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1], [0, 0, 1.7]], dtype=np.float64) / np.sqrt(3.0)
+    contacts = Contacts(points, -points / np.linalg.norm(points, axis=1, keepdims=True))
+    mu = 0.5
+    plain = ChunkEvaluator(contacts, mu)
+    labelled = ChunkEvaluator(contacts, mu, exact=ExactOptions(labelled=1.0))
+    ranks = np.arange(5, dtype=np.int64)
+    grasp = np.ascontiguousarray(plain.points[None, :4]), np.ascontiguousarray(plain.normals[None, :4])
+    return [
+        lambda: filter_kernels.combination_from_rank(0, 4),
+        lambda: plain(0, 5),  # filter.survivors_of_ranks
+        lambda: plain.evaluate(ranks),  # filter.survivors_of_rank_array
+        lambda: labelled.evaluate(ranks),  # filter.reasons_of_rank_array
+        lambda: plain.stage.decide(*grasp),  # exact.kernels.decide_grasps
+    ]
+
+
+def load_kernels(announce: Callable[..., None] | None = None) -> KernelLoad:
+    """Load the chunk worker's compiled kernels from the cache, compiling those it lacks; once per process.
+
+    Parameters
+    ----------
+    announce : callable, optional
+        ``announce(text, end="")`` then ``announce(text)``: called only if
+        something is compiled, to show one line, ``COMPILING`` and then the
+        seconds it took (e.g. a rich console's ``print``).
+
+    Returns
+    -------
+    KernelLoad
+        What was compiled and what loaded (the first call's, on every call).
+    """
+    global _done
+    if _done is not None:
+        return _done
+    started = time.perf_counter()
+    dispatchers = _dispatchers()
+    announced = False
+    for step in _warm_up_steps():
+        step()
+        if announce is not None and not announced and _cache_events(dispatchers)[0]:
+            announce(COMPILING, end="")
+            announced = True
+    seconds = time.perf_counter() - started
+    if announced:
+        announce(f" {seconds:.0f} s")
+    missed, hit = _cache_events(dispatchers)
+    _done = KernelLoad(tuple(sorted(missed)), tuple(sorted(hit - missed)), seconds)
+    return _done
