@@ -1,20 +1,26 @@
-"""Kernel benchmark: the vectorized filter and the exact test on one core.
+"""Kernel benchmark: the compiled filter and the exact stage on one core.
 
     python examples/bench_kernels.py [--grasps 200000] [--contacts 100] [--seed 0] [--survivors 0]
 
 Samples contacts on the bundled box with the paper's facet scheme, draws
 distinct random four-finger grasps, and prints
-  - filter throughput (grasps per second, one core),
+  - filter throughput (grasps per second, one core) of the chunk worker's
+    compiled filter, from ranks to survivors: unranking, gathering the four
+    contacts, the five tests, the survivors' compaction and counts; on a
+    rank range (a chunk: ``survivors_of_ranks``), on the random ranks
+    (``survivors_of_rank_array``, each unranked afresh), and the range with
+    the survivors' (m, 4, 3) gather for the exact stage (the worker's whole
+    filter time),
   - exact-stage cost (microseconds per grasp, one core, setup included), on
     all the random grasps (--exact) and on the filter's survivors alone for
     each method (auto: the compiled kernel, Clarabel for what it leaves;
-    batched: the previous auto, the numpy batched interior-point method;
     clarabel: Clarabel for every grasp), with margins and verdicts only
     (--no-margin), wall and CPU time, how many grasps went to Clarabel and
     how many were undecided; the methods' verdicts must agree and their
     margins differ by at most 1e-7,
-  - the compiled kernel's compile time (first call on a cold cache, in a
-    subprocess with an empty NUMBA_CACHE_DIR) and its load time from the cache,
+  - the kernels' compile time (``run.compiled.load_kernels`` in a fresh
+    process with an empty NUMBA_CACHE_DIR: every kernel of the chunk worker)
+    and their load time from that cache in a second fresh process,
   - the filter's specificity (non-force-closure grasps it rejects / all
     non-force-closure grasps), from the exact verdict of every grasp,
   - and checks soundness: no force-closure grasp was rejected.
@@ -44,7 +50,14 @@ import graspscan  # noqa: E402
 from graspscan.run.bench import machine_info  # noqa: E402
 from graspscan.exact import FORCE_CLOSURE, UNDECIDED, ExactStage, clarabel_socp  # noqa: E402
 from graspscan.ranks import combinations_from_ranks, grasp_count  # noqa: E402
-from graspscan.filter import PASSED, friction_half_angle, reasons_of  # noqa: E402
+from graspscan.filter import (  # noqa: E402
+    PASSED,
+    filter_tolerances,
+    friction_half_angle,
+    reasons_of_rank_array,
+    survivors_of_rank_array,
+    survivors_of_ranks,
+)
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 
@@ -59,7 +72,7 @@ def best_of(repeats: int, function, clock=time.perf_counter) -> float:
 
 
 class ClarabelCounter:
-    """Counts the grasps handed to Clarabel while active (the batched method's leftovers)."""
+    """Counts the grasps handed to Clarabel while active (what the compiled stage leaves)."""
 
     def __init__(self):
         self.grasps = 0
@@ -82,17 +95,16 @@ class ClarabelCounter:
 FIRST_CALL = """
 import time
 started = time.perf_counter()
-import numpy as np
-from graspscan.exact import ExactStage
+from graspscan.run.compiled import load_kernels
 imported = time.perf_counter()
-points = np.array([[[1.0, 0, 0], [-1.0, 0, 0], [0, 0.7, 0], [0, -0.7, 0]]])
-ExactStage(0.176).decide(points, -points / np.linalg.norm(points, axis=-1, keepdims=True))
+load = load_kernels()
+assert load.compiled or load.loaded
 print(imported - started, time.perf_counter() - imported)
 """
 
 
 def first_call_seconds(cache_dir: str) -> tuple[float, float]:
-    """(import seconds, first decide seconds) in a fresh interpreter whose numba cache is ``cache_dir``."""
+    """(import seconds, ``load_kernels`` seconds) in a fresh interpreter whose numba cache is ``cache_dir``."""
     env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
     root = str(Path(__file__).resolve().parent.parent)
     env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
@@ -139,8 +151,20 @@ def main() -> None:
     combos = combinations_from_ranks(ranks, args.contacts)
     points, normals = contacts.points[combos], contacts.normals[combos]
 
-    filter_seconds = best_of(3, lambda: reasons_of(points, normals, theta))
-    reasons = reasons_of(points, normals, theta)
+    tolerances = filter_tolerances()
+    points_n, normals_n = (np.require(a, np.float64, ("C", "W")) for a in (contacts.points, contacts.normals))
+    first = (grasp_count(args.contacts) - args.grasps) // 2  # a chunk from the middle of the rank space
+    survivors_of_ranks(points_n, normals_n, first, first + 10, theta, *tolerances)  # load the kernels first
+    survivors_of_rank_array(points_n, normals_n, ranks[:10], theta, *tolerances)
+
+    def range_and_gather():
+        combos_kept = survivors_of_ranks(points_n, normals_n, first, first + args.grasps, theta, *tolerances)[0]
+        return points_n[combos_kept], normals_n[combos_kept]
+
+    filter_seconds = best_of(3, lambda: survivors_of_ranks(points_n, normals_n, first, first + args.grasps, theta, *tolerances))
+    array_seconds = best_of(3, lambda: survivors_of_rank_array(points_n, normals_n, ranks, theta, *tolerances))
+    gather_seconds = best_of(3, range_and_gather)
+    reasons = reasons_of_rank_array(points_n, normals_n, ranks, theta, *tolerances)
 
     exact_seconds = 0.0
     verdicts = np.empty(len(points), dtype=np.int8)
@@ -159,7 +183,7 @@ def main() -> None:
     survivor_points, survivor_normals = points[timed], normals[timed]
     survivor_count = max(timed.size, 1)
     survivors = {}
-    for method in ("auto", "batched", "clarabel"):
+    for method in ("auto", "clarabel"):
         for want_margin in (True, False):
             stage = ExactStage(mu, want_margin=want_margin, method=method)
             stage.decide(survivor_points[:8], survivor_normals[:8])  # load the compiled kernel first
@@ -173,11 +197,9 @@ def main() -> None:
     for key, (_, _, _, decided) in survivors.items():
         if not np.array_equal(decided.verdict, reference.verdict):
             raise SystemExit(f"verdicts of {key} differ from Clarabel's with margins")
-    margin_difference = max(
-        np.abs(survivors[method, True][3].margin - reference.margin).max(initial=0.0) for method in ("auto", "batched")
-    )
+    margin_difference = np.abs(survivors["auto", True][3].margin - reference.margin).max(initial=0.0)
     if margin_difference > 1e-7:
-        raise SystemExit(f"auto or batched and Clarabel margins differ by {margin_difference:.2e} > 1e-7")
+        raise SystemExit(f"auto and Clarabel margins differ by {margin_difference:.2e} > 1e-7")
     non_closure = ~closure
     specificity = np.count_nonzero(~passed & non_closure) / max(np.count_nonzero(non_closure), 1)
     unsound = np.count_nonzero(closure & ~passed)
@@ -192,11 +214,14 @@ def main() -> None:
     print(f"python {machine['python']}, numpy {machine['numpy']}, numba {numba.__version__}, clarabel {machine['clarabel']}, "
           f"graspscan {machine['graspscan']}")
     if not args.no_compile_time:
-        print(f"compiled kernel: first call on a cold cache {compile_first:.1f} s (compiles, writes the cache), "
-              f"from the cache {cached_first:.2f} s (import of graspscan.exact {compile_import:.2f} s)")
+        print(f"compiled kernels: load_kernels on a cold cache {compile_first:.1f} s (compiles, writes the cache), "
+              f"from the cache {cached_first:.2f} s (import {compile_import:.2f} s)")
     print(f"{args.grasps:,} random grasps of {args.contacts} facet-sampled contacts on {BOX.name}, "
           f"mu = tan({args.friction_angle:g} deg)")
-    print(f"filter:      {args.grasps / filter_seconds:,.0f} grasps/s  ({filter_seconds:.3f} s, best of 3)")
+    print(f"filter, a rank range of {args.grasps:,}: {args.grasps / filter_seconds:,.0f} grasps/s  "
+          f"({filter_seconds:.3f} s, best of 3; unrank, gather, five tests, compaction)")
+    print(f"filter, the same plus the survivors' gather: {args.grasps / gather_seconds:,.0f} grasps/s  ({gather_seconds:.3f} s)")
+    print(f"filter, the random ranks (each unranked): {args.grasps / array_seconds:,.0f} grasps/s  ({array_seconds:.3f} s)")
     print(f"exact stage: {exact_seconds / args.grasps * 1e6:.1f} us/grasp on all grasps  (--exact {args.exact}, setup "
           f"included, {exact_seconds:.1f} s; undecided {np.count_nonzero(verdicts == UNDECIDED)})")
     print(f"exact stage per filter survivor ({timed.size:,} of {np.count_nonzero(passed):,} survivors, best of {args.repeats}):")
@@ -204,7 +229,7 @@ def main() -> None:
         mode = "margins" if want_margin else "verdicts only (--no-margin)"
         print(f"  --exact {method:8s} {mode:28s} {wall * 1e6:6.1f} us wall, {cpu * 1e6:6.1f} us CPU; "
               f"to Clarabel {sent / survivor_count:6.1%}; undecided {np.count_nonzero(decided.verdict == UNDECIDED)}")
-    print(f"  largest margin difference, auto or batched vs clarabel: {margin_difference:.1e}")
+    print(f"  largest margin difference, auto vs clarabel: {margin_difference:.1e}")
     print(f"specificity: {specificity:.4f}  (force closure {np.count_nonzero(closure):,}, "
           f"passed filter {np.count_nonzero(passed):,}, false positives {np.count_nonzero(passed & non_closure):,})")
     print(f"rejected by force test {np.count_nonzero(reasons == 1):,}, by torque tests {np.count_nonzero(reasons >= 2):,}")

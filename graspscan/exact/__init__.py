@@ -8,7 +8,6 @@ Modules, in the order they depend on each other:
 - ``certificate_kernels``: the same proofs' formulas compiled (numba), for one grasp at a time;
 - ``kernels``: the compiled exact stage: per grasp, an interior-point method whose iterates
   ``certificate_kernels`` turns into proved verdicts;
-- ``batched``: the previous method, a batched interior-point method in numpy (kept for comparison);
 - ``stage``: ``decide``, the entry point the pipeline calls.
 """
 

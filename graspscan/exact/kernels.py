@@ -13,7 +13,7 @@ bound t_lo (forces), a dual upper bound t_hi (a wrench) -- never by the
 method's own convergence measures; what the kernel cannot settle it leaves
 to the numpy stage and Clarabel (``stage``).
 
-The method (the algorithm of the numpy ``batched`` module, per grasp):
+The method, per grasp:
 
 Reduction. A Householder QR of G~' gives G~' = Q1 R and an orthonormal basis
 N (12 x 6) of null(G~). With f = N y: 7 unknowns x = (y, t), four linear and

@@ -22,9 +22,6 @@ The solvers, in order, for ``method``:
   threshold (``tol_exact.proposer_condition``), rank-deficient ones, those at
   t* = 0 without a strict separating wrench, and any it cannot bracket within
   ``KERNEL_ITERATIONS``.
-- ``"batched"`` (not offered by the CLI): the numpy batched interior-point
-  method (``batched``) proposes candidate proofs for the numpy checks, then
-  Clarabel takes the rest: the previous ``"auto"``, for comparison.
 
 Blocks of ``EXACT_BLOCK`` grasps bound the memory of a call of any size.
 """
@@ -48,7 +45,6 @@ from .certificate import (
     sigma_upper_bounds,
 )
 from . import kernels
-from .batched import solve_batch
 from .clarabel_socp import ClarabelSOCP
 from .grasp_matrix import contact_frames, grasp_matrices, normalized_positions
 
@@ -59,11 +55,6 @@ assert (NOT_FORCE_CLOSURE, FORCE_CLOSURE) == (kernels.NOT_FORCE_CLOSURE, kernels
 
 #: ``decide``'s methods (the CLI's ``--exact``).
 METHODS = ("auto", "clarabel")
-
-#: Not offered by the CLI: ``"batched"`` is the previous ``"auto"`` (the numpy
-#: batched interior-point method proposing proofs for the numpy checks), kept
-#: for comparison in ``examples/bench_kernels.py`` and the tests.
-_REFERENCE_METHODS = ("batched",)
 
 #: Interior-point iterations of the compiled kernel before a grasp is left to
 #: Clarabel, and the fraction of the step to the cone boundary an iterate takes.
@@ -153,28 +144,6 @@ def _compiled_block(points: np.ndarray, normals: np.ndarray, mu: float, threshol
     return result
 
 
-def _batched_candidates(grasp_matrix: np.ndarray, mu: float, want_margin: bool):
-    """Candidate proofs from the batched interior-point method (``batched.solve_batch``).
-
-    Parameters
-    ----------
-    grasp_matrix : (K, 6, 12) float64
-        Normalised (``grasp_matrix.grasp_matrices``).
-
-    Returns
-    -------
-    forces : (K, 12) float64
-        Primal forces in contact frames (the design.md SOCP's x[:12]).
-    wrenches : (K, 6) float64
-        Dual wrenches in the sign of ``clarabel_socp`` (t* <= mu + sum g_n / c(w),
-        g = G'w); a separating wrench gives t_hi = 0.
-
-    Any rows may be poor: ``certificate`` decides what they prove.
-    """
-    found = solve_batch(grasp_matrix, mu, want_margin=want_margin)
-    return found.forces, found.wrench
-
-
 class ExactStage:
     """Reusable exact stage for one mu: Clarabel solvers are built once.
 
@@ -184,11 +153,11 @@ class ExactStage:
     want_margin : bool
         False: a verdict is enough (the first solve uses loose tolerances,
         a margin is not refined).
-    method : {"auto", "clarabel"}, or "batched" for comparison (module docstring)
+    method : {"auto", "clarabel"} (module docstring)
     """
 
     def __init__(self, mu: float, want_margin: bool = True, method: str = "auto"):
-        if method not in METHODS + _REFERENCE_METHODS:
+        if method not in METHODS:
             raise InvalidInputError(f"exact method must be one of {', '.join(METHODS)}, got {method!r}")
         self.mu = check_mu(mu)
         self.want_margin = bool(want_margin)
@@ -226,7 +195,7 @@ class ExactStage:
         return result
 
     def _numpy_block(self, points: np.ndarray, normals: np.ndarray) -> ExactResult:
-        """Rank proofs, then candidate proofs from Clarabel (after the batched method for ``"batched"``)."""
+        """Rank proofs, then candidate proofs from Clarabel."""
         count = points.shape[0]
         result = ExactResult.empty(count)
         if count == 0:
@@ -247,11 +216,6 @@ class ExactStage:
         result.t_hi[deficient] = self.mu  # rank decides; t* itself may be large
         pending = np.flatnonzero(~deficient)
         context = (g, gram, errors, sigma_lo, full_rank)
-        candidates = None
-        if self.method == "batched" and pending.size:
-            candidates = _batched_candidates(g[pending], self.mu, self.want_margin)
-        if candidates is not None:
-            pending = self._settle(result, pending, *candidates, context)
         result.by_clarabel[pending] = True
         for solver in self.solvers:
             if not pending.size:

@@ -64,7 +64,7 @@ class Counts:
     exact_checks: int = 0
     force_closure: int = 0
     undecided: int = 0
-    #: exact checks that went to Clarabel (``--exact auto``: those the batched method left).
+    #: exact checks that went to Clarabel (``--exact auto``: those the compiled stage left).
     clarabel: int = 0
 
     def add(self, other: Counts) -> None:
@@ -170,9 +170,10 @@ class ChunkEvaluator:
 
     def __call__(self, start: int, stop: int) -> ChunkResult:
         """Evaluate the grasps of ranks [start, stop)."""
+        start, stop = int(start), int(stop)
         if self.use_filter and self.exact.labelled is None and stop > start:
             started = time.perf_counter()
-            found = survivors_of_ranks(self.points, self.normals, int(start), int(stop), self.theta, *self.tolerances)
+            found = survivors_of_ranks(self.points, self.normals, start, stop, self.theta, *self.tolerances)
             return self._decided(start, stop, started, *found)
         return self.evaluate(np.arange(start, stop, dtype=np.int64))
 

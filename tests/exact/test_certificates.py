@@ -190,7 +190,6 @@ def test_undecided_grasps_are_counted_and_not_written(monkeypatch, tmp_path):
         return np.zeros(count), np.zeros((count, 12)), np.zeros((count, 6)), np.ones(count, bool)
 
     monkeypatch.setattr(clarabel_socp.ClarabelSOCP, "solve", useless)
-    monkeypatch.setattr(stage, "_batched_candidates", lambda g, mu, want_margin: useless(None, g)[1:3])
     # the compiled kernel proposes and checks its own proofs: it settles nothing here
     monkeypatch.setattr(stage, "_compiled_block", lambda points, *args: stage.ExactResult.empty(len(points)))
     out = tmp_path / "box.parquet"

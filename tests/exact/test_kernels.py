@@ -409,3 +409,17 @@ def test_compiled_checks_round_exactly_like_their_python_source():
         differing += np.count_nonzero(values[0] != values[1])
     assert differing == 0
     assert (found["verdict"] == FORCE_CLOSURE).sum() > 10
+
+
+@pytest.mark.long
+def test_long_agreement_with_clarabel_on_a_million_family_grasps():
+    """>= 1,000,000 grasps of the test families, in chunks: Clarabel's verdicts, margins within 1e-7, proofs that verify."""
+    names = sorted(grasp_families.ALL)
+    chunk, rounds = 7_000, 12  # 12 families x 12 rounds x 7,000 = 1,008,000 grasps
+    total = 0
+    for round_ in range(rounds):
+        for index, name in enumerate(names):
+            points, normals = grasp_families.ALL[name](np.random.default_rng(1000 * round_ + index), chunk)
+            assert_same_as_clarabel(points, normals, where=f"{name} round {round_}")
+            total += len(points)
+    assert total >= 1_000_000
