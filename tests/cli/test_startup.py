@@ -10,7 +10,7 @@ import pytest
 
 from tests.common import BOX, ROOT, runner
 
-HEAVY = ("trimesh", "clarabel", "scipy")  # each costs a tenth of a second or more to import
+HEAVY = ("trimesh", "clarabel", "scipy", "numba")  # each costs a tenth of a second or more to import
 
 PROBE = """
 import json, sys

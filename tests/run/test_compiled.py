@@ -62,6 +62,18 @@ def test_load_kernels_runs_once_per_process_and_announces_nothing_from_a_warm_ca
     assert again is first and said == []
 
 
+def test_a_compiling_load_says_so_in_one_line_with_its_seconds(monkeypatch):
+    said = []
+    monkeypatch.setattr(compiled, "_done", None)
+    monkeypatch.setattr(compiled, "_dispatchers", lambda: {})
+    monkeypatch.setattr(compiled, "_warm_up_steps", lambda: [lambda: None] * 3)
+    monkeypatch.setattr(compiled, "_cache_events", lambda dispatchers: ({"filter.kernels.survivors_of_ranks"}, set()))
+    load = compiled.load_kernels(lambda text, end="\n": said.append(text + end))
+    assert "".join(said).count("\n") == 1 and said[0] == compiled.COMPILING
+    assert said[1].strip().endswith(" s") and load.compiled == ("filter.kernels.survivors_of_ranks",)
+    assert compiled.load_kernels(lambda text, end="\n": said.append(text)) is load and len(said) == 2
+
+
 def test_the_pool_gets_its_kernels_from_the_driver_before_it_starts(monkeypatch):
     from graspscan.run import executors
 
