@@ -141,6 +141,7 @@ def enumerate_command(
     as n^4: a run of more than 1e12 grasps starts only with --yes.
     """
     from ..io.lock import OutputLock
+    from ..run.compiled import load_kernels
     from ..run.enumeration import worker_count
     from ..run.options import RowOptions
     from ..run.request import (
@@ -185,6 +186,7 @@ def enumerate_command(
             check_request_paths(request)  # an output that is an input is the worse mistake: said first
             if with_quality:
                 held.enter_context(OutputLock(request.output))
+            load_kernels(None if quiet else lambda text, end="\n": application.err.print(text, end=end, highlight=False))
             with progress or contextlib.nullcontext():
                 summary = run_enumerate(request, **(enumerate_hooks(progress) if progress else {}))
         if not quiet:

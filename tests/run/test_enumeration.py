@@ -63,3 +63,14 @@ def test_fewer_than_four_contacts_is_an_error():
     contacts = Contacts(points=np.zeros((3, 3)), normals=np.tile([0, 0, 1.0], (3, 1)), faces=np.full(3, -1))
     with pytest.raises(graspscan.errors.InvalidInputError, match="at least 4"):
         enumerate_grasps(contacts, MU)
+
+
+@pytest.mark.parametrize("scale", [1e-200, 1e25])
+def test_contacts_at_1e_200_gave_no_force_closure_grasps(box_contacts, scale):
+    """Positions scaled by 1e-200 lost every force-closure grasp to underflow in the filter: any scale gives the same rows."""
+    scaled = Contacts(box_contacts.points * scale, box_contacts.normals, box_contacts.faces)
+    expected = enumerate_grasps(box_contacts, MU, workers=1).table()
+    table = enumerate_grasps(scaled, MU, workers=1).table()
+    assert expected.num_rows > 0
+    assert table.select(list("ijkl")).equals(expected.select(list("ijkl")))
+    np.testing.assert_allclose(table.column("margin").to_numpy(), expected.column("margin").to_numpy(), rtol=0, atol=1e-6)
