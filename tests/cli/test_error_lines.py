@@ -4,16 +4,13 @@ from __future__ import annotations
 
 import errno
 import os
-import resource
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import trimesh
 
-from tests.common import BOX, ROOT, invoke, one_error_line
+from tests.common import BOX, invoke, one_error_line
 
 
 # --------------------------------------------------------------------------
@@ -60,20 +57,17 @@ def test_an_http_scheduler_address_is_refused_before_any_client_exists(tmp_path,
     one_error_line(result, "http://127.0.0.1:8786", "not a Dask protocol")
 
 
-@pytest.mark.subprocess
-def test_out_of_memory_is_one_line(tmp_path):
-    """n = 65,537 under a 600 MB address-space limit: one line and exit 1, no MemoryError traceback."""
-    limit = 600 << 20
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    done = subprocess.run(
-        [sys.executable, "-m", "graspscan", "enumerate", str(BOX), "-n", "65537", "-q", "--workers", "1",
-         "-o", str(tmp_path / "big.parquet")],
-        capture_output=True, text=True, env=env, timeout=120,
-        preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (limit, limit)),
-    )
-    lines = [line for line in done.stderr.splitlines() if line.strip()]
-    assert done.returncode == 1 and len(lines) == 1 and lines[0].startswith("error:"), done.stderr
-    assert not (tmp_path / "big.parquet").exists()
+def test_out_of_memory_is_one_line(tmp_path, monkeypatch):
+    """A run whose chunk worker runs out of memory: one line naming the run's size, exit 1, nothing written, no traceback."""
+    from graspscan.run.chunk import ChunkEvaluator
+
+    def exhausted(self, start, stop):
+        raise MemoryError
+
+    monkeypatch.setattr(ChunkEvaluator, "__call__", exhausted)
+    result = invoke("enumerate", BOX, "-n", "30", "-q", "--workers", "1", "-o", tmp_path / "big.parquet")
+    one_error_line(result, "out of memory", "n = 30 contacts", "nothing was written")
+    assert list(tmp_path.iterdir()) == []
 
 
 # --------------------------------------------------------------------------
