@@ -1,20 +1,16 @@
-"""Filter benchmark: the compiled kernel against the vectorized filter, one core.
+"""Filter benchmark: the compiled filter over every grasp of the box, one core.
 
     python examples/bench_filter.py [--contacts 100] [--chunk 50000] [--seed 0] [--no-compile-times]
 
 Samples contacts on the bundled box with the paper's facet scheme and runs the
 positive-span filter on EVERY grasp (all C(n, 4) ranks, 3.9 M at n = 100),
 chunk by chunk as a worker does, and prints "filter incl. unrank and gather,
-one core, grasps/s" for
-
-  - vectorized: combinations_from_ranks + gather (K, 4, 3) + span.reasons_of;
-  - kernel: graspscan.filter.kernels.reasons_of_ranks (one compiled pass per
-    grasp), and survivors_of_ranks (the same, compacting the survivors);
-
-wall and CPU time (the CPU figure is the one to quote on a shared machine).
-The two paths' reason codes must be identical. Then, each in a fresh
-process: the kernels' compile time (an empty numba cache) and their cache
-load time (the cache just written).
+one core, grasps/s" for graspscan.filter.reasons_of_ranks (one compiled pass
+per grasp) and survivors_of_ranks (the same, compacting the survivors), wall
+and CPU time (the CPU figure is the one to quote on a shared machine). The
+two must count the same passing and rejected grasps. Then, each in a fresh
+process: the compile time of the four chunk entry points (an empty numba
+cache) and their cache load time (the cache just written).
 
 Measured 2026-12-16 17:12 UTC on an AMD EPYC (lscpu model name; 2 cores
 shared with other jobs, so quote CPU time), python 3.11.7, numpy 2.4.6,
@@ -22,6 +18,8 @@ numba 0.68.1, ``python examples/bench_filter.py``: vectorized 0.80 M
 grasps/s, kernel 5.07 M grasps/s (survivors_of_ranks 5.05 M), identical
 codes on all 3,921,225 grasps; compile 27 s, cache load 0.6 s (after a
 0.4 s import). Runs under load gave 0.69-0.90 M and 4.6-5.1 M grasps/s CPU.
+(The vectorized numpy filter has since been removed: the compiled per-grasp
+code is the filter's one implementation.)
 """
 
 from __future__ import annotations
@@ -45,9 +43,9 @@ import numpy as np  # noqa: E402
 
 import graspscan  # noqa: E402
 from graspscan.run.bench import machine_info  # noqa: E402
-from graspscan.ranks import combinations_from_ranks, grasp_count  # noqa: E402
-from graspscan.filter import kernels  # noqa: E402
-from graspscan.filter import friction_half_angle, reasons_of  # noqa: E402
+from graspscan.ranks import grasp_count  # noqa: E402
+import graspscan.filter as gsfilter  # noqa: E402
+from graspscan.filter import friction_half_angle  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 BOX = REPO / "meshes" / "box.stl"
@@ -57,14 +55,14 @@ FIRST_CALLS = """
 import time
 started, started_cpu = time.perf_counter(), time.process_time()
 import numpy as np
-from graspscan.filter import kernels
+import graspscan.filter as gsfilter
 imported, imported_cpu = time.perf_counter(), time.process_time()
 p, n = np.random.default_rng(0).normal(size=(2, 8, 3))
-args = (0.17, *kernels.filter_tolerances())
-kernels.reasons_of_ranks(p, n, 0, 10, *args)
-kernels.reasons_of_rank_array(p, n, np.arange(5), *args)
-kernels.survivors_of_ranks(p, n, 0, 10, *args)
-kernels.survivors_of_rank_array(p, n, np.arange(5), *args)
+args = (0.17, *gsfilter.filter_tolerances())
+gsfilter.reasons_of_ranks(p, n, 0, 10, *args)
+gsfilter.reasons_of_rank_array(p, n, np.arange(5), *args)
+gsfilter.survivors_of_ranks(p, n, 0, 10, *args)
+gsfilter.survivors_of_rank_array(p, n, np.arange(5), *args)
 print(imported - started, time.perf_counter() - imported, time.process_time() - imported_cpu)
 """
 
@@ -76,29 +74,20 @@ def timed(function):
     return result, time.perf_counter() - wall, time.process_time() - cpu
 
 
-def vectorized(points, normals, theta, start, stop, chunk):
-    reasons = np.empty(stop - start, dtype=np.int8)
-    for a in range(start, stop, chunk):
-        b = min(a + chunk, stop)
-        combos = combinations_from_ranks(np.arange(a, b, dtype=np.int64), len(points))
-        reasons[a - start : b - start] = reasons_of(points[combos], normals[combos], theta)
-    return reasons
-
-
 def kernel(points, normals, theta, start, stop, chunk):
     reasons = np.empty(stop - start, dtype=np.int8)
-    tolerances = kernels.filter_tolerances()
+    tolerances = gsfilter.filter_tolerances()
     for a in range(start, stop, chunk):
         b = min(a + chunk, stop)
-        reasons[a - start : b - start] = kernels.reasons_of_ranks(points, normals, a, b, theta, *tolerances)
+        reasons[a - start : b - start] = gsfilter.reasons_of_ranks(points, normals, a, b, theta, *tolerances)
     return reasons
 
 
 def survivors(points, normals, theta, start, stop, chunk):
-    tolerances = kernels.filter_tolerances()
+    tolerances = gsfilter.filter_tolerances()
     kept = force = torque = 0
     for a in range(start, stop, chunk):
-        combos, _, f, t = kernels.survivors_of_ranks(points, normals, a, min(a + chunk, stop), theta, *tolerances)
+        combos, _, f, t = gsfilter.survivors_of_ranks(points, normals, a, min(a + chunk, stop), theta, *tolerances)
         kept, force, torque = kept + len(combos), force + f, torque + t
     return kept, force, torque
 
@@ -130,10 +119,8 @@ def main() -> None:
     kernel(points, normals, theta, 0, 1_000, args.chunk)  # compile or load outside the timing
     survivors(points, normals, theta, 0, 1_000, args.chunk)
 
-    expected, vec_wall, vec_cpu = timed(lambda: vectorized(points, normals, theta, 0, total, args.chunk))
     got, ker_wall, ker_cpu = timed(lambda: kernel(points, normals, theta, 0, total, args.chunk))
     (kept, force, torque), sur_wall, sur_cpu = timed(lambda: survivors(points, normals, theta, 0, total, args.chunk))
-    differ = np.flatnonzero(got != expected)
     counts = np.bincount(got, minlength=6)
 
     machine = machine_info(workers=1)
@@ -144,23 +131,18 @@ def main() -> None:
     print(f"every grasp: {total:,} of {args.contacts} facet-sampled contacts on {BOX.name}, "
           f"mu = tan({args.friction_angle:g} deg), chunks of {args.chunk:,}")
     print("filter incl. unrank and gather, one core, grasps/s (wall; CPU):")
-    for name, wall, cpu in (("vectorized (numpy)", vec_wall, vec_cpu), ("kernel reasons_of_ranks", ker_wall, ker_cpu),
-                            ("kernel survivors_of_ranks", sur_wall, sur_cpu)):
+    for name, wall, cpu in (("reasons_of_ranks", ker_wall, ker_cpu), ("survivors_of_ranks", sur_wall, sur_cpu)):
         print(f"  {name:26s} {total / wall:12,.0f}  ({wall:6.2f} s);  {total / cpu:12,.0f}  ({cpu:6.2f} s CPU)")
-    print(f"  kernel / vectorized: {vec_wall / ker_wall:.1f}x wall, {vec_cpu / ker_cpu:.1f}x CPU")
     print(f"codes: passed {counts[0]:,}, force {counts[1]:,}, torque {counts[2:].sum():,} "
           f"(about contacts 0..3: {', '.join(f'{c:,}' for c in counts[2:])})")
-    print(f"identical codes: {'yes' if differ.size == 0 else f'NO, {differ.size} grasps differ, ranks {differ[:5].tolist()}'}")
     if (kept, force, torque) != (counts[0], counts[1], counts[2:].sum()):
         raise SystemExit("survivors_of_ranks counts differ from reasons_of_ranks")
-    if differ.size:
-        raise SystemExit(1)
     if not args.no_compile_times:
         with tempfile.TemporaryDirectory() as cache:
             imported, compiled, compiled_cpu = first_call_seconds(cache)
             reimported, loaded, loaded_cpu = first_call_seconds(cache)
         print(f"compile (fresh process, empty numba cache): {compiled:.1f} s ({compiled_cpu:.1f} s CPU) for the "
-              f"four chunk kernels, after importing graspscan.filter.kernels in {imported:.2f} s")
+              f"four chunk kernels, after importing graspscan.filter in {imported:.2f} s")
         print(f"cache load (fresh process, cache written): {loaded:.2f} s ({loaded_cpu:.2f} s CPU), "
               f"after the import in {reimported:.2f} s")
 

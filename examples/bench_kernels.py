@@ -1,4 +1,4 @@
-"""Kernel benchmark: the vectorized filter and the exact test on one core.
+"""Kernel benchmark: the compiled filter (grasps already gathered) and the exact test on one core.
 
     python examples/bench_kernels.py [--grasps 200000] [--contacts 100] [--seed 0] [--survivors 0]
 
@@ -44,7 +44,8 @@ import graspscan  # noqa: E402
 from graspscan.run.bench import machine_info  # noqa: E402
 from graspscan.exact import FORCE_CLOSURE, UNDECIDED, ExactStage, clarabel_socp  # noqa: E402
 from graspscan.ranks import combinations_from_ranks, grasp_count  # noqa: E402
-from graspscan.filter import PASSED, friction_half_angle, reasons_of  # noqa: E402
+from graspscan.codes import Reason  # noqa: E402
+from graspscan.filter import filter_tolerances, friction_half_angle, reasons_of_grasps  # noqa: E402
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 
@@ -139,8 +140,10 @@ def main() -> None:
     combos = combinations_from_ranks(ranks, args.contacts)
     points, normals = contacts.points[combos], contacts.normals[combos]
 
-    filter_seconds = best_of(3, lambda: reasons_of(points, normals, theta))
-    reasons = reasons_of(points, normals, theta)
+    tolerances = filter_tolerances()
+    reasons_of_grasps(points[:10], normals[:10], theta, *tolerances)  # compile or load outside the timing
+    filter_seconds = best_of(3, lambda: reasons_of_grasps(points, normals, theta, *tolerances))
+    reasons = reasons_of_grasps(points, normals, theta, *tolerances)
 
     exact_seconds = 0.0
     verdicts = np.empty(len(points), dtype=np.int8)
@@ -152,7 +155,7 @@ def main() -> None:
         exact_seconds += time.perf_counter() - started
 
     closure = verdicts == FORCE_CLOSURE
-    passed = reasons == PASSED
+    passed = reasons == Reason.PASSED
     timed = np.flatnonzero(passed)
     if 0 < args.survivors < timed.size:
         timed = np.sort(np.random.default_rng(args.seed).choice(timed, args.survivors, replace=False))

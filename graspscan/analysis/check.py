@@ -213,14 +213,14 @@ def check_grasp(
         Both ``mu`` and ``friction_angle``.
     """
     from ..exact import decide
-    from ..filter.reasons import five_test_outcomes, friction_half_angle
+    from ..filter import five_test_outcomes
 
     target = check_target(path, ids, rank=rank, best=best)
     given = mu is not None or friction_angle is not None
     friction = friction_coefficient(mu, friction_angle) if given or target.run_mu is None else target.run_mu
     chosen = list(target.ids)
     points, normals = target.contacts.points[chosen], target.contacts.normals[chosen]
-    outcomes = five_test_outcomes(points, normals, friction_half_angle(friction))
+    outcomes = five_test_outcomes(points, normals, friction)
     decided = decide(points[None], normals[None], friction)
     names = ["force space (§4)"] + [f"torque space about contact {c} (§5)" for c in chosen]
     return CheckResult(

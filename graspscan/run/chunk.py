@@ -21,7 +21,8 @@ import numpy as np
 from ..ranks import combinations_from_ranks
 from ..contacts import Contacts
 from ..exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, ExactStage
-from ..filter.reasons import PASSED, REJECTED_BY_FORCE, friction_half_angle, reasons_of
+from ..codes import Reason
+from ..filter import filter_tolerances, friction_half_angle, reasons_of_grasps
 from .options import ExactOptions
 
 #: One unit of work: a rank range [start, stop) or an ascending array of ranks.
@@ -172,10 +173,10 @@ class ChunkEvaluator:
         labelled = self.exact.labelled
         reasons = None
         if self.use_filter or labelled is not None:
-            reasons = reasons_of(points, normals, self.theta)
+            reasons = reasons_of_grasps(points, normals, self.theta, *filter_tolerances())
         if self.use_filter:
-            survivors = np.flatnonzero(reasons == PASSED)
-            counts.rejected_force = int(np.count_nonzero(reasons == REJECTED_BY_FORCE))
+            survivors = np.flatnonzero(reasons == Reason.PASSED)
+            counts.rejected_force = int(np.count_nonzero(reasons == Reason.FORCE))
             counts.rejected_torque = counts.grasps - counts.rejected_force - survivors.size
         else:
             survivors = np.arange(len(ranks))

@@ -13,7 +13,8 @@ from graspscan.exact.clarabel_socp import ClarabelSOCP
 from graspscan.exact.grasp_matrix import grasp_matrices, normalized_positions
 from graspscan.ranks import combinations_from_ranks, grasp_count
 from graspscan.constants import tol_exact
-from graspscan.filter import PASSED, friction_half_angle, reasons_of
+from graspscan.codes import Reason
+from graspscan.filter import filter_reasons
 
 from tests import grasp_families
 from tests.common import MESHES
@@ -93,7 +94,7 @@ def bundled_mesh_survivors(mesh, contacts=60, grasps=6000, seed=0):
     sample = graspscan.sample_contacts(graspscan.load_mesh(mesh), contacts, rng=rng)
     combos = combinations_from_ranks(np.sort(rng.choice(grasp_count(contacts), grasps, replace=False)), contacts)
     points, normals = sample.points[combos], sample.normals[combos]
-    passed = reasons_of(points, normals, friction_half_angle(MU)) == PASSED
+    passed = filter_reasons(points, normals, MU) == Reason.PASSED
     g = grasp_matrices(normalized_positions(points[passed]), normals[passed])
     return g[full_rank(g)]
 

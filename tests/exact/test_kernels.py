@@ -20,7 +20,8 @@ from graspscan.constants import tol_exact
 from graspscan.exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, certificate, certificate_kernels, decide, kernels, stage
 from graspscan.exact.clarabel_socp import ClarabelSOCP
 from graspscan.exact.grasp_matrix import contact_frames, grasp_matrices, normalized_positions
-from graspscan.filter import PASSED, friction_half_angle, reasons_of
+from graspscan.codes import Reason
+from graspscan.filter import filter_reasons
 from graspscan.validation import check_grasps
 
 MU = math.tan(math.radians(10.0))
@@ -99,7 +100,7 @@ def mesh_survivors(mesh, contacts=30, mu=MU, seed=0):
     sample = graspscan.sample_contacts(graspscan.load_mesh(mesh), contacts, rng=np.random.default_rng(seed))
     combos = combinations_from_ranks(np.arange(grasp_count(contacts)), contacts)
     points, normals = sample.points[combos], sample.normals[combos]
-    passed = reasons_of(points, normals, friction_half_angle(mu)) == PASSED
+    passed = filter_reasons(points, normals, mu) == Reason.PASSED
     return points[passed], normals[passed]
 
 

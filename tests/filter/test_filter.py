@@ -1,9 +1,11 @@
-"""The whole filter: sound against the exact test, vectorized == reference.
+"""The whole filter: sound against the exact test, one verdict in every contact order.
 
 The default run checks 12 families x 1,800 = 21,600 grasps at mu = tan 10°;
 ``pytest -m long`` checks 12 x 17,000 = 204,000 grasps at three friction
-angles. Every grasp's reason code must be identical in both implementations,
-and no grasp with margin > tol_exact.margin may be rejected.
+angles. No grasp with margin > tol_exact.margin may be rejected, and every
+family must hold such grasps (else the check would pass vacuously); the
+uncompiled run (``filter_reasons_reference``) gives the same reason codes on
+the first REFERENCE_PER_FAMILY grasps of each.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import pytest
 
 import graspscan
 from graspscan.constants import tol_exact
+from graspscan.codes import Reason
 from graspscan.filter import filter_reasons_reference
 
 from tests import grasp_families
@@ -24,6 +27,7 @@ from tests import grasp_families
 MU = math.tan(math.radians(10.0))
 DEFAULT_PER_FAMILY = 1_800
 LONG_PER_FAMILY = 17_000
+REFERENCE_PER_FAMILY = 60  # the uncompiled run: ~4,000 grasps/s
 
 
 def family_grasps(name: str, count: int, salt: int = 0):
@@ -34,16 +38,16 @@ def family_grasps(name: str, count: int, salt: int = 0):
 def check_sound_and_agreeing(name: str, count: int, mu: float, salt: int = 0) -> dict:
     points, normals = family_grasps(name, count, salt)
     fast = graspscan.filter_reasons(points, normals, mu)
-    reference = filter_reasons_reference(points, normals, mu)
-    mismatches = np.flatnonzero(fast != reference)
+    reference = filter_reasons_reference(points[:REFERENCE_PER_FAMILY], normals[:REFERENCE_PER_FAMILY], mu)
+    mismatches = np.flatnonzero(fast[:REFERENCE_PER_FAMILY] != reference)
     assert mismatches.size == 0, (
-        f"{name}: {mismatches.size} grasps where vectorized and reference reasons differ, "
+        f"{name}: {mismatches.size} grasps where the compiled and uncompiled reasons differ, "
         f"first {mismatches[:5].tolist()}: fast {fast[mismatches[:5]].tolist()} ref {reference[mismatches[:5]].tolist()}"
     )
     margins = graspscan.force_closure_margin(points, normals, mu)
     closure = margins > tol_exact.margin
     assert closure.any(), f"{name}: no force-closure grasp in the sample, so soundness is not tested"
-    rejected_closure = np.flatnonzero(closure & (fast != 0))
+    rejected_closure = np.flatnonzero(closure & (fast != Reason.PASSED))
     assert rejected_closure.size == 0, (
         f"{name}: filter rejected {rejected_closure.size} force-closure grasps, first {rejected_closure[:5].tolist()} "
         f"margins {margins[rejected_closure[:5]].tolist()} reasons {fast[rejected_closure[:5]].tolist()}"
@@ -52,23 +56,23 @@ def check_sound_and_agreeing(name: str, count: int, mu: float, salt: int = 0) ->
     return {
         "grasps": count,
         "force_closure": int(closure.sum()),
-        "rejected": int((fast != 0).sum()),
-        "specificity": float(((fast != 0) & non_closure).sum() / max(non_closure.sum(), 1)),
+        "rejected": int((fast != Reason.PASSED).sum()),
+        "specificity": float(((fast != Reason.PASSED) & non_closure).sum() / max(non_closure.sum(), 1)),
     }
 
 
 @pytest.mark.parametrize("name", sorted(grasp_families.ALL))
-def test_filter_is_sound_and_vectorized_equals_reference(name):
+def test_filter_is_sound_and_compiled_equals_uncompiled(name):
     stats = check_sound_and_agreeing(name, DEFAULT_PER_FAMILY, MU)
     print(f"{name}: {stats}")
 
 
 @pytest.mark.parametrize("name", sorted(grasp_families.ALL))
 def test_verdict_is_the_same_in_all_24_contact_orders(name):
-    """Reordering the contacts never changes pass/reject (vectorized, 300 grasps x 24 orders)."""
+    """Reordering the contacts never changes pass/reject (300 grasps x 24 orders)."""
     points, normals = family_grasps(name, 300, salt=3)
     verdicts = np.array([
-        graspscan.filter_reasons(points[:, list(o)], normals[:, list(o)], MU) == 0
+        graspscan.filter_reasons(points[:, list(o)], normals[:, list(o)], MU) == Reason.PASSED
         for o in itertools.permutations(range(4))
     ])
     dependent = np.flatnonzero((verdicts != verdicts[0]).any(axis=0))
@@ -99,9 +103,9 @@ def test_known_answers():
     assert graspscan.positive_span_filter(pinch_points, pinch_normals, MU)
     one_face = np.array([[0.1, 0.2, 0.5], [-0.3, 0.1, 0.5], [0.2, -0.4, 0.5], [-0.1, -0.2, 0.5]])
     down = np.tile([0.0, 0.0, -1.0], (4, 1))
-    assert graspscan.filter_reasons(one_face, down, MU) == 1
+    assert graspscan.filter_reasons(one_face, down, MU) == Reason.FORCE
     staircase = np.array([[0.0, 0, 0], [1.0, 0, 0.3], [0, 1.0, -0.2], [1.0, 1.0, 0.1]])
-    assert graspscan.filter_reasons(staircase, -down, MU) == 1
+    assert graspscan.filter_reasons(staircase, -down, MU) == Reason.FORCE
 
 
 def test_bad_input_raises_value_error():
@@ -111,3 +115,55 @@ def test_bad_input_raises_value_error():
         graspscan.positive_span_filter(np.zeros((4, 3)), np.ones((4, 3)), 0.0)
     with pytest.raises(ValueError, match="finite"):
         graspscan.positive_span_filter(np.full((4, 3), np.inf), np.ones((4, 3)), MU)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.int64])
+def test_inputs_are_computed_in_float64(dtype):
+    """Integer and float32 input is converted once; the codes are those of the float64 values."""
+    rng = np.random.default_rng(4)
+    points = rng.integers(-2, 3, size=(500, 4, 3)).astype(float)
+    normals = np.zeros((500, 4, 3))
+    np.put_along_axis(normals, rng.integers(0, 3, size=(500, 4, 1)), rng.choice([-3.0, 3.0], size=(500, 4, 1)), axis=2)
+    want = graspscan.filter_reasons(points, normals / 3, MU)
+    assert len(set(want.tolist())) > 2
+    np.testing.assert_array_equal(graspscan.filter_reasons(points.astype(dtype), normals.astype(dtype), MU), want)
+
+
+def test_one_grasp_gives_a_scalar_and_no_grasps_an_empty_array():
+    points, normals = family_grasps("box", 3)
+    batch = graspscan.filter_reasons(points, normals, MU)
+    assert np.ndim(graspscan.filter_reasons(points[1], normals[1], MU)) == 0
+    assert graspscan.filter_reasons(points[1], normals[1], MU) == batch[1]
+    assert graspscan.filter_reasons_reference(points[1], normals[1], MU) == batch[1]
+    empty = graspscan.filter_reasons(np.zeros((0, 4, 3)), np.zeros((0, 4, 3)), MU)
+    assert empty.shape == (0,) and empty.dtype == np.int8
+
+
+def test_five_test_outcomes_name_the_first_failing_test():
+    """five_test_outcomes (graspscan check): all five, no early exit; the reason is the first False."""
+    points, normals = family_grasps("plane_torque_sets", 60)
+    reasons = graspscan.filter_reasons(points, normals, MU)
+    for p, n, reason in zip(points, normals, reasons):
+        outcomes = graspscan.filter.five_test_outcomes(p, n, MU)
+        assert len(outcomes) == 5 and all(isinstance(o, bool) for o in outcomes)
+        assert reason == next((Reason(i + 1) for i, passes in enumerate(outcomes) if not passes), Reason.PASSED)
+    assert len(set(reasons.tolist())) == len(Reason)
+    with pytest.raises(ValueError, match="one grasp"):
+        graspscan.filter.five_test_outcomes(points, normals, MU)
+
+
+@pytest.mark.parametrize("bad, message", [(np.nan, "finite"), (np.inf, "finite"), (0.0, "non-zero")])
+def test_bad_normals_raise(bad, message):
+    """NaN, inf and zero normals raise InvalidInputError naming the problem."""
+    normals = np.tile(np.eye(3)[[0, 0, 1, 1]] * [[1], [-1], [1], [-1]], (3, 1, 1))
+    normals[1, 2] = bad
+    with pytest.raises(ValueError, match=message):
+        graspscan.filter_reasons(np.zeros((3, 4, 3)), normals, MU)
+    with pytest.raises(ValueError, match=message):
+        graspscan.filter_reasons_reference(np.zeros((3, 4, 3)), normals, MU)
+
+
+@pytest.mark.parametrize("shape", [(4,), (3, 3), (2, 3, 3), (2, 4, 2), (2, 4, 3, 1)])
+def test_bad_shapes_raise(shape):
+    with pytest.raises(ValueError, match="shape"):
+        graspscan.filter_reasons(np.ones(shape), np.ones(shape), MU)

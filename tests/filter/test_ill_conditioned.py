@@ -4,7 +4,8 @@ Families from tests/grasp_families.py ``ILL_CONDITIONED``: near-coincident
 pairs (1e-12 to 1e-4 apart), nearly collinear and nearly coplanar contacts,
 normals perturbed by about 1e-9. On every grasp:
 
-- ``filter_reasons`` and ``filter_reasons_reference`` give the same reason;
+- ``filter_reasons`` and ``filter_reasons_reference`` (the same code run
+  uncompiled) give the same reason;
 - the pass/reject verdict is the same under all 24 orders of the contacts;
 - sound: no rejected grasp is *proved* force closure. "Proved" is the
   exact stage (``force_closure_margin`` > 1e-4) confirmed by a primal
@@ -28,7 +29,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import graspscan
-from graspscan.filter import PASSED, filter_reasons_reference
+from graspscan.codes import Reason
+from graspscan.filter import filter_reasons_reference
 
 from tests import grasp_families
 from tests.certified import certified_margins
@@ -45,13 +47,13 @@ def family_grasps(name: str, count: int, salt: int = 0):
 def verdicts_in_every_order(points, normals, mu, reference=False):
     """(24, K) bool: passes, for each order of the contacts."""
     run = filter_reasons_reference if reference else graspscan.filter_reasons
-    return np.array([run(points[:, o], normals[:, o], mu) == PASSED for o in ORDERS])
+    return np.array([run(points[:, o], normals[:, o], mu) == Reason.PASSED for o in ORDERS])
 
 
 def rejected_proved_force_closure(points, normals, mu, reasons, margins=None):
     """Indices of rejected grasps that are proved force closure (margin and certificate)."""
     margins = graspscan.force_closure_margin(points, normals, mu) if margins is None else margins
-    suspects = np.flatnonzero((margins > PROVED_MARGIN) & (reasons != PASSED))
+    suspects = np.flatnonzero((margins > PROVED_MARGIN) & (reasons != Reason.PASSED))
     if not suspects.size:
         return suspects
     return suspects[certified_margins(points[suspects], normals[suspects], mu) > 0.0]
@@ -60,11 +62,11 @@ def rejected_proved_force_closure(points, normals, mu, reasons, margins=None):
 def check_family(name, count, reference_count, mu, salt=0):
     points, normals = family_grasps(name, count, salt)
     fast = graspscan.filter_reasons(points, normals, mu)
-    # reference == vectorized, reason by reason
+    # compiled == uncompiled, reason by reason
     reference = filter_reasons_reference(points[:reference_count], normals[:reference_count], mu)
     differ = np.flatnonzero(reference != fast[:reference_count])
     assert differ.size == 0, f"{name}: reasons differ on {differ.tolist()[:5]}: {fast[differ[:5]]} vs {reference[differ[:5]]}"
-    # the verdict in every order (vectorized on all, reference on a few)
+    # the verdict in every order (compiled on all, uncompiled on a few)
     every = verdicts_in_every_order(points, normals, mu)
     dependent = np.flatnonzero((every != every[0]).any(axis=0))
     assert dependent.size == 0, f"{name}: verdict depends on the contact order for grasps {dependent.tolist()[:5]}"
@@ -83,16 +85,16 @@ def check_family(name, count, reference_count, mu, salt=0):
 @pytest.mark.parametrize("angle", [5.0, 10.0, 30.0])
 @pytest.mark.parametrize("name", sorted(grasp_families.ILL_CONDITIONED))
 def test_ill_conditioned_family_agrees_in_every_order_and_is_sound(name, angle):
-    """600 grasps per family and angle (24 orders vectorized), the reference on 60 (6 in 24 orders)."""
+    """600 grasps per family and angle (24 orders), the uncompiled run on 60 (6 in 24 orders)."""
     fast = check_family(name, 600, 60, math.tan(math.radians(angle)), salt=int(angle))
-    assert (fast == PASSED).any() and (fast != PASSED).any()  # both verdicts occur
+    assert (fast == Reason.PASSED).any() and (fast != Reason.PASSED).any()  # both verdicts occur
 
 
 @pytest.mark.long
 @pytest.mark.parametrize("angle", [5.0, 10.0, 20.0, 45.0])
 @pytest.mark.parametrize("name", sorted(grasp_families.ILL_CONDITIONED))
 def test_ill_conditioned_family_soak(name, angle):
-    """Soak: 30,000 grasps per family and angle, the reference on 3,000."""
+    """Soak: 30,000 grasps per family and angle, the uncompiled run on 3,000."""
     check_family(name, 30_000, 3_000, math.tan(math.radians(angle)), salt=1_000 + int(angle))
 
 
@@ -103,7 +105,7 @@ def test_ill_conditioned_family_soak(name, angle):
 )
 @settings(max_examples=25)
 def test_hypothesis_ill_conditioned_grasp(name, seed, angle):
-    """One grasp: reference == vectorized in each of the 24 orders, one verdict, and sound."""
+    """One grasp: compiled == uncompiled in each of the 24 orders, one verdict, and sound."""
     mu = math.tan(math.radians(angle))
     points, normals = grasp_families.ILL_CONDITIONED[name](np.random.default_rng(seed), 1)
     permuted_p = np.concatenate([points[:, o] for o in ORDERS])
@@ -111,7 +113,7 @@ def test_hypothesis_ill_conditioned_grasp(name, seed, angle):
     fast = graspscan.filter_reasons(permuted_p, permuted_n, mu)
     reference = filter_reasons_reference(permuted_p, permuted_n, mu)
     np.testing.assert_array_equal(fast, reference)
-    assert len(set((fast == PASSED).tolist())) == 1
+    assert len(set((fast == Reason.PASSED).tolist())) == 1
     assert rejected_proved_force_closure(points, normals, mu, fast[:1]).size == 0
 
 
@@ -151,14 +153,14 @@ def reasons_in_every_order(grasp, mu):
 
 
 def test_five_degree_grasp_the_reference_passed_is_rejected_by_both_in_every_order():
-    """Regression: the §4 reference passed its force test where the vectorized dual rejected it.
+    """Regression: a §4-style force test passed this grasp in one implementation and rejected it in another.
 
     Its normals span the plane z = 0 to within 1e-9: the four friction cones
     do not span R^3 (+-z sees them all at about 90 degrees), so the exact
     force test rejects it, whatever the order.
     """
     fast, reference = reasons_in_every_order(FIVE_DEGREES, math.tan(math.radians(5.0)))
-    assert (fast == 1).all() and (reference == 1).all()
+    assert (fast == Reason.FORCE).all() and (reference == Reason.FORCE).all()
 
 
 def test_grasp_with_a_dropped_1e_10_lever_arm_passes_in_every_order():
@@ -168,12 +170,12 @@ def test_grasp_with_a_dropped_1e_10_lever_arm_passes_in_every_order():
     (tol_filter.coincident was 1e-9), which dropped a torque set. The exact stage
     proves it NOT force closure by its own definition (sigma_min(G) <=
     tol_exact.rank), so a rejection would be no soundness bug; the filter passes
-    it in every order, in both implementations, and leaves it to the exact stage.
+    it in every order, compiled and uncompiled, and leaves it to the exact stage.
     """
     mu = math.tan(math.radians(60.0))
     assert certified_margins(*VIOL, mu) <= 0.0  # not proved force closure: sigma_min below tol_exact.rank
     fast, reference = reasons_in_every_order(VIOL, mu)
-    assert (fast == PASSED).all() and (reference == PASSED).all()
+    assert (fast == Reason.PASSED).all() and (reference == Reason.PASSED).all()
 
 
 def test_false_force_closure_of_two_1e_9_pinches_is_left_to_the_exact_stage():
@@ -182,4 +184,4 @@ def test_false_force_closure_of_two_1e_9_pinches_is_left_to_the_exact_stage():
     assert certified_margins(*FALSEFC, mu) <= 0.0
     fast, reference = reasons_in_every_order(FALSEFC, mu)
     np.testing.assert_array_equal(fast, reference)
-    assert len(set((fast == PASSED).tolist())) == 1
+    assert len(set((fast == Reason.PASSED).tolist())) == 1

@@ -1,4 +1,4 @@
-"""Tests of graspscan.filter.torque: torque sets (paper §5) and torque tests 2-5 (§3.1).
+"""Tests 2 to 5 of the compiled filter: torque sets (paper §5) and the torque-space tests (§3.1, §5.1, §5.2).
 
 Three kinds of oracle, none of which uses the fan construction under test:
 
@@ -8,14 +8,16 @@ Three kinds of oracle, none of which uses the fan construction under test:
 * a torque-level SOCP built from the cones alone: the sets about p_k fail to span
   iff some v has v x r_i in the dual cone F_i* for every other contact i.
 
-The reference (paper §5.1, §5.2 case by case) and the vectorised test must give
-the same verdict on every grasp of every family below, degenerate ones included.
+The functions under test are the compiled ones (graspscan/filter/torque_sets.py,
+torque.py), called one set or one grasp at a time; tests/filter/test_uncompiled.py
+holds them to their uncompiled run.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 
 import clarabel
 import numpy as np
@@ -25,25 +27,19 @@ from hypothesis import strategies as st
 from scipy import sparse
 from scipy.optimize import linprog, nnls
 
-from graspscan.filter import torque as ts
-from graspscan.exact import force_closure_margin
+from graspscan.codes import Reason
 from graspscan.constants import tol_exact, tol_filter
-from graspscan.errors import InvalidInputError
-from graspscan.filter.torque import (
-    TorqueSet,
-    TorqueSetKind,
-    grasp_size,
-    torque_fans_from_contacts,
-    torque_set_reference,
-    torque_sets_span_reference,
-    torque_test,
-    torque_test_reference,
-    torque_tests,
-)
+from graspscan.exact import force_closure_margin
+from graspscan.filter import filter_tolerances, reasons_of_grasps
+from graspscan.filter.grasp import outcomes_of_grasp
+from graspscan.filter.torque import torque_sets_span
+from graspscan.filter.torque_sets import FAN, PLANE, ZERO as ZERO_KIND, is_coplanar, lever_arm_is_zero, pyramid_sequence, torque_set
 
 THETA_10 = math.radians(10.0)
 THETAS_DEG = (10.0, 5.0, 20.0, 40.0)
 BOX_HALF_EXTENTS = np.array([1.0, 0.7, 0.5])  # the 2 x 1.4 x 1 box
+TOLERANCES = filter_tolerances()
+SIGN, _, COINCIDENT = TOLERANCES
 
 # Brute force: forces sampled in one cone, and the angles allowed.
 N_FORCE_SAMPLES = 10_000
@@ -53,7 +49,114 @@ PLANE_COVERAGE_GAP = 0.05  # a plane set's samples leave no angular gap wider
 # Spanning oracles: margins of a strict separating direction.
 LP_STRICT = 1e-9  # a reject has a separating v at least this strict
 NO_STRICT_MARGIN = 1e-7  # a pass has none stricter than this
-AGREE_PER_FAMILY = 280  # grasps per family and friction angle in the default run
+
+
+# --------------------------------------------------------------------------
+# the compiled functions, one set or one grasp at a time
+
+
+class TorqueSetKind:
+    ZERO, PLANE, FAN = ZERO_KIND, PLANE, FAN
+
+
+@dataclass(frozen=True)
+class TorqueSet:
+    """A torque set as the oracles read it: kind, unit axis r_hat, (2, 3) or (0, 3) boundary torques."""
+
+    kind: int
+    axis: np.ndarray
+    boundary: np.ndarray
+
+
+def _vector(v):
+    return tuple(float(c) for c in v)
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]  # as vectors.dot
+
+
+def _from_kernel(kernel_set):
+    kind, r_hat, a, b, _ = kernel_set
+    boundary = np.array([a, b]) if kind == FAN else np.zeros((0, 3))
+    return TorqueSet(kind, np.array(r_hat), boundary)
+
+
+def _to_kernel(s):
+    nothing = (0.0, 0.0, 0.0)
+    if s.kind == FAN:
+        a, b = _vector(s.boundary[0]), _vector(s.boundary[1])
+        w = np.cross(a, b)
+        return (FAN, _vector(w / np.linalg.norm(w)), a, b, float(np.linalg.norm(w)))
+    return (int(s.kind), _vector(s.axis) if s.kind == PLANE else nothing, nothing, nothing, 0.0)
+
+
+def _kernel_sets_about(p, n, theta, k):
+    """The three torque sets about contact k as torque_test_passes builds them, and the contacts' arguments."""
+    origin = _vector(p[k])
+    others = [i for i in range(4) if i != k]
+    r = [tuple(a - b for a, b in zip(_vector(p[i]), origin)) for i in others]
+    rr = [_dot(v, v) for v in r]
+    longest = max(max(rr[0], rr[1]), rr[2])
+    four = (origin, *(_vector(p[i]) for i in others))
+    sets = [
+        torque_set(v, vv, lever_arm_is_zero(vv, longest, four, COINCIDENT), _vector(n[i]), math.cos(theta), math.sin(theta), SIGN)
+        for v, vv, i in zip(r, rr, others)
+    ]
+    contacts = [(_vector(p[i]), _vector(n[i]), i) for i in others]
+    return sets, contacts
+
+
+def torque_set_of(r, n, theta):
+    """The compiled torque set of one contact (lever arm r, unit normal n) about the origin."""
+    v = _vector(r)
+    vv = _dot(v, v)
+    zero = lever_arm_is_zero(vv, vv, ((0.0, 0.0, 0.0), v, v, v), COINCIDENT)
+    return _from_kernel(torque_set(v, vv, zero, _vector(n), math.cos(theta), math.sin(theta), SIGN))
+
+
+def sets_about(p, n, theta, k):
+    """The torque sets (TorqueSet) of the three contacts other than k, about contact k."""
+    return [_from_kernel(s) for s in _kernel_sets_about(p, n, theta, k)[0]]
+
+
+#: Placeholder contacts for sets built by hand: they fix the case analysis's order to the list's.
+_SLOTS = [((float(i), 0.0, 0.0), (0.0, 0.0, 1.0), i) for i in range(3)]
+
+
+def sets_span(sets):
+    """Do three torque sets positively span R^3 (paper §5.1; ties pass)? The compiled torque_sets_span."""
+    s0, s1, s2 = (_to_kernel(s) for s in sets)
+    return torque_sets_span(s0, s1, s2, *_SLOTS[0], *_SLOTS[1], *_SLOTS[2], SIGN)
+
+
+def torque_verdicts(points, normals, theta):
+    """(K, 4) bool: the torque test about each contact passes (compiled, one grasp at a time)."""
+    points, normals = np.asarray(points, dtype=np.float64), np.asarray(normals, dtype=np.float64)
+    return np.array([outcomes_of_grasp(p, n, theta, *TOLERANCES)[1:] for p, n in zip(points, normals)], dtype=bool).reshape(-1, 4)
+
+
+def torque_codes(points, normals, theta):
+    """(K,) Reason.PASSED, or Reason.TORQUE_ABOUT_1 + the first origin whose torque test fails."""
+    verdicts = torque_verdicts(points, normals, theta)
+    return np.where(verdicts.all(axis=1), Reason.PASSED, Reason.TORQUE_ABOUT_1 + np.argmin(verdicts, axis=1))
+
+
+def grasp_sets_span(p, n, theta, k):
+    """(spans, sets): the compiled verdict on the torque sets about contact k, with the grasp's own contacts."""
+    kernel_sets, contacts = _kernel_sets_about(p, n, theta, k)
+    spans = torque_sets_span(*kernel_sets, *contacts[0], *contacts[1], *contacts[2], SIGN)
+    return spans, [_from_kernel(s) for s in kernel_sets]
+
+
+def sequence_of(p1, p2, q1, q2):
+    """§5.2: the boundary vectors of Psi(P u Q) in order (compiled pyramid_sequence)."""
+    v0, v1, v2, v3, four = pyramid_sequence(_vector(p1), _vector(p2), _vector(q1), _vector(q2), SIGN)
+    return [np.array(v) for v in ((v0, v1, v2, v3) if four else (v0, v1, v2))]
+
+
+def coplanar(vectors):
+    return is_coplanar(*(_vector(v) for v in vectors), SIGN)
 
 
 def _unit(v):
@@ -211,16 +314,6 @@ FAMILIES = {
 }
 
 
-def _reference_codes(points, normals, theta):
-    """(K, 4) bool reference verdicts and the (K,) codes torque_tests must give."""
-    verdicts = np.array(
-        [[torque_test_reference(p, n, theta, k) for k in range(4)] for p, n in zip(points, normals)]
-    )
-    first_fail = np.argmin(verdicts, axis=1)
-    codes = np.where(verdicts.all(axis=1), 0, 2 + first_fail).astype(np.int8)
-    return verdicts, codes
-
-
 # --------------------------------------------------------------------------
 # brute force on one torque set (paper §5)
 
@@ -314,7 +407,7 @@ TORQUE_SET_CASES = {
 @pytest.mark.parametrize("theta_deg", [10.0, 40.0])
 @pytest.mark.parametrize("case", sorted(TORQUE_SET_CASES))
 def test_torque_set_contains_sampled_torques_and_is_tight(case, theta_deg):
-    """Reference and fast sets contain every r x f of 10,000 sampled forces, and fans are tight."""
+    """The torque set contains every r x f of 10,000 sampled forces, and fans are tight."""
     rng = np.random.default_rng(sorted(TORQUE_SET_CASES).index(case))
     theta = math.radians(theta_deg)
     angle, kind = TORQUE_SET_CASES[case]
@@ -323,15 +416,13 @@ def test_torque_set_contains_sampled_torques_and_is_tight(case, theta_deg):
     if case == "p.n = 0":
         n, r = np.array([0.0, 0.0, 1.0]), np.array([1.3, -0.4, 0.0])  # exactly perpendicular
         assert r @ n == 0.0
-    reference = torque_set_reference(r, n, theta, size=1.0)
-    kinds, axes, boundaries = torque_fans_from_contacts(r[None], n[None], theta, np.ones(1))
-    assert reference.kind is kind and kinds[0] == kind
-    assert np.allclose(reference.axis, _unit(r)) and np.allclose(axes[0], _unit(r))
-    if kind is TorqueSetKind.FAN:
-        _assert_fan_matches_brute_force(r, n, theta, reference.boundary, rng)
-        _assert_fan_matches_brute_force(r, n, theta, boundaries[0], rng)
+    computed = torque_set_of(r, n, theta)
+    assert computed.kind == kind
+    assert np.allclose(computed.axis, _unit(r))
+    if kind == TorqueSetKind.FAN:
+        _assert_fan_matches_brute_force(r, n, theta, computed.boundary, rng)
     else:
-        _assert_plane_matches_brute_force(r, n, theta, reference.axis, rng)
+        _assert_plane_matches_brute_force(r, n, theta, computed.axis, rng)
 
 
 @pytest.mark.parametrize("offset", [-1e-12, 0.0, 1e-12])
@@ -340,10 +431,9 @@ def test_lever_arm_touching_the_cone_gives_a_plane_superset(offset):
     rng = np.random.default_rng(7)
     n = _unit(rng.normal(size=3))
     r = _lever_arm_at(n, THETA_10 + offset, rng)
-    reference = torque_set_reference(r, n, THETA_10, size=1.0)
-    assert reference.kind is TorqueSetKind.PLANE
-    assert torque_fans_from_contacts(r[None], n[None], THETA_10, np.ones(1))[0][0] == TorqueSetKind.PLANE
-    _assert_plane_matches_brute_force(r, n, THETA_10, reference.axis, rng, covered=False)
+    computed = torque_set_of(r, n, THETA_10)
+    assert computed.kind == TorqueSetKind.PLANE
+    _assert_plane_matches_brute_force(r, n, THETA_10, computed.axis, rng, covered=False)
 
 
 def test_repeated_contact_is_a_zero_set():
@@ -356,40 +446,18 @@ def test_repeated_contact_is_a_zero_set():
         (np.array([0.5e-9, 0.0, 0.0]), TorqueSetKind.FAN),
         (np.array([0.0, 0.0, 1e-12]), TorqueSetKind.PLANE),
     ]:
-        assert torque_set_reference(r, n, THETA_10, size=1.0).kind is kind
-        assert torque_fans_from_contacts(r[None], n[None], THETA_10, np.ones(1))[0][0] == kind
-
-
-@settings(max_examples=settings.default.max_examples)
-@given(
-    seed=st.integers(0, 2**32 - 1),
-    theta_deg=st.sampled_from(THETAS_DEG),
-    scale=st.sampled_from([1e-3, 1.0, 1e3]),
-)
-def test_fast_fan_formula_equals_paper_construction(seed, theta_deg, scale):
-    """2-D cone turned by 90 degrees (sin alpha = sin theta / |r x n|) = the paper's A, B, phi construction."""
-    rng = np.random.default_rng(seed)
-    theta = math.radians(theta_deg)
-    r = rng.normal(size=(64, 3)) * scale
-    n = _unit(rng.normal(size=(64, 3)))
-    kinds, axes, boundaries = torque_fans_from_contacts(r, n, theta, np.full(64, scale))
-    for i in range(64):
-        reference = torque_set_reference(r[i], n[i], theta, size=scale)
-        assert kinds[i] == reference.kind
-        if reference.kind is TorqueSetKind.FAN:
-            got, want = boundaries[i], reference.boundary
-            assert np.abs(got - want).max() < 1e-9  # the same vectors, in the same order
+        assert torque_set_of(r, n, THETA_10).kind == kind
 
 
 @settings(max_examples=max(10, settings.default.max_examples // 3))
 @given(seed=st.integers(0, 2**32 - 1), theta_deg=st.sampled_from(THETAS_DEG))
 def test_random_torque_sets_match_brute_force(seed, theta_deg):
-    """Random lever arms and normals: the reference set contains the sampled torques, fans tight."""
+    """Random lever arms and normals: the set contains the sampled torques, fans tight."""
     rng = np.random.default_rng(seed)
     theta = math.radians(theta_deg)
     r, n = rng.normal(size=3), _unit(rng.normal(size=3))
-    s = torque_set_reference(r, n, theta, size=1.0)
-    if s.kind is TorqueSetKind.FAN:
+    s = torque_set_of(r, n, theta)
+    if s.kind == TorqueSetKind.FAN:
         _assert_fan_matches_brute_force(r, n, theta, s.boundary, rng)
     else:
         _assert_plane_matches_brute_force(r, n, theta, s.axis, rng)
@@ -400,7 +468,7 @@ def test_fan_flips_with_the_sign_of_p_dot_n():
     rng = np.random.default_rng(3)
     n = _unit(rng.normal(size=3))
     r = _lever_arm_at(n, math.radians(120), rng)
-    s = torque_set_reference(r, n, THETA_10, size=1.0)
+    s = torque_set_of(r, n, THETA_10)
     # The paper's formula taken literally (radius tan(theta) p.n, forces = the
     # tangent points) gives the negated fan, which misses every sampled torque.
     torques = _sampled_torques(r, n, THETA_10, rng)
@@ -424,8 +492,8 @@ def _lp_separation(sets):
 
     Positive iff the sets fail to span robustly (the module's tie policy).
     """
-    fans = [s.boundary for s in sets if s.kind is TorqueSetKind.FAN]
-    planes = [s.axis for s in sets if s.kind is TorqueSetKind.PLANE]
+    fans = [s.boundary for s in sets if s.kind == TorqueSetKind.FAN]
+    planes = [s.axis for s in sets if s.kind == TorqueSetKind.PLANE]
     gens = np.concatenate(fans) if fans else np.zeros((0, 3))
     a_eq = [np.r_[b, 0.0] for m in planes for b in _plane_basis(m)]
     res = linprog(
@@ -458,8 +526,8 @@ def _lattice_set(rng):
 
 
 def _check_against_lp(sets):
-    verdict = torque_sets_span_reference(sets)
-    if sum(s.kind is TorqueSetKind.PLANE for s in sets) >= 2:
+    verdict = sets_span(sets)
+    if sum(s.kind == TorqueSetKind.PLANE for s in sets) >= 2:
         assert verdict  # two planes pass (parallel normals are a tie)
         return verdict
     margin = _lp_separation(sets)
@@ -471,35 +539,34 @@ def _check_against_lp(sets):
 
 
 @pytest.mark.parametrize("count", [800, pytest.param(3000, marks=pytest.mark.long), pytest.param(100_000, marks=pytest.mark.long)])
-def test_spanning_reference_matches_lp_on_lattice_sets(count):
-    """Exact degeneracies (coplanar, repeated, opposite boundary vectors): reference = LP oracle."""
+def test_spanning_matches_lp_on_lattice_sets(count):
+    """Exact degeneracies (coplanar, repeated, opposite boundary vectors): the compiled verdict = LP oracle."""
     rng = np.random.default_rng(2024)
     verdicts = [_check_against_lp([_lattice_set(rng) for _ in range(3)]) for _ in range(count)]
     assert 0.15 < np.mean(verdicts) < 0.9  # both outcomes well represented
 
 
 @pytest.mark.parametrize("count", [500, pytest.param(1500, marks=pytest.mark.long)])
-def test_spanning_reference_is_independent_of_set_order(count):
+def test_spanning_is_independent_of_set_order(count):
     """§5.1 picks T1, T2 arbitrarily: every order of the three sets gives the same verdict."""
     rng = np.random.default_rng(5)
     for _ in range(count):
         sets = [_lattice_set(rng) for _ in range(3)]
         flipped = [TorqueSet(s.kind, s.axis, s.boundary[::-1]) for s in sets]
-        verdicts = {torque_sets_span_reference(list(p)) for p in itertools.permutations(sets)}
-        verdicts |= {torque_sets_span_reference(list(p)) for p in itertools.permutations(flipped)}
+        verdicts = {sets_span(list(p)) for p in itertools.permutations(sets)}
+        verdicts |= {sets_span(list(p)) for p in itertools.permutations(flipped)}
         assert len(verdicts) == 1
 
 
 @pytest.mark.parametrize("count", [50, pytest.param(120, marks=pytest.mark.long)])
 @pytest.mark.parametrize("family", ["box", "box_grid", "random", "collinear", "lever_arm_in_cone", "repeated_contact"])
-def test_spanning_reference_matches_lp_on_grasps(family, count):
+def test_spanning_matches_lp_on_grasps(family, count):
     """Torque sets of real grasps: every reject has a strict separating v, no pass has one."""
     rng = np.random.default_rng(11)
     points, normals = FAMILIES[family](rng, count)
     for p, n in zip(points, normals):
-        size = grasp_size(p)
         for k in range(4):
-            _check_against_lp([torque_set_reference(p[i] - p[k], n[i], THETA_10, size) for i in range(4) if i != k])
+            _check_against_lp(sets_about(p, n, THETA_10, k))
 
 
 # --------------------------------------------------------------------------
@@ -566,9 +633,9 @@ def test_torque_test_matches_torque_space_socp(family):
     points, normals = FAMILIES[family](rng, 80)
     for theta_deg in (10.0, 40.0):
         theta = math.radians(theta_deg)
+        every = torque_verdicts(points, normals, theta)
         for k in range(4):
-            verdicts = torque_test(points, normals, theta, k)
-            for g, passed in enumerate(verdicts):
+            for g, passed in enumerate(every[:, k]):
                 margin = _torque_space_margin(points[g], normals[g], theta, k)
                 if margin is None:
                     assert passed
@@ -576,78 +643,6 @@ def test_torque_test_matches_torque_space_socp(family):
                     assert margin < NO_STRICT_MARGIN, (g, k, margin)
                 else:
                     assert margin > LP_STRICT, (g, k, margin)
-
-
-# --------------------------------------------------------------------------
-# reference (looped) vs vectorised: the same verdict on every grasp
-
-
-def _assert_agreement(points, normals, theta):
-    verdicts, codes = _reference_codes(points, normals, theta)
-    for k in range(4):
-        batch = torque_test(points, normals, theta, k)
-        bad = np.flatnonzero(batch != verdicts[:, k])
-        assert not bad.size, f"origin {k}: grasps {bad[:5]} differ"
-    np.testing.assert_array_equal(torque_tests(points, normals, theta), codes)
-    return verdicts
-
-
-@pytest.mark.parametrize("theta_deg", THETAS_DEG)
-@pytest.mark.parametrize("family", sorted(FAMILIES))
-def test_reference_and_vectorised_agree(family, theta_deg):
-    """Looped reference = vectorised test (each origin) and torque_tests codes, on every family."""
-    rng = np.random.default_rng([sorted(FAMILIES).index(family), int(theta_deg)])
-    points, normals = FAMILIES[family](rng, AGREE_PER_FAMILY)
-    verdicts = _assert_agreement(points, normals, math.radians(theta_deg))
-    if family == "all_contacts_repeated":
-        assert not verdicts.any()
-
-
-@pytest.mark.long
-@pytest.mark.parametrize("theta_deg", THETAS_DEG)
-@pytest.mark.parametrize("family", sorted(FAMILIES))
-def test_reference_and_vectorised_agree_soak(family, theta_deg):
-    """The agreement test on 5,000 grasps per family and angle."""
-    rng = np.random.default_rng([99, sorted(FAMILIES).index(family), int(theta_deg)])
-    points, normals = FAMILIES[family](rng, 5_000)
-    _assert_agreement(points, normals, math.radians(theta_deg))
-
-
-coordinate = st.sampled_from([-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0])
-axis_normal = st.sampled_from([tuple(v) for v in np.vstack([np.eye(3), -np.eye(3)])])
-lattice_normal = st.sampled_from([tuple(v) for v in _LATTICE])
-
-
-@settings(max_examples=3 * settings.default.max_examples)  # scales with the hypothesis profile
-@given(
-    points=st.lists(st.tuples(coordinate, coordinate, coordinate), min_size=4, max_size=4),
-    normals=st.lists(st.one_of(axis_normal, lattice_normal), min_size=4, max_size=4),
-    theta_deg=st.sampled_from(THETAS_DEG + (45.0,)),
-)
-def test_reference_and_vectorised_agree_on_lattice_grasps(points, normals, theta_deg):
-    """Lattice points and normals: repeated contacts, exact zeros, exact ties everywhere."""
-    p, n = np.array(points), np.array(normals)
-    theta = math.radians(theta_deg)
-    want = [torque_test_reference(p, n, theta, k) for k in range(4)]
-    got = [bool(torque_test(p, n, theta, k)) for k in range(4)]
-    assert got == want
-
-
-def test_degenerate_families_reach_the_case_analysis(monkeypatch):
-    """The agreement families send grasps with ties and ZERO sets through the batch case analysis."""
-    reached = []
-    original = ts._batch_fans_rejects
-
-    def spy(fans):
-        reached.append(fans[0].zero.size)
-        return original(fans)
-
-    monkeypatch.setattr(ts, "_batch_fans_rejects", spy)
-    rng = np.random.default_rng(0)
-    for family in ("box_grid", "repeated_contact", "integer_points_axis_normals", "nearly_collinear"):
-        points, normals = FAMILIES[family](rng, AGREE_PER_FAMILY)
-        torque_tests(points, normals, THETA_10)
-    assert sum(reached) > 100
 
 
 @pytest.mark.parametrize("count", [40, pytest.param(150, marks=pytest.mark.long)])
@@ -660,10 +655,9 @@ def test_near_degenerate_rejects_are_separated_up_to_the_tie_tolerance(family, c
     for theta_deg in (5.0, 10.0, 20.0):
         theta = math.radians(theta_deg)
         for p, n in zip(points, normals):
-            size = grasp_size(p)
             for k in range(4):
-                sets = [torque_set_reference(p[i] - p[k], n[i], theta, size) for i in range(4) if i != k]
-                if torque_sets_span_reference(sets):
+                spans, sets = grasp_sets_span(p, n, theta, k)
+                if spans:
                     continue
                 rejects += 1
                 assert _lp_separation(sets) > -10 * tol_filter.sign
@@ -683,7 +677,7 @@ def test_rejected_grasps_are_not_force_closure(family, theta_deg, count):
     rng = np.random.default_rng([23, count])
     points, normals = FAMILIES[family](rng, count)
     theta = math.radians(theta_deg)
-    rejected = torque_tests(points, normals, theta) != 0
+    rejected = torque_codes(points, normals, theta) != Reason.PASSED
     assert 0 < rejected.sum() < rejected.size
     margins = force_closure_margin(points, normals, math.tan(theta))
     assert (margins > tol_exact.margin).any()  # the sample holds force-closure grasps
@@ -696,7 +690,7 @@ def test_force_closure_grasps_pass_every_torque_test():
     theta = math.radians(40.0)
     closure = force_closure_margin(points, normals, math.tan(theta)) > tol_exact.margin
     assert closure.sum() > 50
-    assert (torque_tests(points[closure], normals[closure], theta) == 0).all()
+    assert (torque_codes(points[closure], normals[closure], theta) == Reason.PASSED).all()
 
 
 # --------------------------------------------------------------------------
@@ -724,7 +718,7 @@ def test_half_space_case_passes_as_a_tie():
     t1 = _fan(_at(0), [0, 0, 1])  # a = x on P2 (z = 0), -a strictly inside T2
     t2 = _fan(_at(150), _at(210))
     t3 = _fan([0.2, 0.3, 1], [-0.3, 0.2, 1])  # strictly above z = 0
-    assert torque_sets_span_reference([t1, t2, t3])
+    assert sets_span([t1, t2, t3])
     assert _lp_separation([t1, t2, t3]) < NO_STRICT_MARGIN
 
 
@@ -734,7 +728,7 @@ def test_coplanar_fans_spanning_their_plane_pass_though_the_paper_test_says_fan(
     t3 = _fan([0.2, 0.3, 1], [-0.3, 0.2, 1])
     # The paper's criterion: both negatives of T1's boundary in T2 (180, 280: yes)
     # and vice versa (-170 = 350 deg in [0, 100]: no) -> "a fan"; wrong.
-    assert torque_sets_span_reference([t1, t2, t3])
+    assert sets_span([t1, t2, t3])
 
 
 def test_coplanar_fans_forming_a_wedge_reject_a_third_fan_on_one_side():
@@ -742,8 +736,8 @@ def test_coplanar_fans_forming_a_wedge_reject_a_third_fan_on_one_side():
     t1, t2 = _fan(_at(0), _at(100)), _fan(_at(60), _at(150))
     above = _fan([0.2, 0.3, 1], [-0.3, 0.2, 1])
     crossing = _fan([-1, -0.5, 1], [-1, -0.5, -1])  # through the gap (150, 360) deg
-    assert not torque_sets_span_reference([t1, t2, above])
-    assert torque_sets_span_reference([t1, t2, crossing])
+    assert not sets_span([t1, t2, above])
+    assert sets_span([t1, t2, crossing])
 
 
 def test_planes_and_repeated_contacts():
@@ -752,18 +746,18 @@ def test_planes_and_repeated_contacts():
     crossing = _fan([0.2, 0.3, 1], [-0.3, 0.2, -1])
     touching = _fan([1, 0, 0], [0.3, 0.2, 1])  # one boundary vector on z = 0: a tie
     z_plane = _plane([0, 0, 1])
-    assert not torque_sets_span_reference([z_plane, above, above])
-    assert torque_sets_span_reference([z_plane, above, crossing])
-    assert torque_sets_span_reference([z_plane, above, touching])
-    assert not torque_sets_span_reference([z_plane, ZERO, above])
-    assert not torque_sets_span_reference([z_plane, ZERO, ZERO])
-    assert torque_sets_span_reference([z_plane, _plane([1, 0, 0]), ZERO])
-    assert torque_sets_span_reference([z_plane, _plane([0, 0, -1]), above])  # parallel planes: a tie
-    assert not torque_sets_span_reference([ZERO, ZERO, ZERO])
-    assert not torque_sets_span_reference([above, ZERO, ZERO])
-    assert not torque_sets_span_reference([above, ZERO, _fan([0.2, 0.3, 1.2], [-0.3, 0.2, 0.9])])
+    assert not sets_span([z_plane, above, above])
+    assert sets_span([z_plane, above, crossing])
+    assert sets_span([z_plane, above, touching])
+    assert not sets_span([z_plane, ZERO, above])
+    assert not sets_span([z_plane, ZERO, ZERO])
+    assert sets_span([z_plane, _plane([1, 0, 0]), ZERO])
+    assert sets_span([z_plane, _plane([0, 0, -1]), above])  # parallel planes: a tie
+    assert not sets_span([ZERO, ZERO, ZERO])
+    assert not sets_span([above, ZERO, ZERO])
+    assert not sets_span([above, ZERO, _fan([0.2, 0.3, 1.2], [-0.3, 0.2, 0.9])])
     # 2 a + 2 b + c + d = 0 with a, b, c, d the boundary vectors: two fans span R^3.
-    assert torque_sets_span_reference([_fan([1, 0, 0], [0, 1, 0]), ZERO, _fan([-1, -1, 1], [-1, -1, -1])])
+    assert sets_span([_fan([1, 0, 0], [0, 1, 0]), ZERO, _fan([-1, -1, 1], [-1, -1, -1])])
 
 
 def test_repeated_boundary_vectors_do_not_save_a_grasp():
@@ -771,7 +765,7 @@ def test_repeated_boundary_vectors_do_not_save_a_grasp():
     t1 = _fan([1, 0, 0.2], [0, 1, 0.2])
     t2 = _fan([1, 0, 0.2], [-0.5, 0.5, 1])
     t3 = _fan([0, 1, 0.2], [0.3, 0.3, 1])
-    assert not torque_sets_span_reference([t1, t2, t3])
+    assert not sets_span([t1, t2, t3])
     assert _lp_separation([t1, t2, t3]) > LP_STRICT
 
 
@@ -792,7 +786,7 @@ def test_pyramid_sequence_orders_p_by_t_p_not_t_q():
     assert tp[0] == tp[1] and tq[0] == tq[1] and tp[0] != tq[0]  # §5.2.1, signs differ
     paper = [*((p1, p2) if tq[0] > 0 else (p2, p1)), *((q1, q2) if tp[0] > 0 else (q2, q1))]
     assert not _valid_sequence(paper, [p1, p2, q1, q2])
-    assert _valid_sequence(ts._pyramid_sequence(p1, p2, q1, q2), [p1, p2, q1, q2])
+    assert _valid_sequence(sequence_of(p1, p2, q1, q2), [p1, p2, q1, q2])
 
 
 @pytest.mark.parametrize("draws", [1200, pytest.param(4000, marks=pytest.mark.long)])
@@ -805,10 +799,10 @@ def test_pyramid_sequence_is_a_valid_hull_on_lattice_vectors(draws):
         if np.linalg.norm(np.cross(*vectors[:2])) < 1e-9 or np.linalg.norm(np.cross(*vectors[2:])) < 1e-9:
             continue
         sets = [TorqueSet(TorqueSetKind.FAN, np.zeros(3), np.array(vectors[:2])), TorqueSet(TorqueSetKind.FAN, np.zeros(3), np.array(vectors[2:])), ZERO]
-        if torque_sets_span_reference(sets) or ts._is_coplanar(vectors):
+        if sets_span(sets) or coplanar(vectors):
             continue  # not a pyramid
         checked += 1
-        sequence = ts._pyramid_sequence(*vectors)
+        sequence = sequence_of(*vectors)
         assert _valid_sequence(sequence, vectors)
         for v in vectors:  # an extreme vector of the four is in the sequence
             others = [w for w in vectors if np.linalg.norm(w - v) > 1e-12]
@@ -821,37 +815,15 @@ def test_pyramid_sequence_is_a_valid_hull_on_lattice_vectors(draws):
 # interface
 
 
-def test_torque_tests_code_is_the_first_failing_origin():
-    """torque_tests gives 0, or 2 + the first k whose torque_test fails."""
+def test_reason_is_the_first_failing_test_of_the_five():
+    """reasons_of_grasps gives Reason.PASSED, FORCE, or TORQUE_ABOUT_1 + the first k whose torque test fails."""
     rng = np.random.default_rng(1)
     points, normals = _box_contacts(rng, 4000)
-    codes = torque_tests(points, normals, THETA_10)
-    passes = np.array([torque_test(points, normals, THETA_10, k) for k in range(4)]).T
-    want = np.where(passes.all(axis=1), 0, 2 + np.argmin(passes, axis=1))
+    codes = reasons_of_grasps(points, normals, THETA_10, *TOLERANCES)
+    outcomes = np.array([outcomes_of_grasp(p, n, THETA_10, *TOLERANCES) for p, n in zip(points, normals)])
+    want = np.where(outcomes.all(axis=1), Reason.PASSED, np.argmin(outcomes, axis=1) + Reason.FORCE)
     np.testing.assert_array_equal(codes, want)
-    assert codes.dtype == np.int8 and set(np.unique(codes)) <= {0, 2, 3, 4, 5}
-
-
-def test_one_grasp_gives_0d_results():
-    points, normals = _box_contacts(np.random.default_rng(2), 1)
-    assert np.ndim(torque_test(points[0], normals[0], THETA_10, 1)) == 0
-    assert np.ndim(torque_tests(points[0], normals[0], THETA_10)) == 0
-    assert torque_tests(points[0], normals[0], THETA_10) == torque_tests(points, normals, THETA_10)[0]
-
-
-@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.int64])
-def test_inputs_are_computed_in_float64(dtype):
-    """Any real dtype is converted once; the verdict is that of the float64 values."""
-    rng = np.random.default_rng(4)
-    points, normals = _integer_axis_normals(rng, 500)
-    points, normals = points.astype(dtype), (normals * 3).astype(dtype)  # normals of length 3
-    want = torque_tests(points.astype(np.float64), normals.astype(np.float64) / 3, THETA_10)
-    np.testing.assert_array_equal(torque_tests(points, normals, THETA_10), want)
-
-
-def test_empty_batch():
-    assert torque_tests(np.zeros((0, 4, 3)), np.zeros((0, 4, 3)), THETA_10).shape == (0,)
-    assert torque_test(np.zeros((0, 4, 3)), np.zeros((0, 4, 3)), THETA_10, 0).shape == (0,)
+    assert codes.dtype == np.int8 and set(np.unique(codes)) == set(Reason)
 
 
 def test_verdicts_invariant_under_rigid_motion_scaling_and_order():
@@ -861,33 +833,8 @@ def test_verdicts_invariant_under_rigid_motion_scaling_and_order():
     rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
     moved = (points @ rotation.T) * 3.7 + np.array([5.0, -2.0, 1.0])
     order = [2, 0, 3, 1]
-    for k in range(4):
-        want = torque_test(points, normals, THETA_10, k)
-        np.testing.assert_array_equal(torque_test(moved, normals @ rotation.T, THETA_10, k), want)
-        np.testing.assert_array_equal(torque_test(points[:, order], normals[:, order], THETA_10, order.index(k)), want)
+    want = torque_verdicts(points, normals, THETA_10)
+    assert want.any() and not want.all()
+    np.testing.assert_array_equal(torque_verdicts(moved, normals @ rotation.T, THETA_10), want)
+    np.testing.assert_array_equal(torque_verdicts(points[:, order], normals[:, order], THETA_10), want[:, order])
 
-
-@pytest.mark.parametrize(
-    "points,normals,theta,k,message",
-    [
-        (np.zeros((5, 3, 3)), np.zeros((5, 3, 3)), THETA_10, 0, "shape"),
-        (np.zeros((5, 4, 3)), np.ones((5, 4, 2)), THETA_10, 0, "shape"),
-        (np.full((5, 4, 3), np.nan), np.ones((5, 4, 3)), THETA_10, 0, "finite"),
-        (np.zeros((5, 4, 3)), np.zeros((5, 4, 3)), THETA_10, 0, "non-zero"),
-        (np.zeros((5, 4, 3)), np.ones((5, 4, 3)), 0.0, 0, "theta"),
-        (np.zeros((5, 4, 3)), np.ones((5, 4, 3)), math.pi / 2, 0, "theta"),
-        (np.zeros((5, 4, 3)), np.ones((5, 4, 3)), THETA_10, 4, "k"),
-        (np.zeros((5, 4, 3)), np.ones((5, 4, 3)), THETA_10, 1.0, "k"),
-    ],
-)
-def test_bad_input_raises_invalid_input_error(points, normals, theta, k, message):
-    with pytest.raises(InvalidInputError, match=message):
-        torque_test(points, normals, theta, k)
-    if message != "k":
-        with pytest.raises(InvalidInputError, match=message):
-            torque_tests(points, normals, theta)
-
-
-def test_reference_takes_one_grasp():
-    with pytest.raises(InvalidInputError, match="one grasp"):
-        torque_test_reference(np.zeros((2, 4, 3)), np.ones((2, 4, 3)), THETA_10, 0)
