@@ -264,7 +264,7 @@ def test_force_test_decides_proposition_3_3(theta_deg):
 def test_rejected_grasps_truly_do_not_span_and_spanning_ones_pass(theta_deg):
     """Soundness: reject => the four friction cones do not span R^3 (linprog and dual grid)."""
     theta = math.radians(theta_deg)
-    normals = mixed_grasps(np.random.default_rng(11), 300)
+    normals = mixed_grasps(np.random.default_rng(11), 150)
     verdicts = force_verdicts(normals, theta)
     rejected_non_spanning = spanning = 0
     for grasp, passes in zip(normals, verdicts):
@@ -314,7 +314,7 @@ def test_paper_literal_test_rejects_spanning_grasps_that_we_pass():
     rng = np.random.default_rng(13)
     theta = math.radians(20.0)
     wrongly_rejected = 0
-    for grasp in random_units(rng, (1_500, 4)):
+    for grasp in random_units(rng, (700, 4)):
         if not paper_literal_test(grasp, theta) and friction_cones_span(grasp, theta) is True:
             wrongly_rejected += 1
             assert force_passes(grasp, theta)

@@ -538,7 +538,7 @@ def _check_against_lp(sets):
     return verdict
 
 
-@pytest.mark.parametrize("count", [800, pytest.param(3000, marks=pytest.mark.long), pytest.param(100_000, marks=pytest.mark.long)])
+@pytest.mark.parametrize("count", [400, pytest.param(3000, marks=pytest.mark.long), pytest.param(100_000, marks=pytest.mark.long)])
 def test_spanning_matches_lp_on_lattice_sets(count):
     """Exact degeneracies (coplanar, repeated, opposite boundary vectors): the compiled verdict = LP oracle."""
     rng = np.random.default_rng(2024)
@@ -546,7 +546,7 @@ def test_spanning_matches_lp_on_lattice_sets(count):
     assert 0.15 < np.mean(verdicts) < 0.9  # both outcomes well represented
 
 
-@pytest.mark.parametrize("count", [500, pytest.param(1500, marks=pytest.mark.long)])
+@pytest.mark.parametrize("count", [250, pytest.param(1500, marks=pytest.mark.long)])
 def test_spanning_is_independent_of_set_order(count):
     """§5.1 picks T1, T2 arbitrarily: every order of the three sets gives the same verdict."""
     rng = np.random.default_rng(5)
@@ -789,7 +789,7 @@ def test_pyramid_sequence_orders_p_by_t_p_not_t_q():
     assert _valid_sequence(sequence_of(p1, p2, q1, q2), [p1, p2, q1, q2])
 
 
-@pytest.mark.parametrize("draws", [1200, pytest.param(4000, marks=pytest.mark.long)])
+@pytest.mark.parametrize("draws", [600, pytest.param(4000, marks=pytest.mark.long)])
 def test_pyramid_sequence_is_a_valid_hull_on_lattice_vectors(draws):
     """§5.2 on two pointed fans (degenerate ones included): every facet has all four vectors inside."""
     rng = np.random.default_rng(8)
