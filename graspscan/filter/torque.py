@@ -62,7 +62,7 @@ def fan_side(r_hat, limit, x):
     return strict_sign(dot(r_hat, x), limit)
 
 
-@hot
+@kernel
 def separating_plane(fan0, fan1, fan2, sign):
     """(tied, separated) for three FAN torque sets (contacts in ascending slot order).
 

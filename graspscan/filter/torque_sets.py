@@ -115,7 +115,7 @@ def lever_arm_is_zero(rr, longest_rr, points, coincident):
     return rr <= coincident_squared * (size * size)
 
 
-@hot
+@kernel
 def torque_set(r, rr, zero, normal, cos_theta, sin_theta, sign):
     """The torque set of one contact about the origin (paper §5).
 

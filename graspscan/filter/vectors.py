@@ -29,10 +29,15 @@ __all__ = ["FINGERS", "cross", "difference", "dot", "hot", "kernel", "orient", "
 # reaches it), and a NaN sign is a tie, so this changes no code; it only
 # removes the checks from the hot loop.
 kernel = njit(cache=True, nogil=True, error_model="numpy")
-# The per-grasp path from the chunk loop down to the torque sets is inlined
+# The per-grasp path from the chunk loop down to torque_sets_span is inlined
 # into its caller (numba IR inlining): those functions pass tens of floats
 # in tuples, and a call cost more than their work (on the box, 3.1 -> 4.5 M
-# grasps/s). Only there: each call site gets a copy, which costs compile time.
+# grasps/s; calling torque_sets_span instead costs 18%). Each call site gets
+# a copy, which costs compile time, so the functions below it that are
+# called three times per torque test (torque_set) or decide most grasps in
+# one go (separating_plane) are called, not inlined: the four chunk entry
+# points then compile in 18.7 s CPU instead of 28.5 s, at 4.73 instead of
+# 4.78 M grasps/s (examples/bench_filter.py's grasps, one core).
 hot = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
