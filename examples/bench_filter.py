@@ -12,7 +12,15 @@ two must count the same passing and rejected grasps. Then, each in a fresh
 process: the compile time of the four chunk entry points (an empty numba
 cache) and their cache load time (the cache just written).
 
-Measured 2026-12-16 17:12 UTC on an AMD EPYC (lscpu model name; 2 cores
+Measured 2026-12-16 18:01 UTC on an AMD EPYC (lscpu model name; 2 cores
+shared with other jobs), python 3.11.7, numpy 2.4.6, numba 0.68.1,
+``python examples/bench_filter.py``: reasons_of_ranks 5.03 M grasps/s CPU
+(survivors_of_ranks 5.04 M); compile 18.8 s CPU (22.8 s wall), cache load
+0.54 s (after a 0.44 s import). The same day, before torque_set and
+separating_plane were called instead of inlined: 4.52 M grasps/s CPU and a
+28.4 s CPU compile.
+
+Earlier, measured 2026-12-16 17:12 UTC on an AMD EPYC (lscpu model name; 2 cores
 shared with other jobs, so quote CPU time), python 3.11.7, numpy 2.4.6,
 numba 0.68.1, ``python examples/bench_filter.py``: vectorized 0.80 M
 grasps/s, kernel 5.07 M grasps/s (survivors_of_ranks 5.05 M), identical

@@ -1,15 +1,15 @@
-"""Filter agreement check: vectorized == reference, and verdicts under all 24 contact orders.
+"""Filter agreement check: compiled == uncompiled, and verdicts under all 24 contact orders.
 
-    python examples/filter_agreement.py [--grasps 15000] [--seed 0] [--angles 5 10 20]
+    python examples/filter_agreement.py [--grasps 2000] [--seed 0] [--angles 5 10 20]
                                         [--soundness]
 
 Draws grasps from the ill-conditioned families of tests/grasp_families.py
 (and the regular and degenerate ones with --all), and counts, per family and
 friction angle,
   - grasps whose pass/reject verdict differs between ``filter_reasons`` and
-    ``filter_reasons_reference`` (and whose reason codes differ),
-  - grasps whose verdict (vectorized or reference) changes under one of the
-    24 orders of the contacts,
+    ``filter_reasons_reference`` (the same code run uncompiled, ~4,000
+    grasps/s) (and whose reason codes differ),
+  - grasps whose verdict changes under one of the 24 orders of the contacts,
   - with --soundness: grasps with force_closure_margin > 1e-4 that the filter
     rejects ("rejected margin>1e-4"; the exact test on every grasp), and those
     of them that a primal certificate (tests/certified.py) proves force closure
@@ -44,7 +44,7 @@ PROVED_MARGIN = 1e-4  # "comfortably force closure" for the soundness count
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--grasps", type=int, default=15_000, help="grasps per family and angle")
+    parser.add_argument("--grasps", type=int, default=2_000, help="grasps per family and angle")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--angles", type=float, nargs="+", default=[5.0, 10.0, 20.0])
     parser.add_argument("--all", action="store_true", help="also the regular and degenerate families")
@@ -67,7 +67,6 @@ def main() -> None:
             for order in itertools.permutations(range(4)):
                 o = list(order)
                 order_dependent |= (filter_reasons(points[:, o], normals[:, o], mu) == 0) != verdict
-                order_dependent |= (filter_reasons_reference(points[:, o], normals[:, o], mu) == 0) != verdict
             row = {
                 "grasps": len(points),
                 "verdict differs": int(((reference == 0) != verdict).sum()),
