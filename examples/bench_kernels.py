@@ -51,13 +51,13 @@ from graspscan.run.bench import machine_info  # noqa: E402
 from graspscan.exact import FORCE_CLOSURE, UNDECIDED, ExactStage, clarabel_socp  # noqa: E402
 from graspscan.ranks import combinations_from_ranks, grasp_count  # noqa: E402
 from graspscan.filter import (  # noqa: E402
-    PASSED,
     filter_tolerances,
     friction_half_angle,
     reasons_of_rank_array,
     survivors_of_rank_array,
     survivors_of_ranks,
 )
+from graspscan.codes import Reason  # noqa: E402
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 
@@ -176,7 +176,7 @@ def main() -> None:
         exact_seconds += time.perf_counter() - started
 
     closure = verdicts == FORCE_CLOSURE
-    passed = reasons == PASSED
+    passed = reasons == Reason.PASSED
     timed = np.flatnonzero(passed)
     if 0 < args.survivors < timed.size:
         timed = np.sort(np.random.default_rng(args.seed).choice(timed, args.survivors, replace=False))

@@ -88,7 +88,7 @@ Exact = Annotated[
     ExactMethod,
     typer.Option(
         "--exact",
-        help="Exact stage: auto (the batched interior-point method, Clarabel for what it leaves) or clarabel "
+        help="Exact stage: auto (the compiled interior-point method, Clarabel for what it leaves) or clarabel "
         "(Clarabel for every grasp).",
     ),
 ]

@@ -74,7 +74,7 @@ class ObjectResult:
     unfiltered_solutions: int
     #: The filtered run again with ``--exact clarabel`` (Clarabel on every survivor), and each
     #: method's exact-stage CPU time per survivor (summed over the workers); ``to_clarabel``: the
-    #: share of survivors the batched method left to Clarabel in the filtered run.
+    #: share of survivors the compiled method left to Clarabel in the filtered run.
     filtered_clarabel_s: float = math.nan
     exact_us_per_survivor: float = math.nan
     exact_us_per_survivor_clarabel: float = math.nan

@@ -98,7 +98,7 @@ class BenchRun:
 
     @property
     def mismatches(self) -> int:
-        """Grasps on which the pipelines disagree: unfiltered vs filtered, batched vs Clarabel (0 when sound)."""
+        """Grasps on which the pipelines disagree: unfiltered vs filtered, auto vs Clarabel (0 when sound)."""
         return sum(r.mismatches + r.clarabel_mismatches for r in self.results)
 
 

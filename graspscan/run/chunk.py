@@ -25,14 +25,13 @@ from ..contacts import Contacts
 from ..validation import unit_scaled
 from ..exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, ExactResult, ExactStage
 from ..filter import (
-    PASSED,
-    REJECTED_BY_FORCE,
     filter_tolerances,
     friction_half_angle,
     reasons_of_rank_array,
     survivors_of_rank_array,
     survivors_of_ranks,
 )
+from ..codes import Reason
 from .options import ExactOptions
 
 #: One unit of work: a rank range [start, stop) or an ascending array of ranks.
@@ -240,10 +239,10 @@ class ChunkEvaluator:
         (every grasp when ``labelled`` is 1), with (K,) float32 margins and int8 verdicts."""
         reasons = reasons_of_rank_array(self.points, self.normals, ranks, self.theta, *self.tolerances)
         combos = combinations_from_ranks(ranks, self.n)
-        survivors = np.flatnonzero(reasons == PASSED) if self.use_filter else np.arange(len(ranks))
+        survivors = np.flatnonzero(reasons == Reason.PASSED) if self.use_filter else np.arange(len(ranks))
         counts = Counts(grasps=len(ranks))
         if self.use_filter:
-            counts.rejected_force = int(np.count_nonzero(reasons == REJECTED_BY_FORCE))
+            counts.rejected_force = int(np.count_nonzero(reasons == Reason.FORCE))
             counts.rejected_torque = counts.grasps - counts.rejected_force - survivors.size
         decided, filtered = self._exact(combos[survivors], counts)
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)

@@ -1,6 +1,6 @@
 """The compiled kernels, compiled once: loaded (or compiled) in the driver before any worker starts.
 
-The chunk worker's per-grasp path is compiled code (``filter.kernels``:
+The chunk worker's per-grasp path is compiled code (``filter``:
 unrank, gather, the five tests; ``exact.kernels``: the interior-point method
 and its proofs), ``@njit(cache=True)``: numba compiles each kernel on its
 first call for the argument types it gets and stores the machine code on
@@ -65,10 +65,10 @@ def _dispatchers() -> dict[str, object]:
     from numba.core.registry import CPUDispatcher
 
     from ..exact import certificate_kernels, kernels as exact_kernels
-    from ..filter import kernels as filter_kernels
+    from ..filter import chunks, force, grasp, torque, torque_sets, vectors
 
     found = {}
-    for module in (filter_kernels, certificate_kernels, exact_kernels):
+    for module in (vectors, force, torque_sets, torque, grasp, chunks, certificate_kernels, exact_kernels):
         for name, value in vars(module).items():  # a kernel imported from another module is listed under its own
             if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.__name__:
                 found[f"{module.__name__}.{name}"] = value
@@ -94,7 +94,7 @@ def _warm_up_steps() -> list[Callable[[], object]]:
     announcement comes before the long compilations, not after them.
     """
     from ..contacts import Contacts
-    from ..filter import kernels as filter_kernels
+    from ..filter.chunks import combination_from_rank
     from .chunk import ChunkEvaluator
     from .options import ExactOptions
 
@@ -107,7 +107,7 @@ def _warm_up_steps() -> list[Callable[[], object]]:
     ranks = np.arange(5, dtype=np.int64)
     grasp = np.ascontiguousarray(plain.points[None, :4]), np.ascontiguousarray(plain.normals[None, :4])
     return [
-        lambda: filter_kernels.combination_from_rank(0, 4),
+        lambda: combination_from_rank(0, 4),
         lambda: plain(0, 5),  # filter.survivors_of_ranks
         lambda: plain.evaluate(ranks),  # filter.survivors_of_rank_array
         lambda: labelled.evaluate(ranks),  # filter.reasons_of_rank_array

@@ -40,7 +40,7 @@ def test_bench_json_and_markdown_hold_consistent_figures(tmp_path):
     assert row["rejected_by_filter"] + row["filtered_exact_checks"] == row["grasps"]
     assert abs(row["speedup"] - row["unfiltered_s"] / row["filtered_s"]) < 1e-9
     assert row["filter_us_per_query"] > 0 and row["exact_us_per_query"] > 0
-    # both exact methods: the same grasps; the batched one leaves a share of the survivors to Clarabel
+    # both exact methods: the same grasps; auto leaves a share of the survivors to Clarabel
     assert row["clarabel_mismatches"] == 0 and 0.0 <= row["to_clarabel"] <= 1.0
     assert row["filtered_clarabel_s"] > 0 and row["exact_us_per_survivor_clarabel"] > 0
     markdown = table_path.read_text()

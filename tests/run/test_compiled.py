@@ -51,7 +51,7 @@ def test_a_fresh_process_against_a_warm_cache_compiles_nothing_on_any_worker_pat
     found = _fresh(f"BOX = {str(BOX)!r}\n" + FRESH_PROCESS)
     assert found["compiled"] == []
     assert "graspscan.exact.kernels.decide_grasps" in found["loaded"]
-    assert "graspscan.filter.kernels.survivors_of_ranks" in found["loaded"]
+    assert "graspscan.filter.chunks.survivors_of_ranks" in found["loaded"]
     assert found["missed_later"] == []  # the warm-up covered every signature a worker calls
 
 
@@ -67,10 +67,10 @@ def test_a_compiling_load_says_so_in_one_line_with_its_seconds(monkeypatch):
     monkeypatch.setattr(compiled, "_done", None)
     monkeypatch.setattr(compiled, "_dispatchers", lambda: {})
     monkeypatch.setattr(compiled, "_warm_up_steps", lambda: [lambda: None] * 3)
-    monkeypatch.setattr(compiled, "_cache_events", lambda dispatchers: ({"filter.kernels.survivors_of_ranks"}, set()))
+    monkeypatch.setattr(compiled, "_cache_events", lambda dispatchers: ({"filter.chunks.survivors_of_ranks"}, set()))
     load = compiled.load_kernels(lambda text, end="\n": said.append(text + end))
     assert "".join(said).count("\n") == 1 and said[0] == compiled.COMPILING
-    assert said[1].strip().endswith(" s") and load.compiled == ("filter.kernels.survivors_of_ranks",)
+    assert said[1].strip().endswith(" s") and load.compiled == ("filter.chunks.survivors_of_ranks",)
     assert compiled.load_kernels(lambda text, end="\n": said.append(text)) is load and len(said) == 2
 
 
