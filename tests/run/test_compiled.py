@@ -96,7 +96,7 @@ def test_a_read_only_install_caches_its_kernels_in_the_user_cache_folder(tmp_pat
     user_cache = tmp_path / "cache"
     code = (
         "import json\n"
-        "from graspscan.filter import kernels\n"
+        "from graspscan.filter import chunks as kernels\n"
         "from graspscan.exact import kernels as exact\n"
         "print(json.dumps([kernels.survivors_of_ranks.stats.cache_path, exact.decide_grasps.stats.cache_path]))\n"
     )
