@@ -48,7 +48,7 @@ import numpy as np  # noqa: E402
 
 import graspscan  # noqa: E402
 from graspscan.run.bench import machine_info  # noqa: E402
-from graspscan.exact import FORCE_CLOSURE, UNDECIDED, ExactStage, clarabel_socp  # noqa: E402
+from graspscan.exact import ExactStage, clarabel_socp  # noqa: E402
 from graspscan.ranks import combinations_from_ranks, grasp_count  # noqa: E402
 from graspscan.filter import (  # noqa: E402
     filter_tolerances,
@@ -58,6 +58,7 @@ from graspscan.filter import (  # noqa: E402
     survivors_of_ranks,
 )
 from graspscan.codes import Reason  # noqa: E402
+from graspscan.codes import Verdict
 
 BOX = Path(__file__).resolve().parent.parent / "meshes" / "box.stl"
 
@@ -175,7 +176,7 @@ def main() -> None:
         verdicts[start:stop] = ExactStage(mu, method=args.exact).decide(points[start:stop], normals[start:stop]).verdict
         exact_seconds += time.perf_counter() - started
 
-    closure = verdicts == FORCE_CLOSURE
+    closure = verdicts == Verdict.FORCE_CLOSURE
     passed = reasons == Reason.PASSED
     timed = np.flatnonzero(passed)
     if 0 < args.survivors < timed.size:
@@ -223,12 +224,12 @@ def main() -> None:
     print(f"filter, the same plus the survivors' gather: {args.grasps / gather_seconds:,.0f} grasps/s  ({gather_seconds:.3f} s)")
     print(f"filter, the random ranks (each unranked): {args.grasps / array_seconds:,.0f} grasps/s  ({array_seconds:.3f} s)")
     print(f"exact stage: {exact_seconds / args.grasps * 1e6:.1f} us/grasp on all grasps  (--exact {args.exact}, setup "
-          f"included, {exact_seconds:.1f} s; undecided {np.count_nonzero(verdicts == UNDECIDED)})")
+          f"included, {exact_seconds:.1f} s; undecided {np.count_nonzero(verdicts == Verdict.UNDECIDED)})")
     print(f"exact stage per filter survivor ({timed.size:,} of {np.count_nonzero(passed):,} survivors, best of {args.repeats}):")
     for (method, want_margin), (wall, cpu, sent, decided) in survivors.items():
         mode = "margins" if want_margin else "verdicts only (--no-margin)"
         print(f"  --exact {method:8s} {mode:28s} {wall * 1e6:6.1f} us wall, {cpu * 1e6:6.1f} us CPU; "
-              f"to Clarabel {sent / survivor_count:6.1%}; undecided {np.count_nonzero(decided.verdict == UNDECIDED)}")
+              f"to Clarabel {sent / survivor_count:6.1%}; undecided {np.count_nonzero(decided.verdict == Verdict.UNDECIDED)}")
     print(f"  largest margin difference, auto vs clarabel: {margin_difference:.1e}")
     print(f"specificity: {specificity:.4f}  (force closure {np.count_nonzero(closure):,}, "
           f"passed filter {np.count_nonzero(passed):,}, false positives {np.count_nonzero(passed & non_closure):,})")

@@ -45,7 +45,7 @@ MAX_MESH_COORDINATE = 1e30
 FACET_AREA_SPREAD_ADVICE = 100.0
 
 #: On a mesh of overlapping bodies, a sampled contact that lies inside another
-#: body is drawn again, at most this many rounds (``sampling.py``). Where a
+#: body is drawn again, at most this many rounds (``surface.sampling``). Where a
 #: tenth of the surface is hidden a contact is still covered after 64 rounds
 #: with probability 1e-64; a mesh still short after them is refused.
 COVERED_REDRAW_ROUNDS = 64

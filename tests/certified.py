@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspscan.exact import FORCE_CLOSURE, decide
+from graspscan.exact import decide
 from graspscan.validation import check_grasps
+from graspscan.codes import Verdict
 
 
 def certified_margins(points, normals, mu: float) -> np.ndarray:
     """(K,) the proved margin t_lo / mu where force closure is proved, -1 elsewhere (> 0 proves force closure)."""
     p, n, single = check_grasps(points, normals)
     decided = decide(p, n, mu, method="clarabel")
-    out = np.where(decided.verdict == FORCE_CLOSURE, decided.margin, -1.0)
+    out = np.where(decided.verdict == Verdict.FORCE_CLOSURE, decided.margin, -1.0)
     return out[0] if single else out

@@ -23,6 +23,7 @@ from ..contacts import Contacts
 from ..io.contacts_file import read_contacts, read_contacts_metadata
 from ..errors import InvalidInputError, OutputError
 from ..validation import check_grasps, friction_coefficient
+from ..codes import Verdict
 
 __all__ = ["CheckResult", "CheckTarget", "check_grasp", "check_target"]
 
@@ -145,8 +146,8 @@ class CheckResult:
     margin : float
         The exact stage's margin.
     verdict : int
-        The exact stage's code (``exact.FORCE_CLOSURE``, ``NOT_FORCE_CLOSURE``
-        or ``UNDECIDED``).
+        The exact stage's code (``Verdict.FORCE_CLOSURE``, ``Verdict.NOT_FORCE_CLOSURE``
+        or ``Verdict.UNDECIDED``).
     """
 
     ids: tuple[int, int, int, int]
@@ -174,16 +175,14 @@ class CheckResult:
     @property
     def force_closure(self) -> bool:
         """The exact stage proves the grasp force closure."""
-        from ..exact import FORCE_CLOSURE
 
-        return self.verdict == FORCE_CLOSURE
+        return self.verdict == Verdict.FORCE_CLOSURE
 
     @property
     def undecided(self) -> bool:
         """float64 proves neither force closure nor its absence (``exact.certificate``)."""
-        from ..exact import UNDECIDED
 
-        return self.verdict == UNDECIDED
+        return self.verdict == Verdict.UNDECIDED
 
     @property
     def unsound(self) -> bool:

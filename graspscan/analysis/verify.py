@@ -26,10 +26,11 @@ import pyarrow as pa
 
 from ..constants import RECORDED_FRICTION_RTOL
 from ..errors import OutputError
-from ..exact import FORCE_CLOSURE, verify_certificates
+from ..exact import verify_certificates
 from ..io.readers import GraspFile, grasp_ids, rank_order_problem
 from ..ranks import FINGERS
 from ..validation import friction_coefficient
+from ..codes import Verdict
 
 #: Rows checked per record batch.
 VERIFY_BATCH_ROWS = 65_536
@@ -122,7 +123,7 @@ def verify_file(
         reasons[bad_ids] = f"contact ids not increasing in 0..{len(contacts) - 1}"
         claimed = np.ones(len(ids), dtype=bool)
         if labelled:
-            claimed = batch.column("verdict").to_numpy(zero_copy_only=False) == FORCE_CLOSURE
+            claimed = batch.column("verdict").to_numpy(zero_copy_only=False) == Verdict.FORCE_CLOSURE
         good = np.flatnonzero(~bad_ids & claimed)
         proved = ~claimed & ~bad_ids  # a labelled row that claims no force closure has nothing to prove
         if good.size:

@@ -20,21 +20,16 @@ from .certificate import verify_certificates
 from .grasp_matrix import contact_frames, grasp_matrices, normalized_positions
 from .stage import (
     EXACT_BLOCK,
-    FORCE_CLOSURE,
     METHODS,
-    NOT_FORCE_CLOSURE,
-    UNDECIDED,
     ExactResult,
     ExactStage,
     decide,
 )
+from ..codes import Verdict
 
 __all__ = [
     "EXACT_BLOCK",
-    "FORCE_CLOSURE",
     "METHODS",
-    "NOT_FORCE_CLOSURE",
-    "UNDECIDED",
     "ExactResult",
     "ExactStage",
     "contact_frames",
@@ -93,5 +88,5 @@ def is_force_closure(points, normals, mu: float) -> np.ndarray:
         Undecided grasps are False.
     """
     result, single = _decided(points, normals, mu)
-    closure = result.verdict == FORCE_CLOSURE
+    closure = result.verdict == Verdict.FORCE_CLOSURE
     return closure[0] if single else closure

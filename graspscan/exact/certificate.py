@@ -23,7 +23,7 @@ graspscan's definition (tolerances in ``constants.tol_exact``): a grasp is force
 sigma_min(G*) > tol_exact.rank and t* > tau = fl(mu tol_exact.margin). (sigma_max(G*) lies in [2, 4.5] for
 every normalised grasp, since G G' = sum_i [[I, Q_i'], [Q_i, Q_i Q_i']] with Q_i = [q_i]x,
 |q_i| <= 1: an absolute threshold on sigma_min is a relative one up to a factor 2.25.)
-A verdict is written only with a proof; with neither proof the grasp is UNDECIDED.
+A verdict is written only with a proof; with neither proof the grasp is undecided.
 
 1. Model error ||G~ - G*||_2 <= eps_G (``model_error``)
    Frames: with M_i = F~_i'F~_i - I, F~_i = Q H its polar decomposition has

@@ -6,7 +6,7 @@ deficiency where it can (``certificate.sigma_upper_bounds``), then asks a
 solver for candidate proofs -- equilibrium forces f and a dual wrench w -- and
 checks them (``certificate``). A grasp whose candidates prove nothing goes
 once more to a fresh Clarabel solver with iterative refinement and tight
-tolerances; if that proves nothing either, the grasp is UNDECIDED (counted,
+tolerances; if that proves nothing either, the grasp is Verdict.UNDECIDED (counted,
 written as not force closure).
 
 The solvers, in order, for ``method``:
@@ -47,11 +47,11 @@ from .certificate import (
 from . import kernels
 from .clarabel_socp import ClarabelSOCP
 from .grasp_matrix import contact_frames, grasp_matrices, normalized_positions
+from ..codes import Verdict
 
 #: Verdict codes of ``ExactResult.verdict``.
-NOT_FORCE_CLOSURE, FORCE_CLOSURE, UNDECIDED = 0, 1, 2
 
-assert (NOT_FORCE_CLOSURE, FORCE_CLOSURE) == (kernels.NOT_FORCE_CLOSURE, kernels.FORCE_CLOSURE)
+assert (Verdict.NOT_FORCE_CLOSURE, Verdict.FORCE_CLOSURE) == (kernels.NOT_FORCE_CLOSURE, kernels.FORCE_CLOSURE)
 
 #: ``decide``'s methods (the CLI's ``--exact``).
 METHODS = ("auto", "clarabel")
@@ -71,8 +71,8 @@ class ExactResult:
     """The exact stage's answer for K grasps.
 
     verdict : (K,) int8
-        ``FORCE_CLOSURE`` (proved), ``NOT_FORCE_CLOSURE`` (proved: rank
-        deficiency or a dual certificate) or ``UNDECIDED``.
+        ``Verdict.FORCE_CLOSURE`` (proved), ``Verdict.NOT_FORCE_CLOSURE`` (proved: rank
+        deficiency or a dual certificate) or ``Verdict.UNDECIDED``.
     margin : (K,) float64
         t_lo/mu in [0, 1] where rank(G) = 6 is proved, else 0: a proved lower
         bound on the margin, > tol_exact.margin exactly where force closure is proved.
@@ -98,7 +98,7 @@ class ExactResult:
     @classmethod
     def empty(cls, count: int) -> ExactResult:
         return cls(
-            np.full(count, UNDECIDED, dtype=np.int8),
+            np.full(count, Verdict.UNDECIDED, dtype=np.int8),
             np.zeros(count),
             np.full((count, 12), np.nan),
             np.full(count, -np.inf),
@@ -128,7 +128,7 @@ def _compiled_block(points: np.ndarray, normals: np.ndarray, mu: float, threshol
     -------
     ExactResult
         Proved rows have their final verdict (and margin, forces, bounds);
-        the others are ``UNDECIDED`` for the numpy path to take.
+        the others are ``Verdict.UNDECIDED`` for the numpy path to take.
     """
     count = points.shape[0]
     result = ExactResult.empty(count)
@@ -138,7 +138,7 @@ def _compiled_block(points: np.ndarray, normals: np.ndarray, mu: float, threshol
         tol_exact.proposer_condition, KERNEL_ITERATIONS, KERNEL_STEP_FRACTION, want_margin,
         result.verdict, result.t_lo, result.t_hi, result.forces, iterations,
     )
-    settled = result.verdict != UNDECIDED  # kernels.UNSETTLED
+    settled = result.verdict != Verdict.UNDECIDED  # kernels.UNSETTLED
     # rank(G*) = 6 is proved wherever the kernel settled a grasp
     result.margin[settled] = np.clip(result.t_lo[settled] / mu, 0.0, 1.0)
     return result
@@ -189,7 +189,7 @@ class ExactStage:
         if self.method != "auto" or points.shape[0] == 0:
             return self._numpy_block(points, normals)
         result = _compiled_block(points, normals, self.mu, self.threshold, self.want_margin)
-        left = np.flatnonzero(result.verdict == UNDECIDED)
+        left = np.flatnonzero(result.verdict == Verdict.UNDECIDED)
         if left.size:
             result[left] = self._numpy_block(points[left], normals[left])
         return result
@@ -212,7 +212,7 @@ class ExactStage:
         if unsure.size:
             sigma_hi = sigma_upper_bounds(g[unsure], gram[unsure]) + eps_g[unsure]
             deficient[unsure] = sigma_hi <= tol_exact.rank
-        result.verdict[deficient] = NOT_FORCE_CLOSURE
+        result.verdict[deficient] = Verdict.NOT_FORCE_CLOSURE
         result.t_hi[deficient] = self.mu  # rank decides; t* itself may be large
         pending = np.flatnonzero(~deficient)
         context = (g, gram, errors, sigma_lo, full_rank)
@@ -245,13 +245,13 @@ class ExactStage:
         low, high = result.t_lo[rows], result.t_hi[rows]
         closure, not_closure = low > self.threshold, high <= self.threshold
         # Both at once would mean a wrong proof: leave such a grasp undecided, never guess.
-        verdict = np.where(closure & ~not_closure, FORCE_CLOSURE, np.where(not_closure & ~closure, NOT_FORCE_CLOSURE, UNDECIDED))
+        verdict = np.where(closure & ~not_closure, Verdict.FORCE_CLOSURE, np.where(not_closure & ~closure, Verdict.NOT_FORCE_CLOSURE, Verdict.UNDECIDED))
         result.verdict[rows] = verdict
         result.margin[rows] = np.where(invertible, np.clip(low / self.mu, 0.0, 1.0), 0.0)
-        result.forces[rows[verdict != FORCE_CLOSURE]] = np.nan
-        settled = verdict != UNDECIDED
+        result.forces[rows[verdict != Verdict.FORCE_CLOSURE]] = np.nan
+        settled = verdict != Verdict.UNDECIDED
         if self.want_margin:  # a margin known to tol_exact.margin_gap, or the next solver tries
-            settled &= (verdict == NOT_FORCE_CLOSURE) | (high - low <= tol_exact.margin_gap * self.mu)
+            settled &= (verdict == Verdict.NOT_FORCE_CLOSURE) | (high - low <= tol_exact.margin_gap * self.mu)
         return rows[~settled]
 
 

@@ -31,11 +31,11 @@ from .contacts_file import read_contacts
 from .metadata import check_contacts_pair, check_run_consistency, contacts_evidence, read_run_metadata
 from .paths import contacts_path_for
 from .schema import FORCES_TYPE, ID_COLUMNS, grasp_schema
+from ..codes import Verdict
 
 __all__ = ["GraspFile", "GraspRun", "grasp_columns_problem", "grasp_ids", "rank_order_problem", "read_grasp_run"]
 
 #: A labelled file's ``verdict`` of force closure: the exact stage's code, as the chunk worker writes it.
-_FORCE_CLOSURE = 1
 
 
 def grasp_ids(rows: pa.Table | pa.RecordBatch) -> np.ndarray:
@@ -174,7 +174,7 @@ class GraspFile:
             verdicts = batch.column(0)
             if verdicts.null_count:
                 raise OutputError(f"{self.path.name}: column verdict has missing values")
-            count += int(np.count_nonzero(verdicts.to_numpy() == _FORCE_CLOSURE))
+            count += int(np.count_nonzero(verdicts.to_numpy() == Verdict.FORCE_CLOSURE))
         return count
 
     def _unreadable(self, error: Exception) -> OutputError:
@@ -305,7 +305,7 @@ def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = Non
     table = grasps.read([c for c in (*ID_COLUMNS, "margin", "verdict") if c in names])
     ids = grasps.ids(table)  # every row: rank order holds for them all
     if "verdict" in names:
-        closure = table.column("verdict").to_numpy() == _FORCE_CLOSURE
+        closure = table.column("verdict").to_numpy() == Verdict.FORCE_CLOSURE
         table, ids = table.filter(pa.array(closure)), ids[closure]
     if "margin" in names:
         margins = table.column("margin").to_numpy().astype(np.float64)

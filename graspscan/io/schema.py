@@ -31,7 +31,7 @@ def grasp_schema(n: int, margin: bool = True, certificates: bool = False, labell
     """design.md's grasp rows: contact ids (uint16, uint32 past 65535), margin, and optionally forces.
 
     Labelled rows (``--all-grasps``, ``--sample-rejected``) add ``reason``
-    (int8, the filter's code, ``filter.reasons``) and ``verdict`` (int8, ``run.chunk.VERDICT_*``);
+    (int8, the filter's code, ``codes.Reason``) and ``verdict`` (int8, ``codes.Verdict``);
     their margin is NaN where the exact test did not run.
     """
     index_type = pa.uint16() if n <= 65536 else pa.uint32()

@@ -9,7 +9,7 @@ survivors' (m, 4, 3) points and normals for the exact stage (``exact``) and
 returns the force-closure rows with the chunk's counts.
 
 This module depends on no executor: the executors that run chunks
-(``executors``: in process, a local pool; ``dask_executor``: a Dask cluster)
+(``executors``: in process, a local pool; ``dask``: a Dask cluster)
 depend on it, and ``enumeration`` plans the chunks and hands them to one.
 """
 
@@ -23,7 +23,7 @@ import numpy as np
 from ..ranks import combinations_from_ranks
 from ..contacts import Contacts
 from ..validation import unit_scaled
-from ..exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, ExactResult, ExactStage
+from ..exact import ExactResult, ExactStage
 from ..filter import (
     filter_tolerances,
     friction_half_angle,
@@ -31,7 +31,7 @@ from ..filter import (
     survivors_of_rank_array,
     survivors_of_ranks,
 )
-from ..codes import Reason
+from ..codes import Reason, Verdict
 from .options import ExactOptions
 
 #: One unit of work: a rank range [start, stop) or an ascending array of ranks.
@@ -107,16 +107,9 @@ class ChunkResult:
     forces: np.ndarray | None = None
     #: Labelled runs only (``ExactOptions.labelled``): the rows are every kept
     #: grasp, not just the force-closure ones; reasons (m,) int8 are the filter's codes
-    #: (``span``), verdicts (m,) int8 ``VERDICT_*``, margins NaN where not computed.
+    #: (``codes.Reason``), verdicts (m,) int8 ``codes.Verdict``, margins NaN where not computed.
     reasons: np.ndarray | None = None
     verdicts: np.ndarray | None = None
-
-
-#: The exact verdict of a labelled row: not computed (the filter rejected the
-#: grasp), or the exact stage's code (``exact``: not force closure, force
-#: closure, undecided).
-VERDICT_NOT_COMPUTED = -1
-VERDICT_NOT_FORCE_CLOSURE, VERDICT_FORCE_CLOSURE, VERDICT_UNDECIDED = NOT_FORCE_CLOSURE, FORCE_CLOSURE, UNDECIDED
 
 
 def sampled(ranks: np.ndarray, fraction: float, seed: int) -> np.ndarray:
@@ -214,7 +207,7 @@ class ChunkEvaluator:
         counts = Counts(grasps=len(ranks) + rejected_force + rejected_torque)
         counts.rejected_force, counts.rejected_torque = int(rejected_force), int(rejected_torque)
         decided, filtered = self._exact(combos, counts)
-        closure = decided.verdict == FORCE_CLOSURE
+        closure = decided.verdict == Verdict.FORCE_CLOSURE
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         forces = decided.forces[closure] if self.exact.certificates else None
         margins = decided.margin[closure].astype(np.float32)
@@ -229,8 +222,8 @@ class ChunkEvaluator:
         filtered = time.perf_counter()
         counts.exact_checks = len(combos)
         decided = self.stage.decide(points, normals)
-        counts.force_closure = int(np.count_nonzero(decided.verdict == FORCE_CLOSURE))
-        counts.undecided = int(np.count_nonzero(decided.verdict == UNDECIDED))
+        counts.force_closure = int(np.count_nonzero(decided.verdict == Verdict.FORCE_CLOSURE))
+        counts.undecided = int(np.count_nonzero(decided.verdict == Verdict.UNDECIDED))
         counts.clarabel = int(np.count_nonzero(decided.by_clarabel))
         return decided, filtered
 
@@ -248,9 +241,9 @@ class ChunkEvaluator:
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         all_margins = np.full(len(ranks), np.nan, dtype=np.float32)
         all_margins[survivors] = decided.margin
-        verdicts = np.full(len(ranks), VERDICT_NOT_COMPUTED, dtype=np.int8)
+        verdicts = np.full(len(ranks), Verdict.NOT_COMPUTED, dtype=np.int8)
         verdicts[survivors] = decided.verdict
-        keep = verdicts != VERDICT_NOT_COMPUTED
+        keep = verdicts != Verdict.NOT_COMPUTED
         if self.exact.labelled >= 1.0:
             keep[:] = True
         elif self.exact.labelled > 0.0:

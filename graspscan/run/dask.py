@@ -5,7 +5,7 @@ graspscan imports it, and this module imports it only when an executor is
 made (``executors.make_executor`` imports this module only for a run that
 names a scheduler). The executor keeps the ``Executor`` protocol of
 ``executors``: results come back in rank order, so the driver writes exactly
-what a local run writes. It depends on the chunk worker (``pipeline``), never
+what a local run writes. It depends on the chunk worker (``chunk``), never
 the other way round.
 
 How the work travels:

@@ -1,11 +1,11 @@
 """Executors run chunks and hand their results back in rank order; ``make_executor`` picks one.
 
-An executor takes an iterable of tasks (``pipeline.Task``: rank ranges or
+An executor takes an iterable of tasks (``chunk.Task``: rank ranges or
 rank arrays), consumes it lazily with a bounded look-ahead, and yields the
 ``ChunkResult`` of each task in the order given, so the output never depends
 on where or how many workers run. The local ones live here; the Dask one
-(optional extra) in ``dask_executor``, which ``make_executor`` imports only
-when a scheduler is named. The chunk worker (``pipeline``) knows none of them.
+(optional extra) in ``dask``, which ``make_executor`` imports only
+when a scheduler is named. The chunk worker (``chunk``) knows none of them.
 """
 
 from __future__ import annotations

@@ -16,11 +16,12 @@ from tests import grasp_families
 from graspscan.run.bench import BUNDLED_OBJECTS
 from graspscan.constants import tol_exact
 from graspscan.contacts import Contacts
-from graspscan.exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, certificate, clarabel_socp, decide, stage
+from graspscan.exact import certificate, clarabel_socp, decide, stage
 from graspscan.exact.grasp_matrix import contact_frames, grasp_matrices, normalized_positions
 from graspscan.run.enumeration import enumerate_grasps
 from graspscan.run.chunk import ExactOptions
 from tests.common import MESHES, invoke
+from graspscan.codes import Verdict
 
 MU = math.tan(math.radians(10.0))
 
@@ -64,7 +65,7 @@ def test_ill_conditioned_grasps_are_proved_not_force_closure_in_every_contact_or
     text, angle = ILL_CONDITIONED_GRASPS[name]
     points, normals = all_orders(*grasp_of(text))
     result = decide(points, normals, math.tan(math.radians(angle)))
-    assert (result.verdict == NOT_FORCE_CLOSURE).all()
+    assert (result.verdict == Verdict.NOT_FORCE_CLOSURE).all()
     assert (result.margin == 0.0).all() and np.isnan(result.forces).all()
 
 
@@ -107,9 +108,9 @@ def test_bounds_bracket_the_margin_and_verify_accepts_exactly_the_proved_grasps(
         result = decide(points, normals, MU)
         assert (result.t_lo <= result.t_hi + 1e-12).all(), name
         proved = certificate.verify_certificates(points, normals, MU, np.nan_to_num(result.forces))
-        np.testing.assert_array_equal(proved, result.verdict == FORCE_CLOSURE, err_msg=name)
-        assert (result.margin > tol_exact.margin).sum() == (result.verdict == FORCE_CLOSURE).sum(), name
-        closure = result.verdict == FORCE_CLOSURE
+        np.testing.assert_array_equal(proved, result.verdict == Verdict.FORCE_CLOSURE, err_msg=name)
+        assert (result.margin > tol_exact.margin).sum() == (result.verdict == Verdict.FORCE_CLOSURE).sum(), name
+        closure = result.verdict == Verdict.FORCE_CLOSURE
         assert ((result.t_hi - result.t_lo)[closure] <= tol_exact.margin_gap * MU).all(), name
 
 
@@ -118,7 +119,7 @@ def test_a_force_changed_by_more_than_the_bound_is_rejected():
     rng = np.random.default_rng(2)
     points, normals = grasp_families.box(rng, 200)
     result = decide(points, normals, MU)
-    closure = np.flatnonzero(result.verdict == FORCE_CLOSURE)[:20]
+    closure = np.flatnonzero(result.verdict == Verdict.FORCE_CLOSURE)[:20]
     forces = result.forces[closure].copy()
     assert certificate.verify_certificates(points[closure], normals[closure], MU, forces).all()
     forces[:, 1] += 2 * MU * forces[:, 0]
@@ -134,7 +135,7 @@ def test_rank_threshold_decides_near_coincident_pinches():
         moved[2] = points[1] + gap * np.array([1.0, 0.0, 0.3])  # pair (1, 2) on its +-y normals
         moved[3] = points[0] + gap * np.array([0.2, 1.0, 0.0])  # pair (0, 3) on its +-z normals
         verdicts.append(int(decide(moved[None], normals[None], MU).verdict[0]))
-    assert verdicts == [FORCE_CLOSURE, NOT_FORCE_CLOSURE]
+    assert verdicts == [Verdict.FORCE_CLOSURE, Verdict.NOT_FORCE_CLOSURE]
 
 
 def test_blocks_bound_memory_and_change_nothing(monkeypatch):
@@ -245,4 +246,4 @@ def test_no_margin_file_has_no_margin_column_says_so_and_shows(tmp_path):
 def test_public_names_stay():
     assert graspscan.force_closure_margin is graspscan.exact.force_closure_margin
     assert graspscan.is_force_closure is graspscan.exact.is_force_closure
-    assert callable(graspscan.verify_certificates) and UNDECIDED == 2
+    assert callable(graspscan.verify_certificates) and Verdict.UNDECIDED == 2

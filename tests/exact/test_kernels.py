@@ -17,12 +17,13 @@ import graspscan
 from tests import grasp_families
 from graspscan.ranks import combinations_from_ranks, grasp_count
 from graspscan.constants import tol_exact
-from graspscan.exact import FORCE_CLOSURE, NOT_FORCE_CLOSURE, UNDECIDED, certificate, certificate_kernels, decide, kernels, stage
+from graspscan.exact import certificate, certificate_kernels, decide, kernels, stage
 from graspscan.exact.clarabel_socp import ClarabelSOCP
 from graspscan.exact.grasp_matrix import contact_frames, grasp_matrices, normalized_positions
 from graspscan.codes import Reason
 from graspscan.filter import filter_reasons
 from graspscan.validation import check_grasps
+from graspscan.codes import Verdict
 
 MU = math.tan(math.radians(10.0))
 ROOT = Path(graspscan.__file__).resolve().parent.parent
@@ -58,7 +59,7 @@ def assert_same_as_clarabel(points, normals, mu=MU, where=""):
     for want_margin in (True, False):
         auto = decide(points, normals, mu, want_margin=want_margin, method="auto")
         np.testing.assert_array_equal(auto.verdict, reference.verdict, err_msg=f"{where} want_margin={want_margin}")
-        closure = auto.verdict == FORCE_CLOSURE
+        closure = auto.verdict == Verdict.FORCE_CLOSURE
         assert graspscan.verify_certificates(points[closure], normals[closure], mu, auto.forces[closure]).all(), where
         assert np.isnan(auto.forces[~closure]).all()
         if want_margin:
@@ -74,9 +75,9 @@ def test_compiled_stage_gives_clarabels_verdicts_and_margins_on_every_family(nam
     """Every test family: identical verdicts, margins within 1e-7, certificates verified; the kernel settles most of it."""
     points, normals = grasp_families.ALL[name](np.random.default_rng(sorted(grasp_families.ALL).index(name)), 150)
     reference, auto = assert_same_as_clarabel(points, normals, where=name)
-    assert (reference.verdict != UNDECIDED).all(), name
+    assert (reference.verdict != Verdict.UNDECIDED).all(), name
     if name in grasp_families.REGULAR:
-        assert (reference.verdict == FORCE_CLOSURE).sum() >= 5, name  # the check can fail
+        assert (reference.verdict == Verdict.FORCE_CLOSURE).sum() >= 5, name  # the check can fail
         assert auto.by_clarabel.mean() <= 0.02, name
     # rank-deficient grasps are the numpy path's (they never reach Clarabel either way)
     assert auto.by_clarabel.mean() <= 0.2, name
@@ -89,9 +90,9 @@ def test_ill_conditioned_families_are_left_to_the_numpy_stage_or_agree(name):
     reference = decide(points, normals, MU, method="clarabel")
     for want_margin in (True, False):
         auto = decide(points, normals, MU, want_margin=want_margin)
-        decided = reference.verdict != UNDECIDED
+        decided = reference.verdict != Verdict.UNDECIDED
         np.testing.assert_array_equal(auto.verdict[decided], reference.verdict[decided], err_msg=name)
-        closure = auto.verdict == FORCE_CLOSURE
+        closure = auto.verdict == Verdict.FORCE_CLOSURE
         assert graspscan.verify_certificates(points[closure], normals[closure], MU, auto.forces[closure]).all(), name
 
 
@@ -110,7 +111,7 @@ def test_compiled_stage_agrees_with_clarabel_on_bundled_mesh_survivors(mesh):
     points, normals = mesh_survivors(MESHES / f"{mesh}.stl")
     assert len(points) > 500
     reference, auto = assert_same_as_clarabel(points, normals, where=mesh)
-    assert (reference.verdict == FORCE_CLOSURE).sum() > 100
+    assert (reference.verdict == Verdict.FORCE_CLOSURE).sum() > 100
     assert auto.by_clarabel.mean() <= 0.01, mesh
 
 
@@ -166,7 +167,7 @@ def test_uncompiled_kernel_gives_the_compiled_verdicts_and_margins(tmp_path):
         np.testing.assert_array_equal(python[f"verdict_{mode}"], compiled["verdict"])
         np.testing.assert_array_equal(python[f"iterations_{mode}"], compiled["iterations"])
         settled = compiled["verdict"] != kernels.UNSETTLED
-        assert settled.all() and (compiled["verdict"] == FORCE_CLOSURE).sum() > 30
+        assert settled.all() and (compiled["verdict"] == Verdict.FORCE_CLOSURE).sum() > 30
         margins = [np.clip(run[settled] / MU, 0.0, 1.0) for run in (python[f"t_lo_{mode}"], compiled["t_lo"])]
         np.testing.assert_allclose(margins[0], margins[1], rtol=0, atol=1e-9)
 
@@ -243,7 +244,7 @@ def test_a_force_changed_by_more_than_the_bound_is_not_a_proof():
     """The compiled check rejects forces moved outside a cone, like verify_certificates."""
     points, normals = grasp_families.box(np.random.default_rng(2), 200)
     out = run_kernel(points, normals)
-    closure = np.flatnonzero(out["verdict"] == FORCE_CLOSURE)[:20]
+    closure = np.flatnonzero(out["verdict"] == Verdict.FORCE_CLOSURE)[:20]
     assert closure.size == 20
     q, fr, g, errors, norms = np.empty((4, 3)), np.empty((4, 3, 3)), np.empty((6, 12)), np.empty(4), np.empty(4)
     a, factor = np.empty((6, 6)), np.empty((6, 6))
@@ -329,7 +330,7 @@ def test_verdicts_only_stops_at_the_first_proof():
     margins, verdicts = run_kernel(points, normals), run_kernel(points, normals, want_margin=False)
     assert (verdicts["iterations"] <= margins["iterations"]).all()
     np.testing.assert_array_equal(verdicts["verdict"], margins["verdict"])
-    closure = verdicts["verdict"] == FORCE_CLOSURE
+    closure = verdicts["verdict"] == Verdict.FORCE_CLOSURE
     assert np.median(verdicts["iterations"][closure]) <= 2 < np.median(margins["iterations"][closure])
 
 
@@ -359,7 +360,7 @@ def test_rank_deficient_and_ill_conditioned_grasps_are_left_unsettled():
             assert (out["verdict"] == kernels.UNSETTLED).all()
             assert np.isnan(out["forces"]).all()
         result = decide(grasps[..., :3], grasps[..., 3:], mu)
-        assert (result.verdict == NOT_FORCE_CLOSURE).all()
+        assert (result.verdict == Verdict.NOT_FORCE_CLOSURE).all()
 
 
 def test_block_size_and_order_change_nothing(monkeypatch):
@@ -409,7 +410,7 @@ def test_compiled_checks_round_exactly_like_their_python_source():
             values.append(np.r_[g.ravel(), errors, eps_g, frobenius, trace, sigma, low, high])
         differing += np.count_nonzero(values[0] != values[1])
     assert differing == 0
-    assert (found["verdict"] == FORCE_CLOSURE).sum() > 10
+    assert (found["verdict"] == Verdict.FORCE_CLOSURE).sum() > 10
 
 
 @pytest.mark.long

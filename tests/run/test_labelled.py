@@ -13,9 +13,10 @@ import graspscan
 from graspscan.run.checkpoint import checkpoint_path_for
 from graspscan.constants import DEFAULT_MU
 from graspscan.errors import CheckpointError
-from graspscan.run.chunk import VERDICT_FORCE_CLOSURE, VERDICT_NOT_COMPUTED, sampled
+from graspscan.run.chunk import sampled
 from graspscan.run.request import EnumerateRequest, run_enumerate
 from tests.common import BOX, invoke
+from graspscan.codes import Verdict
 
 N = 14
 
@@ -54,9 +55,9 @@ def test_all_grasps_has_every_grasp_with_the_filters_reasons(runs):
     assert np.array_equal(table.column("reason").to_numpy(), reasons)
     verdict = table.column("verdict").to_numpy()
     margin = table.column("margin").to_numpy()
-    assert np.array_equal(verdict == VERDICT_NOT_COMPUTED, reasons != 0)
+    assert np.array_equal(verdict == Verdict.NOT_COMPUTED, reasons != 0)
     assert np.isnan(margin[reasons != 0]).all() and not np.isnan(margin[reasons == 0]).any()
-    assert 0 < (verdict == VERDICT_FORCE_CLOSURE).sum() < (reasons == 0).sum() + 1
+    assert 0 < (verdict == Verdict.FORCE_CLOSURE).sum() < (reasons == 0).sum() + 1
 
 
 @pytest.mark.subprocess
@@ -64,7 +65,7 @@ def test_force_closure_rows_equal_the_normal_run(runs):
     """The verdict-1 rows of --all-grasps are the normal run's rows, margins included."""
     labelled = pq.read_table(runs / "all.parquet")
     normal = pq.read_table(runs / "normal.parquet")
-    closure = labelled.filter(labelled.column("verdict").to_numpy() == VERDICT_FORCE_CLOSURE)
+    closure = labelled.filter(labelled.column("verdict").to_numpy() == Verdict.FORCE_CLOSURE)
     assert closure.select(normal.column_names).equals(normal)
 
 
@@ -82,7 +83,7 @@ def test_sample_rejected_keeps_the_exact_tests_grasps_and_a_seeded_share(runs, t
     assert same_rows(rows[0], rows[1])
     ranks = np.arange(math.comb(N, 4))
     verdict = everything.column("verdict").to_numpy()
-    keep = (verdict != VERDICT_NOT_COMPUTED) | sampled(ranks, 0.25, 1)
+    keep = (verdict != Verdict.NOT_COMPUTED) | sampled(ranks, 0.25, 1)
     assert same_rows(rows[0], everything.filter(keep))
     share = sampled(np.arange(200_000), 0.25, 1).mean()
     assert abs(share - 0.25) < 0.005

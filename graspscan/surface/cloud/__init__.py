@@ -1,4 +1,4 @@
-"""Point clouds as input: reading (``cloud``), normals (``normals``), contacts (``sampling``)."""
+"""Point clouds as input: reading (``read``), normals (``normals``), contacts (``sampling``)."""
 
 from .read import Cloud, check_cloud_points, cloud_kind, read_cloud
 from .normals import DEFAULT_NEIGHBORS, OrientedCloud, estimate_normals, prepare_cloud
