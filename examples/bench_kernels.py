@@ -73,7 +73,7 @@ def best_of(repeats: int, function, clock=time.perf_counter) -> float:
 
 
 class ClarabelCounter:
-    """Counts the grasps handed to Clarabel while active (what the compiled stage leaves)."""
+    """Counts Clarabel's solves while active, a grasp a solve (a retried grasp counts twice)."""
 
     def __init__(self):
         self.grasps = 0
@@ -229,7 +229,7 @@ def main() -> None:
     for (method, want_margin), (wall, cpu, sent, decided) in survivors.items():
         mode = "margins" if want_margin else "verdicts only (--no-margin)"
         print(f"  --exact {method:8s} {mode:28s} {wall * 1e6:6.1f} us wall, {cpu * 1e6:6.1f} us CPU; "
-              f"to Clarabel {sent / survivor_count:6.1%}; undecided {np.count_nonzero(decided.verdict == Verdict.UNDECIDED)}")
+              f"Clarabel solves per survivor {sent / survivor_count:5.3f}; undecided {np.count_nonzero(decided.verdict == Verdict.UNDECIDED)}")
     print(f"  largest margin difference, auto vs clarabel: {margin_difference:.1e}")
     print(f"specificity: {specificity:.4f}  (force closure {np.count_nonzero(closure):,}, "
           f"passed filter {np.count_nonzero(passed):,}, false positives {np.count_nonzero(passed & non_closure):,})")
