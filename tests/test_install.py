@@ -89,10 +89,11 @@ def test_wheel_installed_elsewhere_benches_the_bundled_meshes(tmp_path):
     assert where.returncode == 0, where.stderr[-2000:]
     assert Path(where.stdout.strip()).is_relative_to(venv), where.stdout
     bench = subprocess.run(
-        [str(venv / "bin" / "graspscan"), "bench", "-n", "8", "--workers", "1"],
+        [str(venv / "bin" / "graspscan"), "bench", "-n", "8", "--workers", "1", "--json", "bench.json"],
         cwd=elsewhere, env=environment, capture_output=True, text=True, timeout=300,
     )
     assert bench.returncode == 0, bench.stdout[-2000:] + bench.stderr[-2000:]
+    report = (elsewhere / "bench.json").read_text()  # the table may shorten long names to fit the terminal
     for name, _ in BUNDLED_OBJECTS:
-        assert name in bench.stdout
+        assert f'"{name}"' in report
     assert "mismatches between the pipelines: 0" in bench.stdout
