@@ -11,18 +11,14 @@ from __future__ import annotations
 
 import math
 from math import comb
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-import graspscan
 from graspscan.codes import Reason
 from graspscan.constants import tol_filter
 from graspscan.filter import (
     chunks,
-    filter_tolerances,
-    friction_half_angle,
     reasons_of_grasps,
     reasons_of_rank_array,
     reasons_of_ranks,
@@ -32,29 +28,11 @@ from graspscan.filter import (
 from graspscan.filter.grasp import filter_constants
 from graspscan.ranks import MAX_CONTACTS, combinations_from_ranks, grasp_count
 
-REPO = Path(__file__).resolve().parents[2]
-BOX = REPO / "meshes" / "box.stl"
-MU = math.tan(math.radians(10.0))
-THETA = friction_half_angle(MU)
-TOLERANCES = filter_tolerances()
-
-
-def assert_same(name, kernel, other, what):
-    differ = np.flatnonzero(kernel != other)
-    assert differ.size == 0, (
-        f"{name}: kernel and {what} differ on {differ.size} grasps, first {differ[:5].tolist()}: "
-        f"kernel {kernel[differ[:5]].tolist()} vs {other[differ[:5]].tolist()}"
-    )
+from tests.filter.common import THETA, TOLERANCES, assert_same
 
 
 # --------------------------------------------------------------------------
 # ranks in, reasons out, on the bundled box
-
-
-@pytest.fixture(scope="module")
-def box40():
-    contacts = graspscan.sample_contacts(graspscan.load_mesh(BOX), 40, rng=7)
-    return np.ascontiguousarray(contacts.points), np.ascontiguousarray(contacts.normals)
 
 
 def gathered_reasons_of_ranks(points, normals, ranks):

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import zlib
 
 import numpy as np
 import pytest
@@ -23,16 +22,11 @@ from graspscan.codes import Reason
 from graspscan.filter import filter_reasons_reference
 
 from tests import grasp_families
+from tests.filter.common import MU, family_grasps
 
-MU = math.tan(math.radians(10.0))
 DEFAULT_PER_FAMILY = 1_800
 LONG_PER_FAMILY = 17_000
 REFERENCE_PER_FAMILY = 60  # the uncompiled run: ~4,000 grasps/s
-
-
-def family_grasps(name: str, count: int, salt: int = 0):
-    rng = np.random.default_rng(zlib.crc32(name.encode()) + salt)
-    return grasp_families.ALL[name](rng, count)
 
 
 def check_sound_and_agreeing(name: str, count: int, mu: float, salt: int = 0) -> dict:

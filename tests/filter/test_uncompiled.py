@@ -9,23 +9,17 @@ apart. ``filter_reasons_reference`` (``vectors.uncompiled``) must agree too.
 
 from __future__ import annotations
 
-import math
 import os
 import subprocess
 import sys
-import zlib
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-import graspscan
 from graspscan.codes import Reason
 from graspscan.filter import (
     filter_reasons,
     filter_reasons_reference,
-    filter_tolerances,
-    friction_half_angle,
     reasons_of_grasps,
     reasons_of_rank_array,
     reasons_of_ranks,
@@ -33,33 +27,8 @@ from graspscan.filter import (
 )
 from graspscan.ranks import grasp_count
 
-from tests import grasp_families
-
-REPO = Path(__file__).resolve().parents[2]
-BOX = REPO / "meshes" / "box.stl"
-MU = math.tan(math.radians(10.0))
-THETA = friction_half_angle(MU)
-TOLERANCES = filter_tolerances()
-FAMILIES = {**grasp_families.ALL, **grasp_families.ILL_CONDITIONED}
-
-
-def family_grasps(name: str, count: int, salt: int = 0):
-    rng = np.random.default_rng(zlib.crc32(name.encode()) + salt)
-    return FAMILIES[name](rng, count)
-
-
-def assert_same(name, kernel, other, what):
-    differ = np.flatnonzero(kernel != other)
-    assert differ.size == 0, (
-        f"{name}: kernel and {what} differ on {differ.size} grasps, first {differ[:5].tolist()}: "
-        f"kernel {kernel[differ[:5]].tolist()} vs {other[differ[:5]].tolist()}"
-    )
-
-
-@pytest.fixture(scope="module")
-def box40():
-    contacts = graspscan.sample_contacts(graspscan.load_mesh(BOX), 40, rng=7)
-    return np.ascontiguousarray(contacts.points), np.ascontiguousarray(contacts.normals)
+from tests.common import ROOT as REPO
+from tests.filter.common import FAMILIES, MU, THETA, TOLERANCES, assert_same, family_grasps
 
 
 def test_filter_reasons_reference_is_the_uncompiled_run():
