@@ -21,30 +21,6 @@ settings.register_profile("default", deadline=None)
 settings.register_profile("soak", deadline=None, max_examples=2_000)  # HYPOTHESIS_PROFILE=soak for local soak runs
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
-#: Calls that reach every compiled kernel with the argument types the chunk worker and the
-#: library use: the filter's (``filter``) or the exact stage's (``exact``).
-_WARM_UP = """
-import sys
-import numpy as np
-points = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1], [0, 0, 1.7]]) / np.sqrt(3.0)
-normals = -points / np.linalg.norm(points, axis=1, keepdims=True)
-if sys.argv[1] == "filter":
-    from graspscan.filter import filter_reasons, filter_tolerances, friction_half_angle
-    from graspscan.filter import reasons_of_rank_array, survivors_of_rank_array, survivors_of_ranks
-    from graspscan.filter.chunks import combination_from_rank
-    theta, tolerances, ranks = friction_half_angle(0.5), filter_tolerances(), np.arange(5, dtype=np.int64)
-    combination_from_rank(0, 4)
-    survivors_of_ranks(points, normals, 0, 5, theta, *tolerances)
-    survivors_of_rank_array(points, normals, ranks, theta, *tolerances)
-    reasons_of_rank_array(points, normals, ranks, theta, *tolerances)
-    filter_reasons(points[None, :4], normals[None, :4], 0.5)
-else:
-    from graspscan.exact import decide
-    decide(points[None, :4], normals[None, :4], 0.5)
-    decide(points[None, :4], normals[None, :4], 0.5, want_margin=False)
-"""
-
-
 def pytest_sessionstart(session):
     """Compile (or load) the filter's and the exact stage's kernels in two processes at once.
 
@@ -56,7 +32,8 @@ def pytest_sessionstart(session):
     """
     if os.environ.get("NUMBA_DISABLE_JIT") == "1":
         return
-    warming = [subprocess.Popen([sys.executable, "-c", _WARM_UP, part]) for part in ("filter", "exact")]
+    compile_stage = "import sys; from graspscan.run.compiled import compile_stage; compile_stage(sys.argv[1])"
+    warming = [subprocess.Popen([sys.executable, "-c", compile_stage, stage]) for stage in ("filter", "exact")]
     for process in warming:
         process.wait()
 

@@ -87,32 +87,51 @@ def _cache_events(dispatchers: dict[str, object]) -> tuple[set[str], set[str]]:
     return missed, hit
 
 
-def _warm_up_steps() -> list[Callable[[], object]]:
-    """Calls that reach every kernel of the chunk worker with the worker's argument types.
+#: The stages whose kernels ``load_kernels`` loads, in its order.
+STAGES = ("filter", "exact")
 
-    The first is a small kernel: a miss there means an empty cache, and the
-    announcement comes before the long compilations, not after them.
+
+def _warm_up_steps(stage: str) -> list[Callable[[], object]]:
+    """Calls that reach every kernel of one stage with the chunk worker's argument types.
+
+    The filter's steps call its kernels on the arrays a ``ChunkEvaluator``
+    prepares (so the types are the worker's) and reach no exact-stage code;
+    the first is a small kernel, so a miss there means an empty cache and
+    the announcement comes before the long compilations, not after them.
     """
     from ..contacts import Contacts
-    from ..filter.chunks import combination_from_rank
     from .chunk import ChunkEvaluator
-    from .options import ExactOptions
 
     # five contacts on a sphere, normals to its centre: grasps that pass the filter and reach the exact stage
     points = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1], [0, 0, 1.7]], dtype=np.float64) / np.sqrt(3.0)
-    contacts = Contacts(points, -points / np.linalg.norm(points, axis=1, keepdims=True))
-    mu = 0.5
-    plain = ChunkEvaluator(contacts, mu)
-    labelled = ChunkEvaluator(contacts, mu, exact=ExactOptions(labelled=1.0))
+    worker = ChunkEvaluator(Contacts(points, -points / np.linalg.norm(points, axis=1, keepdims=True)), 0.5)
+    if stage == "exact":
+        grasp = np.ascontiguousarray(worker.points[None, :4]), np.ascontiguousarray(worker.normals[None, :4])
+        return [lambda: worker.stage.decide(*grasp)]  # exact.kernels.decide_grasps and the certificate checks
+    from ..filter import reasons_of_grasps, reasons_of_rank_array, survivors_of_rank_array, survivors_of_ranks
+    from ..filter.chunks import combination_from_rank
+
+    arrays, friction = (worker.points, worker.normals), (worker.theta, *worker.tolerances)
     ranks = np.arange(5, dtype=np.int64)
-    grasp = np.ascontiguousarray(plain.points[None, :4]), np.ascontiguousarray(plain.normals[None, :4])
+    grasps = np.ascontiguousarray(worker.points[None, :4]), np.ascontiguousarray(worker.normals[None, :4])
     return [
         lambda: combination_from_rank(0, 4),
-        lambda: plain(0, 5),  # filter.survivors_of_ranks
-        lambda: plain.evaluate(ranks),  # filter.survivors_of_rank_array
-        lambda: labelled.evaluate(ranks),  # filter.reasons_of_rank_array
-        lambda: plain.stage.decide(*grasp),  # exact.kernels.decide_grasps
+        lambda: survivors_of_ranks(*arrays, 0, 5, *friction),  # rank ranges
+        lambda: survivors_of_rank_array(*arrays, ranks, *friction),  # rank arrays
+        lambda: reasons_of_rank_array(*arrays, ranks, *friction),  # labelled rows
+        lambda: reasons_of_grasps(*grasps, *friction),  # the library's filter_reasons
     ]
+
+
+def compile_stage(stage: str) -> None:
+    """Load (or compile) one stage's kernels, ``"filter"`` or ``"exact"``, and nothing of the other's.
+
+    Two processes can so compile the two stages at once into the shared
+    cache (a fresh checkout's test session does), after which
+    ``load_kernels`` loads everything.
+    """
+    for step in _warm_up_steps(stage):
+        step()
 
 
 def load_kernels(announce: Callable[..., None] | None = None) -> KernelLoad:
@@ -136,7 +155,7 @@ def load_kernels(announce: Callable[..., None] | None = None) -> KernelLoad:
     started = time.perf_counter()
     dispatchers = _dispatchers()
     announced = False
-    for step in _warm_up_steps():
+    for step in [step for stage in STAGES for step in _warm_up_steps(stage)]:
         step()
         if announce is not None and not announced and _cache_events(dispatchers)[0]:
             announce(COMPILING, end="")

@@ -66,7 +66,7 @@ def test_a_compiling_load_says_so_in_one_line_with_its_seconds(monkeypatch):
     said = []
     monkeypatch.setattr(compiled, "_done", None)
     monkeypatch.setattr(compiled, "_dispatchers", lambda: {})
-    monkeypatch.setattr(compiled, "_warm_up_steps", lambda: [lambda: None] * 3)
+    monkeypatch.setattr(compiled, "_warm_up_steps", lambda stage: [lambda: None] * 3)
     monkeypatch.setattr(compiled, "_cache_events", lambda dispatchers: ({"filter.chunks.survivors_of_ranks"}, set()))
     load = compiled.load_kernels(lambda text, end="\n": said.append(text + end))
     assert "".join(said).count("\n") == 1 and said[0] == compiled.COMPILING
