@@ -85,7 +85,7 @@ def test_compiled_stage_gives_clarabels_verdicts_and_margins_on_every_family(nam
 
 @pytest.mark.parametrize("name", sorted(grasp_families.ILL_CONDITIONED))
 def test_ill_conditioned_families_are_left_to_the_numpy_stage_or_agree(name):
-    """Nearly degenerate grasps (issue 9): the same verdicts as Clarabel wherever Clarabel proves one."""
+    """Nearly degenerate grasps (sigma_min near the rank threshold): the same verdicts as Clarabel wherever Clarabel proves one."""
     points, normals = grasp_families.ILL_CONDITIONED[name](np.random.default_rng(7), 120)
     reference = decide(points, normals, MU, method="clarabel")
     for want_margin in (True, False):
@@ -335,7 +335,7 @@ def test_verdicts_only_stops_at_the_first_proof():
 
 
 def test_rank_deficient_and_ill_conditioned_grasps_are_left_unsettled():
-    """issue 9's false force closure (sigma ratio 1.2e-9), its filter violation and collinear contacts go to the numpy path."""
+    """A grasp once wrongly called force closure (sigma ratio 1.2e-9), a filter violation and collinear contacts go to the numpy path."""
     false_closure = np.array(
         [
             [-0.19046537309058184, 0.07267815373515307, 0.8387220829147094, -0.0, -0.0, -1.0],
