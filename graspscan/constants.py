@@ -223,3 +223,10 @@ tol_exact = ExactTolerances()
 tol_surface = SurfaceTolerances()
 tol_cloud = CloudTolerances()
 tol_quality = QualityTolerances()
+
+# --- grasp datasets (many objects in one run) ---
+
+#: An object of at most this many chunks runs whole as one task on one worker
+#: (objects side by side); a larger one is split into chunks over every worker
+#: like a single-object run. Four chunks of the default 50,000 grasps is n <= 52.
+SMALL_OBJECT_CHUNKS = 4

@@ -46,8 +46,9 @@ def rank_range(text: str | None) -> tuple[int | None, int | None] | None:
 
 @app.command("enumerate", short_help="Every force-closure grasp of n contacts, to Parquet.")
 def enumerate_command(
-    mesh: Annotated[Optional[Path], typer.Argument(
-            help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF) or point cloud (PLY, XYZ/TXT/CSV, NPY, Parquet, PCD).",
+    mesh: Annotated[Optional[list[Path]], typer.Argument(
+            help="Mesh file (STL, OBJ, PLY, OFF, GLB/GLTF) or point cloud (PLY, XYZ/TXT/CSV, NPY, Parquet, PCD); "
+            "several, or a folder of them, make a dataset (-o FOLDER/).",
             readable=False,
         )] = None,
     n: Contacts = None,
@@ -63,8 +64,9 @@ def enumerate_command(
         typer.Option("--contacts", help="Contacts Parquet or text file (x y z nx ny nz) instead of sampling.", readable=False),
     ] = None,
     output: Annotated[
-        Optional[Path],
-        typer.Option("-o", "--output", help="Grasps Parquet [default: ./STEM.parquet; ./STEM.grasps.parquet with --contacts]."),
+        Optional[str],
+        typer.Option("-o", "--output", help="Grasps Parquet [default: ./STEM.parquet; ./STEM.grasps.parquet with --contacts]; "
+                     "a folder (or a name ending in /) for a dataset of one or more objects."),
     ] = None,
     workers: Workers = None,
     chunk_size: Annotated[Optional[int], typer.Option("--chunk-size", help="Grasps per chunk.")] = None,
@@ -150,6 +152,26 @@ def enumerate_command(
     from ..validation import friction_coefficient
     from .results import rate_grasps  # quality's command module: registered after this one
 
+    from ..run.dataset import is_dataset_run
+
+    if is_dataset_run(mesh or [], output):
+        from .dataset import dataset_command_options, run_dataset_command
+
+        if contacts is not None or ranks is not None or with_quality:
+            raise typer.BadParameter("--contacts, --ranks and --quality are for one object, not a dataset run")
+        with CommandEdge("workers stopped; finished objects kept, --resume continues", signals=True):
+            template = EnumerateRequest(**dataset_command_options(
+                mesh[0], friction_coefficient(mu, friction_angle), n=n, seed=seed, sampler=value(sampler),
+                normals=value(normals), neighbors=neighbors, min_planarity=min_planarity, workers=workers,
+                chunk_size=chunk_size, use_filter=not no_filter, scheduler=scheduler, checkpoint=not no_checkpoint,
+                checkpoint_interval_s=checkpoint_interval, resume=resume, margin=not no_margin,
+                certificates=certificates, exact_method=value(exact), yes=yes,
+                labelled=RowOptions.labelled_fraction(all_grasps, sample_rejected),
+            ))
+            failed = run_dataset_command(mesh, output, template, quiet)
+        raise typer.Exit(1 if failed else 0)
+    mesh = mesh[0] if mesh else None
+    output = Path(output) if output is not None else None
     with contextlib.ExitStack() as held:  # with --quality, the output stays locked until it is rated
         progress = None if quiet else enumerate_progress()
         with CommandEdge("workers stopped, no output written", signals=True) as edge:

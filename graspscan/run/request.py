@@ -110,6 +110,7 @@ class EnumerateRequest:
     ranks: tuple[int | None, int | None] | None = None
     yes: bool = False
     labelled: float | None = None
+    object_name: str | None = None  # a dataset's name for the object, recorded in the metadata as object_name
 
     def __post_init__(self):
         if self.mesh_path is None and self.contacts_path is None:
@@ -519,7 +520,8 @@ def _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate) ->
             if checkpoint:
                 checkpoint.close()  # keeps every finished chunk, whatever stopped the run
         elapsed = time.perf_counter() - started
-        writer.finish({**run_metadata(request, contacts, enumeration.counts, elapsed, resumed), **object_info}, contacts)
+        named = {} if request.object_name is None else {"object_name": request.object_name}
+        writer.finish({**run_metadata(request, contacts, enumeration.counts, elapsed, resumed), **object_info, **named}, contacts)
     if checkpoint:
         checkpoint.remove()
     return RunSummary(

@@ -1,0 +1,62 @@
+"""``graspscan enumerate A.stl B.obj ... -o grasps/``: the lines a dataset run prints.
+
+One line per object as it is committed (``box: 455,888 force-closure grasps
+of 3,921,225 in 5.7 s``; a failure on stderr: ``broken: failed: REASON``),
+then a summary line. The run itself is ``run.dataset.run_dataset``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import OptionConflictError
+from . import application
+from .text import escape, plural, printable
+
+
+def dataset_command_options(first_object: Path, mu: float, **options) -> dict:
+    """``EnumerateRequest`` keywords for the options every object of a dataset run shares."""
+    return {"output": None, "mu": mu, "mesh_path": first_object, **options}
+
+
+def dataset_output(output: str | None) -> Path:
+    """The dataset folder ``-o`` names; refused when missing or when it names a grasps file.
+
+    Raises
+    ------
+    OptionConflictError
+        No ``-o`` (several objects need a folder), or ``-o X.parquet``.
+    """
+    if output is None:
+        raise OptionConflictError("several objects (or a folder) make a dataset: give its folder with -o FOLDER/")
+    path = Path(output)
+    if path.name.endswith(".parquet") and not path.is_dir():
+        raise OptionConflictError(f"-o {output} names one grasps file; a dataset of several objects is a folder: -o FOLDER/")
+    return path
+
+
+def run_dataset_command(inputs: list[Path], output: str | None, template, quiet: bool) -> bool:
+    """Run the dataset and print its lines; True if some object failed."""
+    from ..run.dataset import run_dataset
+
+    def on_object(record) -> None:
+        if not record.done:
+            application.err.print(f"[red]{escape(record.name)}: {escape(printable(record.status))}[/]", highlight=False, soft_wrap=True)
+        elif not quiet:
+            resumed = " (done before, skipped)" if record.skipped else f" in {record.elapsed_s:.1f} s"
+            application.out.print(
+                f"{escape(record.name)}: {record.force_closure:,} force-closure grasps of {record.total:,}{resumed}",
+                highlight=False, soft_wrap=True,
+            )
+
+    summary = run_dataset(inputs, dataset_output(output), template, on_object=on_object)
+    if not quiet:
+        failed = summary.failed
+        names = f" ({', '.join(record.name for record in failed[:5])}{', ...' if len(failed) > 5 else ''})" if failed else ""
+        skipped = f", {len(summary.skipped):,} done before" if summary.skipped else ""
+        application.out.print(
+            f"{plural(len(summary.objects), 'object')}: {len(summary.objects) - len(failed):,} done{skipped}, "
+            f"{len(failed):,} failed{escape(names)} in {summary.elapsed_s:.1f} s; wrote {escape(str(summary.output))}/",
+            highlight=False, soft_wrap=True,
+        )
+    return bool(summary.failed)

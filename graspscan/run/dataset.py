@@ -1,0 +1,311 @@
+"""Many objects in one run, written as one Hive-partitioned dataset (``io.dataset``'s layout).
+
+``run_dataset`` takes the objects (files; a folder stands for its mesh and
+cloud files, sorted) and the options they all share (an ``EnumerateRequest``
+as for one object), and:
+
+- names each object after its file stem, made unique and safe;
+- with ``resume``, skips each object the objects table records as done with
+  the same parameters and the same source sha256 (and whose files are in
+  place), continues an interrupted large object from its checkpoint, and
+  redoes the rest (failed ones included);
+- runs the small objects (at most ``SMALL_OBJECT_CHUNKS`` chunks) side by side,
+  each whole on one worker of one pool (or as Dask tasks with a scheduler),
+  then the large ones one at a time, split into chunks over every worker;
+- commits each finished object as it comes: its staged contacts and part
+  renamed into place, then the objects table rewritten atomically; a failed
+  object gets a ``failed: REASON`` row and the others go on.
+
+One run writes a dataset folder at a time (the folder's ``OutputLock``).
+Objects of the folder that this run does not name keep their rows.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+import warnings
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .. import __version__
+from ..constants import SMALL_OBJECT_CHUNKS
+from ..errors import GraspscanError, GraspscanWarning, InvalidInputError, OptionConflictError
+from ..io.dataset import (
+    DONE, check_dataset_folder, commit_object, contacts_path, object_names, parameters_text, part_path,
+    read_objects, remove_object, staging_folder, write_objects,
+)
+from ..io.files import remove_quietly, sync_file
+from ..io.lock import OutputLock
+from ..io.paths import check_outputs_are_not_inputs
+from ..ranks import grasp_count
+from ..surface.mesh import MESH_FORMATS
+from ..surface.objects import CLOUD_SUFFIXES
+from .checkpoint import file_sha256
+from .compiled import load_kernels
+from .dataset_objects import InProcessObjects, ObjectOutcome, ObjectPool, ObjectTask, run_object, staged_files
+from .enumeration import worker_count
+from .request import EnumerateRequest
+
+#: The file suffixes a folder given as input contributes (meshes and clouds).
+OBJECT_SUFFIXES = tuple(sorted({f".{name}" for name in MESH_FORMATS} | {".ply", *CLOUD_SUFFIXES}))
+
+
+class DatasetNote(GraspscanWarning):
+    """Something an object of a dataset run said (advice, a warning), prefixed with its name."""
+
+
+def dataset_sources(inputs: Iterable[str | Path]) -> list[Path]:
+    """The object files of ``inputs``: files as given, a folder's mesh and cloud files (not recursive, sorted).
+
+    Raises
+    ------
+    InvalidInputError
+        A folder holds no mesh or cloud file, or no input at all.
+    """
+    sources: list[Path] = []
+    for item in map(Path, inputs):
+        if item.is_dir():
+            found = sorted(p for p in item.iterdir() if p.is_file() and p.suffix.lower() in OBJECT_SUFFIXES)
+            if not found:
+                raise InvalidInputError(f"{item}/ holds no mesh or point cloud file ({', '.join(OBJECT_SUFFIXES)})")
+            sources.extend(found)
+        else:
+            sources.append(item)
+    if not sources:
+        raise InvalidInputError("give at least one mesh or point cloud")
+    return sources
+
+
+def is_dataset_run(inputs: Sequence[str | Path], output: str | None) -> bool:
+    """Whether ``enumerate INPUTS -o OUTPUT`` writes a dataset folder rather than one grasps file.
+
+    A dataset: several inputs, a folder input, or an output that is a folder
+    or ends in ``/``. One file in, with ``-o X.parquet`` or no ``-o``: one pair.
+    """
+    if len(inputs) > 1 or any(Path(item).is_dir() for item in inputs):
+        return True
+    return output is not None and (str(output).endswith(("/", "\\")) or Path(output).is_dir())
+
+
+def object_parameters(template: EnumerateRequest) -> dict:
+    """Everything an object's rows depend on besides its file: a resumed run redoes an object when it differs."""
+    sampling, exact = template.sampling, template.exact
+    return {
+        "graspscan_version": __version__,
+        "n": sampling.n,
+        "mu": template.mu,
+        "seed": sampling.seed,
+        "sampler": sampling.sampler,
+        "normals": sampling.normals,
+        "neighbors": sampling.neighbors,
+        "min_planarity": sampling.min_planarity,
+        "filter": template.use_filter,
+        "margin": exact.margin,
+        "certificates": exact.certificates,
+        "exact": exact.method,
+        "chunk_size": template.execution.chunk_grasps,
+        "labelled": exact.labelled,
+        "label_seed": exact.label_seed if exact.labelled is not None else None,
+    }
+
+
+def check_dataset_template(template: EnumerateRequest) -> None:
+    """Refuse options a dataset run cannot share between objects.
+
+    Raises
+    ------
+    OptionConflictError
+        ``--contacts`` (one object's contacts) or ``--ranks`` (one object's grasp space).
+    """
+    if template.contacts_path is not None:
+        raise OptionConflictError("--contacts gives one object's contacts; a dataset run samples each object")
+    if template.ranks is not None:
+        raise OptionConflictError("--ranks is a part of one object's grasps; run the objects whole in a dataset")
+
+
+@dataclass
+class ObjectRecord:
+    """One object of a dataset run as the run reports it: its outcome, or ``skipped`` (done earlier)."""
+
+    name: str
+    source: Path
+    status: str
+    total: int = 0
+    force_closure: int = 0
+    elapsed_s: float = 0.0
+    skipped: bool = False
+
+    @property
+    def done(self) -> bool:
+        return self.status == DONE
+
+
+@dataclass
+class DatasetSummary:
+    """A finished dataset run: its folder and every object it was given, in order."""
+
+    output: Path
+    objects: list[ObjectRecord] = field(default_factory=list)
+    elapsed_s: float = 0.0
+
+    @property
+    def failed(self) -> list[ObjectRecord]:
+        return [record for record in self.objects if not record.done]
+
+    @property
+    def skipped(self) -> list[ObjectRecord]:
+        return [record for record in self.objects if record.skipped]
+
+
+def run_dataset(
+    sources: Sequence[str | Path],
+    output: str | Path,
+    template: EnumerateRequest,
+    on_object: Callable[[ObjectRecord], None] | None = None,
+) -> DatasetSummary:
+    """Enumerate every object of ``sources`` with the options of ``template`` into the dataset folder ``output``.
+
+    ``on_object(record)`` is called as each object is committed (or skipped,
+    or failed). Objects fail one by one (their row says why); everything else
+    raises.
+
+    Raises
+    ------
+    OptionConflictError
+        ``template`` has options a dataset cannot share (``check_dataset_template``).
+    OutputError
+        The folder cannot be made or written, an input lies inside it, or
+        another run is writing it (``OutputInUseError``).
+    """
+    started = time.perf_counter()
+    check_dataset_template(template)
+    sources = dataset_sources(sources)
+    root = check_dataset_folder(output)
+    check_outputs_are_not_inputs({"dataset folder": root}, {f"object {i + 1}": s for i, s in enumerate(sources)})
+    with OutputLock(root):
+        run = _DatasetRun(root, template, on_object)
+        run.plan(sources)
+        run.run_all()
+    return DatasetSummary(root, run.records_in_order(), time.perf_counter() - started)
+
+
+class _DatasetRun:
+    """The driver's side of one dataset run, once its folder is locked."""
+
+    def __init__(self, root: Path, template: EnumerateRequest, on_object):
+        self.root = root
+        self.template = template
+        self.on_object = on_object
+        self.parameters = object_parameters(template)
+        self.rows = {row["name"]: row for row in read_objects(root)}  # objects of earlier runs keep their rows
+        self.records: dict[str, ObjectRecord] = {}
+        self.order: list[str] = []
+        self.small: list[ObjectTask] = []
+        self.large: list[ObjectTask] = []
+        chunks = -(-grasp_count(template.sampling.n) // template.execution.chunk_grasps)
+        self.whole = chunks <= SMALL_OBJECT_CHUNKS
+
+    def plan(self, sources: list[Path]) -> None:
+        """Name the objects, skip those done earlier (with ``resume``), and sort the rest into small and large."""
+        for name, source in zip(object_names(sources), sources):
+            self.order.append(name)
+            try:
+                digest = file_sha256(source)
+            except GraspscanError as error:
+                self._record(ObjectOutcome(name, source, error=str(error)), digest=None)
+                continue
+            if self.template.resume and self._done_before(name, digest):
+                row = self.rows[name]
+                self._report(ObjectRecord(name, source, DONE, row["grasps"] or 0, row["force_closure"] or 0, skipped=True))
+                continue
+            task = ObjectTask(name, source, staging_folder(self.root, name), self.template, whole=self.whole)
+            (self.small if self.whole else self.large).append(task)
+            self.rows.setdefault(name, {"name": name})["source_sha256"] = digest
+
+    def _done_before(self, name: str, digest: str) -> bool:
+        row = self.rows.get(name)
+        return (
+            row is not None and row.get("status") == DONE and row.get("source_sha256") == digest
+            and row.get("parameters") == parameters_text(self.parameters)
+            and part_path(self.root, name).is_file() and contacts_path(self.root, name).is_file()
+        )
+
+    def run_all(self) -> None:
+        """The small objects side by side, then the large ones one at a time over every worker."""
+        if self.small:
+            executor = self._object_executor(len(self.small))
+            try:
+                for outcome in executor.run(self.small):
+                    self._record(outcome)
+            finally:
+                executor.close()
+        for task in self.large:
+            self._record(run_object(task))
+        shutil.rmtree(self.root / "_staging", ignore_errors=True)
+
+    def _object_executor(self, count: int):
+        """Where the small objects run: the Dask cluster, one local pool, or this process."""
+        load_kernels()  # forked workers inherit them; each object then starts in milliseconds
+        if self.template.scheduler is not None:
+            from .dataset_dask import DaskObjects  # dask is an optional extra
+
+            return DaskObjects(self.template.scheduler, self.root)
+        workers = min(worker_count(self.template.execution), count)
+        return InProcessObjects() if workers <= 1 else ObjectPool(workers)
+
+    def _record(self, outcome: ObjectOutcome, digest: str | None = "") -> None:
+        """Commit a finished object (or record its failure), then rewrite the objects table."""
+        name = outcome.name
+        row = self.rows.setdefault(name, {"name": name})
+        if digest != "":
+            row["source_sha256"] = digest
+        if outcome.done:
+            try:
+                part, contacts = self._staged(outcome)
+                commit_object(self.root, name, part, contacts)
+            except GraspscanError as error:
+                outcome.error = str(error)
+        if not outcome.done:
+            remove_object(self.root, name)  # no rows of an earlier run stay under a failed object
+        for note in outcome.notes:
+            warnings.warn(note, DatasetNote, stacklevel=2)
+        counts = outcome.counts.as_dict() if outcome.done and outcome.counts else {}
+        row.update(
+            source=str(Path(outcome.source).resolve()), kind=outcome.kind, n=self.parameters["n"], mu=self.parameters["mu"],
+            seed=self.parameters["seed"], elapsed_s=round(outcome.elapsed_s, 3),
+            status=DONE if outcome.done else f"failed: {outcome.error}", parameters=parameters_text(self.parameters),
+            **{key: counts.get(key) for key in ("grasps", "rejected_force", "rejected_torque", "exact_checks",
+                                                 "force_closure", "undecided", "clarabel")},
+        )
+        write_objects(self.root, self.rows.values())
+        self._report(ObjectRecord(
+            name, Path(outcome.source), row["status"], outcome.total, counts.get("force_closure", 0), outcome.elapsed_s,
+        ))
+
+    def _staged(self, outcome: ObjectOutcome) -> tuple[Path, Path]:
+        """The outcome's staged part and contacts; bytes a worker carried back are written to the staging folder first."""
+        if outcome.files is None:
+            return outcome.part, outcome.contacts
+        staging = staging_folder(self.root, outcome.name)
+        staging.mkdir(parents=True, exist_ok=True)
+        part, contacts = staged_files(ObjectTask(outcome.name, outcome.source, staging, self.template))
+        for path, data in zip((part, contacts), outcome.files):
+            temporary = path.with_name(path.name + ".part")
+            try:
+                temporary.write_bytes(data)
+                sync_file(temporary)
+                temporary.replace(path)
+            except OSError as error:
+                remove_quietly(temporary)
+                raise GraspscanError(f"cannot write {path}: {error.strerror or error}") from None
+        return part, contacts
+
+    def _report(self, record: ObjectRecord) -> None:
+        self.records[record.name] = record
+        if self.on_object:
+            self.on_object(record)
+
+    def records_in_order(self) -> list[ObjectRecord]:
+        return [self.records[name] for name in self.order if name in self.records]
