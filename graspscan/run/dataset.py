@@ -269,8 +269,6 @@ class _DatasetRun:
                 outcome.error = str(error)
         if not outcome.done:
             remove_object(self.root, name)  # no rows of an earlier run stay under a failed object
-        for note in outcome.notes:
-            warnings.warn(note, DatasetNote, stacklevel=2)
         counts = outcome.counts.as_dict() if outcome.done and outcome.counts else {}
         row.update(
             source=str(Path(outcome.source).resolve()), kind=outcome.kind, n=self.parameters["n"], mu=self.parameters["mu"],
@@ -283,6 +281,8 @@ class _DatasetRun:
         self._report(ObjectRecord(
             name, Path(outcome.source), row["status"], outcome.total, counts.get("force_closure", 0), outcome.elapsed_s,
         ))
+        for note in outcome.notes:  # after the commit: a warning turned into an error stops only what follows
+            warnings.warn(note, DatasetNote, stacklevel=2)
 
     def _staged(self, outcome: ObjectOutcome) -> tuple[Path, Path]:
         """The outcome's staged part and contacts; bytes a worker carried back are written to the staging folder first."""

@@ -1,0 +1,262 @@
+"""Dataset runs: many objects into one Hive-partitioned folder, side by side, resumable, read by common readers."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyarrow.dataset as pads
+import pyarrow.parquet as pq
+import pytest
+
+from graspscan.constants import DEFAULT_MU
+from graspscan.errors import OptionConflictError, OutputInUseError
+from graspscan.io.dataset import contacts_path, objects_path, part_path, read_objects, staging_folder
+from graspscan.run.dataset import run_dataset
+from graspscan.run.request import EnumerateRequest, run_enumerate
+from tests import cloud_shapes
+from tests.common import BOX, MESHES, invoke
+
+MESH_NAMES = ("box", "l_prism", "torus")
+
+
+def template(**changes) -> EnumerateRequest:
+    """The options every object of the test datasets shares: n = 12 (495 grasps, one chunk), seed 3."""
+    options = {"output": None, "mu": DEFAULT_MU, "mesh_path": BOX, "n": 12, "seed": 3, "workers": 1, **changes}
+    return EnumerateRequest(**options)
+
+
+def metadata(path: Path) -> dict:
+    return json.loads(pq.ParquetFile(path).metadata.metadata[b"graspscan"])
+
+
+@pytest.fixture(scope="module")
+def sources(tmp_path_factory) -> list[Path]:
+    """Three bundled meshes, a sphere cloud (inward normals given) and a corrupt STL."""
+    folder = tmp_path_factory.mktemp("objects")
+    points, inward = cloud_shapes.sphere(800, np.random.default_rng(0))
+    np.savetxt(folder / "sphere.xyz", np.hstack((points, inward)))
+    (folder / "broken.stl").write_text("solid broken\nendsolid broken\n")
+    return [MESHES / f"{name}.stl" for name in MESH_NAMES] + [folder / "sphere.xyz", folder / "broken.stl"]
+
+
+@pytest.fixture(scope="module")
+def singles(tmp_path_factory, sources) -> dict[str, Path]:
+    """Each good object run alone (a single-file run of the same options)."""
+    folder = tmp_path_factory.mktemp("singles")
+    outputs = {}
+    for source in sources[:-1]:
+        out = folder / f"{source.stem}.parquet"
+        run_enumerate(replace(template(), mesh_path=source, output=out))
+        outputs[source.stem] = out
+    return outputs
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory, sources):
+    """One dataset run of every object on a pool of two workers."""
+    root = tmp_path_factory.mktemp("dataset") / "grasps"
+    seen = []
+    summary = run_dataset(sources, root, template(workers=2), on_object=seen.append)
+    return root, summary, seen
+
+
+@pytest.mark.subprocess
+def test_the_corrupt_object_fails_and_the_others_are_written(dataset):
+    root, summary, seen = dataset
+    assert sorted(record.name for record in seen) == sorted([*MESH_NAMES, "sphere", "broken"])
+    assert [record.name for record in summary.failed] == ["broken"]
+    rows = {row["name"]: row for row in read_objects(root)}
+    assert rows["broken"]["status"].startswith("failed: ") and "broken.stl" in rows["broken"]["status"]
+    assert not part_path(root, "broken").exists()
+    for name in (*MESH_NAMES, "sphere"):
+        assert rows[name]["status"] == "done" and rows[name]["grasps"] == 495 and rows[name]["n"] == 12
+        assert part_path(root, name).is_file() and contacts_path(root, name).is_file()
+    assert rows["sphere"]["kind"] == "cloud" and rows["box"]["kind"] == "mesh"
+    assert len(rows["box"]["source_sha256"]) == 64
+    assert not (root / "_staging").exists()
+
+
+@pytest.mark.subprocess
+def test_each_part_is_the_single_object_file_with_the_object_named(dataset, singles):
+    root, _, _ = dataset
+    for name, single in singles.items():
+        part = part_path(root, name)
+        assert pq.read_table(part).equals(pq.read_table(single))
+        assert pq.ParquetFile(part).num_row_groups == pq.ParquetFile(single).num_row_groups
+        assert metadata(part)["counts"] == metadata(single)["counts"] and metadata(part)["object_name"] == name
+        assert pq.read_table(contacts_path(root, name)).equals(pq.read_table(single.with_name(f"{name}.contacts.parquet")))
+
+
+def rows_by_object(table) -> dict[str, list[tuple]]:
+    """``{object: sorted (i, j, k, l, margin) rows}`` of a table with an ``object`` column."""
+    columns = [table.column(name).to_pylist() for name in ("object", "i", "j", "k", "l", "margin")]
+    found: dict[str, list[tuple]] = {}
+    for obj, *row in zip(*columns):
+        found.setdefault(str(obj), []).append(tuple(row))
+    return {name: sorted(rows) for name, rows in found.items()}
+
+
+def single_rows(singles) -> dict[str, list[tuple]]:
+    expected = {}
+    for name, path in singles.items():
+        table = pq.read_table(path)
+        expected[name] = sorted(zip(*(table.column(c).to_pylist() for c in ("i", "j", "k", "l", "margin"))))
+    return {name: rows for name, rows in expected.items() if rows}
+
+
+@pytest.mark.subprocess
+def test_pyarrow_dataset_reads_the_single_object_rows_per_object(dataset, singles):
+    root, _, _ = dataset
+    table = pads.dataset(root, format="parquet", partitioning="hive").to_table()
+    assert rows_by_object(table) == single_rows(singles)
+
+
+@pytest.mark.subprocess
+def test_duckdb_reads_the_single_object_rows_per_object(dataset, singles):
+    duckdb = pytest.importorskip("duckdb")
+    root, _, _ = dataset
+    table = duckdb.sql(f"SELECT * FROM read_parquet('{root}/*/*.parquet', hive_partitioning = true)").arrow()
+    table = table.read_all() if hasattr(table, "read_all") else table  # DuckDB 1.4 on gives a batch reader
+    assert rows_by_object(table) == single_rows(singles)
+
+
+@pytest.mark.subprocess
+def test_polars_reads_the_single_object_rows_per_object(dataset, singles):
+    polars = pytest.importorskip("polars")
+    root, _, _ = dataset
+    table = polars.scan_parquet(f"{root}/*/*.parquet", hive_partitioning=True).collect().to_arrow()
+    assert rows_by_object(table) == single_rows(singles)
+
+
+def test_resume_skips_done_objects_and_redoes_changed_and_failed_ones(tmp_path, sources):
+    objects = tmp_path / "objects"
+    objects.mkdir()
+    for source in (*sources[:2], sources[-1]):
+        shutil.copy(source, objects / source.name)
+    root = tmp_path / "grasps"
+    first = run_dataset([objects], root, template())
+    assert [r.name for r in first.objects] == ["box", "broken", "l_prism"] and [r.name for r in first.failed] == ["broken"]
+    before = {name: part_path(root, name).stat().st_mtime_ns for name in ("box", "l_prism")}
+    shutil.copy(MESHES / "torus.stl", objects / "l_prism.stl")  # other bytes under the same name: redone
+
+    again = run_dataset([objects], root, template(resume=True))
+    assert [r.name for r in again.skipped] == ["box"]
+    assert part_path(root, "box").stat().st_mtime_ns == before["box"]
+    assert part_path(root, "l_prism").stat().st_mtime_ns != before["l_prism"]
+    assert [r.name for r in again.failed] == ["broken"]  # a failed object is tried again, and fails again
+
+    changed = run_dataset([objects], root, template(resume=True, mu=0.3))  # other parameters: every object redone
+    assert not changed.skipped
+    assert {row["name"]: row["mu"] for row in read_objects(root)} == {"box": 0.3, "broken": 0.3, "l_prism": 0.3}
+
+
+def test_an_object_without_force_closure_grasps_gets_an_empty_part(tmp_path):
+    root = tmp_path / "grasps"
+    run_dataset([BOX], root, template(n=4, mu=0.01))
+    assert pq.read_table(part_path(root, "box")).num_rows == 0
+    assert read_objects(root)[0]["force_closure"] == 0
+    assert pads.dataset(root, format="parquet", partitioning="hive").to_table().num_rows == 0
+
+
+def test_objects_with_one_stem_get_unique_names(tmp_path):
+    other = tmp_path / "other"
+    other.mkdir()
+    shutil.copy(MESHES / "l_prism.stl", other / "box.stl")
+    summary = run_dataset([BOX, other / "box.stl"], tmp_path / "grasps", template())
+    assert [record.name for record in summary.objects] == ["box", "box-2"]
+    assert metadata(part_path(tmp_path / "grasps", "box-2"))["mesh"] == str((other / "box.stl").resolve())
+
+
+def test_options_of_one_object_are_refused(tmp_path):
+    with pytest.raises(OptionConflictError, match="--ranks"):
+        run_dataset([BOX], tmp_path / "grasps", template(ranks=(0, 10)))
+
+
+@pytest.mark.subprocess
+def test_a_second_run_on_one_dataset_folder_is_refused(tmp_path):
+    root = tmp_path / "grasps"
+    root.mkdir()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from graspscan.io.lock import OutputLock; "
+         "lock = OutputLock(sys.argv[1]).acquire(); print('held', flush=True); time.sleep(60)", str(root)],
+        stdout=subprocess.PIPE, text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(OutputInUseError, match=f"pid {holder.pid}"):
+            run_dataset([BOX], root, template())
+        assert not objects_path(root).exists()
+    finally:
+        holder.kill()
+        holder.wait()
+        holder.stdout.close()
+
+
+def test_cli_prints_a_line_per_object_and_exits_1_when_one_failed(tmp_path, sources):
+    root = tmp_path / "grasps"
+    result = invoke("enumerate", BOX, sources[-1], "-n", 12, "--seed", 3, "--workers", 1, "-o", f"{root}/")
+    assert result.exit_code == 1, result.output
+    assert "box: " in result.output and " force-closure grasps of 495 in " in result.output
+    assert "broken: failed: " in result.output
+    assert "2 objects: 1 done, 1 failed (broken)" in result.output
+    ok = invoke("enumerate", BOX, "-n", 12, "--workers", 1, "-o", f"{tmp_path / 'one'}/", "--quiet")
+    assert ok.exit_code == 0 and part_path(tmp_path / "one", "box").is_file()
+
+
+def test_cli_refuses_one_grasps_file_for_several_objects(tmp_path):
+    result = invoke("enumerate", BOX, MESHES / "torus.stl", "-o", tmp_path / "x.parquet")
+    assert result.exit_code == 2 and "a dataset of several objects is a folder" in result.output
+
+
+#: Two objects of 92 chunks each (n = 40, 1,000 grasps a chunk): large objects, checkpointed, a few seconds each.
+LARGE = ["-n", "40", "--seed", "3", "--chunk-size", "1000"]
+
+
+def assert_same_dataset(root: Path, reference: Path) -> None:
+    """Same parts (rows, row groups, counts), same contacts, same objects table but for the times."""
+    ours, theirs = read_objects(root), read_objects(reference)
+    assert [{**row, "elapsed_s": 0} for row in ours] == [{**row, "elapsed_s": 0} for row in theirs]
+    for row in ours:
+        part, other = part_path(root, row["name"]), part_path(reference, row["name"])
+        assert pq.read_table(part).equals(pq.read_table(other))
+        assert pq.ParquetFile(part).num_row_groups == pq.ParquetFile(other).num_row_groups
+        assert metadata(part)["counts"] == metadata(other)["counts"]
+        assert pq.read_table(contacts_path(root, row["name"])).equals(pq.read_table(contacts_path(reference, row["name"])))
+
+
+@pytest.mark.subprocess
+def test_sigkill_in_the_middle_of_an_object_then_resume_gives_the_uninterrupted_dataset(tmp_path):
+    reference = tmp_path / "reference"
+    objects = [BOX, MESHES / "l_prism.stl"]
+    result = invoke("enumerate", *objects, *LARGE, "--workers", 2, "-o", f"{reference}/", "--quiet")
+    assert result.exit_code == 0, result.output
+
+    root = tmp_path / "grasps"
+    checkpoint = staging_folder(root, "l_prism") / ".part-00000.parquet.checkpoint"
+    command = [sys.executable, "-m", "graspscan.cli", "enumerate", *map(str, objects), *LARGE, "--workers", "2",
+               "--checkpoint-interval", "0", "-o", f"{root}/", "--quiet"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while len(list(checkpoint.glob("chunks-*"))) < 3 and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert process.poll() is None, process.communicate()  # killed in the middle of the second object
+    os.killpg(process.pid, signal.SIGKILL)
+    process.communicate(timeout=30)
+    assert [row["name"] for row in read_objects(root) if row["status"] == "done"] == ["box"]
+    assert not part_path(root, "l_prism").exists()  # nothing half-written in view
+
+    resumed = invoke("enumerate", *objects, *LARGE, "--workers", 2, "-o", f"{root}/", "--resume")
+    assert resumed.exit_code == 0, resumed.output
+    assert "box: " in resumed.output and "skipped" in resumed.output
+    assert 0 < metadata(part_path(root, "l_prism"))["resumed_grasps"]
+    assert_same_dataset(root, reference)
+    assert sorted(p.name for p in root.iterdir()) == ["_contacts", "_objects.parquet", "object=box", "object=l_prism"]
