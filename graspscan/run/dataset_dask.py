@@ -73,12 +73,12 @@ class DaskObjects:
     def run(self, tasks: Iterable[ObjectTask]) -> Iterator[ObjectOutcome]:
         self.futures = [
             self.client.submit(
-                run_object, replace(task, staging=task.staging.resolve(), carry_files=not self.shared),
+                run_object, replace(task, source=task.source.resolve(), staging=task.staging.resolve(), carry_files=not self.shared),
                 key=f"graspscan-object-{self.run_id}-{index}", pure=False, retries=TASK_RETRIES,
             )
             for index, task in enumerate(tasks)
         ]
-        for future in self.distributed.as_completed(self.futures):
+        for future in self.distributed.as_completed(self.futures, loop=self.client.loop):
             try:
                 yield future.result()
             except Exception as error:  # the task itself never raises: the cluster lost it for good
