@@ -16,6 +16,7 @@ nav:
   - Method: method.md
   - Point clouds: point-clouds.md
   - Big jobs: big-jobs.md
+  - Datasets: datasets.md
   - Promises: promises.md
   - Benchmarks: benchmarks.md
   - API: api.md

@@ -168,6 +168,7 @@ def enumerate_command(
                 certificates=certificates, exact_method=value(exact), yes=yes,
                 labelled=RowOptions.labelled_fraction(all_grasps, sample_rejected),
             ))
+            load_kernels(None if quiet else lambda text, end="\n": application.err.print(text, end=end, highlight=False))
             failed = run_dataset_command(mesh, output, template, quiet)
         raise typer.Exit(1 if failed else 0)
     mesh = mesh[0] if mesh else None
