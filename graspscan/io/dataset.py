@@ -148,12 +148,15 @@ def objects_path(root: str | os.PathLike) -> Path:
 
 
 def check_dataset_folder(root: str | os.PathLike) -> Path:
-    """The dataset folder, created if missing (its parent must exist); refused if it is a file.
+    """The dataset folder, created if missing (its parent must exist).
 
     Raises
     ------
     OutputError
-        ``root`` is a file, or its parent folder does not exist, or it cannot be created.
+        ``root`` is a file, its parent folder does not exist, it cannot be
+        created, or it holds files a dataset run does not write (``-o .`` in
+        a working folder): a dataset goes into a new or empty folder, or one
+        a dataset run wrote.
     """
     root = Path(root)
     if root.exists() and not root.is_dir():
@@ -163,9 +166,22 @@ def check_dataset_folder(root: str | os.PathLike) -> Path:
         raise OutputError(f"cannot write the dataset {root}/: folder {parent} does not exist")
     try:
         root.mkdir(exist_ok=True)
+        foreign = sorted(entry.name for entry in root.iterdir() if not _is_dataset_entry(entry.name))
     except OSError as error:
         raise OutputError(f"cannot write the dataset {root}/: {error.strerror or error}") from None
+    if foreign:
+        raise OutputError(
+            f"refusing to write a dataset into {root}/: it holds {foreign[0]!r}, which is no part of a graspscan "
+            "dataset; give a new or empty folder"
+        )
     return root
+
+
+def _is_dataset_entry(name: str) -> bool:
+    """Whether a name in a dataset folder is one a dataset run writes (a folder of other files is refused)."""
+    return name in (OBJECTS_NAME, "_contacts", "_staging") or name.startswith(f"{PARTITION_KEY}=") or name.startswith(
+        f".{OBJECTS_NAME}."  # the objects table's temporary file, left by a kill
+    )
 
 
 def commit_object(root: str | os.PathLike, name: str, staged_part: Path, staged_contacts: Path) -> Path:

@@ -39,10 +39,12 @@ def test_sample_to_a_read_only_folder_is_one_line(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("output", [".", "./"])
-def test_output_a_folder_name_is_one_line(tmp_path, monkeypatch, output):
+def test_output_a_working_folder_is_one_line(tmp_path, monkeypatch, output):
+    """A folder is a dataset's output: one that holds other files is refused, and stays as it was."""
     monkeypatch.chdir(tmp_path)
-    one_error_line(invoke("enumerate", BOX, "-n", 6, "-o", output, "--workers", 1), "directory")
-    assert list(tmp_path.iterdir()) == []
+    (tmp_path / "notes.txt").write_text("mine")
+    one_error_line(invoke("enumerate", BOX, "-n", 6, "-o", output, "--workers", 1), "no part of a graspscan dataset")
+    assert list(tmp_path.iterdir()) == [tmp_path / "notes.txt"]
 
 
 def test_an_http_scheduler_address_is_refused_before_any_client_exists(tmp_path, monkeypatch):

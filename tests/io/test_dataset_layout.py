@@ -72,3 +72,14 @@ def test_a_dataset_folder_is_made_but_never_over_a_file(tmp_path):
         check_dataset_folder(tmp_path / "file")
     with pytest.raises(OutputError, match="does not exist"):
         check_dataset_folder(tmp_path / "no" / "grasps")
+
+
+def test_a_folder_of_other_files_is_refused_but_a_dataset_folder_is_reused(tmp_path):
+    root = check_dataset_folder(tmp_path / "grasps")
+    write_objects(root, [{"name": "box", "status": "done"}])
+    (root / "object=box").mkdir()
+    (root / "_staging").mkdir()
+    assert check_dataset_folder(root) == root
+    (root / "notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match="'notes.txt', which is no part of a graspscan dataset"):
+        check_dataset_folder(root)
