@@ -141,6 +141,11 @@ def enumerate_command(
     Before the first chunk it prints the number of grasps and how long they
     take at this machine's rate (from a short timed sample). C(n, 4) grows
     as n^4: a run of more than 1e12 grasps starts only with --yes.
+
+    Several objects, or a folder of them, are written as one dataset: -o
+    FOLDER/ holds FOLDER/object=NAME/part-00000.parquet for each object,
+    their contacts under FOLDER/_contacts/ and one row per object in
+    FOLDER/_objects.parquet; --resume skips the objects already done.
     """
     from ..io.lock import OutputLock
     from ..run.compiled import load_kernels

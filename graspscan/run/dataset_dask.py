@@ -20,7 +20,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..errors import DistributedRunError
-from .dask import TASK_RETRIES, check_scheduler_address, import_distributed
+from .. import __version__
+from .dask import TASK_RETRIES, check_scheduler_address, import_distributed, worker_graspscan_version
 from .dataset_objects import ObjectOutcome, ObjectTask, run_object
 
 
@@ -46,6 +47,17 @@ def shared_folder(client, root: Path) -> bool:
     return bool(seen) and all(seen.values())
 
 
+def _check_worker_versions(client) -> None:
+    """Refuse a cluster whose workers run another graspscan (their parts would not be this version's)."""
+    try:
+        versions = client.run(worker_graspscan_version)
+    except Exception as error:  # graspscan missing on a worker: unpickling the function fails
+        raise DistributedRunError(f"the Dask workers cannot run graspscan ({error}); install graspscan {__version__} on every worker") from None
+    wrong = sorted({version for version in versions.values() if version != __version__})
+    if wrong:
+        raise DistributedRunError(f"Dask workers run graspscan {', '.join(wrong)}, the driver {__version__}: install the same version everywhere")
+
+
 class DaskObjects:
     """Runs object tasks on the cluster of ``scheduler``; outcomes come back as objects finish.
 
@@ -63,6 +75,7 @@ class DaskObjects:
             raise DistributedRunError(f"cannot reach the Dask scheduler at {scheduler}: {error}") from None
         try:
             self.client.wait_for_workers(1, timeout=30)
+            _check_worker_versions(self.client)
             self.shared = shared_folder(self.client, Path(root)) if shared is None else shared
         except BaseException:
             self.client.close()
