@@ -32,6 +32,7 @@ import pyarrow.parquet as pq
 
 from ..errors import InvalidInputError, OutputError
 from .files import commit, remove_quietly, sync_folder, write_atomically
+from .metadata import METADATA_KEY
 
 __all__ = [
     "OBJECTS_NAME",
@@ -42,6 +43,7 @@ __all__ = [
     "object_names",
     "objects_path",
     "partition",
+    "part_describes",
     "part_path",
     "read_objects",
     "safe_name",
@@ -212,11 +214,11 @@ def commit_object(root: str | os.PathLike, name: str, staged_part: Path, staged_
 
 
 def remove_object(root: str | os.PathLike, name: str) -> None:
-    """Remove an object's part (a failed object has none): its rows leave the dataset."""
-    part = part_path(root, name)
-    if part.exists():
-        remove_quietly(part)
-        sync_folder(part.parent)
+    """Remove an object's part and contacts (a failed object has neither): its rows leave the dataset."""
+    for path in (part_path(root, name), contacts_path(root, name)):
+        if path.exists():
+            remove_quietly(path)
+            sync_folder(path.parent)
 
 
 def write_objects(root: str | os.PathLike, rows: Iterable[dict]) -> Path:
@@ -250,3 +252,24 @@ def read_objects(root: str | os.PathLike) -> list[dict]:
 def parameters_text(parameters: dict) -> str:
     """The JSON an objects row records its parameters as (sorted keys: equal parameters, equal text)."""
     return json.dumps(parameters, sort_keys=True)
+
+
+def part_describes(root: str | os.PathLike, name: str, row: dict) -> bool:
+    """Whether the object's part is the one its objects row describes (its footer's metadata agrees).
+
+    A kill between a part's commit and the rewrite of the objects table
+    leaves a newer run's part under an older row; a resumed run must redo
+    that object, not skip it. Compared: the object's name, the source's
+    sha256, mu, n and the counts.
+    """
+    try:
+        found = json.loads(pq.read_metadata(part_path(root, name)).metadata[METADATA_KEY.encode()])
+    except (OSError, KeyError, TypeError, ValueError, pa.ArrowException):
+        return False
+    if not isinstance(found, dict) or not isinstance(found.get("counts"), dict):
+        return False
+    return (
+        found.get("object_name") == name and found.get("mesh_sha256") == row.get("source_sha256")
+        and found.get("mu") == row.get("mu") and found.get("n") == row.get("n")
+        and found["counts"] == {key: row.get(key) for key in found["counts"]}
+    )

@@ -33,7 +33,7 @@ from .. import __version__
 from ..constants import SMALL_OBJECT_CHUNKS
 from ..errors import GraspscanError, GraspscanWarning, InvalidInputError, OptionConflictError
 from ..io.dataset import (
-    DONE, check_dataset_folder, commit_object, contacts_path, object_names, parameters_text, part_path,
+    DONE, check_dataset_folder, commit_object, contacts_path, object_names, parameters_text, part_describes, part_path,
     read_objects, remove_object, staging_folder, write_objects,
 )
 from ..io.files import remove_quietly, sync_file
@@ -229,7 +229,7 @@ class _DatasetRun:
         return (
             row is not None and row.get("status") == DONE and row.get("source_sha256") == digest
             and row.get("parameters") == parameters_text(self.parameters)
-            and part_path(self.root, name).is_file() and contacts_path(self.root, name).is_file()
+            and contacts_path(self.root, name).is_file() and part_describes(self.root, name, row)
         )
 
     def run_all(self) -> None:

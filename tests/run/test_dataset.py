@@ -159,6 +159,18 @@ def test_resume_skips_done_objects_and_redoes_changed_and_failed_ones(tmp_path, 
     assert {row["name"]: row["mu"] for row in read_objects(root)} == {"box": 0.3, "broken": 0.3, "l_prism": 0.3}
 
 
+def test_resume_redoes_an_object_whose_part_is_not_the_one_its_row_describes(tmp_path):
+    """A kill between a part's commit and the table's rewrite leaves another run's part under the row."""
+    root, other = tmp_path / "grasps", tmp_path / "other"
+    run_dataset([BOX], root, template())
+    expected = pq.read_table(part_path(root, "box"))
+    run_dataset([BOX], other, template(mu=0.3))
+    shutil.copy(part_path(other, "box"), part_path(root, "box"))
+    again = run_dataset([BOX], root, template(resume=True))
+    assert not again.skipped
+    assert pq.read_table(part_path(root, "box")).equals(expected)
+
+
 def test_an_object_without_force_closure_grasps_gets_an_empty_part(tmp_path):
     root = tmp_path / "grasps"
     run_dataset([BOX], root, template(n=4, mu=0.01))
