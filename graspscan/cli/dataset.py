@@ -19,7 +19,7 @@ def dataset_command_options(first_object: Path, mu: float, **options) -> dict:
     return {"output": None, "mu": mu, "mesh_path": first_object, **options}
 
 
-def dataset_output(output: str | None) -> Path:
+def dataset_output(output: str | None) -> Path | str:
     """The dataset folder ``-o`` names; refused when missing or when it names a grasps file.
 
     Raises
@@ -29,6 +29,10 @@ def dataset_output(output: str | None) -> Path:
     """
     if output is None:
         raise OptionConflictError("several objects (or a folder) make a dataset: give its folder with -o FOLDER/")
+    from ..io.dataset_url import is_url
+
+    if is_url(output):
+        return output  # an fsspec URL stays text: a Path would fold its //
     path = Path(output)
     if path.name.endswith(".parquet") and not path.is_dir():
         raise OptionConflictError(f"-o {output} names one grasps file; a dataset of several objects is a folder: -o FOLDER/")

@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -35,6 +36,7 @@ from .files import commit, remove_quietly, sync_folder, write_atomically
 from .metadata import METADATA_KEY
 
 __all__ = [
+    "LocalDataset",
     "OBJECTS_NAME",
     "OBJECTS_SCHEMA",
     "PART_NAME",
@@ -259,17 +261,52 @@ def part_describes(root: str | os.PathLike, name: str, row: dict) -> bool:
 
     A kill between a part's commit and the rewrite of the objects table
     leaves a newer run's part under an older row; a resumed run must redo
-    that object, not skip it. Compared: the object's name, the source's
-    sha256, mu, n and the counts.
+    that object, not skip it.
     """
     try:
         found = json.loads(pq.read_metadata(part_path(root, name)).metadata[METADATA_KEY.encode()])
     except (OSError, KeyError, TypeError, ValueError, pa.ArrowException):
         return False
+    return not part_record_problem(found, name, row)
+
+
+def part_record_problem(found, name: str, row: dict) -> str:
+    """What differs between a part's metadata ``found`` and its objects row ('' if nothing).
+
+    Compared: the object's name, the source's sha256, mu, n and the counts.
+    """
     if not isinstance(found, dict) or not isinstance(found.get("counts"), dict):
-        return False
-    return (
-        found.get("object_name") == name and found.get("mesh_sha256") == row.get("source_sha256")
-        and found.get("mu") == row.get("mu") and found.get("n") == row.get("n")
-        and found["counts"] == {key: row.get(key) for key in found["counts"]}
-    )
+        return "no run metadata"
+    for key, expected in (("object_name", name), ("mesh_sha256", row.get("source_sha256")), ("mu", row.get("mu")),
+                          ("n", row.get("n"))):
+        if found.get(key) != expected:
+            return key
+    if found["counts"] != {key: row.get(key) for key in found["counts"]}:
+        return "counts"
+    return ""
+
+
+class LocalDataset:
+    """The dataset operations on a local (or mounted shared) folder, as ``dataset_url.UrlDataset`` has them."""
+
+    def __init__(self, root: str | os.PathLike):
+        self.root = Path(root)
+        self.url = str(self.root)
+
+    def read_objects(self) -> list[dict]:
+        return read_objects(self.root)
+
+    def write_objects(self, rows) -> None:
+        write_objects(self.root, rows)
+
+    def done_files(self, name: str, row: dict) -> bool:
+        return contacts_path(self.root, name).is_file() and part_describes(self.root, name, row)
+
+    def commit(self, name: str, staged_part, staged_contacts) -> None:
+        commit_object(self.root, name, Path(staged_part), Path(staged_contacts))
+
+    def remove(self, name: str) -> None:
+        remove_object(self.root, name)
+
+    def remove_staging(self) -> None:
+        shutil.rmtree(self.root / "_staging", ignore_errors=True)

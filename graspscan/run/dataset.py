@@ -33,9 +33,9 @@ from .. import __version__
 from ..constants import SMALL_OBJECT_CHUNKS
 from ..errors import GraspscanError, GraspscanWarning, InvalidInputError, OptionConflictError
 from ..io.dataset import (
-    DONE, check_dataset_folder, commit_object, contacts_path, object_names, parameters_text, part_describes, part_path,
-    read_objects, remove_object, staging_folder, write_objects,
+    DONE, LocalDataset, check_dataset_folder, object_names, parameters_text, staging_folder,
 )
+from ..io.dataset_url import is_url
 from ..io.files import remove_quietly, sync_file
 from ..io.lock import OutputLock
 from ..io.paths import check_outputs_are_not_inputs
@@ -81,10 +81,10 @@ def dataset_sources(inputs: Iterable[str | Path]) -> list[Path]:
 def is_dataset_run(inputs: Sequence[str | Path], output: str | None) -> bool:
     """Whether ``enumerate INPUTS -o OUTPUT`` writes a dataset folder rather than one grasps file.
 
-    A dataset: several inputs, a folder input, or an output that is a folder
-    or ends in ``/``. One file in, with ``-o X.parquet`` or no ``-o``: one pair.
+    A dataset: several inputs, a folder input, or an output that is a folder,
+    ends in ``/`` or is an fsspec URL (``s3://bucket/grasps/``). One file in, with ``-o X.parquet`` or no ``-o``: one pair.
     """
-    if len(inputs) > 1 or any(Path(item).is_dir() for item in inputs):
+    if len(inputs) > 1 or any(Path(item).is_dir() for item in inputs) or is_url(output):
         return True
     return output is not None and (str(output).endswith(("/", "\\")) or Path(output).is_dir())
 
@@ -182,24 +182,37 @@ def run_dataset(
     started = time.perf_counter()
     check_dataset_template(template)
     sources = dataset_sources(sources)
-    root = check_dataset_folder(output)
-    check_outputs_are_not_inputs({"dataset folder": root}, {f"object {i + 1}": s for i, s in enumerate(sources)})
-    with OutputLock(root):
-        run = _DatasetRun(root, template, on_object)
+    if is_url(str(output)):  # an fsspec URL: fsspec is imported only here
+        from ..io.dataset_url import UrlDataset, lock_stand_in
+
+        store = UrlDataset(str(output))
+        local = lock_stand_in(store.url)  # its lock stands for the URL's; the objects are staged under it
+        local.mkdir(exist_ok=True)
+        upload, shown = store.url, store.url
+    else:
+        local = check_dataset_folder(output)
+        check_outputs_are_not_inputs({"dataset folder": local}, {f"object {i + 1}": s for i, s in enumerate(sources)})
+        store, upload, shown = LocalDataset(local), None, local
+    with OutputLock(local):
+        run = _DatasetRun(store, local, upload, template, on_object)
         run.plan(sources)
         run.run_all()
-    return DatasetSummary(root, run.records_in_order(), time.perf_counter() - started)
+    if upload is not None:
+        shutil.rmtree(local, ignore_errors=True)
+    return DatasetSummary(shown, run.records_in_order(), time.perf_counter() - started)
 
 
 class _DatasetRun:
     """The driver's side of one dataset run, once its folder is locked."""
 
-    def __init__(self, root: Path, template: EnumerateRequest, on_object):
-        self.root = root
+    def __init__(self, store, root: Path, upload: str | None, template: EnumerateRequest, on_object):
+        self.store = store  # the dataset's files (a local folder, or an fsspec URL)
+        self.root = root  # the local folder the objects are staged in
+        self.upload = upload  # the URL workers upload their files to (None: the local folder is the dataset)
         self.template = template
         self.on_object = on_object
         self.parameters = object_parameters(template)
-        self.rows = {row["name"]: row for row in read_objects(root)}  # objects of earlier runs keep their rows
+        self.rows = {row["name"]: row for row in store.read_objects()}  # objects of earlier runs keep their rows
         self.records: dict[str, ObjectRecord] = {}
         self.order: list[str] = []
         self.small: list[ObjectTask] = []
@@ -220,7 +233,7 @@ class _DatasetRun:
                 row = self.rows[name]
                 self._report(ObjectRecord(name, source, DONE, row["grasps"] or 0, row["force_closure"] or 0, skipped=True))
                 continue
-            task = ObjectTask(name, source, staging_folder(self.root, name), self.template, whole=self.whole)
+            task = ObjectTask(name, source, staging_folder(self.root, name), self.template, whole=self.whole, upload=self.upload)
             (self.small if self.whole else self.large).append(task)
             self.rows.setdefault(name, {"name": name})["source_sha256"] = digest
 
@@ -229,7 +242,7 @@ class _DatasetRun:
         return (
             row is not None and row.get("status") == DONE and row.get("source_sha256") == digest
             and row.get("parameters") == parameters_text(self.parameters)
-            and contacts_path(self.root, name).is_file() and part_describes(self.root, name, row)
+            and self.store.done_files(name, row)
         )
 
     def run_all(self) -> None:
@@ -243,7 +256,7 @@ class _DatasetRun:
                 executor.close()
         for task in self.large:
             self._record(run_object(task))
-        shutil.rmtree(self.root / "_staging", ignore_errors=True)
+        self.store.remove_staging()
 
     def _object_executor(self, count: int):
         """Where the small objects run: the Dask cluster, one local pool, or this process."""
@@ -251,7 +264,7 @@ class _DatasetRun:
         if self.template.scheduler is not None:
             from .dataset_dask import DaskObjects  # dask is an optional extra
 
-            return DaskObjects(self.template.scheduler, self.root)
+            return DaskObjects(self.template.scheduler, self.root, shared=True if self.upload else None)
         workers = min(worker_count(self.template.execution), count)
         return InProcessObjects() if workers <= 1 else ObjectPool(workers)
 
@@ -264,11 +277,11 @@ class _DatasetRun:
         if outcome.done:
             try:
                 part, contacts = self._staged(outcome)
-                commit_object(self.root, name, part, contacts)
+                self.store.commit(name, part, contacts)
             except GraspscanError as error:
                 outcome.error = str(error)
         if not outcome.done:
-            remove_object(self.root, name)  # no rows of an earlier run stay under a failed object
+            self.store.remove(name)  # no rows of an earlier run stay under a failed object
         counts = outcome.counts.as_dict() if outcome.done and outcome.counts else {}
         row.update(
             source=str(Path(outcome.source).resolve()), kind=outcome.kind, n=self.parameters["n"], mu=self.parameters["mu"],
@@ -277,7 +290,7 @@ class _DatasetRun:
             **{key: counts.get(key) for key in ("grasps", "rejected_force", "rejected_torque", "exact_checks",
                                                  "force_closure", "undecided", "clarabel")},
         )
-        write_objects(self.root, self.rows.values())
+        self.store.write_objects(self.rows.values())
         self._report(ObjectRecord(
             name, Path(outcome.source), row["status"], outcome.total, counts.get("force_closure", 0), outcome.elapsed_s,
         ))

@@ -51,6 +51,7 @@ class ObjectTask:
     template: EnumerateRequest
     whole: bool = True
     carry_files: bool = False
+    upload: str | None = None  # an fsspec URL: the worker uploads its files under the dataset's _staging/
 
     def request(self, staging: Path | None = None) -> EnumerateRequest:
         """The single-object request of this task, writing into ``staging`` (default the task's)."""
@@ -73,8 +74,8 @@ class ObjectOutcome:
     elapsed_s: float = 0.0
     error: str | None = None
     notes: list[str] = field(default_factory=list)
-    part: Path | None = None
-    contacts: Path | None = None
+    part: Path | str | None = None  # a local path, or the key of an upload (``upload``)
+    contacts: Path | str | None = None
     files: tuple[bytes, bytes] | None = None  # (part, contacts) bytes, when carried back to the driver
 
     @property
@@ -102,7 +103,13 @@ def run_object(task: ObjectTask) -> ObjectOutcome:
             staging.mkdir(parents=True, exist_ok=True)
             summary = run_enumerate(task.request(staging))
             outcome.counts, outcome.total = summary.counts, summary.total
-            if scratch is None:
+            if task.upload is not None:
+                from ..io.dataset_url import upload_object  # fsspec: only for a URL output
+
+                outcome.part, outcome.contacts = upload_object(task.upload, task.name, summary.output, summary.contacts_output)
+                summary.output.unlink(missing_ok=True)
+                summary.contacts_output.unlink(missing_ok=True)
+            elif scratch is None:
                 outcome.part, outcome.contacts = summary.output, summary.contacts_output
             else:
                 outcome.files = (summary.output.read_bytes(), summary.contacts_output.read_bytes())

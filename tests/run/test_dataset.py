@@ -272,3 +272,24 @@ def test_sigkill_in_the_middle_of_an_object_then_resume_gives_the_uninterrupted_
     assert 0 < metadata(part_path(root, "l_prism"))["resumed_grasps"]
     assert_same_dataset(root, reference)
     assert sorted(p.name for p in root.iterdir()) == ["_contacts", "_objects.parquet", "object=box", "object=l_prism"]
+
+
+def test_a_dataset_at_an_fsspec_url_holds_the_files_of_a_local_one(tmp_path, sources):
+    """``memory://`` stands for an object store: parts uploaded under _staging, moved into place, the same bytes."""
+    fsspec = pytest.importorskip("fsspec")
+    local = tmp_path / "grasps"
+    run_dataset([sources[0], sources[-1]], local, template())
+    url = f"memory://graspscan-test-{os.getpid()}/grasps/"
+    summary = run_dataset([sources[0], sources[-1]], url, template())
+    assert [r.name for r in summary.failed] == ["broken"]
+    fs = fsspec.filesystem("memory")
+    root = url[len("memory://"):].rstrip("/")
+    for relative in ("object=box/part-00000.parquet", "_contacts/object=box/contacts.parquet"):
+        with fs.open(f"{root}/{relative}", "rb") as handle:
+            assert pq.read_table(handle).equals(pq.read_table(local / relative))  # the metadata differs in elapsed_s
+    assert not fs.exists(f"{root}/_staging") and not fs.exists(f"{root}/object=broken")
+    rows = {row["name"]: row for row in read_objects(local)}
+    again = run_dataset([sources[0], sources[-1]], url, template(resume=True))
+    assert [r.name for r in again.skipped] == ["box"]
+    assert rows["box"]["force_closure"] == again.objects[0].force_closure
+    fs.rm(f"/graspscan-test-{os.getpid()}", recursive=True)
