@@ -57,7 +57,7 @@ def run_dataset_command(inputs: list[Path], output: str | None, template, quiet:
     if not quiet:
         failed = summary.failed
         names = f" ({', '.join(record.name for record in failed[:5])}{', ...' if len(failed) > 5 else ''})" if failed else ""
-        skipped = f", {len(summary.skipped):,} done before" if summary.skipped else ""
+        skipped = f" ({len(summary.skipped):,} of them before, skipped)" if summary.skipped else ""
         application.out.print(
             f"{plural(len(summary.objects), 'object')}: {len(summary.objects) - len(failed):,} done{skipped}, "
             f"{len(failed):,} failed{escape(names)} in {summary.elapsed_s:.1f} s; wrote {escape(str(summary.output))}/",
