@@ -2,8 +2,9 @@
 
 ``check`` takes a contacts file or a grasps file. A grasp is named by its four
 contact ids, by its (lexicographic) rank among the C(n, 4) grasps of the
-contacts, or, in a grasps file, by its place in margin order (``best``: 0 is
-the largest margin, as ``graspscan show --best``). The friction is the run's:
+contacts, or, in a grasps file, by its place in best-first order (``best``: 0
+is the largest margin, or the largest value of the column ``by`` names, as
+``graspscan show --best``). The friction is the run's:
 a grasps file and the contacts file ``enumerate`` writes beside it record mu.
 ``check_grasp`` then runs the paper's five tests (``filter``) and the exact
 stage (``exact``) on that grasp.
@@ -43,11 +44,14 @@ class CheckTarget:
     run_mu : float or None
         The friction coefficient the file records (its run's), None if it
         records none (a text file, or contacts that ``sample`` wrote).
+    place : str
+        Where a grasp named by ``best`` stands ("best 0 of 1,000 by p_fc"), else ''.
     """
 
     contacts: Contacts
     ids: tuple[int, int, int, int]
     run_mu: float | None
+    place: str = ""
 
 
 def _is_grasps_file(path: Path) -> bool:
@@ -61,7 +65,7 @@ def _is_grasps_file(path: Path) -> bool:
 
 
 def check_target(
-    path: str | os.PathLike, ids=None, *, rank: int | None = None, best: int | None = None
+    path: str | os.PathLike, ids=None, *, rank: int | None = None, best: int | None = None, by: str | None = None
 ) -> CheckTarget:
     """The grasp that ``graspscan check`` is asked about.
 
@@ -76,8 +80,11 @@ def check_target(
     rank : int, optional
         The grasp of this lexicographic rank among the C(n, 4) grasps.
     best : int, optional
-        Grasps file only: the grasp at this place in margin order (0 = the
-        largest margin, ties in row order).
+        Grasps file only: the grasp at this place in best-first order (0 =
+        the largest margin, ties in row order).
+    by : str, optional
+        With ``best``: the numeric column to order by instead of the margin
+        (``io.order``).
 
     Exactly one of ``ids``, ``rank`` and ``best`` names the grasp.
 
@@ -85,7 +92,8 @@ def check_target(
     ------
     InvalidInputError
         Not exactly one of them, ids that are not 4 distinct contact ids, a
-        rank or place out of range, ``best`` on a contacts file.
+        rank or place out of range, ``best`` on a contacts file, ``by``
+        without ``best`` or naming no numeric column of the file.
     ContactsError, OutputError
         The file (or the contacts file beside a grasps file) cannot be read.
     """
@@ -93,14 +101,18 @@ def check_target(
     given = sum(x is not None for x in (ids, rank, best))
     if given != 1:
         raise InvalidInputError("name the grasp by four contact ids I J K L, by --rank R or by --best K (one of them)")
+    if by is not None and best is None:
+        raise InvalidInputError("--by orders the grasps for --best K: give --best K too")
     if _is_grasps_file(path):
         from ..io.readers import read_grasp_run
         from ..viz.view import select_grasp
 
-        run = read_grasp_run(path)
+        run = read_grasp_run(path, by=by)
         contacts, run_mu = run.contacts, run.mu
         if best is not None:
-            return CheckTarget(contacts, select_grasp(run, best=best).ids, run_mu)
+            view = select_grasp(run, best=best)
+            place = f"best {view.best:,} of {view.total:,} by {view.by} (0 = largest; {view.by} {view.value:.6g})"
+            return CheckTarget(contacts, view.ids, run_mu, place if view.by else "")
     else:
         if best is not None:
             from ..io.metadata import parquet_file_problem
@@ -148,6 +160,8 @@ class CheckResult:
     verdict : int
         The exact stage's code (``Verdict.FORCE_CLOSURE``, ``Verdict.NOT_FORCE_CLOSURE``
         or ``Verdict.UNDECIDED``).
+    place : str
+        Where a grasp named by ``best`` stands in its file (``CheckTarget.place``), else ''.
     """
 
     ids: tuple[int, int, int, int]
@@ -156,6 +170,7 @@ class CheckResult:
     tests: tuple[tuple[str, bool], ...]
     margin: float
     verdict: int
+    place: str = ""
 
     @property
     def runs_mu(self) -> bool:
@@ -198,12 +213,13 @@ def check_grasp(
     best: int | None = None,
     mu: float | None = None,
     friction_angle: float | None = None,
+    by: str | None = None,
 ) -> CheckResult:
     """``graspscan check``: one grasp's five test outcomes, exact margin and verdict.
 
     Parameters
     ----------
-    path, ids, rank, best
+    path, ids, rank, best, by
         The grasp, as ``check_target`` names it.
     mu, friction_angle : float, optional
         The friction to check it with (``validation.friction_coefficient``);
@@ -219,7 +235,7 @@ def check_grasp(
     from ..exact import decide
     from ..filter import five_test_outcomes
 
-    target = check_target(path, ids, rank=rank, best=best)
+    target = check_target(path, ids, rank=rank, best=best, by=by)
     given = mu is not None or friction_angle is not None
     friction = friction_coefficient(mu, friction_angle) if given or target.run_mu is None else target.run_mu
     chosen = list(target.ids)
@@ -228,5 +244,6 @@ def check_grasp(
     decided = decide(points, normals, friction)
     names = ["force space (§4)"] + [f"torque space about contact {c} (§5)" for c in chosen]
     return CheckResult(
-        target.ids, friction, target.run_mu, tuple(zip(names, outcomes)), float(decided.margin[0]), int(decided.verdict[0])
+        target.ids, friction, target.run_mu, tuple(zip(names, outcomes)), float(decided.margin[0]), int(decided.verdict[0]),
+        target.place,
     )

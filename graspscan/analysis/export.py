@@ -3,6 +3,8 @@
 One row per grasp with the four fingers' positions and inward normals:
 ``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, margin`` and whatever other
 columns the file has (quality, labels), as wide Parquet, JSON Lines or npz.
+Rows keep the file's (rank) order, or with ``by`` go best first by that
+numeric column (``io.order``: largest first, ties in rank order, NaN last).
 The file is written under a temporary name beside its path and renamed when
 complete (``io.files``); an output that is one of the input files is refused.
 """
@@ -22,6 +24,7 @@ from ..errors import InvalidInputError
 from ..io.files import write_atomically
 from ..io.lock import OutputLock
 from ..io.metadata import METADATA_KEY
+from ..io.order import best_first, order_column
 from ..io.paths import check_not_a_contacts_file, check_not_an_input, check_output_path, contacts_path_for
 from ..io.readers import GraspFile
 from ..ranks import FINGERS
@@ -81,7 +84,9 @@ def _json_value(value):
     return value
 
 
-def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, batch_rows: int = 65_536) -> int:
+def export_grasps(
+    path: str | os.PathLike, fmt: str, output: str | os.PathLike, batch_rows: int = 65_536, by: str | None = None
+) -> int:
     """One row per grasp with its four fingers: wide Parquet, JSON Lines or npz.
 
     Parameters
@@ -97,6 +102,10 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
         column.
     output : path-like
         The file to write (refused when it is the grasps or contacts file).
+    by : str, optional
+        Write the rows best first by this numeric column of the file
+        (largest first; ties in rank order) instead of in rank order. The
+        file is then read whole.
 
     Returns
     -------
@@ -114,9 +123,24 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
     metadata, contacts, parquet = grasps.metadata, grasps.contacts, grasps.parquet
     metadata.pop("rows", None)
     rows = 0
+    column = None if by is None else order_column(parquet.schema_arrow, by, path.name)
+
+    def ordered():
+        """The file's rows and their contact ids, whole, best first by ``column``."""
+        table = parquet.read()
+        ids = grasps.ids(table)  # rank order checked before the rows are moved
+        order = best_first(table.column(column))
+        return table.take(pa.array(order)), ids[order]
 
     def batches():
         nonlocal rows
+        if column is not None:
+            table, ids = ordered()
+            for batch in table.combine_chunks().to_batches(max_chunksize=batch_rows):
+                part = ids[rows:rows + batch.num_rows]
+                rows += batch.num_rows
+                yield _wide_batch(batch, grasps, part)
+            return
         previous = None
         for batch in grasps.batches(batch_rows):
             ids = grasps.ids(batch, previous, rows)  # rank order, across batches too
@@ -149,8 +173,8 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
                     handle.write(("\n".join(lines) + "\n").encode())
     else:
         def write(handle):
-            table = parquet.read()
-            ids = grasps.ids(table)
+            table, ids = ordered() if column is not None else (parquet.read(), None)
+            ids = grasps.ids(table) if ids is None else ids
             arrays = {"ids": ids, "points": contacts.points[ids], "normals": contacts.normals[ids]}
             for name in table.column_names:
                 if name not in "ijkl":

@@ -32,6 +32,7 @@ from ..io.metadata import METADATA_KEY, check_contacts_pair
 from ..io.paths import (
     check_not_a_contacts_file, check_not_an_input, check_output_path, check_pair_names_fit, contacts_path_for, stem_of,
 )
+from ..io.order import best_first, order_column
 from ..io.readers import GraspFile
 from ..io.writer import write_pair
 from ..validation import check_extension
@@ -51,6 +52,7 @@ class QualitySummary:
     widest: float
     elapsed_s: float
     statuses: dict
+    by: str | None = None  # the column the --top grasps were chosen by
 
 
 def default_quality_path(path: Path) -> Path:
@@ -58,14 +60,15 @@ def default_quality_path(path: Path) -> Path:
     return path.with_name(stem_of(path) + ".quality.parquet")
 
 
-def _select(margins: np.ndarray, top: int | None, min_margin: float | None) -> np.ndarray:
-    """Row indices, ascending: the ``top`` largest margins (ties in row order) or those >= ``min_margin``."""
+def _select(margins: np.ndarray, top: int | None, min_margin: float | None, values: np.ndarray | None = None) -> np.ndarray:
+    """Row indices, ascending: the ``top`` largest ``values`` (default the margins; ties in row order, NaN last)
+    or those of margin >= ``min_margin``."""
     if top is not None and min_margin is not None:
         raise InvalidInputError("give --top or --min-margin, not both")
     if top is not None:
         if top < 1:
             raise InvalidInputError(f"--top must be >= 1, got {top}")
-        return np.sort(np.argsort(-margins, kind="stable")[:top])
+        return np.sort(best_first(margins if values is None else values)[:top])
     if min_margin is not None:
         if not math.isfinite(min_margin):
             raise InvalidInputError(f"--min-margin must be a finite number, got {min_margin}")
@@ -106,6 +109,7 @@ def run_quality(
     *,
     top: int | None = None,
     min_margin: float | None = None,
+    by: str | None = None,
     torque_origin=None,
     mesh: str | os.PathLike | None = None,
     workers: int = 1,
@@ -126,6 +130,9 @@ def run_quality(
     top, min_margin
         Only the ``top`` grasps of largest margin, or those with margin >=
         ``min_margin``; the rows keep the file's (rank) order.
+    by : str, optional
+        With ``top``: the ``top`` grasps of largest value in this numeric
+        column of the file instead (``io.order``).
     torque_origin : (3,) float, optional
         Torque reference point; default the closed mesh's centre of mass,
         else the contacts' centroid (``quality.torque_frame``).
@@ -159,13 +166,13 @@ def run_quality(
         check_extension(output, "-o", "Parquet", (".parquet",))
     with OutputLock(output):  # held by enumerate --quality already: taken again
         return _rate_locked(
-            path, output, started, top=top, min_margin=min_margin, torque_origin=torque_origin, mesh=mesh,
+            path, output, started, top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh,
             workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input,
         )
 
 
 def _rate_locked(
-    path: Path, output: Path, started: float, *, top, min_margin, torque_origin, mesh, workers, on_start, on_progress,
+    path: Path, output: Path, started: float, *, top, min_margin, by, torque_origin, mesh, workers, on_start, on_progress,
     replace_input,
 ) -> QualitySummary:
     """``run_quality`` once its output is locked."""
@@ -175,13 +182,17 @@ def _rate_locked(
     table, metadata = grasps.read(), grasps.metadata
     contacts = grasps.contacts
     ids = grasps.ids(table)
+    if by is not None and top is None:
+        raise InvalidInputError("--by picks the --top K grasps: give --top K too")
+    column = order_column(table.schema, by, path.name) if by is not None else None
     if "margin" in table.column_names:
         margins = table.column("margin").to_numpy().astype(np.float64)
-    elif top is not None or min_margin is not None:
+    elif column is None and (top is not None or min_margin is not None):
         raise OutputError(f"{path} has no margins (a --no-margin run): --top and --min-margin need them")
     else:
         margins = np.zeros(len(ids))  # all rows, in file order
-    rows = _select(margins, top, min_margin)
+    values = None if column is None else table.column(column).to_numpy(zero_copy_only=False).astype(np.float64)
+    rows = _select(margins, top, min_margin, values)
     solid = _object_mesh(metadata, Path(mesh) if mesh else None)
     origin, length = torque_frame(contacts.points, solid, torque_origin)
     if torque_origin is not None:
@@ -205,7 +216,10 @@ def _rate_locked(
     metadata.pop("rows", None)
     metadata["quality"] = {
         "source": str(path.resolve()),
-        "selection": {"top": top, "min_margin": min_margin, "rows": int(len(rows)), "of": int(table.num_rows)},
+        "selection": {
+            "top": top, "min_margin": min_margin, "by": column or ("margin" if top is not None else None),
+            "rows": int(len(rows)), "of": int(table.num_rows),
+        },
         "torque_origin": [float(x) for x in origin],
         "torque_origin_from": origin_from,
         "length": length,
@@ -219,5 +233,6 @@ def _rate_locked(
         source = check_contacts_pair(path, metadata).read_bytes()
         write_pair(output, lambda handle: pq.write_table(kept, handle), lambda handle: handle.write(source))
     return QualitySummary(
-        output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses
+        output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses,
+        by=column or ("margin" if top is not None else None),
     )

@@ -10,7 +10,7 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import GraspsFile, MeshOfRun, RunFrictionAngle, RunMu
+from .options import By, GraspsFile, MeshOfRun, RunFrictionAngle, RunMu
 from .text import Table, printable
 
 
@@ -24,8 +24,9 @@ def check(
         Optional[int], typer.Option("--rank", help="The grasp of this lexicographic rank among the C(n, 4) (file order).")
     ] = None,
     best: Annotated[
-        Optional[int], typer.Option("--best", help="Grasps file: the grasp at this place in margin order, 0 = largest.")
+        Optional[int], typer.Option("--best", help="Grasps file: the grasp at this place in --by order (default margin), 0 = largest.")
     ] = None,
+    by: By = None,
     mu: RunMu = None,
     friction_angle: RunFrictionAngle = None,
 ) -> None:
@@ -38,10 +39,12 @@ def check(
     from ..analysis.check import check_grasp
 
     with CommandEdge():
-        result = check_grasp(file, ids or None, rank=rank, best=best, mu=mu, friction_angle=friction_angle)
+        result = check_grasp(file, ids or None, rank=rank, best=best, mu=mu, friction_angle=friction_angle, by=by)
     if result.differs_from_run:
         application.err.print(f"note: mu = {result.mu:.6g} differs from the run's mu = {result.run_mu:.6g}", highlight=False)
     source = " (the run's)" if result.runs_mu else ""
+    if result.place:
+        application.out.print(result.place, highlight=False, markup=False)
     report = Table(title=f"grasp {list(result.ids)}, mu = {result.mu:.6g}{source}")
     report.add_column("test")
     report.add_column("outcome")
@@ -134,8 +137,9 @@ def verify(
 def show(
     grasps: GraspsFile,
     best: Annotated[
-        Optional[int], typer.Option("--best", help="The grasp at this place in margin order, 0 = largest [default: 0].")
+        Optional[int], typer.Option("--best", help="The grasp at this place in --by order (default margin), 0 = largest [default: 0].")
     ] = None,
+    by: By = None,
     rank: Annotated[Optional[int], typer.Option("--rank", hidden=True)] = None,  # the old name of --best: refused
     grasp: Annotated[
         Optional[tuple[int, int, int, int]], typer.Option("--grasp", help="The grasp of these four contact ids (in the file or not).")
@@ -171,7 +175,7 @@ def show(
         check_extension(output, "-o", "a glTF binary scene", (".glb",))
         check_extension(png, "--png", "a PNG picture", (".png",))
         check_extension(summary_png, "--summary-png", "a PNG picture", (".png",))
-        result = show_run(grasps, best=best, ids=grasp, scene=output, mesh=mesh, png=png, summary_png=summary_png)
+        result = show_run(grasps, best=best, ids=grasp, by=by, scene=output, mesh=mesh, png=png, summary_png=summary_png)
     if result.view is not None:
         application.out.print(describe_grasp(result.view), highlight=False)
     for path in result.written:

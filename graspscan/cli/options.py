@@ -98,3 +98,12 @@ MeshOfRun = Annotated[
     Optional[Path], typer.Option("--mesh", help="The object's mesh [default: the one the run recorded].", readable=False)
 ]
 GraspsFile = Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)]
+
+#: ``--by COLUMN``: the numeric column grasps are ordered by, best (largest) first.
+By = Annotated[
+    Optional[str],
+    typer.Option(
+        "--by", metavar="COLUMN",
+        help="Order by this numeric column of the file, largest first (margin, epsilon_lo, mu_min, p_fc, ...) [default: margin].",
+    ),
+]

@@ -11,7 +11,7 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import ExportFormat, GraspsFile, MeshOfRun, Quiet, Workers
+from .options import By, ExportFormat, GraspsFile, MeshOfRun, Quiet, Workers
 from .progress import quality_hooks, quality_progress
 
 
@@ -24,8 +24,9 @@ def rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: st
         summary = run_quality(path, output, **(quality_hooks(progress) if progress else {}), **options)
     if not quiet:
         origin = ", ".join(f"{x:.6g}" for x in summary.origin)
+        chosen = f" (the top by {summary.by})" if summary.by else ""
         application.out.print(
-            f"Ferrari-Canny bracket of {summary.rows:,} grasps in {summary.elapsed_s:.2f} s "
+            f"Ferrari-Canny bracket of {summary.rows:,} grasps{chosen} in {summary.elapsed_s:.2f} s "
             f"(torque origin ({origin}), length {summary.length:.6g}; widest bracket {100 * summary.widest:.2f}%)"
             f"\nwrote {summary.output}",
             highlight=False,
@@ -39,7 +40,11 @@ def quality(
     output: Annotated[
         Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.quality.parquet beside GRASPS].")
     ] = None,
-    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin.")] = None,
+    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or of the --by column).")] = None,
+    by: Annotated[
+        Optional[str],
+        typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, largest first (margin, epsilon_lo, mu_min, p_fc, ...) [default: margin]."),
+    ] = None,
     min_margin: Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")] = None,
     torque_origin: Annotated[
         Optional[tuple[float, float, float]],
@@ -71,7 +76,7 @@ def quality(
         local_workers = worker_count(ExecutionOptions(workers=workers))
     rate_grasps(
         grasps, output, quiet, "workers stopped, no output written",
-        top=top, min_margin=min_margin, torque_origin=torque_origin, mesh=mesh, workers=local_workers,
+        top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh, workers=local_workers,
     )
 
 
@@ -80,15 +85,21 @@ def export(
     grasps: Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate (or quality).")],
     output: Annotated[Path, typer.Option("-o", "--output", help="The file to write.")],
     fmt: Annotated[ExportFormat, typer.Option("--format", help="wide Parquet, JSON Lines or numpy npz.")] = ExportFormat.wide,
+    by: Annotated[
+        Optional[str],
+        typer.Option("--by", metavar="COLUMN", help="Rows best first by this numeric column, largest first (margin, epsilon_lo, mu_min, p_fc, ...) [default: rank order]."),
+    ] = None,
 ) -> None:
     """One row per grasp with its four fingers' positions and inward normals.
 
     wide and jsonl: i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, margin and the
     file's other columns (quality, labels). npz: ids (K, 4), points (K, 4, 3),
     normals (K, 4, 3), margin (K,) and one (K,) array per other column.
+    Rows are in rank order, or with --by best first by that column.
     """
     from ..analysis.export import export_grasps
 
     with CommandEdge():
-        rows = export_grasps(grasps, fmt.value, output)
-    application.out.print(f"wrote {rows:,} grasps to {output}", highlight=False, markup=False)
+        rows = export_grasps(grasps, fmt.value, output, by=by)
+    order = f" by {by}, largest first" if by else ""
+    application.out.print(f"wrote {rows:,} grasps{order} to {output}", highlight=False, markup=False)

@@ -29,6 +29,7 @@ from ..errors import OutputError
 from ..ranks import FINGERS
 from .contacts_file import read_contacts
 from .metadata import check_contacts_pair, check_run_consistency, contacts_evidence, read_run_metadata
+from .order import best_first, order_column
 from .paths import contacts_path_for
 from .schema import FORCES_TYPE, ID_COLUMNS, grasp_schema
 from ..codes import Verdict
@@ -259,6 +260,11 @@ class GraspRun:
         The object's mesh: the one given, else the one the run recorded.
     mesh_given : bool
         True when ``mesh_path`` was given rather than recorded.
+    order_by : str or None
+        The column ``best_order`` sorts by (``io.order``): the margin by
+        default, None for a ``--no-margin`` run (row order).
+    order_values : (m,) float64 or None
+        That column's values (None: the margins).
     """
 
     path: Path
@@ -268,10 +274,17 @@ class GraspRun:
     contacts: Contacts
     mesh_path: Path | None
     mesh_given: bool = False
+    order_by: str | None = "margin"
+    order_values: np.ndarray | None = None
 
     @property
     def mu(self) -> float:
         return float(self.metadata["mu"])
+
+    @cached_property
+    def best_order(self) -> np.ndarray:
+        """(m,) int64: row indices by ``order_by``, largest first, ties in row order (``io.order.best_first``)."""
+        return best_first(self.margins if self.order_values is None else self.order_values)
 
     @cached_property
     def margin_order(self) -> np.ndarray:
@@ -279,7 +292,7 @@ class GraspRun:
         return np.argsort(-self.margins, kind="stable")
 
 
-def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = None) -> GraspRun:
+def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = None, by: str | None = None) -> GraspRun:
     """Read a run's force-closure grasps, metadata and contacts.
 
     A labelled file (``--all-grasps``, ``--sample-rejected``) holds rows of
@@ -291,6 +304,8 @@ def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = Non
         A grasps Parquet written by ``graspscan enumerate``.
     mesh : path-like or None
         The object's mesh instead of the one the run recorded.
+    by : str or None
+        The numeric column ``best_order`` sorts by (default the margin).
 
     Raises
     ------
@@ -299,10 +314,13 @@ def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = Non
         do not fit its contacts.
     ContactsError
         The contacts file beside it is missing or malformed.
+    InvalidInputError
+        ``by`` is not a numeric column of the file.
     """
     grasps = GraspFile(path)
     names = grasps.names
-    table = grasps.read([c for c in (*ID_COLUMNS, "margin", "verdict") if c in names])
+    order_by = order_column(grasps.parquet.schema_arrow, by, grasps.path.name)
+    table = grasps.read([c for c in names if c in (*ID_COLUMNS, "margin", "verdict", order_by)])
     ids = grasps.ids(table)  # every row: rank order holds for them all
     if "verdict" in names:
         closure = table.column("verdict").to_numpy() == Verdict.FORCE_CLOSURE
@@ -311,6 +329,10 @@ def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = Non
         margins = table.column("margin").to_numpy().astype(np.float64)
     else:  # a --no-margin run: verdicts only
         margins = np.full(table.num_rows, np.nan)
+    values = None if order_by in (None, "margin") else table.column(order_by).to_numpy(zero_copy_only=False).astype(np.float64)
     recorded = grasps.metadata.get("mesh")
     mesh_path = Path(mesh) if mesh is not None else (Path(recorded) if recorded else None)
-    return GraspRun(grasps.path, grasps.metadata, ids, margins, grasps.contacts, mesh_path, mesh_given=mesh is not None)
+    return GraspRun(
+        grasps.path, grasps.metadata, ids, margins, grasps.contacts, mesh_path, mesh_given=mesh is not None,
+        order_by=order_by, order_values=values,
+    )

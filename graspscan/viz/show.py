@@ -28,8 +28,10 @@ class ShowResult:
 
 
 def default_scene_path(grasps_path: Path, view: GraspView) -> Path:
-    """``box.parquet`` -> ``./box.best0.glb``, or ``./box.grasp-1-2-3-4.glb`` for a grasp not in the file."""
-    label = f"best{view.best}" if view.in_file else "grasp-" + "-".join(str(c) for c in view.ids)
+    """``box.parquet`` -> ``./box.best0.glb`` (``./box.best0-by-p_fc.glb`` by another column than the margin),
+    or ``./box.grasp-1-2-3-4.glb`` for a grasp not in the file."""
+    by = "" if view.by in (None, "margin") else f"-by-{view.by}"
+    label = f"best{view.best}{by}" if view.in_file else "grasp-" + "-".join(str(c) for c in view.ids)
     return Path.cwd() / f"{stem_of(grasps_path)}.{label}.glb"
 
 
@@ -38,6 +40,7 @@ def show_run(
     *,
     best: int | None = None,
     ids=None,
+    by: str | None = None,
     scene: str | os.PathLike | None = None,
     mesh: str | os.PathLike | None = None,
     png: str | os.PathLike | None = None,
@@ -46,13 +49,14 @@ def show_run(
     """``graspscan show``: one grasp as a glTF scene and/or a picture, and a summary picture.
 
     A grasp is drawn unless only ``summary_png`` is asked for; with neither
-    ``scene`` nor ``png`` the scene goes to ``default_scene_path``.
+    ``scene`` nor ``png`` the scene goes to ``default_scene_path``. ``by``
+    names the numeric column ``best`` counts places in (default the margin).
     """
     if png is not None or summary_png is not None:
         load_matplotlib()  # fail before writing anything
     outputs = {"scene": scene, "picture": png, "summary picture": summary_png}
     check_show_paths(grasps_path, mesh, outputs)
-    run = read_shown_run(grasps_path, mesh)
+    run = read_shown_run(grasps_path, mesh, by)
     written: list[Path] = []
     view = None
     if not (summary_png is not None and scene is None and png is None and best is None and ids is None):

@@ -7,8 +7,9 @@ object was a point cloud, or its contacts came from a file) is drawn as
 points instead: the cloud's, at most ``SHOW_POINTS`` of them (evenly spread
 through the file), or else the run's contacts (``run_drawable``).
 
-One grasp is picked by its place in margin order (``best``: 0 = the largest
-margin, ties in row order) or by its four contact ids; a grasp that is not in
+One grasp is picked by its place in best-first order (``best``: 0 = the
+largest margin, or the largest value of the column ``by`` names; ties in row
+order) or by its four contact ids; a grasp that is not in
 the file (not force closure) gets its margin computed by the exact test.
 """
 
@@ -84,15 +85,17 @@ class ShownRun(GraspRun):
         return self.mesh
 
 
-def read_shown_run(path: str | os.PathLike, mesh: str | os.PathLike | None = None) -> ShownRun:
+def read_shown_run(path: str | os.PathLike, mesh: str | os.PathLike | None = None, by: str | None = None) -> ShownRun:
     """Read a run's grasps, metadata and contacts (``io.readers.read_grasp_run``); the mesh is loaded on first use.
+
+    ``by`` names the column ``--best`` counts places in (default the margin).
 
     Raises
     ------
     OutputError, ContactsError
         As ``read_grasp_run``.
     """
-    run = read_grasp_run(path, mesh)
+    run = read_grasp_run(path, mesh, by)
     return ShownRun(**{field.name: getattr(run, field.name) for field in fields(GraspRun)})
 
 
@@ -132,13 +135,17 @@ class GraspView:
     in_file : bool
         Whether the grasp is a row of the file (i.e. force closure).
     best : int or None
-        Its place in margin order among the file's grasps (0 = the largest
-        margin); None when not in the file. ("Rank" is kept for the
+        Its place in best-first order by ``by`` among the file's grasps (0 =
+        the largest); None when not in the file. ("Rank" is kept for the
         lexicographic rank of a grasp among the C(n, 4), as in file order.)
     total : int
         How many grasps the file holds.
     mu : float
         The run's friction coefficient.
+    by : str or None
+        The column ``best`` counts in (None: row order, a ``--no-margin`` run).
+    value : float
+        The grasp's value in that column (its margin when ``by`` is the margin).
     """
 
     ids: tuple[int, int, int, int]
@@ -149,13 +156,15 @@ class GraspView:
     best: int | None
     total: int
     mu: float
+    by: str | None = "margin"
+    value: float = math.nan
 
 
 def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
-    """The grasp at place ``best`` in margin order (default 0), or the one of contacts ``ids``.
+    """The grasp at place ``best`` in best-first order (default 0), or the one of contacts ``ids``.
 
-    Margin order puts the file's grasps largest margin first, ties in row
-    order. Four ``ids`` in any order name a grasp whether or not it is in the
+    Best-first order (``run.best_order``) puts the file's grasps largest
+    value of ``run.order_by`` (the margin by default) first, ties in row order. Four ``ids`` in any order name a grasp whether or not it is in the
     file; one that is not gets its margin computed (the exact test).
 
     Raises
@@ -168,17 +177,17 @@ def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
     if best is not None and ids is not None:
         raise InvalidInputError("give --best K or four contact ids, not both")
     if ids is None:
-        if best is not None and best > 0 and np.isnan(run.margins).all() and len(run.margins):
+        if best is not None and best > 0 and run.order_by in (None, "margin") and np.isnan(run.margins).all() and len(run.margins):
             raise InvalidInputError(f"{run.path} has no margins (a --no-margin run): --best K needs them; name the grasp by its ids or --rank")
         best = 0 if best is None else best
         if total == 0:
             raise InvalidInputError(f"{run.path} holds no force-closure grasps: name one with --grasp I J K L")
         if not 0 <= best < total:
             raise InvalidInputError(
-                f"--best {best} is out of range: {run.path} holds {total:,} grasps (0..{total - 1:,}, 0 = largest margin)"
+                f"--best {best} is out of range: {run.path} holds {total:,} grasps (0..{total - 1:,}, 0 = largest {run.order_by})"
             )
-        row = int(run.margin_order[best])
-        return _view(run, tuple(int(c) for c in run.ids[row]), float(run.margins[row]), True, best)
+        row = int(run.best_order[best])
+        return _view(run, tuple(int(c) for c in run.ids[row]), float(run.margins[row]), True, best, row)
 
     n = len(run.contacts)
     wanted = sorted(int(c) for c in ids)
@@ -190,12 +199,13 @@ def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
         margin = float(force_closure_margin(points, normals, run.mu))
         return _view(run, tuple(wanted), margin, False, None)
     row = int(rows[0])
-    where = np.flatnonzero(run.margin_order == row)
-    return _view(run, tuple(wanted), float(run.margins[row]), True, int(where[0]))
+    where = np.flatnonzero(run.best_order == row)
+    return _view(run, tuple(wanted), float(run.margins[row]), True, int(where[0]), row)
 
 
-def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, best: int | None) -> GraspView:
+def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, best: int | None, row: int | None = None) -> GraspView:
     ids = list(ids)
+    value = margin if row is None or run.order_values is None else float(run.order_values[row])
     return GraspView(
         ids=tuple(ids),
         points=run.contacts.points[ids].copy(),
@@ -205,14 +215,17 @@ def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, best: int | N
         best=best,
         total=len(run.margins),
         mu=run.mu,
+        by=run.order_by,
+        value=value,
     )
 
 
 def describe_grasp(view: GraspView) -> str:
     """One line: the contact ids, the margin and where the grasp stands."""
     ids = ", ".join(str(c) for c in view.ids)
-    if view.in_file and math.isnan(view.margin):
+    if view.in_file and math.isnan(view.margin) and view.by in (None, "margin"):
         return f"grasp ({ids}): force closure (margin not recorded: --no-margin run), row {view.best:,} of {view.total:,}"
     if view.in_file:
-        return f"grasp ({ids}): margin {view.margin:.4g}, best {view.best:,} of {view.total:,} by margin (0 = largest)"
+        shown = "" if view.by == "margin" else f", {view.by} {view.value:.4g}"
+        return f"grasp ({ids}): margin {view.margin:.4g}{shown}, best {view.best:,} of {view.total:,} by {view.by} (0 = largest)"
     return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}"

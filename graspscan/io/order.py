@@ -1,0 +1,54 @@
+"""Best-first order of a grasps file's rows by one of its numeric columns.
+
+``show --best``, ``check --best``, ``export --by`` and ``quality --top`` all
+order rows here: ``order_column`` names the column (the margin by default;
+any other numeric column the file has with ``--by``) and refuses one the file
+does not have, listing those it has; ``best_first`` sorts by it, largest
+first, ties in row order, NaN (a value never computed) last.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+
+from ..errors import InvalidInputError
+from .schema import ID_COLUMNS
+
+__all__ = ["DEFAULT_ORDER", "best_first", "numeric_columns", "order_column"]
+
+#: The column rows are ordered by when no other is asked for.
+DEFAULT_ORDER = "margin"
+
+
+def numeric_columns(schema: pa.Schema) -> list[str]:
+    """The file's scalar integer and float columns, in file order, but the contact ids i, j, k, l."""
+    return [
+        field.name for field in schema
+        if field.name not in ID_COLUMNS and (pa.types.is_integer(field.type) or pa.types.is_floating(field.type))
+    ]
+
+
+def order_column(schema: pa.Schema, by: str | None, source) -> str | None:
+    """The column to order ``source``'s rows by: ``by``, else the margin (None: a file without margins).
+
+    Raises
+    ------
+    InvalidInputError
+        ``by`` is not a numeric column of the file (the message lists those it has).
+    """
+    if by is None:
+        return DEFAULT_ORDER if DEFAULT_ORDER in schema.names else None
+    columns = numeric_columns(schema)
+    if by not in columns:
+        has = ", ".join(columns) if columns else "none"
+        raise InvalidInputError(f"--by {by}: {source} has no numeric column {by!r} (its numeric columns: {has})")
+    return by
+
+
+def best_first(values) -> np.ndarray:
+    """(K,) int64 row indices by ``values`` (an array or Arrow column), largest first, ties in row order, NaN last."""
+    if isinstance(values, (pa.Array, pa.ChunkedArray)):
+        values = values.to_numpy(zero_copy_only=False)
+    values = np.asarray(values, dtype=np.float64)
+    return np.argsort(-values, kind="stable")  # -NaN is NaN: numpy puts it last
