@@ -223,3 +223,17 @@ tol_exact = ExactTolerances()
 tol_surface = SurfaceTolerances()
 tol_cloud = CloudTolerances()
 tol_quality = QualityTolerances()
+
+#: Robust force closure (``graspscan quality --robust S``, ``analysis.robust``):
+#: the default noise of a perturbed copy of a grasp. A contact's position moves
+#: by an isotropic Gaussian of standard deviation ROBUST_POSITION_NOISE times
+#: the object's size (its largest vertex-vertex distance) before it is put back
+#: on the surface; its normal tilts by a Gaussian angle of standard deviation
+#: ROBUST_NORMAL_NOISE_DEG; mu is multiplied by exp(ROBUST_FRICTION_NOISE z),
+#: z standard normal. ROBUST_SEED seeds every grasp's stream; ROBUST_Z is the
+#: normal quantile of the 95% Wilson interval of p_fc.
+ROBUST_POSITION_NOISE = 0.01
+ROBUST_NORMAL_NOISE_DEG = 5.0
+ROBUST_FRICTION_NOISE = 0.1
+ROBUST_SEED = 0
+ROBUST_Z = 1.959963984540054

@@ -280,3 +280,41 @@ def decide(points, normals, mu: float, want_margin: bool = True, method: str = "
     if single:
         raise InvalidInputError("decide takes a batch of shape (K, 4, 3); use force_closure_margin for one grasp")
     return ExactStage(mu, want_margin, method).decide(p, n)
+
+
+def verdicts_each_mu(points: np.ndarray, normals: np.ndarray, mus: np.ndarray) -> np.ndarray:
+    """Proved verdicts (verdict mode, method ``"auto"``) of K grasps, each at its own friction coefficient.
+
+    The compiled kernel decides each grasp at its mu
+    (``kernels.decide_grasps_each_mu``); those it leaves go, each alone,
+    through ``ExactStage(mu_k, want_margin=False)``'s numpy path (rank
+    proofs, Clarabel, the retry), exactly as they would in a run at that mu.
+
+    Parameters
+    ----------
+    points, normals : (K, 4, 3) float64
+        Validated (``validation.check_grasps``: unit normals).
+    mus : (K,) float64
+        Friction coefficients, each > 0.
+
+    Returns
+    -------
+    (K,) int8
+        ``Verdict`` codes (``Verdict.UNDECIDED`` where nothing is proved).
+    """
+    count = points.shape[0]
+    mus = np.ascontiguousarray(mus, dtype=np.float64)
+    verdict = np.full(count, Verdict.UNDECIDED, dtype=np.int8)
+    if count == 0:
+        return verdict
+    t_lo, t_hi = np.empty(count), np.empty(count)
+    forces, iterations = np.empty((count, 12)), np.empty(count, dtype=np.int64)
+    kernels.decide_grasps_each_mu(
+        np.ascontiguousarray(points), np.ascontiguousarray(normals), mus, mus * tol_exact.margin, tol_exact.rank,
+        tol_exact.margin_gap, tol_exact.proposer_condition, KERNEL_ITERATIONS, KERNEL_STEP_FRACTION,
+        verdict, t_lo, t_hi, forces, iterations,
+    )
+    for k in np.flatnonzero(verdict == Verdict.UNDECIDED):  # kernels.UNSETTLED: rare, one grasp at a time
+        stage = ExactStage(float(mus[k]), want_margin=False)
+        verdict[k] = stage._numpy_block(points[k:k + 1], normals[k:k + 1]).verdict[0]
+    return verdict

@@ -1,0 +1,289 @@
+"""Robust force closure: the share of perturbed copies of a grasp that are force closure, ``p_fc``.
+
+A perturbed copy moves each of the four contacts as a finger that lands a
+little off would (the robustness labels of Dex-Net 2.0, Mahler et al. 2017):
+
+1. position: an isotropic Gaussian step of standard deviation D, then back
+   onto the object: on a mesh the closest surface point, with that face's
+   (inward) normal, so a contact near an edge sometimes lands on the other
+   face; on a point cloud the perturbed point projected onto the tangent
+   plane of its nearest cloud point (``scipy.spatial.cKDTree``), with that
+   point's inward normal (``surface.cloud.normals``);
+2. normal: tilted by a Gaussian angle of standard deviation DEG about a
+   random axis perpendicular to it;
+3. friction: mu times exp(F z), z standard normal (a lognormal factor).
+
+Each copy is decided by the exact stage in verdict mode, each at its own mu
+(``exact.stage.verdicts_each_mu``: the compiled kernel, then Clarabel for
+what it leaves). ``p_fc = k / S`` for k copies proved force closure; a copy
+neither proved nor refuted (``Verdict.UNDECIDED``) counts as not force
+closure, and ``p_fc_undecided`` records how many there were. ``p_fc_lo``,
+``p_fc_hi`` are the 95% Wilson score interval of k successes in S trials.
+
+Reproducible: each grasp's random stream is ``SeedSequence([seed, i, j, k,
+l])`` of its contact ids, so a grasp's copies (and its p_fc) are the same
+whatever the order, the batches or the number of worker processes.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import signal
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from ..codes import Verdict
+from ..constants import ROBUST_Z
+from ..errors import InvalidInputError
+from ..exact.stage import verdicts_each_mu
+from ..validation import check_grasps
+
+__all__ = [
+    "ROBUST_COLUMNS",
+    "CloudSurface",
+    "MeshSurface",
+    "RobustNoise",
+    "object_size",
+    "perturbed_copies",
+    "robust_columns",
+    "wilson_interval",
+]
+
+#: The columns ``graspscan quality --robust`` adds, in order.
+ROBUST_COLUMNS = ("p_fc", "p_fc_lo", "p_fc_hi", "p_fc_undecided")
+
+
+@dataclass(frozen=True)
+class RobustNoise:
+    """The perturbation: ``samples`` copies; position std (object units), normal std (degrees), friction spread."""
+
+    samples: int
+    position: float
+    normal_deg: float
+    friction: float
+    seed: int
+
+    def __post_init__(self):
+        if not (isinstance(self.samples, int) and self.samples >= 1):
+            raise InvalidInputError(f"--robust must be a whole number of copies >= 1, got {self.samples}")
+        for name, value in (("--position-noise", self.position), ("--normal-noise", self.normal_deg), ("--friction-noise", self.friction)):
+            if not (math.isfinite(value) and value >= 0):
+                raise InvalidInputError(f"{name} must be a finite number >= 0, got {value}")
+        if not 0 <= self.seed < 2**63:
+            raise InvalidInputError(f"--seed must be in 0..2**63 - 1, got {self.seed}")
+
+
+def wilson_interval(successes, trials: int, z: float = ROBUST_Z) -> tuple[np.ndarray, np.ndarray]:
+    """The Wilson score interval of ``successes`` in ``trials`` (95% with the default z), each end in [0, 1]."""
+    k = np.asarray(successes, dtype=np.float64)
+    p, z2 = k / trials, z * z
+    centre = (p + z2 / (2 * trials)) / (1 + z2 / trials)
+    half = z / (1 + z2 / trials) * np.sqrt(p * (1 - p) / trials + z2 / (4 * trials * trials))
+    return np.clip(centre - half, 0.0, 1.0), np.clip(centre + half, 0.0, 1.0)
+
+
+def object_size(points: np.ndarray) -> float:
+    """The largest distance between two of ``points`` (a mesh's vertices, a cloud's points): over their hull's."""
+    points = np.asarray(points, dtype=np.float64)
+    try:
+        points = points[ConvexHull(points).vertices]
+    except (QhullError, ValueError):  # flat or too few: every point
+        pass
+    best = 0.0
+    for start in range(0, len(points), 1024):  # bounded memory for a large hull
+        block = points[start:start + 1024]
+        best = max(best, float(np.sqrt(((block[:, None, :] - points[None, :, :]) ** 2).sum(-1)).max()))
+    return best
+
+
+class MeshSurface:
+    """Closest points on a mesh, with their face's inward normal."""
+
+    def __init__(self, mesh):
+        self.triangles = np.asarray(mesh.triangles, dtype=np.float64)
+        self.inward = -np.asarray(mesh.face_normals, dtype=np.float64)
+        centroids = self.triangles.mean(axis=1)
+        self.radius = float(np.sqrt(((self.triangles - centroids[:, None, :]) ** 2).sum(-1)).max())
+        self.tree = cKDTree(centroids)
+        self.size = object_size(np.asarray(mesh.vertices))
+
+    def project(self, centres: np.ndarray, moved: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Closest surface points of ``moved`` (C, S, 3) and their faces' inward normals.
+
+        Copy s of contact c moved from ``centres[c]`` (on the surface), so
+        its closest surface point is within twice its step of ``centres[c]``:
+        only faces that near it are candidates.
+        """
+        from trimesh.triangles import closest_point
+
+        count, copies = moved.shape[:2]
+        reach = 2 * np.sqrt(((moved - centres[:, None, :]) ** 2).sum(-1)).max(axis=1) * (1 + 1e-9) + 1e-12
+        near = self.tree.query_ball_point(centres, reach + self.radius)
+        faces, owner = [], []
+        for c, candidates in enumerate(near):
+            candidates = np.asarray(candidates, dtype=np.int64)
+            on = closest_point(self.triangles[candidates], np.repeat(centres[c:c + 1], len(candidates), axis=0))
+            kept = candidates[np.sqrt(((on - centres[c]) ** 2).sum(-1)) <= reach[c]]
+            if kept.size == 0:  # a centre off the surface: every face
+                kept = np.arange(len(self.triangles))
+            faces.append(kept)
+            owner.append(np.full(len(kept), c))
+        faces, owner = np.concatenate(faces), np.concatenate(owner)
+        # every copy of contact c against every candidate face of c
+        starts = np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=count))])
+        pair_face = np.concatenate([np.tile(faces[starts[c]:starts[c + 1]], copies) for c in range(count)])
+        pair_point = np.concatenate([
+            np.repeat(np.arange(c * copies, (c + 1) * copies), starts[c + 1] - starts[c]) for c in range(count)
+        ])
+        flat = moved.reshape(-1, 3)
+        on = closest_point(self.triangles[pair_face], flat[pair_point])
+        distance = ((on - flat[pair_point]) ** 2).sum(-1)
+        order = np.lexsort((distance, pair_point))  # per point, nearest first (ties: lower pair, i.e. face order)
+        first = order[np.concatenate([[True], pair_point[order][1:] != pair_point[order][:-1]])]
+        return on[first].reshape(moved.shape), self.inward[pair_face[first]].reshape(moved.shape)
+
+
+class CloudSurface:
+    """The tangent plane of the nearest cloud point, with that point's inward normal."""
+
+    def __init__(self, points: np.ndarray, normals: np.ndarray):
+        self.points = np.asarray(points, dtype=np.float64)
+        self.normals = np.asarray(normals, dtype=np.float64)
+        self.tree = cKDTree(self.points)
+        self.size = object_size(self.points)
+
+    def project(self, centres: np.ndarray, moved: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        _, nearest = self.tree.query(moved.reshape(-1, 3))
+        base, normal = self.points[nearest], self.normals[nearest]
+        flat = moved.reshape(-1, 3)
+        on = flat - ((flat - base) * normal).sum(-1, keepdims=True) * normal
+        return on.reshape(moved.shape), normal.reshape(moved.shape)
+
+
+def _draws(ids: np.ndarray, noise: RobustNoise) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One grasp's random numbers: steps (S, 4, 3), tilt angles (S, 4), tilt directions (S, 4, 3), friction factors (S,)."""
+    rng = np.random.default_rng(np.random.SeedSequence([noise.seed, *(int(c) for c in ids)]))
+    s = noise.samples
+    steps = rng.standard_normal((s, 4, 3)) * noise.position
+    angles = rng.standard_normal((s, 4)) * math.radians(noise.normal_deg)
+    directions = rng.standard_normal((s, 4, 3))
+    factors = np.exp(rng.standard_normal(s) * noise.friction)
+    return steps, angles, directions, factors
+
+
+def perturbed_copies(ids, points, normals, mu: float, surface, noise: RobustNoise):
+    """The perturbed copies of G grasps: points, unit inward normals (G, S, 4, 3) and mu (G, S).
+
+    ``ids`` (G, 4) are the grasps' contact ids (their random streams),
+    ``points``, ``normals`` (G, 4, 3) their contacts.
+    """
+    ids = np.asarray(ids).reshape(-1, 4)
+    grasps, s = len(ids), noise.samples
+    draws = [_draws(row, noise) for row in ids]
+    steps = np.stack([d[0] for d in draws])  # (G, S, 4, 3)
+    angles = np.stack([d[1] for d in draws])[..., None]
+    directions = np.stack([d[2] for d in draws])
+    mus = mu * np.stack([d[3] for d in draws])
+    centres = np.asarray(points, dtype=np.float64).reshape(grasps * 4, 3)
+    moved = (np.asarray(points, dtype=np.float64)[:, None] + steps).transpose(0, 2, 1, 3).reshape(grasps * 4, s, 3)
+    if noise.position > 0:
+        on, inward = surface.project(centres, moved)
+        on = on.reshape(grasps, 4, s, 3).transpose(0, 2, 1, 3)
+        inward = inward.reshape(grasps, 4, s, 3).transpose(0, 2, 1, 3)
+    else:  # no step: the contacts as they are
+        on = np.broadcast_to(np.asarray(points, dtype=np.float64)[:, None], steps.shape).copy()
+        inward = np.broadcast_to(np.asarray(normals, dtype=np.float64)[:, None], steps.shape).copy()
+    inward = inward / np.linalg.norm(inward, axis=-1, keepdims=True)
+    across = directions - (directions * inward).sum(-1, keepdims=True) * inward  # a direction perpendicular to n
+    length = np.linalg.norm(across, axis=-1, keepdims=True)
+    across = np.where(length > 0, across / np.where(length > 0, length, 1.0), 0.0)
+    tilted = np.cos(angles) * inward + np.sin(angles) * across
+    return on, tilted, mus
+
+
+def _robust_rows(ids, points, normals, mu, surface, noise) -> np.ndarray:
+    """(G, 2) int64: copies proved force closure and copies undecided, of each grasp."""
+    on, tilted, mus = perturbed_copies(ids, points, normals, mu, surface, noise)
+    grasps, s = mus.shape
+    p, n, _ = check_grasps(on.reshape(-1, 4, 3), tilted.reshape(-1, 4, 3))
+    verdict = verdicts_each_mu(p, n, mus.reshape(-1)).reshape(grasps, s)
+    return np.column_stack([(verdict == Verdict.FORCE_CLOSURE).sum(1), (verdict == Verdict.UNDECIDED).sum(1)])
+
+
+_worker_args: tuple | None = None
+
+
+def _init_worker(args: tuple) -> None:
+    global _worker_args
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver handles Ctrl-C and terminates the pool
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _worker_args = args
+
+
+def _worker_rows(batch: tuple) -> np.ndarray:
+    assert _worker_args is not None, "worker not initialised"
+    return _robust_rows(*batch, *_worker_args)
+
+
+def robust_columns(
+    ids, points, normals, mu: float, surface, noise: RobustNoise, *, workers: int = 1, batch_size: int = 32,
+    on_progress: Callable[[int], None] | None = None,
+) -> dict[str, np.ndarray]:
+    """``p_fc``, its Wilson interval and the undecided copies of G grasps, in ``workers`` processes.
+
+    Parameters
+    ----------
+    ids : (G, 4) int
+        The grasps' contact ids (their random streams).
+    points, normals : (G, 4, 3) float
+        Their contacts.
+    mu : float
+        The run's friction coefficient.
+    surface : MeshSurface or CloudSurface
+    noise : RobustNoise
+        Position noise in object units.
+
+    Returns
+    -------
+    dict of (G,) arrays keyed by ``ROBUST_COLUMNS``: float64 p_fc, p_fc_lo,
+    p_fc_hi; int32 p_fc_undecided.
+    """
+    ids = np.asarray(ids, dtype=np.int64).reshape(-1, 4)
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 4, 3)
+    q = np.asarray(normals, dtype=np.float64).reshape(-1, 4, 3)
+    if workers < 1:
+        raise InvalidInputError(f"workers must be >= 1, got {workers}")
+    batches = [(ids[a:a + batch_size], p[a:a + batch_size], q[a:a + batch_size]) for a in range(0, len(p), batch_size)]
+    args = (float(mu), surface, noise)
+    parts, done = [], 0
+    if workers == 1 or len(batches) <= 1:
+        results = (_robust_rows(*batch, *args) for batch in batches)
+        pool = None
+    else:
+        methods = multiprocessing.get_all_start_methods()
+        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        pool = context.Pool(min(workers, len(batches)), initializer=_init_worker, initargs=(args,))
+        results = pool.imap(_worker_rows, batches)
+    try:
+        for rows in results:
+            parts.append(rows)
+            done += len(rows)
+            if on_progress:
+                on_progress(done)
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+    table = np.concatenate(parts) if parts else np.empty((0, 2), dtype=np.int64)
+    closure, undecided = table[:, 0], table[:, 1]
+    low, high = wilson_interval(closure, noise.samples)
+    return {
+        "p_fc": closure / noise.samples,
+        "p_fc_lo": low,
+        "p_fc_hi": high,
+        "p_fc_undecided": undecided.astype(np.int32),
+    }
