@@ -53,11 +53,12 @@ class QualitySummary:
     elapsed_s: float
     statuses: dict
     by: str | None = None  # the column the --top grasps were chosen by
+    robust: dict | None = None  # --robust: the metadata's "robust" entry
 
 
-def default_quality_path(path: Path) -> Path:
-    """``box.parquet`` -> ``box.quality.parquet`` beside it."""
-    return path.with_name(stem_of(path) + ".quality.parquet")
+def default_quality_path(path: Path, robust: bool = False) -> Path:
+    """``box.parquet`` -> ``box.quality.parquet`` (``box.robust.parquet`` for ``--robust``) beside it."""
+    return path.with_name(stem_of(path) + (".robust.parquet" if robust else ".quality.parquet"))
 
 
 def _select(margins: np.ndarray, top: int | None, min_margin: float | None, values: np.ndarray | None = None) -> np.ndarray:
@@ -110,6 +111,7 @@ def run_quality(
     top: int | None = None,
     min_margin: float | None = None,
     by: str | None = None,
+    robust: dict | None = None,
     torque_origin=None,
     mesh: str | os.PathLike | None = None,
     workers: int = 1,
@@ -133,6 +135,13 @@ def run_quality(
     by : str, optional
         With ``top``: the ``top`` grasps of largest value in this numeric
         column of the file instead (``io.order``).
+    robust : dict, optional
+        Robust force closure instead of the Ferrari-Canny bracket
+        (``analysis.robust``): ``samples`` (S), and optionally
+        ``position_noise`` (mesh units, or ``"P%"`` of the object's size),
+        ``normal_noise`` (degrees), ``friction_noise`` (the lognormal spread)
+        and ``seed`` (defaults in ``constants``). Adds ``ROBUST_COLUMNS``;
+        the file's other columns (an earlier epsilon bracket) are kept.
     torque_origin : (3,) float, optional
         Torque reference point; default the closed mesh's centre of mass,
         else the contacts' centroid (``quality.torque_frame``).
@@ -155,7 +164,7 @@ def run_quality(
 
     started = time.perf_counter()
     path = Path(path)
-    output = Path(output) if output is not None else default_quality_path(path)
+    output = Path(output) if output is not None else default_quality_path(path, robust is not None)
     check_output_path(output)
     inputs = [contacts_path_for(path)] + ([] if replace_input else [path])
     check_not_an_input(output, inputs)
@@ -166,13 +175,13 @@ def run_quality(
         check_extension(output, "-o", "Parquet", (".parquet",))
     with OutputLock(output):  # held by enumerate --quality already: taken again
         return _rate_locked(
-            path, output, started, top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh,
+            path, output, started, top=top, min_margin=min_margin, by=by, robust=robust, torque_origin=torque_origin, mesh=mesh,
             workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input,
         )
 
 
 def _rate_locked(
-    path: Path, output: Path, started: float, *, top, min_margin, by, torque_origin, mesh, workers, on_start, on_progress,
+    path: Path, output: Path, started: float, *, top, min_margin, by, robust, torque_origin, mesh, workers, on_start, on_progress,
     replace_input,
 ) -> QualitySummary:
     """``run_quality`` once its output is locked."""
@@ -193,6 +202,15 @@ def _rate_locked(
         margins = np.zeros(len(ids))  # all rows, in file order
     values = None if column is None else table.column(column).to_numpy(zero_copy_only=False).astype(np.float64)
     rows = _select(margins, top, min_margin, values)
+    selection = {
+        "top": top, "min_margin": min_margin, "by": column or ("margin" if top is not None else None),
+        "rows": int(len(rows)), "of": int(table.num_rows),
+    }
+    if robust is not None:
+        return _rate_robust(
+            path, output, started, table, metadata, contacts, ids[rows], rows, selection, robust, mesh, workers,
+            on_start, on_progress, replace_input,
+        )
     solid = _object_mesh(metadata, Path(mesh) if mesh else None)
     origin, length = torque_frame(contacts.points, solid, torque_origin)
     if torque_origin is not None:
@@ -216,23 +234,72 @@ def _rate_locked(
     metadata.pop("rows", None)
     metadata["quality"] = {
         "source": str(path.resolve()),
-        "selection": {
-            "top": top, "min_margin": min_margin, "by": column or ("margin" if top is not None else None),
-            "rows": int(len(rows)), "of": int(table.num_rows),
-        },
+        "selection": selection,
         "torque_origin": [float(x) for x in origin],
         "torque_origin_from": origin_from,
         "length": length,
         "widest_epsilon_width": widest,
         "statuses": statuses,
     }
+    _write(path, output, kept, metadata, replace_input)
+    return QualitySummary(
+        output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses,
+        by=column or ("margin" if top is not None else None),
+    )
+
+
+def _write(path: Path, output: Path, kept: pa.Table, metadata: dict, replace_input: bool = False) -> None:
+    """Write ``kept`` with ``metadata`` to ``output`` (with the contacts' copy beside it unless ``replace_input``)."""
     kept = kept.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
     if replace_input:  # enumerate --quality: the contacts beside it stay, and the digest still names them
         write_atomically(output, lambda handle: pq.write_table(kept, handle))
     else:  # the contacts' very bytes: the metadata's contacts digest then names the copy too
         source = check_contacts_pair(path, metadata).read_bytes()
         write_pair(output, lambda handle: pq.write_table(kept, handle), lambda handle: handle.write(source))
+
+
+def _rate_robust(
+    path, output, started, table, metadata, contacts, chosen, rows, selection, robust, mesh, workers, on_start,
+    on_progress, replace_input,
+) -> QualitySummary:
+    """``run_quality --robust``: p_fc and its interval of the chosen rows, written with the file's other columns."""
+    import time
+
+    from ..constants import ROBUST_FRICTION_NOISE, ROBUST_NORMAL_NOISE_DEG, ROBUST_POSITION_NOISE, ROBUST_SEED
+    from .robust import ROBUST_COLUMNS, RobustNoise, position_noise, robust_columns, run_surface
+
+    surface = run_surface(metadata, mesh)
+    option = {key: value for key, value in robust.items() if value is not None}
+    given = str(option.get("position_noise", f"{100 * ROBUST_POSITION_NOISE:g}%"))
+    noise = RobustNoise(
+        option["samples"], position_noise(given, surface.size), float(option.get("normal_noise", ROBUST_NORMAL_NOISE_DEG)),
+        float(option.get("friction_noise", ROBUST_FRICTION_NOISE)), option.get("seed", ROBUST_SEED),
+    )
+    if on_start:
+        on_start(len(rows))
+    columns = robust_columns(
+        chosen, contacts.points[chosen], contacts.normals[chosen], float(metadata["mu"]), surface, noise,
+        workers=workers, on_progress=on_progress,
+    )
+    kept = table.drop_columns([c for c in ROBUST_COLUMNS if c in table.column_names]).take(pa.array(rows))
+    for name in ROBUST_COLUMNS:
+        kept = kept.append_column(name, pa.array(columns[name]))
+    metadata.pop("rows", None)
+    metadata["quality"] = {"source": str(path.resolve()), **(metadata.get("quality") or {}), "selection": selection}
+    metadata["robust"] = {
+        "samples": noise.samples,
+        "position_noise": noise.position,
+        "position_noise_given": given,
+        "object_size": surface.size,
+        "normal_noise_deg": noise.normal_deg,
+        "friction_noise": noise.friction,
+        "seed": noise.seed,
+        "surface": "cloud" if surface.__class__.__name__ == "CloudSurface" else "mesh",
+        "undecided_copies": int(columns["p_fc_undecided"].sum()),
+        "interval": "95% Wilson",
+    }
+    _write(path, output, kept, metadata, replace_input)
     return QualitySummary(
-        output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses,
-        by=column or ("margin" if top is not None else None),
+        output, len(rows), (math.nan,) * 3, math.nan, 0.0, time.perf_counter() - started, {},
+        by=selection["by"], robust=metadata["robust"],
     )

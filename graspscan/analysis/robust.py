@@ -123,22 +123,16 @@ class MeshSurface:
         count, copies = moved.shape[:2]
         reach = 2 * np.sqrt(((moved - centres[:, None, :]) ** 2).sum(-1)).max(axis=1) * (1 + 1e-9) + 1e-12
         near = self.tree.query_ball_point(centres, reach + self.radius)
-        faces, owner = [], []
-        for c, candidates in enumerate(near):
-            candidates = np.asarray(candidates, dtype=np.int64)
-            on = closest_point(self.triangles[candidates], np.repeat(centres[c:c + 1], len(candidates), axis=0))
-            kept = candidates[np.sqrt(((on - centres[c]) ** 2).sum(-1)) <= reach[c]]
-            if kept.size == 0:  # a centre off the surface: every face
-                kept = np.arange(len(self.triangles))
-            faces.append(kept)
-            owner.append(np.full(len(kept), c))
-        faces, owner = np.concatenate(faces), np.concatenate(owner)
+        owner = np.repeat(np.arange(count), [len(faces) for faces in near])
+        faces = np.fromiter((f for faces in near for f in faces), dtype=np.int64, count=len(owner))
+        on = closest_point(self.triangles[faces], centres[owner])
+        kept = np.sqrt(((on - centres[owner]) ** 2).sum(-1)) <= reach[owner]
+        lost = np.setdiff1d(np.arange(count), owner[kept])  # a centre off the surface: every face
+        owner = np.concatenate([owner[kept], np.repeat(lost, len(self.triangles))])
+        faces = np.concatenate([faces[kept], np.tile(np.arange(len(self.triangles)), len(lost))])
         # every copy of contact c against every candidate face of c
-        starts = np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=count))])
-        pair_face = np.concatenate([np.tile(faces[starts[c]:starts[c + 1]], copies) for c in range(count)])
-        pair_point = np.concatenate([
-            np.repeat(np.arange(c * copies, (c + 1) * copies), starts[c + 1] - starts[c]) for c in range(count)
-        ])
+        pair_point = (owner[:, None] * copies + np.arange(copies)).reshape(-1)
+        pair_face = np.repeat(faces, copies)
         flat = moved.reshape(-1, 3)
         on = closest_point(self.triangles[pair_face], flat[pair_point])
         distance = ((on - flat[pair_point]) ** 2).sum(-1)
@@ -168,10 +162,11 @@ def _draws(ids: np.ndarray, noise: RobustNoise) -> tuple[np.ndarray, np.ndarray,
     """One grasp's random numbers: steps (S, 4, 3), tilt angles (S, 4), tilt directions (S, 4, 3), friction factors (S,)."""
     rng = np.random.default_rng(np.random.SeedSequence([noise.seed, *(int(c) for c in ids)]))
     s = noise.samples
-    steps = rng.standard_normal((s, 4, 3)) * noise.position
-    angles = rng.standard_normal((s, 4)) * math.radians(noise.normal_deg)
-    directions = rng.standard_normal((s, 4, 3))
-    factors = np.exp(rng.standard_normal(s) * noise.friction)
+    z = rng.standard_normal((s, 29))  # per copy: 12 step, 4 angle, 12 direction, 1 friction numbers
+    steps = z[:, :12].reshape(s, 4, 3) * noise.position
+    angles = z[:, 12:16] * math.radians(noise.normal_deg)
+    directions = z[:, 16:28].reshape(s, 4, 3)
+    factors = np.exp(z[:, 28] * noise.friction)
     return steps, angles, directions, factors
 
 
@@ -287,3 +282,51 @@ def robust_columns(
         "p_fc_hi": high,
         "p_fc_undecided": undecided.astype(np.int32),
     }
+
+
+def run_surface(metadata: dict, mesh=None):
+    """The surface a run's contacts lie on: ``MeshSurface`` of its mesh or ``CloudSurface`` of its cloud.
+
+    ``mesh`` (a mesh or cloud file) replaces the recorded object. A cloud's
+    normals are found as the run found them (its recorded normal source and
+    neighbourhood size).
+
+    Raises
+    ------
+    MeshError
+        No object is given or recorded (contacts from a file), or the
+        recorded one is not there.
+    """
+    from pathlib import Path
+
+    from ..errors import MeshError, printable
+    from ..surface.objects import is_cloud, load_object
+
+    path = Path(mesh) if mesh is not None else (Path(metadata["mesh"]) if metadata.get("mesh") else None)
+    if path is None:
+        raise MeshError("--robust slides contacts on the object, and this run records none (its contacts came from a file): give --mesh PATH")
+    if mesh is None and not path.exists():
+        raise MeshError(f"the run's object {printable(str(path))} is not there: give --mesh PATH")
+    recorded = metadata.get("normals") if metadata.get("object") == "cloud" and mesh is None else None
+    mode = {"given": "given", "estimated": "estimate"}.get(recorded)
+    neighbors = metadata.get("neighbors") if mode else None
+    obj = load_object(path, mode, neighbors)
+    return CloudSurface(obj.points, obj.normals) if is_cloud(obj) else MeshSurface(obj)
+
+
+def position_noise(value, size: float) -> float:
+    """A ``--position-noise`` in object units: a number (mesh units), or ``"P%"`` of the object's size.
+
+    Raises
+    ------
+    InvalidInputError
+        Neither a number nor a percentage, or negative, or not finite.
+    """
+    text = str(value).strip()
+    try:
+        number = float(text[:-1]) * size / 100 if text.endswith("%") else float(text)
+    except ValueError:
+        raise InvalidInputError(f"--position-noise must be a number (mesh units) or P% of the object's size, got {value!r}") from None
+    if not (math.isfinite(number) and number >= 0):
+        raise InvalidInputError(f"--position-noise must be a finite number >= 0, got {value!r}")
+    return number

@@ -22,9 +22,19 @@ def rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: st
     progress = None if quiet else quality_progress()
     with CommandEdge(interrupted, signals=True), progress or contextlib.nullcontext():
         summary = run_quality(path, output, **(quality_hooks(progress) if progress else {}), **options)
-    if not quiet:
+    chosen = f" (the top by {summary.by})" if summary.by else ""
+    if not quiet and summary.robust is not None:
+        r = summary.robust
+        application.out.print(
+            f"p_fc of {summary.rows:,} grasps{chosen} from {r['samples']:,} perturbed copies each in {summary.elapsed_s:.2f} s "
+            f"(position noise {r['position_noise']:.4g} = {r['position_noise_given']}, normal noise {r['normal_noise_deg']:g} deg, "
+            f"friction noise {r['friction_noise']:g}, seed {r['seed']}; {r['undecided_copies']:,} undecided copies counted as not force closure)"
+            f"\nwrote {summary.output}",
+            highlight=False,
+            markup=False,
+        )
+    elif not quiet:
         origin = ", ".join(f"{x:.6g}" for x in summary.origin)
-        chosen = f" (the top by {summary.by})" if summary.by else ""
         application.out.print(
             f"Ferrari-Canny bracket of {summary.rows:,} grasps{chosen} in {summary.elapsed_s:.2f} s "
             f"(torque origin ({origin}), length {summary.length:.6g}; widest bracket {100 * summary.widest:.2f}%)"
@@ -38,7 +48,7 @@ def rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: st
 def quality(
     grasps: GraspsFile,
     output: Annotated[
-        Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.quality.parquet beside GRASPS].")
+        Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.quality.parquet, with --robust STEM.robust.parquet, beside GRASPS].")
     ] = None,
     top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or of the --by column).")] = None,
     by: Annotated[
@@ -50,6 +60,21 @@ def quality(
         Optional[tuple[float, float, float]],
         typer.Option("--torque-origin", help="Torque reference point X Y Z [default: the closed mesh's centre of mass, else the contacts' centroid]."),
     ] = None,
+    robust: Annotated[
+        Optional[int],
+        typer.Option("--robust", metavar="S", help="Instead of epsilon: p_fc, the share of S perturbed copies that are force closure, with its 95% Wilson interval."),
+    ] = None,
+    position_noise: Annotated[
+        Optional[str],
+        typer.Option("--position-noise", metavar="D", help="--robust: contact position std, mesh units or P% of the object's size [default: 1%]."),
+    ] = None,
+    normal_noise: Annotated[
+        Optional[float], typer.Option("--normal-noise", metavar="DEG", help="--robust: normal tilt std in degrees [default: 5].")
+    ] = None,
+    friction_noise: Annotated[
+        Optional[float], typer.Option("--friction-noise", metavar="F", help="--robust: mu times exp(F z), z standard normal [default: 0.1].")
+    ] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="--robust: the perturbations' seed [default: 0].")] = None,
     mesh: MeshOfRun = None,
     workers: Workers = None,
     quiet: Quiet = False,
@@ -66,17 +91,35 @@ def quality(
     0, 2 flat: wrenches span fewer than 6 dimensions, 3 hull failed) to a
     new file, with a copy of the contacts beside it. The input is never
     overwritten.
+
+    With --robust S, instead: p_fc, the share of S perturbed copies of each
+    grasp that the exact stage proves force closure (each contact slid on
+    the surface by --position-noise, its normal tilted by --normal-noise,
+    mu scaled by --friction-noise; undecided copies count as not force
+    closure), p_fc_lo and p_fc_hi (its 95% Wilson interval) and
+    p_fc_undecided; the file's other columns are kept. Seeded by --seed and
+    each grasp's contact ids: the same for any --workers.
     """
     from ..run.enumeration import worker_count
     from ..run.options import ExecutionOptions
+    from ..errors import OptionConflictError
     from ..validation import check_not_both
 
     with CommandEdge():
         check_not_both("--top", top, "--min-margin", min_margin)
+        check_not_both("--robust", robust, "--torque-origin", torque_origin)
+        noise = {"--position-noise": position_noise, "--normal-noise": normal_noise, "--friction-noise": friction_noise, "--seed": seed}
+        loose = [name for name, value in noise.items() if value is not None]
+        if robust is None and loose:
+            raise OptionConflictError(f"{loose[0]} is an option of --robust S: give --robust S too")
         local_workers = worker_count(ExecutionOptions(workers=workers))
     rate_grasps(
         grasps, output, quiet, "workers stopped, no output written",
         top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh, workers=local_workers,
+        robust=None if robust is None else {
+            "samples": robust, "position_noise": position_noise, "normal_noise": normal_noise,
+            "friction_noise": friction_noise, "seed": seed,
+        },
     )
 
 
