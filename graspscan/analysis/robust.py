@@ -83,7 +83,9 @@ def wilson_interval(successes, trials: int, z: float = ROBUST_Z) -> tuple[np.nda
     p, z2 = k / trials, z * z
     centre = (p + z2 / (2 * trials)) / (1 + z2 / trials)
     half = z / (1 + z2 / trials) * np.sqrt(p * (1 - p) / trials + z2 / (4 * trials * trials))
-    return np.clip(centre - half, 0.0, 1.0), np.clip(centre + half, 0.0, 1.0)
+    low = np.where(k == 0, 0.0, np.clip(centre - half, 0.0, 1.0))  # exact ends: no rounding past 0 or 1
+    high = np.where(k == trials, 1.0, np.clip(centre + half, 0.0, 1.0))
+    return low, high
 
 
 def object_size(points: np.ndarray) -> float:
