@@ -111,7 +111,10 @@ def check_target(
         contacts, run_mu = run.contacts, run.mu
         if best is not None:
             view = select_grasp(run, best=best)
-            place = f"best {view.best:,} of {view.total:,} by {view.by} (0 = largest; {view.by} {view.value:.6g})"
+            from ..io.order import direction
+
+            first = direction(view.by).split()[0]
+            place = f"best {view.best:,} of {view.total:,} by {view.by} (0 = {first}; {view.by} {view.value:.6g})"
             return CheckTarget(contacts, view.ids, run_mu, place if view.by else "")
     else:
         if best is not None:

@@ -4,7 +4,8 @@ One row per grasp with the four fingers' positions and inward normals:
 ``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, margin`` and whatever other
 columns the file has (quality, labels), as wide Parquet, JSON Lines or npz.
 Rows keep the file's (rank) order, or with ``by`` go best first by that
-numeric column (``io.order``: largest first, ties in rank order, NaN last).
+numeric column (``io.order``: largest first, ``mu_min`` smallest first; ties
+in rank order, NaN last).
 The file is written under a temporary name beside its path and renamed when
 complete (``io.files``); an output that is one of the input files is refused.
 """
@@ -104,7 +105,8 @@ def export_grasps(
         The file to write (refused when it is the grasps or contacts file).
     by : str, optional
         Write the rows best first by this numeric column of the file
-        (largest first; ties in rank order) instead of in rank order. The
+        (best first: largest, ``mu_min`` smallest; ties in rank order)
+        instead of in rank order. The
         file is then read whole.
 
     Returns
@@ -129,7 +131,7 @@ def export_grasps(
         """The file's rows and their contact ids, whole, best first by ``column``."""
         table = parquet.read()
         ids = grasps.ids(table)  # rank order checked before the rows are moved
-        order = best_first(table.column(column))
+        order = best_first(table.column(column), column)
         return table.take(pa.array(order)), ids[order]
 
     def batches():

@@ -61,15 +61,17 @@ def default_quality_path(path: Path, robust: bool = False) -> Path:
     return path.with_name(stem_of(path) + (".robust.parquet" if robust else ".quality.parquet"))
 
 
-def _select(margins: np.ndarray, top: int | None, min_margin: float | None, values: np.ndarray | None = None) -> np.ndarray:
-    """Row indices, ascending: the ``top`` largest ``values`` (default the margins; ties in row order, NaN last)
-    or those of margin >= ``min_margin``."""
+def _select(
+    margins: np.ndarray, top: int | None, min_margin: float | None, values: np.ndarray | None = None, column: str | None = None
+) -> np.ndarray:
+    """Row indices, ascending: the ``top`` best ``values`` of ``column`` (default the largest margins; ties in row
+    order, NaN last; ``io.order.best_first``) or those of margin >= ``min_margin``."""
     if top is not None and min_margin is not None:
         raise InvalidInputError("give --top or --min-margin, not both")
     if top is not None:
         if top < 1:
             raise InvalidInputError(f"--top must be >= 1, got {top}")
-        return np.sort(best_first(margins if values is None else values)[:top])
+        return np.sort(best_first(margins if values is None else values, column)[:top])
     if min_margin is not None:
         if not math.isfinite(min_margin):
             raise InvalidInputError(f"--min-margin must be a finite number, got {min_margin}")
@@ -201,7 +203,7 @@ def _rate_locked(
     else:
         margins = np.zeros(len(ids))  # all rows, in file order
     values = None if column is None else table.column(column).to_numpy(zero_copy_only=False).astype(np.float64)
-    rows = _select(margins, top, min_margin, values)
+    rows = _select(margins, top, min_margin, values, column)
     selection = {
         "top": top, "min_margin": min_margin, "by": column or ("margin" if top is not None else None),
         "rows": int(len(rows)), "of": int(table.num_rows),

@@ -24,7 +24,7 @@ def check(
         Optional[int], typer.Option("--rank", help="The grasp of this lexicographic rank among the C(n, 4) (file order).")
     ] = None,
     best: Annotated[
-        Optional[int], typer.Option("--best", help="Grasps file: the grasp at this place in --by order (default margin), 0 = largest.")
+        Optional[int], typer.Option("--best", help="Grasps file: the grasp at this place in --by order (default margin), 0 = the best.")
     ] = None,
     by: By = None,
     mu: RunMu = None,
@@ -137,7 +137,7 @@ def verify(
 def show(
     grasps: GraspsFile,
     best: Annotated[
-        Optional[int], typer.Option("--best", help="The grasp at this place in --by order (default margin), 0 = largest [default: 0].")
+        Optional[int], typer.Option("--best", help="The grasp at this place in --by order (default margin), 0 = the best [default: 0].")
     ] = None,
     by: By = None,
     rank: Annotated[Optional[int], typer.Option("--rank", hidden=True)] = None,  # the old name of --best: refused

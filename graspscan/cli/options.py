@@ -99,11 +99,11 @@ MeshOfRun = Annotated[
 ]
 GraspsFile = Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)]
 
-#: ``--by COLUMN``: the numeric column grasps are ordered by, best (largest) first.
+#: ``--by COLUMN``: the numeric column grasps are ordered by, best first (``io.order``).
 By = Annotated[
     Optional[str],
     typer.Option(
         "--by", metavar="COLUMN",
-        help="Order by this numeric column of the file, largest first (margin, epsilon_lo, mu_min, p_fc, ...) [default: margin].",
+        help="Order by this numeric column of the file, best first: largest first (margin, epsilon_lo, p_fc, ...), mu_min smallest first [default: margin].",
     ),
 ]

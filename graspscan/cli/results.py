@@ -50,10 +50,10 @@ def quality(
     output: Annotated[
         Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.quality.parquet, with --robust STEM.robust.parquet, beside GRASPS].")
     ] = None,
-    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or of the --by column).")] = None,
+    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or best by --by).")] = None,
     by: Annotated[
         Optional[str],
-        typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, largest first (margin, epsilon_lo, mu_min, p_fc, ...) [default: margin]."),
+        typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, best first: largest (margin, epsilon_lo, p_fc, ...), mu_min smallest [default: margin]."),
     ] = None,
     min_margin: Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")] = None,
     torque_origin: Annotated[
@@ -130,7 +130,7 @@ def export(
     fmt: Annotated[ExportFormat, typer.Option("--format", help="wide Parquet, JSON Lines or numpy npz.")] = ExportFormat.wide,
     by: Annotated[
         Optional[str],
-        typer.Option("--by", metavar="COLUMN", help="Rows best first by this numeric column, largest first (margin, epsilon_lo, mu_min, p_fc, ...) [default: rank order]."),
+        typer.Option("--by", metavar="COLUMN", help="Rows best first by this numeric column: largest first (margin, epsilon_lo, p_fc, ...), mu_min smallest first [default: rank order]."),
     ] = None,
 ) -> None:
     """One row per grasp with its four fingers' positions and inward normals.
@@ -144,5 +144,7 @@ def export(
 
     with CommandEdge():
         rows = export_grasps(grasps, fmt.value, output, by=by)
-    order = f" by {by}, largest first" if by else ""
+    from ..io.order import direction
+
+    order = f" by {by}, {direction(by)}" if by else ""
     application.out.print(f"wrote {rows:,} grasps{order} to {output}", highlight=False, markup=False)

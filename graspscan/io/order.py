@@ -3,8 +3,10 @@
 ``show --best``, ``check --best``, ``export --by`` and ``quality --top`` all
 order rows here: ``order_column`` names the column (the margin by default;
 any other numeric column the file has with ``--by``) and refuses one the file
-does not have, listing those it has; ``best_first`` sorts by it, largest
-first, ties in row order, NaN (a value never computed) last.
+does not have, listing those it has; ``best_first`` sorts by it, best first:
+largest first, but smallest first for the columns where less is better
+(``SMALLEST_FIRST``: ``mu_min``, the friction a grasp needs); ties in row
+order, NaN (a value never computed) last.
 """
 
 from __future__ import annotations
@@ -15,10 +17,14 @@ import pyarrow as pa
 from ..errors import InvalidInputError
 from .schema import ID_COLUMNS
 
-__all__ = ["DEFAULT_ORDER", "best_first", "numeric_columns", "order_column"]
+__all__ = ["DEFAULT_ORDER", "SMALLEST_FIRST", "best_first", "direction", "numeric_columns", "order_column"]
 
 #: The column rows are ordered by when no other is asked for.
 DEFAULT_ORDER = "margin"
+
+#: Columns whose best value is the smallest: ``mu_min``, the least friction
+#: coefficient at which the grasp is force closure.
+SMALLEST_FIRST = frozenset({"mu_min"})
 
 
 def numeric_columns(schema: pa.Schema) -> list[str]:
@@ -46,9 +52,18 @@ def order_column(schema: pa.Schema, by: str | None, source) -> str | None:
     return by
 
 
-def best_first(values) -> np.ndarray:
-    """(K,) int64 row indices by ``values`` (an array or Arrow column), largest first, ties in row order, NaN last."""
+def best_first(values, column: str | None = None) -> np.ndarray:
+    """(K,) int64 row indices by ``values`` (an array or Arrow column), best first, ties in row order, NaN last.
+
+    Best is the largest value, or the smallest for a ``column`` in ``SMALLEST_FIRST``.
+    """
     if isinstance(values, (pa.Array, pa.ChunkedArray)):
         values = values.to_numpy(zero_copy_only=False)
     values = np.asarray(values, dtype=np.float64)
-    return np.argsort(-values, kind="stable")  # -NaN is NaN: numpy puts it last
+    key = values if column in SMALLEST_FIRST else -values
+    return np.argsort(key, kind="stable")  # -NaN is NaN: numpy puts it last either way
+
+
+def direction(column: str | None) -> str:
+    """How ``best_first`` orders ``column``, in words: "largest first" or "smallest first"."""
+    return "smallest first" if column in SMALLEST_FIRST else "largest first"

@@ -283,8 +283,8 @@ class GraspRun:
 
     @cached_property
     def best_order(self) -> np.ndarray:
-        """(m,) int64: row indices by ``order_by``, largest first, ties in row order (``io.order.best_first``)."""
-        return best_first(self.margins if self.order_values is None else self.order_values)
+        """(m,) int64: row indices by ``order_by``, best first, ties in row order (``io.order.best_first``)."""
+        return best_first(self.margins if self.order_values is None else self.order_values, self.order_by)
 
     @cached_property
     def margin_order(self) -> np.ndarray:

@@ -184,7 +184,7 @@ def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
             raise InvalidInputError(f"{run.path} holds no force-closure grasps: name one with --grasp I J K L")
         if not 0 <= best < total:
             raise InvalidInputError(
-                f"--best {best} is out of range: {run.path} holds {total:,} grasps (0..{total - 1:,}, 0 = largest {run.order_by})"
+                f"--best {best} is out of range: {run.path} holds {total:,} grasps (0..{total - 1:,}, 0 = the best {run.order_by})"
             )
         row = int(run.best_order[best])
         return _view(run, tuple(int(c) for c in run.ids[row]), float(run.margins[row]), True, best, row)
@@ -220,6 +220,13 @@ def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, best: int | N
     )
 
 
+def _first(column: str | None) -> str:
+    """ "0 = largest" (or "0 = smallest" for a column whose best is the smallest)."""
+    from ..io.order import direction
+
+    return "0 = " + direction(column).split()[0]
+
+
 def describe_grasp(view: GraspView) -> str:
     """One line: the contact ids, the margin and where the grasp stands."""
     ids = ", ".join(str(c) for c in view.ids)
@@ -227,5 +234,5 @@ def describe_grasp(view: GraspView) -> str:
         return f"grasp ({ids}): force closure (margin not recorded: --no-margin run), row {view.best:,} of {view.total:,}"
     if view.in_file:
         shown = "" if view.by == "margin" else f", {view.by} {view.value:.4g}"
-        return f"grasp ({ids}): margin {view.margin:.4g}{shown}, best {view.best:,} of {view.total:,} by {view.by} (0 = largest)"
+        return f"grasp ({ids}): margin {view.margin:.4g}{shown}, best {view.best:,} of {view.total:,} by {view.by} ({_first(view.by)})"
     return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}"

@@ -104,3 +104,26 @@ def test_a_column_the_file_lacks_is_one_line_listing_its_numeric_columns(rated, 
     args = [name, rated, *options, "--by", "mu_min"] + ([] if name == "check" else ["-o", out])
     one_error_line(invoke(*args), "--by mu_min", "margin", "p_fc", "p_fc_lo")
     assert not out.exists()
+
+
+def test_mu_min_orders_smallest_first(rated, tmp_path):
+    """The least friction a grasp needs is best when smallest: --best 0 --by mu_min is the smallest mu_min."""
+    import shutil
+
+    import pyarrow as pa
+
+    table = pq.read_table(rated)
+    mu_min = np.random.default_rng(2).uniform(0.05, 0.3, table.num_rows).astype(np.float32)
+    with_mu = table.append_column("mu_min", pa.array(mu_min)).replace_schema_metadata(table.schema.metadata)
+    path = tmp_path / "m.parquet"
+    pq.write_table(with_mu, path)
+    shutil.copy(rated.with_name("a.robust.contacts.parquet"), tmp_path / "m.contacts.parquet")
+    ids = np.column_stack([table.column(c).to_numpy().astype(int) for c in "ijkl"])
+    result = invoke("show", path, "--by", "mu_min", "-o", tmp_path / "s.glb")
+    assert result.exit_code == 0, result.output
+    grasp = ", ".join(str(c) for c in ids[np.argmin(mu_min)])
+    assert f"grasp ({grasp})" in result.output and "by mu_min (0 = smallest)" in result.output
+    out = tmp_path / "e.jsonl"
+    assert "by mu_min, smallest first" in invoke("export", path, "-o", out, "--format", "jsonl", "--by", "mu_min").output
+    written = [json.loads(line)["mu_min"] for line in out.read_text().splitlines()]
+    assert written == sorted(written)
