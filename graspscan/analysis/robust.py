@@ -114,46 +114,23 @@ class MeshSurface:
         self.size = object_size(np.asarray(mesh.vertices))
 
     def project(self, centres: np.ndarray, moved: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Closest surface points of ``moved`` (C, S, 3) and their faces' inward normals.
+        """Closest surface points of ``moved`` (C, S, 3), copies of ``centres`` (C, 3), and their faces' inward normals.
 
-        Exact, with few closest-point evaluations: copy s of contact c moved
-        from ``centres[c]`` (on the surface), so its closest surface point
-        is within twice its step of ``centres[c]`` (faces farther from it
-        are never candidates), and nearer than its distance u to the face
-        ``centres[c]`` lies on (faces whose bounding sphere is farther than u
-        from it are not evaluated).
+        Exact (``surface.closest``): a copy's closest surface point is within
+        twice its step of its contact, so only faces that near the contact
+        are candidates.
         """
-        from trimesh.triangles import closest_point
+        from ..surface.closest import closest_on_mesh
 
-        count, copies = moved.shape[:2]
-        flat = moved.reshape(-1, 3)
-        steps = np.sqrt(((moved - centres[:, None, :]) ** 2).sum(-1))  # (C, S)
-        reach = 2 * steps.max(axis=1) * (1 + 1e-9) + 1e-12
+        moved = np.ascontiguousarray(moved, dtype=np.float64)
+        centres = np.ascontiguousarray(centres, dtype=np.float64)
+        reach = 2 * np.sqrt(((moved - centres[:, None, :]) ** 2).sum(-1)).max(axis=1) * (1 + 1e-9) + 1e-12
         near = self.tree.query_ball_point(centres, reach + self.radii.max())
-        owner = np.repeat(np.arange(count), [len(faces) for faces in near])
-        faces = np.fromiter((f for faces in near for f in faces), dtype=np.int64, count=len(owner))
-        lost = np.setdiff1d(np.arange(count), owner)  # a centre off the surface: every face
-        owner = np.concatenate([owner, np.repeat(lost, len(self.triangles))])
-        faces = np.concatenate([faces, np.tile(np.arange(len(self.triangles)), len(lost))])
-        gap = np.sqrt(((closest_point(self.triangles[faces], centres[owner]) - centres[owner]) ** 2).sum(-1))
-        order = np.lexsort((gap, owner))
-        home = faces[order[np.searchsorted(owner[order], np.arange(count))]]  # the face each centre lies on
-        kept = gap <= reach[owner]
-        owner, faces = owner[kept], faces[kept]
-        home_on = closest_point(self.triangles[np.repeat(home, copies)], flat)
-        bound = np.sqrt(((home_on - flat) ** 2).sum(-1)) * (1 + 1e-9) + 1e-12  # (C S,): the home face's distance
-        pair_point = (owner[:, None] * copies + np.arange(copies)).reshape(-1)
-        pair_face = np.repeat(faces, copies)
-        lower = np.sqrt(((flat[pair_point] - self.centroids[pair_face]) ** 2).sum(-1)) - self.radii[pair_face]
-        maybe = (lower <= bound[pair_point]) & (pair_face != home[pair_point // copies])
-        pair_point, pair_face = pair_point[maybe], pair_face[maybe]
-        on = np.concatenate([home_on, closest_point(self.triangles[pair_face], flat[pair_point])])
-        pair_point = np.concatenate([np.arange(len(flat)), pair_point])
-        pair_face = np.concatenate([np.repeat(home, copies), pair_face])
-        distance = ((on - flat[pair_point]) ** 2).sum(-1)
-        order = np.lexsort((pair_face, distance, pair_point))  # per point, nearest first; ties: the lower face
-        first = order[np.concatenate([[True], pair_point[order][1:] != pair_point[order][:-1]])]
-        return on[first].reshape(moved.shape), self.inward[pair_face[first]].reshape(moved.shape)
+        starts = np.concatenate([[0], np.cumsum([len(faces) for faces in near])]).astype(np.int64)
+        candidates = np.fromiter((f for faces in near for f in faces), dtype=np.int64, count=int(starts[-1]))
+        on, faces = np.empty_like(moved), np.empty(moved.shape[:2], dtype=np.int64)
+        closest_on_mesh(self.triangles, self.centroids, self.radii, centres, moved, starts, candidates, on, faces)
+        return on, self.inward[faces]
 
 
 class CloudSurface:
