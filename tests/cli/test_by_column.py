@@ -127,3 +127,17 @@ def test_mu_min_orders_smallest_first(rated, tmp_path):
     assert "by mu_min, smallest first" in invoke("export", path, "-o", out, "--format", "jsonl", "--by", "mu_min").output
     written = [json.loads(line)["mu_min"] for line in out.read_text().splitlines()]
     assert written == sorted(written)
+
+
+def test_robust_records_its_noise_and_refuses_bad_options(rated, tmp_path):
+    metadata = json.loads(pq.read_schema(rated).metadata[b"graspscan"])
+    robust = metadata["robust"]
+    assert (robust["samples"], robust["position_noise_given"], robust["seed"], robust["surface"]) == (12, "3%", 0, "mesh")
+    assert robust["position_noise"] == pytest.approx(0.03 * robust["object_size"])
+    source = metadata["quality"]["source"]
+    out = tmp_path / "r.parquet"
+    one_error_line(invoke("quality", source, "--robust", 5, "--position-noise", "lots", "-o", out, "-q"), "--position-noise", "lots")
+    one_error_line(invoke("quality", source, "--robust", 0, "-o", out, "-q"), "--robust", "got 0")
+    loose = invoke("quality", source, "--seed", 3, "-o", out, "-q")
+    assert loose.exit_code == 2 and "--seed" in loose.output and "--robust" in loose.output
+    assert not out.exists()
