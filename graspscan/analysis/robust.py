@@ -14,7 +14,7 @@ little off would (the robustness labels of Dex-Net 2.0, Mahler et al. 2017):
 3. friction: mu times exp(F z), z standard normal (a lognormal factor).
 
 Each copy is decided by the exact stage in verdict mode, each at its own mu
-(``exact.stage.verdicts_each_mu``: the compiled kernel, then Clarabel for
+(``exact.each_mu.verdicts_each_mu``: the compiled kernel, then Clarabel for
 what it leaves). ``p_fc = k / S`` for k copies proved force closure; a copy
 neither proved nor refuted (``Verdict.UNDECIDED``) counts as not force
 closure, and ``p_fc_undecided`` records how many there were. ``p_fc_lo``,
@@ -39,7 +39,7 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 from ..codes import Verdict
 from ..constants import ROBUST_Z
 from ..errors import InvalidInputError
-from ..exact.stage import verdicts_each_mu
+from ..exact.each_mu import verdicts_each_mu
 from ..validation import check_grasps
 
 __all__ = [

@@ -732,22 +732,3 @@ def decide_grasps(
             forces[k] = best
         else:
             verdict[k] = NOT_FORCE_CLOSURE
-
-
-@_kernel
-def decide_grasps_each_mu(
-    points, normals, mus, taus, rank, margin_gap, condition_guard, max_iterations, step_fraction,
-    verdict, t_lo, t_hi, forces, iterations,
-) -> None:
-    """``decide_grasps`` in verdict mode with a friction coefficient of each grasp's own.
-
-    ``mus`` (K,) and ``taus`` (K,) (each fl(mu_k tol_exact.margin)) take the
-    place of ``mu`` and ``tau``; the other arguments are ``decide_grasps``'.
-    Each grasp goes through ``decide_grasps`` alone, so its proofs are those
-    of a one-grasp chunk at its own mu.
-    """
-    for k in range(points.shape[0]):
-        decide_grasps(
-            points[k:k + 1], normals[k:k + 1], mus[k], taus[k], rank, margin_gap, condition_guard, max_iterations,
-            step_fraction, False, verdict[k:k + 1], t_lo[k:k + 1], t_hi[k:k + 1], forces[k:k + 1], iterations[k:k + 1],
-        )

@@ -7,7 +7,7 @@ import pytest
 
 from graspscan.codes import Verdict
 from graspscan.exact import decide
-from graspscan.exact.stage import verdicts_each_mu
+from graspscan.exact.each_mu import verdicts_each_mu
 from graspscan.validation import check_grasps
 from tests.grasp_families import ALL
 
