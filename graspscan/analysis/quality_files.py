@@ -175,15 +175,21 @@ def run_quality(
         check_not_an_input(contacts_path_for(output), [path])
         check_not_a_contacts_file(output)
         check_extension(output, "-o", "Parquet", (".parquet",))
+    if by is not None and top is None:
+        raise InvalidInputError("--by picks the --top K grasps: give --top K too")
     with OutputLock(output):  # held by enumerate --quality already: taken again
+        if robust is not None:
+            return _rate_robust(
+                path, output, started, top, min_margin, by, robust, mesh, workers, on_start, on_progress, replace_input
+            )
         return _rate_locked(
-            path, output, started, top=top, min_margin=min_margin, by=by, robust=robust, torque_origin=torque_origin, mesh=mesh,
+            path, output, started, top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh,
             workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input,
         )
 
 
 def _rate_locked(
-    path: Path, output: Path, started: float, *, top, min_margin, by, robust, torque_origin, mesh, workers, on_start, on_progress,
+    path: Path, output: Path, started: float, *, top, min_margin, by, torque_origin, mesh, workers, on_start, on_progress,
     replace_input,
 ) -> QualitySummary:
     """``run_quality`` once its output is locked."""
@@ -193,26 +199,7 @@ def _rate_locked(
     table, metadata = grasps.read(), grasps.metadata
     contacts = grasps.contacts
     ids = grasps.ids(table)
-    if by is not None and top is None:
-        raise InvalidInputError("--by picks the --top K grasps: give --top K too")
-    column = order_column(table.schema, by, path.name) if by is not None else None
-    if "margin" in table.column_names:
-        margins = table.column("margin").to_numpy().astype(np.float64)
-    elif column is None and (top is not None or min_margin is not None):
-        raise OutputError(f"{path} has no margins (a --no-margin run): --top and --min-margin need them")
-    else:
-        margins = np.zeros(len(ids))  # all rows, in file order
-    values = None if column is None else table.column(column).to_numpy(zero_copy_only=False).astype(np.float64)
-    rows = _select(margins, top, min_margin, values, column)
-    selection = {
-        "top": top, "min_margin": min_margin, "by": column or ("margin" if top is not None else None),
-        "rows": int(len(rows)), "of": int(table.num_rows),
-    }
-    if robust is not None:
-        return _rate_robust(
-            path, output, started, table, metadata, contacts, ids[rows], rows, selection, robust, mesh, workers,
-            on_start, on_progress, replace_input,
-        )
+    rows, selection = _chosen(table, ids, path, top, min_margin, by)
     solid = _object_mesh(metadata, Path(mesh) if mesh else None)
     origin, length = torque_frame(contacts.points, solid, torque_origin)
     if torque_origin is not None:
@@ -246,8 +233,27 @@ def _rate_locked(
     _write(path, output, kept, metadata, replace_input)
     return QualitySummary(
         output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses,
-        by=column or ("margin" if top is not None else None),
+        by=selection["by"],
     )
+
+
+def _chosen(table: pa.Table, ids: np.ndarray, path: Path, top, min_margin, by) -> tuple[np.ndarray, dict]:
+    """The rows to rate (``_select``: all, the ``top`` best by ``by`` or the margin, margin >= ``min_margin``)
+    and the metadata's record of them."""
+    column = order_column(table.schema, by, path.name) if by is not None else None
+    if "margin" in table.column_names:
+        margins = table.column("margin").to_numpy().astype(np.float64)
+    elif column is None and (top is not None or min_margin is not None):
+        raise OutputError(f"{path} has no margins (a --no-margin run): --top and --min-margin need them")
+    else:
+        margins = np.zeros(len(ids))  # all rows, in file order
+    values = None if column is None else table.column(column).to_numpy(zero_copy_only=False).astype(np.float64)
+    rows = _select(margins, top, min_margin, values, column)
+    selection = {
+        "top": top, "min_margin": min_margin, "by": column or ("margin" if top is not None else None),
+        "rows": int(len(rows)), "of": int(table.num_rows),
+    }
+    return rows, selection
 
 
 def _write(path: Path, output: Path, kept: pa.Table, metadata: dict, replace_input: bool = False) -> None:
@@ -261,15 +267,21 @@ def _write(path: Path, output: Path, kept: pa.Table, metadata: dict, replace_inp
 
 
 def _rate_robust(
-    path, output, started, table, metadata, contacts, chosen, rows, selection, robust, mesh, workers, on_start,
-    on_progress, replace_input,
+    path, output, started, top, min_margin, by, robust, mesh, workers, on_start, on_progress, replace_input
 ) -> QualitySummary:
-    """``run_quality --robust``: p_fc and its interval of the chosen rows, written with the file's other columns."""
+    """``run_quality --robust`` once its output is locked: p_fc and its interval of the chosen rows, written with
+    the file's other columns."""
     import time
 
     from ..constants import ROBUST_FRICTION_NOISE, ROBUST_NORMAL_NOISE_DEG, ROBUST_POSITION_NOISE, ROBUST_SEED
     from .robust import ROBUST_COLUMNS, RobustNoise, position_noise, robust_columns, run_surface
 
+    grasps = GraspFile(path)
+    table, metadata = grasps.read(), grasps.metadata
+    contacts = grasps.contacts
+    ids = grasps.ids(table)
+    rows, selection = _chosen(table, ids, path, top, min_margin, by)
+    chosen = ids[rows]
     surface = run_surface(metadata, mesh)
     option = {key: value for key, value in robust.items() if value is not None}
     given = str(option.get("position_noise", f"{100 * ROBUST_POSITION_NOISE:g}%"))

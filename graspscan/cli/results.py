@@ -11,7 +11,7 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import By, ExportFormat, GraspsFile, MeshOfRun, Quiet, Workers
+from .options import ExportFormat, GraspsFile, MeshOfRun, Quiet, Workers
 from .progress import quality_hooks, quality_progress
 
 
