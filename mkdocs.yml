@@ -18,6 +18,7 @@ nav:
   - Big jobs: big-jobs.md
   - Datasets: datasets.md
   - Promises: promises.md
+  - Robustness and sorting: ranking-robust.md
   - Benchmarks: benchmarks.md
   - API: api.md
   - Contributing: CONTRIBUTING.md

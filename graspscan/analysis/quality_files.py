@@ -32,6 +32,7 @@ from ..io.metadata import METADATA_KEY, check_contacts_pair
 from ..io.paths import (
     check_not_a_contacts_file, check_not_an_input, check_output_path, check_pair_names_fit, contacts_path_for, stem_of,
 )
+from ..io.order import best_first, order_column
 from ..io.readers import GraspFile
 from ..io.writer import write_pair
 from ..validation import check_extension
@@ -51,21 +52,26 @@ class QualitySummary:
     widest: float
     elapsed_s: float
     statuses: dict
+    by: str | None = None  # the column the --top grasps were chosen by
+    robust: dict | None = None  # --robust: the metadata's "robust" entry
 
 
-def default_quality_path(path: Path) -> Path:
-    """``box.parquet`` -> ``box.quality.parquet`` beside it."""
-    return path.with_name(stem_of(path) + ".quality.parquet")
+def default_quality_path(path: Path, robust: bool = False) -> Path:
+    """``box.parquet`` -> ``box.quality.parquet`` (``box.robust.parquet`` for ``--robust``) beside it."""
+    return path.with_name(stem_of(path) + (".robust.parquet" if robust else ".quality.parquet"))
 
 
-def _select(margins: np.ndarray, top: int | None, min_margin: float | None) -> np.ndarray:
-    """Row indices, ascending: the ``top`` largest margins (ties in row order) or those >= ``min_margin``."""
+def _select(
+    margins: np.ndarray, top: int | None, min_margin: float | None, values: np.ndarray | None = None, column: str | None = None
+) -> np.ndarray:
+    """Row indices, ascending: the ``top`` best ``values`` of ``column`` (default the largest margins; ties in row
+    order, NaN last; ``io.order.best_first``) or those of margin >= ``min_margin``."""
     if top is not None and min_margin is not None:
         raise InvalidInputError("give --top or --min-margin, not both")
     if top is not None:
         if top < 1:
             raise InvalidInputError(f"--top must be >= 1, got {top}")
-        return np.sort(np.argsort(-margins, kind="stable")[:top])
+        return np.sort(best_first(margins if values is None else values, column)[:top])
     if min_margin is not None:
         if not math.isfinite(min_margin):
             raise InvalidInputError(f"--min-margin must be a finite number, got {min_margin}")
@@ -106,6 +112,8 @@ def run_quality(
     *,
     top: int | None = None,
     min_margin: float | None = None,
+    by: str | None = None,
+    robust: dict | None = None,
     torque_origin=None,
     mesh: str | os.PathLike | None = None,
     workers: int = 1,
@@ -126,6 +134,16 @@ def run_quality(
     top, min_margin
         Only the ``top`` grasps of largest margin, or those with margin >=
         ``min_margin``; the rows keep the file's (rank) order.
+    by : str, optional
+        With ``top``: the ``top`` grasps of largest value in this numeric
+        column of the file instead (``io.order``).
+    robust : dict, optional
+        Robust force closure instead of the Ferrari-Canny bracket
+        (``analysis.robust``): ``samples`` (S), and optionally
+        ``position_noise`` (mesh units, or ``"P%"`` of the object's size),
+        ``normal_noise`` (degrees), ``friction_noise`` (the lognormal spread)
+        and ``seed`` (defaults in ``constants``). Adds ``ROBUST_COLUMNS``;
+        the file's other columns (an earlier epsilon bracket) are kept.
     torque_origin : (3,) float, optional
         Torque reference point; default the closed mesh's centre of mass,
         else the contacts' centroid (``quality.torque_frame``).
@@ -148,7 +166,7 @@ def run_quality(
 
     started = time.perf_counter()
     path = Path(path)
-    output = Path(output) if output is not None else default_quality_path(path)
+    output = Path(output) if output is not None else default_quality_path(path, robust is not None)
     check_output_path(output)
     inputs = [contacts_path_for(path)] + ([] if replace_input else [path])
     check_not_an_input(output, inputs)
@@ -157,15 +175,21 @@ def run_quality(
         check_not_an_input(contacts_path_for(output), [path])
         check_not_a_contacts_file(output)
         check_extension(output, "-o", "Parquet", (".parquet",))
+    if by is not None and top is None:
+        raise InvalidInputError("--by picks the --top K grasps: give --top K too")
     with OutputLock(output):  # held by enumerate --quality already: taken again
+        if robust is not None:
+            return _rate_robust(
+                path, output, started, top, min_margin, by, robust, mesh, workers, on_start, on_progress, replace_input
+            )
         return _rate_locked(
-            path, output, started, top=top, min_margin=min_margin, torque_origin=torque_origin, mesh=mesh,
+            path, output, started, top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh,
             workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input,
         )
 
 
 def _rate_locked(
-    path: Path, output: Path, started: float, *, top, min_margin, torque_origin, mesh, workers, on_start, on_progress,
+    path: Path, output: Path, started: float, *, top, min_margin, by, torque_origin, mesh, workers, on_start, on_progress,
     replace_input,
 ) -> QualitySummary:
     """``run_quality`` once its output is locked."""
@@ -175,13 +199,7 @@ def _rate_locked(
     table, metadata = grasps.read(), grasps.metadata
     contacts = grasps.contacts
     ids = grasps.ids(table)
-    if "margin" in table.column_names:
-        margins = table.column("margin").to_numpy().astype(np.float64)
-    elif top is not None or min_margin is not None:
-        raise OutputError(f"{path} has no margins (a --no-margin run): --top and --min-margin need them")
-    else:
-        margins = np.zeros(len(ids))  # all rows, in file order
-    rows = _select(margins, top, min_margin)
+    rows, selection = _chosen(table, ids, path, top, min_margin, by)
     solid = _object_mesh(metadata, Path(mesh) if mesh else None)
     origin, length = torque_frame(contacts.points, solid, torque_origin)
     if torque_origin is not None:
@@ -205,19 +223,97 @@ def _rate_locked(
     metadata.pop("rows", None)
     metadata["quality"] = {
         "source": str(path.resolve()),
-        "selection": {"top": top, "min_margin": min_margin, "rows": int(len(rows)), "of": int(table.num_rows)},
+        "selection": selection,
         "torque_origin": [float(x) for x in origin],
         "torque_origin_from": origin_from,
         "length": length,
         "widest_epsilon_width": widest,
         "statuses": statuses,
     }
+    _write(path, output, kept, metadata, replace_input)
+    return QualitySummary(
+        output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses,
+        by=selection["by"],
+    )
+
+
+def _chosen(table: pa.Table, ids: np.ndarray, path: Path, top, min_margin, by) -> tuple[np.ndarray, dict]:
+    """The rows to rate (``_select``: all, the ``top`` best by ``by`` or the margin, margin >= ``min_margin``)
+    and the metadata's record of them."""
+    column = order_column(table.schema, by, path.name) if by is not None else None
+    if "margin" in table.column_names:
+        margins = table.column("margin").to_numpy().astype(np.float64)
+    elif column is None and (top is not None or min_margin is not None):
+        raise OutputError(f"{path} has no margins (a --no-margin run): --top and --min-margin need them")
+    else:
+        margins = np.zeros(len(ids))  # all rows, in file order
+    values = None if column is None else table.column(column).to_numpy(zero_copy_only=False).astype(np.float64)
+    rows = _select(margins, top, min_margin, values, column)
+    selection = {
+        "top": top, "min_margin": min_margin, "by": column or ("margin" if top is not None else None),
+        "rows": int(len(rows)), "of": int(table.num_rows),
+    }
+    return rows, selection
+
+
+def _write(path: Path, output: Path, kept: pa.Table, metadata: dict, replace_input: bool = False) -> None:
+    """Write ``kept`` with ``metadata`` to ``output`` (with the contacts' copy beside it unless ``replace_input``)."""
     kept = kept.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
     if replace_input:  # enumerate --quality: the contacts beside it stay, and the digest still names them
         write_atomically(output, lambda handle: pq.write_table(kept, handle))
     else:  # the contacts' very bytes: the metadata's contacts digest then names the copy too
         source = check_contacts_pair(path, metadata).read_bytes()
         write_pair(output, lambda handle: pq.write_table(kept, handle), lambda handle: handle.write(source))
+
+
+def _rate_robust(
+    path, output, started, top, min_margin, by, robust, mesh, workers, on_start, on_progress, replace_input
+) -> QualitySummary:
+    """``run_quality --robust`` once its output is locked: p_fc and its interval of the chosen rows, written with
+    the file's other columns."""
+    import time
+
+    from ..constants import ROBUST_FRICTION_NOISE, ROBUST_NORMAL_NOISE_DEG, ROBUST_POSITION_NOISE, ROBUST_SEED
+    from .robust import ROBUST_COLUMNS, RobustNoise, position_noise, robust_columns, run_surface
+
+    grasps = GraspFile(path)
+    table, metadata = grasps.read(), grasps.metadata
+    contacts = grasps.contacts
+    ids = grasps.ids(table)
+    rows, selection = _chosen(table, ids, path, top, min_margin, by)
+    chosen = ids[rows]
+    surface = run_surface(metadata, mesh)
+    option = {key: value for key, value in robust.items() if value is not None}
+    given = str(option.get("position_noise", f"{100 * ROBUST_POSITION_NOISE:g}%"))
+    noise = RobustNoise(
+        option["samples"], position_noise(given, surface.size), float(option.get("normal_noise", ROBUST_NORMAL_NOISE_DEG)),
+        float(option.get("friction_noise", ROBUST_FRICTION_NOISE)), option.get("seed", ROBUST_SEED),
+    )
+    if on_start:
+        on_start(len(rows))
+    columns = robust_columns(
+        chosen, contacts.points[chosen], contacts.normals[chosen], float(metadata["mu"]), surface, noise,
+        workers=workers, on_progress=on_progress,
+    )
+    kept = table.drop_columns([c for c in ROBUST_COLUMNS if c in table.column_names]).take(pa.array(rows))
+    for name in ROBUST_COLUMNS:
+        kept = kept.append_column(name, pa.array(columns[name]))
+    metadata.pop("rows", None)
+    metadata["quality"] = {"source": str(path.resolve()), **(metadata.get("quality") or {}), "selection": selection}
+    metadata["robust"] = {
+        "samples": noise.samples,
+        "position_noise": noise.position,
+        "position_noise_given": given,
+        "object_size": surface.size,
+        "normal_noise_deg": noise.normal_deg,
+        "friction_noise": noise.friction,
+        "seed": noise.seed,
+        "surface": "cloud" if surface.__class__.__name__ == "CloudSurface" else "mesh",
+        "undecided_copies": int(columns["p_fc_undecided"].sum()),
+        "interval": "95% Wilson",
+    }
+    _write(path, output, kept, metadata, replace_input)
     return QualitySummary(
-        output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses
+        output, len(rows), (math.nan,) * 3, math.nan, 0.0, time.perf_counter() - started, {},
+        by=selection["by"], robust=metadata["robust"],
     )
