@@ -223,3 +223,25 @@ tol_exact = ExactTolerances()
 tol_surface = SurfaceTolerances()
 tol_cloud = CloudTolerances()
 tol_quality = QualityTolerances()
+
+# --------------------------------------------------------------------------
+# contacts a finger can use: edge clearance, the automatic sampler, redraws
+
+#: ``--edge-angle``'s default: an edge is sharp (no contact within the edge
+#: clearance of it) when its two faces' normals differ by more than this many
+#: degrees. A finely tessellated curve's edges stay far below it; the
+#: coplanar faces of one facet meet at 0 degrees.
+DEFAULT_EDGE_ANGLE_DEG = 20.0
+
+#: ``--sampler auto`` takes the paper's facet sampler when the largest planar
+#: facet's area is at most this many times the smallest's (the bundled meshes:
+#: below 50), else area-uniform sampling (scans, fine or uneven triangulations,
+#: where the facet sampler would crowd contacts onto the small facets).
+AUTO_SAMPLER_FACET_SPREAD = 100.0
+
+#: Candidates that fail an admissibility test (edge clearance, reachability)
+#: are drawn again, at most this many rounds, each round redrawing only those
+#: still rejected. Where 5% of the surface is admissible a contact is still
+#: pending after 400 rounds with probability 1e-9; a surface still short after
+#: them is refused with the rejected counts.
+ADMISSIBLE_REDRAW_ROUNDS = 400

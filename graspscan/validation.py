@@ -7,6 +7,7 @@ the expected shape and what it received.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -193,3 +194,48 @@ def unit_scaled(x: np.ndarray, axis=None) -> np.ndarray:
     largest = np.abs(x).max(axis=axis, keepdims=True)
     _, exponent = np.frexp(largest)
     return np.ldexp(x, -exponent)
+
+
+@dataclass(frozen=True)
+class Length:
+    """A length option: ``value`` in the object's units, or a percentage of its size when ``percent``.
+
+    An object's size is the largest distance between two of its vertices
+    (a cloud's: between two of its points), so ``1%`` means the same on a
+    part in millimetres and in metres.
+    """
+
+    value: float
+    percent: bool = False
+
+    def __str__(self) -> str:
+        return f"{self.value:g}%" if self.percent else f"{self.value:g}"
+
+    def resolve(self, size: float) -> float:
+        """The length in the object's units, for an object of this ``size``."""
+        return self.value * size / 100.0 if self.percent else self.value
+
+
+def parse_length(text, option: str) -> Length | None:
+    """``D`` (object units) or ``D%`` (of the object's size) as a ``Length``; None stays None.
+
+    A ``Length`` or a number passes through (a number is in object units).
+
+    Raises
+    ------
+    InvalidInputError
+        Not a finite number >= 0, with or without a trailing ``%``.
+    """
+    if text is None or isinstance(text, Length):
+        return text
+    if isinstance(text, bool):
+        raise InvalidInputError(f"{option} takes a length (D, or D% of the object's size), got {text!r}")
+    raw = str(text).strip()
+    percent = raw.endswith("%")
+    try:
+        value = float(raw[:-1] if percent else raw)
+    except ValueError:
+        raise InvalidInputError(f"{option} takes a length (D, or D% of the object's size), got {text!r}") from None
+    if not math.isfinite(value) or value < 0.0:
+        raise InvalidInputError(f"{option} must be a finite length >= 0, got {text!r}")
+    return Length(value, percent)

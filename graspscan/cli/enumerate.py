@@ -11,10 +11,15 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
+from .text import escape, printable
 from .options import (
+    ApproachLength,
     Contacts,
+    EdgeAngle,
+    EdgeClearance,
     Exact,
     ExactMethod,
+    FingerRadius,
     FrictionAngle,
     MinPlanarity,
     Mu,
@@ -29,6 +34,12 @@ from .options import (
 )
 from .progress import enumerate_hooks, enumerate_progress
 from .text import plural
+
+
+def print_sampling_notes(lines: list[str]) -> None:
+    """The lines about the sampling (the sampler chosen, a cloud's normals, candidates rejected), on stderr."""
+    for line in lines:
+        application.err.print(escape(printable(line)), highlight=False, soft_wrap=True)
 
 
 def rank_range(text: str | None) -> tuple[int | None, int | None] | None:
@@ -58,6 +69,10 @@ def enumerate_command(
     normals: Normals = None,
     neighbors: Neighbors = None,
     min_planarity: MinPlanarity = None,
+    edge_clearance: EdgeClearance = None,
+    edge_angle: EdgeAngle = None,
+    finger_radius: FingerRadius = None,
+    approach_length: ApproachLength = None,
     contacts: Annotated[
         Optional[Path],
         typer.Option("--contacts", help="Contacts Parquet or text file (x y z nx ny nz) instead of sampling.", readable=False),
@@ -178,6 +193,10 @@ def enumerate_command(
                 ranks=rows,
                 yes=yes,
                 labelled=RowOptions.labelled_fraction(all_grasps, sample_rejected),
+                edge_clearance=edge_clearance,
+                edge_angle=edge_angle,
+                finger_radius=finger_radius,
+                approach_length=approach_length,
             )
             if with_quality:
                 check_quality_after(request)
@@ -188,7 +207,10 @@ def enumerate_command(
                 held.enter_context(OutputLock(request.output))
             load_kernels(None if quiet else lambda text, end="\n": application.err.print(text, end=end, highlight=False))
             with progress or contextlib.nullcontext():
-                summary = run_enumerate(request, **(enumerate_hooks(progress) if progress else {}))
+                summary = run_enumerate(
+                    request, **(enumerate_hooks(progress) if progress else {}),
+                    **({} if quiet else {"on_sampled": print_sampling_notes}),
+                )
         if not quiet:
             counts = summary.counts
             resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""

@@ -18,6 +18,7 @@ class Sampler(str, Enum):
     area = "area"
     fps = "fps"  # point clouds: farthest-point sampling
     uniform = "uniform"  # point clouds: uniform over the points
+    auto = "auto"  # meshes: facet or area by the spread of the facets' areas; point clouds: fps
 
 
 class NormalsMode(str, Enum):
@@ -56,11 +57,12 @@ RunFrictionAngle = Annotated[
 ]
 SAMPLER_HELP = (
     "meshes: facet, the paper's scheme, the same share of contacts on every planar facet whatever its area (meshes of "
-    "few, large faces), or area, uniform over the area (scanned or finely triangulated meshes); point clouds: fps "
+    "few, large faces), or area, uniform over the area (scanned or finely triangulated meshes), or auto, facet when "
+    "the largest facet is at most 100x the smallest, else area (a line says which); point clouds: fps "
     "(farthest-point) or uniform"
 )
 SamplerChoice = Annotated[
-    Optional[Sampler], typer.Option("--sampler", help=f"{SAMPLER_HELP} [default: facet for a mesh, fps for a cloud].")
+    Optional[Sampler], typer.Option("--sampler", help=f"{SAMPLER_HELP} [default: auto for a mesh, fps for a cloud].")
 ]
 Normals = Annotated[
     Optional[NormalsMode],
@@ -98,3 +100,36 @@ MeshOfRun = Annotated[
     Optional[Path], typer.Option("--mesh", help="The object's mesh [default: the one the run recorded].", readable=False)
 ]
 GraspsFile = Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)]
+
+LENGTH_HELP = "a length in the object's units, or D% of its size (the largest distance between two of its vertices)"
+EdgeClearance = Annotated[
+    Optional[str],
+    typer.Option(
+        "--edge-clearance",
+        metavar="D",
+        help=f"Meshes: no contact within D of a sharp edge (faces meeting at more than --edge-angle), {LENGTH_HELP}; "
+        "contacts are redrawn until all n are clear. Point clouds: --min-planarity plays this part.",
+    ),
+]
+EdgeAngle = Annotated[
+    Optional[float],
+    typer.Option("--edge-angle", help="Meshes: an edge is sharp when its faces meet at more than this many degrees [default: 20]."),
+]
+FingerRadius = Annotated[
+    Optional[str],
+    typer.Option(
+        "--finger-radius",
+        metavar="R",
+        help=f"Only contacts a fingertip sphere of radius R reaches from outside, {LENGTH_HELP}; two contacts closer "
+        "than 2R are never one grasp.",
+    ),
+]
+ApproachLength = Annotated[
+    Optional[str],
+    typer.Option(
+        "--approach-length",
+        metavar="L",
+        help=f"With --finger-radius: the fingertip moves in along the normal over L without touching the object, "
+        f"{LENGTH_HELP} [default: 0, the sphere alone].",
+    ),
+]

@@ -10,7 +10,11 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import Contacts, MinPlanarity, Neighbors, Normals, SamplerChoice, Seed, value
+from .enumerate import print_sampling_notes
+from .options import (
+    ApproachLength, Contacts, EdgeAngle, EdgeClearance, FingerRadius, MinPlanarity, Neighbors, Normals, SamplerChoice,
+    Seed, value,
+)
 from .text import plural
 
 
@@ -23,6 +27,10 @@ def sample(
     normals: Normals = None,
     neighbors: Neighbors = None,
     min_planarity: MinPlanarity = None,
+    edge_clearance: EdgeClearance = None,
+    edge_angle: EdgeAngle = None,
+    finger_radius: FingerRadius = None,
+    approach_length: ApproachLength = None,
     output: Annotated[
         Path, typer.Option("-o", "--output", help="Contacts file to write: .parquet, or .txt for text lines x y z nx ny nz.")
     ] = Path("contacts.parquet"),
@@ -32,6 +40,9 @@ def sample(
     from ..run.request import run_sample
 
     with CommandEdge():
-        sampling = SamplingOptions.given(n, seed, value(sampler), value(normals), neighbors, min_planarity)
-        contacts = run_sample(mesh, output, sampling)
+        sampling = SamplingOptions.given(
+            n, seed, value(sampler), value(normals), neighbors, min_planarity,
+            edge_clearance, edge_angle, finger_radius, approach_length,
+        )
+        contacts = run_sample(mesh, output, sampling, on_sampled=print_sampling_notes)
     application.out.print(f"wrote {plural(len(contacts), 'contact')} to {output}", highlight=False)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from ..errors import InvalidInputError, OptionConflictError
 from ..exact import METHODS
 from ..ranks import FINGERS
-from ..validation import check_not_both
+from ..validation import Length, check_not_both, parse_length
 
 #: Grasps per chunk unless told otherwise: large enough for the vectorized
 #: filter to run at full speed, small enough that a chunk's arrays stay tens
@@ -54,6 +54,14 @@ class SamplingOptions:
         A point cloud's PCA neighbourhood K (None: chosen).
     min_planarity : float or None
         A point cloud's threshold for contact candidates (None: the default).
+    edge_clearance, finger_radius, approach_length : validation.Length or None
+        Lengths in object units or % of its size (text ``D`` / ``D%`` is
+        parsed): no contact within ``edge_clearance`` of a sharp edge (faces
+        meeting at more than ``edge_angle`` degrees; meshes only); only
+        contacts a fingertip of radius ``finger_radius`` reaches moving in
+        over ``approach_length`` (``surface.objects.sample_object``).
+    edge_angle : float or None
+        Degrees (None: ``constants.DEFAULT_EDGE_ANGLE_DEG``).
     """
 
     n: int = DEFAULT_CONTACTS
@@ -62,6 +70,23 @@ class SamplingOptions:
     normals: str = DEFAULT_NORMALS
     neighbors: int | None = None
     min_planarity: float | None = None
+    edge_clearance: Length | None = None
+    edge_angle: float | None = None
+    finger_radius: Length | None = None
+    approach_length: Length | None = None
+
+    def __post_init__(self):
+        for name, option in (
+            ("edge_clearance", "--edge-clearance"), ("finger_radius", "--finger-radius"),
+            ("approach_length", "--approach-length"),
+        ):
+            object.__setattr__(self, name, parse_length(getattr(self, name), option))
+        if self.approach_length is not None and self.finger_radius is None:
+            raise OptionConflictError("--approach-length is the fingertip's approach: give --finger-radius too")
+        if self.edge_angle is not None and self.edge_clearance is None:
+            raise OptionConflictError("--edge-angle says which edges --edge-clearance keeps contacts from: give both")
+        if self.finger_radius is not None and self.finger_radius.value <= 0.0:
+            raise InvalidInputError(f"--finger-radius must be > 0, got {self.finger_radius}")
 
     def for_grasps(self) -> SamplingOptions:
         """These options, refused unless they sample enough contacts for a four-finger grasp."""
@@ -70,7 +95,10 @@ class SamplingOptions:
         return self
 
     @classmethod
-    def given(cls, n=None, seed=None, sampler=None, normals=None, neighbors=None, min_planarity=None) -> SamplingOptions:
+    def given(
+        cls, n=None, seed=None, sampler=None, normals=None, neighbors=None, min_planarity=None,
+        edge_clearance=None, edge_angle=None, finger_radius=None, approach_length=None,
+    ) -> SamplingOptions:
         """The options with every ``None`` (not given) replaced by its default."""
         return cls(
             n=DEFAULT_CONTACTS if n is None else n,
@@ -79,12 +107,25 @@ class SamplingOptions:
             normals=DEFAULT_NORMALS if normals is None else normals,
             neighbors=neighbors,
             min_planarity=min_planarity,
+            edge_clearance=edge_clearance,
+            edge_angle=edge_angle,
+            finger_radius=finger_radius,
+            approach_length=approach_length,
         )
 
     @property
     def mesh_sampler(self) -> str:
-        """The sampler on a mesh: the one given, else the paper's facet sampler."""
-        return self.sampler or "facet"
+        """The sampler asked for on a mesh: the one given, else "auto" (facet or area by the facets' areas)."""
+        return self.sampler or "auto"
+
+    @property
+    def reach_parameters(self) -> dict:
+        """The edge and fingertip options as given (text), for a checkpoint's parameters."""
+        shown = lambda length: None if length is None else str(length)  # noqa: E731
+        return {
+            "edge_clearance": shown(self.edge_clearance), "edge_angle_deg": self.edge_angle,
+            "finger_radius": shown(self.finger_radius), "approach_length": shown(self.approach_length),
+        }
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from ..errors import (
     SamplingAdvice,
 )
 from ..surface.mesh import mesh_sha256
-from ..surface.objects import is_cloud, load_object, sample_object
+from ..surface.objects import SamplingReport, is_cloud, load_object, sample_object
 from ..io.lock import OutputLock, lock_path_for
 from ..io.paths import (
     check_not_a_contacts_file, check_output_path, check_outputs_are_not_inputs, check_pair_names_fit, contacts_path_for,
@@ -40,6 +40,7 @@ from ..io.schema import record_batch
 from ..io.writer import GraspFileWriter, check_not_a_runs_file
 from .chunk import Counts
 from .options import CheckpointOptions, ExactOptions, ExecutionOptions, RowOptions, SamplingOptions
+from .sampling_notes import fingertip_exact, report_metadata as _report_metadata, sampling_notes
 from ..surface.sampling import facet_sampler_advice
 from ..validation import check_extension, check_mu, friction_angle_deg
 
@@ -110,6 +111,10 @@ class EnumerateRequest:
     ranks: tuple[int | None, int | None] | None = None
     yes: bool = False
     labelled: float | None = None
+    edge_clearance: str | None = None  # a length: mesh units, or "D%" of the object's size
+    edge_angle: float | None = None  # degrees (None: constants.DEFAULT_EDGE_ANGLE_DEG)
+    finger_radius: str | None = None  # a length
+    approach_length: str | None = None  # a length
 
     def __post_init__(self):
         if self.mesh_path is None and self.contacts_path is None:
@@ -120,6 +125,8 @@ class EnumerateRequest:
                 for name, value in (
                     ("-n", self.n), ("--seed", self.seed if self.labelled is None else None), ("--sampler", self.sampler),
                     ("--normals", self.normals), ("--neighbors", self.neighbors), ("--min-planarity", self.min_planarity),
+                    ("--edge-clearance", self.edge_clearance), ("--edge-angle", self.edge_angle),
+                    ("--finger-radius", self.finger_radius), ("--approach-length", self.approach_length),
                 )
                 if value is not None
             ]
@@ -138,7 +145,10 @@ class EnumerateRequest:
     @property
     def sampling(self) -> SamplingOptions:
         """How the contacts are sampled on ``mesh_path`` (defaults filled in)."""
-        return SamplingOptions.given(self.n, self.seed, self.sampler, self.normals, self.neighbors, self.min_planarity)
+        return SamplingOptions.given(
+            self.n, self.seed, self.sampler, self.normals, self.neighbors, self.min_planarity,
+            self.edge_clearance, self.edge_angle, self.finger_radius, self.approach_length,
+        )
 
     @property
     def exact(self) -> ExactOptions:
@@ -285,41 +295,51 @@ def sample_contacts_on(path: Path, sampling: SamplingOptions) -> tuple[Contacts,
     """Contacts sampled on the mesh or point cloud at ``path``, and what the metadata records about it.
 
     On a mesh, the facet sampler's advice (``SamplingAdvice``) is issued when
-    the facets' areas differ widely.
+    the facet sampler was asked for by name and the facets' areas differ
+    widely (``--sampler auto``, the default, takes the area sampler then).
+    The sampler recorded is the one used, never "auto"; ``sampling_notes``
+    turns the dict into the lines a run prints.
     """
-    obj, contacts = _sampled(path, sampling)
+    report = SamplingReport()
+    obj, contacts = _sampled(path, sampling, report)
     if not is_cloud(obj):
-        advice = facet_sampler_advice(obj) if sampling.mesh_sampler == "facet" else None
+        advice = facet_sampler_advice(obj) if sampling.sampler == "facet" else None
         if advice:
             warnings.warn(f"{path.name}: {advice}", SamplingAdvice, stacklevel=3)
-        return contacts, {"object": "mesh", "sampler": sampling.mesh_sampler}
-    from ..surface.cloud.sampling import default_min_planarity
-
+        return contacts, {"object": "mesh", "sampler": report.sampler, **_report_metadata(report)}
     return contacts, {
         "object": "cloud",
-        "sampler": sampling.sampler or "fps",
+        "sampler": report.sampler,
         "normals": obj.normals_source,
         "neighbors": obj.neighbors,
-        "min_planarity": default_min_planarity(obj) if sampling.min_planarity is None else sampling.min_planarity,
+        "min_planarity": report.min_planarity,
         "cloud_points": len(obj),
+        "cloud_candidates": report.candidates,
+        **_report_metadata(report),
     }
 
 
-def _sampled(path: Path, sampling: SamplingOptions):
-    """The object at ``path`` and the contacts sampled on it."""
+def _sampled(path: Path, sampling: SamplingOptions, report: SamplingReport | None = None):
+    """The object at ``path`` and the contacts sampled on it (``report``: what the sampling chose and refused)."""
     obj = load_object(path, sampling.normals, sampling.neighbors)
+    sampler = sampling.sampler if is_cloud(obj) else sampling.mesh_sampler
     contacts = sample_object(
-        obj, sampling.n, rng=sampling.seed, sampler=sampling.sampler, normals=sampling.normals,
-        min_planarity=sampling.min_planarity,
+        obj, sampling.n, rng=sampling.seed, sampler=sampler, normals=sampling.normals,
+        min_planarity=sampling.min_planarity, edge_clearance=sampling.edge_clearance, edge_angle=sampling.edge_angle,
+        finger_radius=sampling.finger_radius, approach_length=sampling.approach_length, report=report,
     )
     return obj, contacts
 
 
-def run_sample(mesh: Path, output: Path, sampling: SamplingOptions) -> Contacts:
+def run_sample(
+    mesh: Path, output: Path, sampling: SamplingOptions, on_sampled: Callable[[list[str]], None] | None = None
+) -> Contacts:
     """``graspscan sample``: contacts sampled on a mesh or point cloud, written to ``output``.
 
     A ``.txt`` name is written as text lines ``x y z nx ny nz``, any other
     as a contacts Parquet whose metadata records the mesh and the sampling.
+    ``on_sampled(lines)`` gets ``sampling_notes``'s lines once the contacts
+    are drawn.
 
     Raises
     ------
@@ -335,11 +355,14 @@ def run_sample(mesh: Path, output: Path, sampling: SamplingOptions) -> Contacts:
     check_extension(output, "-o", "a contacts Parquet or text file", (".parquet", ".txt"))
     check_not_a_runs_file(output)
     with OutputLock(output):
-        contacts = _sampled(mesh, sampling)[1]
+        contacts, sampled = sample_contacts_on(mesh, sampling)
         made = {
             "version": __version__, "mesh": str(mesh.resolve()), "mesh_sha256": mesh_sha256(mesh), "n": sampling.n,
             "seed": sampling.seed, "sampler": sampling.sampler, "normals": sampling.normals,
         }
+        made.update(sampled)
+        if on_sampled:
+            on_sampled(sampling_notes(sampled))
         if output.suffix.lower() == ".txt":
             write_contacts_text(contacts, output)
         else:
@@ -388,6 +411,7 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         "contacts_file_sha256": file_sha256(request.contacts_path) if from_file else None,
         "contacts_sha256": contacts_sha256(contacts),
         **_labels(exact),
+        **({} if from_file else sampling.reach_parameters),
     }
 
 
@@ -434,6 +458,7 @@ def run_enumerate(
     on_chunk: Callable[[Counts], None] | None = None,
     on_resume: Callable[[Counts], None] | None = None,
     on_estimate: Callable[[RunEstimate], None] | None = None,
+    on_sampled: Callable[[list[str]], None] | None = None,
 ) -> RunSummary:
     """Enumerate every grasp of the request's contacts and write the Parquet files.
 
@@ -443,7 +468,9 @@ def run_enumerate(
     long a refused large run would take). ``on_start(total)`` is called
     once the grasp count is known, ``on_resume(counts)`` once the chunks of a checkpoint are in (only when
     resuming), and ``on_chunk(counts)`` after every chunk (for a progress
-    bar). On any exception, KeyboardInterrupt included, the workers are
+    bar), ``on_sampled(lines)`` once with ``sampling_notes``'s lines about the
+    sampling (the sampler auto chose, a cloud's normals, candidates rejected)
+    when the run passed its checks and starts. On any exception, KeyboardInterrupt included, the workers are
     stopped, the finished chunks stay in the checkpoint, and nothing appears
     at the output path.
 
@@ -462,15 +489,15 @@ def run_enumerate(
     started = time.perf_counter()
     check_request_paths(request)
     with OutputLock(request.output):  # one writer per output: a second run is refused, naming this one's pid
-        return _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate)
+        return _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate, on_sampled)
 
 
-def _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate) -> RunSummary:
+def _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate, on_sampled=None) -> RunSummary:
     """``run_enumerate`` once its output is locked."""
     contacts, object_info = request_object_contacts(request)
     enumeration = GraspEnumeration(
         contacts, request.mu, use_filter=request.use_filter, ranks=request_ranks(request, contacts),
-        exact=request.exact, execution=request.execution,
+        exact=fingertip_exact(request.exact, object_info), execution=request.execution,
     )
     large = enumeration.total > LARGE_RUN_GRASPS and not request.yes
     estimate = enumeration.estimate() if on_estimate or large else None
@@ -493,6 +520,8 @@ def _run_locked(request, started, on_start, on_chunk, on_resume, on_estimate) ->
             checkpoint.close()  # nothing finished yet: the folder goes
         raise
     with writer:
+        if on_sampled and object_info:
+            on_sampled(sampling_notes(object_info))
         if on_start:
             on_start(enumeration.total)
         resumed = 0

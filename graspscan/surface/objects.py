@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,13 +19,20 @@ import trimesh
 
 from .cloud.read import cloud_kind, read_cloud
 from .cloud.normals import OrientedCloud, prepare_cloud
-from .cloud.sampling import CLOUD_SAMPLERS, sample_cloud_contacts
+from .cloud.sampling import CLOUD_SAMPLERS, default_min_planarity, sample_cloud_contacts
+from ..constants import DEFAULT_EDGE_ANGLE_DEG
 from ..contacts import Contacts
-from ..errors import CloudWarning, InvalidInputError
+from ..errors import CloudWarning, InvalidInputError, OptionConflictError, OptionNotApplicableError
+from ..validation import Length, parse_length
+from .admissible import Admissibility, Rejections, reachable
+from .admissible import edge_clearance as edge_clearance_rule
+from .edges import object_size, sharp_edges
 from .mesh import load_mesh
-from .sampling import SAMPLERS, _as_generator, _check_count, sample_contacts
+from .sampling import SAMPLERS, _as_generator, _check_count, auto_sampler, sample_contacts
 
-__all__ = ["CloudWarning", "CLOUD_NORMAL_MODES", "is_cloud", "load_object", "object_kind", "sample_object"]
+__all__ = [
+    "CloudWarning", "CLOUD_NORMAL_MODES", "SamplingReport", "is_cloud", "load_object", "object_kind", "sample_object",
+]
 
 #: How a cloud's normals are obtained: "auto" (the file's when it has them,
 #: else estimated), "given" (the file's), "estimate" (estimated regardless).
@@ -98,6 +106,34 @@ def load_object(
     return cloud
 
 
+@dataclass
+class SamplingReport:
+    """What ``sample_object`` chose and refused, for the run's lines and metadata.
+
+    sampler : the sampler used ("facet", "area", "fps", "uniform"; never "auto")
+    facet_spread : the largest planar facet's area over the smallest's, when
+        ``--sampler auto`` chose (on a mesh)
+    size : the object's size (largest distance between two vertices or points),
+        when a length option was given
+    edge_clearance, edge_angle_deg, finger_radius, approach_length : the
+        options in the object's units, None when not given
+    rejections : the candidates each admissibility test refused
+    candidates, min_planarity : a cloud's candidate points and the threshold
+        that kept them
+    """
+
+    sampler: str = ""
+    facet_spread: float | None = None
+    size: float | None = None
+    edge_clearance: float | None = None
+    edge_angle_deg: float | None = None
+    finger_radius: float | None = None
+    approach_length: float | None = None
+    rejections: Rejections = field(default_factory=Rejections)
+    candidates: int | None = None
+    min_planarity: float | None = None
+
+
 def sample_object(
     obj: trimesh.Trimesh | OrientedCloud,
     n: int,
@@ -105,33 +141,117 @@ def sample_object(
     sampler: str | None = None,
     normals: str | None = None,
     min_planarity: float | None = None,
+    *,
+    edge_clearance: Length | float | str | None = None,
+    edge_angle: float | None = None,
+    finger_radius: Length | float | str | None = None,
+    approach_length: Length | float | str | None = None,
+    report: SamplingReport | None = None,
 ) -> Contacts:
     """n contacts on a mesh (``sampling.sample_contacts``) or a cloud (``cloud.sampling``).
 
-    ``sampler`` None is "facet" on a mesh and "fps" on a cloud; facet and
-    area refuse clouds, fps and uniform refuse meshes. ``normals`` is the
-    mesh's normal mode (None: "face"). ``min_planarity`` (clouds only; None:
+    ``sampler`` None is "facet" on a mesh and "fps" on a cloud; "auto" on a
+    mesh is ``sampling.auto_sampler``'s choice (facet when the facets'
+    areas are within ``constants.AUTO_SAMPLER_FACET_SPREAD`` of each other,
+    else area), on a cloud "fps". Facet and area refuse clouds, fps and
+    uniform refuse meshes. ``normals`` is the mesh's normal mode (None:
+    "face"). ``min_planarity`` (clouds only; None:
     ``cloud.sampling.default_min_planarity``) excludes points near edges and
-    corners.
+    corners: on a cloud it plays the part of the edge clearance.
+
+    Lengths (``validation.Length``, a number in object units, or text ``D`` /
+    ``D%`` of the object's size): ``edge_clearance`` (meshes) keeps every
+    contact at least that far from a sharp edge (faces meeting at more than
+    ``edge_angle`` degrees, default ``constants.DEFAULT_EDGE_ANGLE_DEG``);
+    ``finger_radius`` R keeps only contacts a fingertip sphere of radius R
+    reaches, moving in along the normal over ``approach_length`` (default 0:
+    the sphere alone) without meeting the object (``reach.py``). Refused
+    candidates are drawn again (``admissible.py``). ``report`` is filled in
+    with the choices made and the candidates refused.
 
     Raises
     ------
     InvalidInputError
-        A sampler or option that does not fit the object, or a bad n.
+        A sampler or option that does not fit the object, or a bad n or length.
+    OptionNotApplicableError
+        ``edge_clearance`` or ``edge_angle`` on a point cloud.
     CloudError
-        Too few cloud points are planar enough.
+        Too few cloud points are planar enough (or reachable).
     """
     count = _check_count(n)
     generator = _as_generator(rng)
+    report = report if report is not None else SamplingReport()
+    clearance = parse_length(edge_clearance, "--edge-clearance")
+    radius = parse_length(finger_radius, "--finger-radius")
+    approach = parse_length(approach_length, "--approach-length")
+    if approach is not None and radius is None:
+        raise OptionConflictError("--approach-length is the fingertip's approach: give --finger-radius too")
+    if radius is not None and radius.value <= 0.0:
+        raise InvalidInputError(f"--finger-radius must be > 0, got {radius}")
     if is_cloud(obj):
         if sampler in SAMPLERS:
             raise InvalidInputError(
                 f"--sampler {sampler} samples a mesh's faces; a point cloud takes {' or '.join(CLOUD_SAMPLERS)}"
             )
+        if clearance is not None or edge_angle is not None:
+            option = "--edge-clearance" if clearance is not None else "--edge-angle"
+            raise OptionNotApplicableError(
+                f"{option} is for meshes; on a point cloud --min-planarity keeps contacts off edges and corners"
+            )
+        rules = []
+        if radius is not None:
+            report.size = object_size(obj.points)
+            report.finger_radius = radius.resolve(report.size)
+            report.approach_length = 0.0 if approach is None else approach.resolve(report.size)
+            rules.append(_cloud_reach(obj.points, report.finger_radius, report.approach_length))
         planarity = None if min_planarity is None else float(min_planarity)
-        return sample_cloud_contacts(obj, count, generator, sampler or "fps", planarity)
+        report.sampler = "fps" if sampler in (None, "auto") else sampler
+        report.min_planarity = default_min_planarity(obj) if planarity is None else planarity
+        report.candidates = int(np.count_nonzero(obj.patch_planarity >= report.min_planarity))
+        return sample_cloud_contacts(
+            obj, count, generator, report.sampler, planarity, admissible=rules, rejections=report.rejections
+        )
     if sampler in CLOUD_SAMPLERS:
         raise InvalidInputError(f"--sampler {sampler} is for point clouds; a mesh takes {' or '.join(SAMPLERS)}")
     if min_planarity is not None:
         raise InvalidInputError("--min-planarity is for point clouds")
-    return sample_contacts(obj, count, rng=generator, sampler=sampler or "facet", normals=normals or "face")
+    if sampler == "auto":
+        report.sampler, report.facet_spread = auto_sampler(obj)
+    else:
+        report.sampler = sampler or "facet"
+    rules = []
+    if clearance is not None or radius is not None:
+        report.size = object_size(obj.vertices)
+    if clearance is not None:
+        report.edge_angle_deg = DEFAULT_EDGE_ANGLE_DEG if edge_angle is None else float(edge_angle)
+        report.edge_clearance = clearance.resolve(report.size)
+        edges = sharp_edges(obj, report.edge_angle_deg, report.size)
+        if report.edge_clearance > 0.0:
+            rules.append(edge_clearance_rule(edges, report.edge_clearance))
+    elif edge_angle is not None:
+        raise OptionConflictError("--edge-angle says which edges --edge-clearance keeps contacts from: give both")
+    if radius is not None:
+        report.finger_radius = radius.resolve(report.size)
+        report.approach_length = 0.0 if approach is None else approach.resolve(report.size)
+        rules.append(_mesh_reach(obj, report.finger_radius, report.approach_length))
+    return sample_contacts(
+        obj, count, rng=generator, sampler=report.sampler, normals=normals or "face", admissible=rules,
+        rejections=report.rejections,
+    )
+
+
+def _mesh_reach(mesh: trimesh.Trimesh, radius: float, length: float) -> Admissibility:
+    """The reachability test on a mesh, its proximity structures built once for every redraw."""
+    from . import reach
+
+    prepared = reach.MeshReach(mesh) if hasattr(reach, "MeshReach") else None
+    if prepared is not None:
+        return reachable(lambda points, normals: prepared.reachable(points, normals, radius, length))
+    return reachable(lambda points, normals: reach.reachable_on_mesh(mesh, points, normals, radius, length))
+
+
+def _cloud_reach(cloud_points: np.ndarray, radius: float, length: float) -> Admissibility:
+    """The reachability test on a point cloud (the KD-tree distance to its points)."""
+    from . import reach
+
+    return reachable(lambda points, normals: reach.reachable_on_cloud(cloud_points, points, normals, radius, length))

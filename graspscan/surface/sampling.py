@@ -31,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import operator
 import weakref
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,10 +40,11 @@ import trimesh
 from .. import constants
 from ..contacts import Contacts
 from ..errors import InvalidInputError, SamplingAdvice
+from .admissible import Admissibility, Rejections, screen
 from .bodies import Bodies
 from .mesh import closed_shell_labels, degenerate_faces, planar_facet_labels
 
-__all__ = ["NORMAL_MODES", "SAMPLERS", "SamplingAdvice", "facet_areas", "facet_sampler_advice", "sample_contacts"]
+__all__ = ["NORMAL_MODES", "SAMPLERS", "SamplingAdvice", "auto_sampler", "facet_areas", "facet_sampler_advice", "sample_contacts"]
 
 #: Names of the contact samplers.
 SAMPLERS = ("facet", "area")
@@ -70,6 +72,8 @@ def sample_contacts(
     rng: np.random.Generator | int | None = None,
     sampler: str = "facet",
     normals: str = "face",
+    admissible: Sequence[Admissibility] = (),
+    rejections: Rejections | None = None,
 ) -> Contacts:
     """Sample ``n`` contacts on the surface of ``mesh``.
 
@@ -90,6 +94,13 @@ def sample_contacts(
         ``"face"``: minus the outward normal of the facet (facet sampler) or
         face (area sampler). ``"smooth"``: minus the barycentric interpolation
         of the area-weighted vertex normals of the containing face, normalised.
+    admissible : sequence of Admissibility
+        Tests every contact must pass (``admissible.py``: edge clearance,
+        reachability): a candidate one refuses is drawn again, facet and
+        all, so the contacts follow the sampler's distribution restricted to
+        the admissible surface. The tests see the contacts' final normals.
+    rejections : Rejections or None
+        Filled with the candidates each test refused.
 
     Returns
     -------
@@ -101,7 +112,9 @@ def sample_contacts(
     ------
     InvalidInputError
         ``n`` is not an integer >= 1, ``rng``, ``sampler`` or ``normals`` is
-        not one of the accepted values, or the mesh has no face of positive area.
+        not one of the accepted values, the mesh has no face of positive area,
+        or (almost) none of its surface passes the ``admissible`` tests
+        (not n contacts in ``constants.ADMISSIBLE_REDRAW_ROUNDS`` rounds).
     """
     if sampler not in SAMPLERS:
         raise InvalidInputError(f"sampler must be one of {', '.join(SAMPLERS)}; got {sampler!r}")
@@ -145,9 +158,45 @@ def sample_contacts(
                     f"could not place {count} contacts on the outer surface in {constants.COVERED_REDRAW_ROUNDS} "
                     "rounds: almost all of the mesh's surface lies inside its other bodies"
                 )
+    if admissible:
+        _redraw_inadmissible(
+            count, draw, surface, bodies, normals, (faces, weights, inward, points), admissible, rejections
+        )
     if normals == "smooth":
         inward = -surface.smooth_normals(faces, weights, -inward)
     return Contacts(points, inward, faces)
+
+
+def _redraw_inadmissible(count, draw, surface, bodies, normals, arrays, admissible, rejections) -> None:
+    """Draw again, in place, every candidate an admissibility test refuses (or another body covers)."""
+    faces, weights, inward, points = arrays
+    tally = rejections if rejections is not None else Rejections()
+
+    def final_normals(rows):
+        if normals == "smooth":
+            return -surface.smooth_normals(faces[rows], weights[rows], -inward[rows])
+        return inward[rows]
+
+    pending = np.arange(count)
+    tally.drawn += count
+    for round_ in range(constants.ADMISSIBLE_REDRAW_ROUNDS):
+        covered = bodies.covered(points[pending], faces[pending]) if bodies.may_overlap else np.zeros(pending.size, bool)
+        tested = pending[~covered]
+        keep = screen(admissible, points[tested], final_normals(tested), tally)
+        pending = np.concatenate((pending[covered], tested[~keep]))
+        if pending.size == 0:
+            return
+        if round_ == constants.ADMISSIBLE_REDRAW_ROUNDS - 1:
+            break
+        pending.sort()
+        faces[pending], weights[pending], inward[pending] = draw(pending.size)
+        points[pending] = np.einsum("ni,nij->nj", weights[pending], surface.triangles[faces[pending]])
+        tally.drawn += pending.size
+    raise InvalidInputError(
+        f"could not place {count:,} contacts: of {tally.drawn:,} candidates drawn in {constants.ADMISSIBLE_REDRAW_ROUNDS} "
+        f"rounds, {tally.total:,} were rejected ({tally.breakdown()}), so (almost) none of the surface is admissible; "
+        "give a smaller --edge-clearance, --finger-radius or --approach-length"
+    )
 
 
 def facet_areas(mesh: trimesh.Trimesh) -> np.ndarray:
@@ -178,6 +227,19 @@ def facet_sampler_advice(mesh: trimesh.Trimesh) -> str | None:
         f"so half of them land on {smallest_half:.1%} of the surface; --sampler area samples uniformly by area "
         "(better for scanned or finely triangulated meshes)"
     )
+
+
+def auto_sampler(mesh: trimesh.Trimesh) -> tuple[str, float]:
+    """``--sampler auto``'s choice for ``mesh``, and why: ("facet" or "area", largest facet area / smallest).
+
+    The paper's facet sampler when the largest planar facet is at most
+    ``constants.AUTO_SAMPLER_FACET_SPREAD`` times the smallest, else
+    area-uniform sampling (the facet sampler would crowd the contacts onto
+    the small facets).
+    """
+    areas = facet_areas(mesh)
+    spread = float(areas.max() / areas.min())
+    return ("facet" if spread <= constants.AUTO_SAMPLER_FACET_SPREAD else "area"), spread
 
 
 def _facet_table(surface: _Surface) -> _FacetTable:

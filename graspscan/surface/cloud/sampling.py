@@ -25,6 +25,7 @@ import numpy as np
 
 from ...contacts import Contacts
 from ...errors import CloudError, InvalidInputError
+from ..admissible import Rejections, count_refusals, first_refusal
 from .normals import OrientedCloud, quadric_normals
 
 __all__ = ["CLOUD_SAMPLERS", "DEFAULT_MIN_PLANARITY", "default_min_planarity", "farthest_points", "sample_cloud_contacts"]
@@ -84,10 +85,16 @@ def sample_cloud_contacts(
     rng: np.random.Generator,
     sampler: str = "fps",
     min_planarity: float | None = None,
+    admissible=(),
+    rejections=None,
 ) -> Contacts:
     """n contacts at points of ``cloud`` whose neighbourhood has planarity >= ``min_planarity``.
 
-    ``min_planarity`` None is ``default_min_planarity(cloud)``.
+    ``min_planarity`` None is ``default_min_planarity(cloud)``. ``admissible``
+    (``surface.admissible``: reachability) are tests each contact must pass,
+    seen with the points' normals: a refused candidate is skipped, the next
+    one taken in the sampler's order (the next farthest for fps, the next of
+    a seeded shuffle for uniform), and counted in ``rejections``.
 
     Returns
     -------
@@ -122,7 +129,9 @@ def sample_cloud_contacts(
             f"cloud {cloud.source}: only {len(candidates)} of its {len(cloud)} points have planar neighbourhoods >= "
             f"{threshold}, fewer than the {n} contacts asked for ({advice})"
         )
-    if sampler == "uniform":
+    if admissible:
+        ids = _admissible_ids(cloud, candidates, n, rng, sampler, admissible, rejections)
+    elif sampler == "uniform":
         ids = np.sort(rng.choice(candidates, size=n, replace=False))
     else:
         pool = candidates
@@ -133,3 +142,86 @@ def sample_cloud_contacts(
     if cloud.normals_source == "estimated" and cloud.tree is not None:
         normals = quadric_normals(cloud.points, cloud.tree, ids, cloud.normals, cloud.neighbors, cloud.tree_order)
     return Contacts(cloud.points[ids], normals, point_ids=ids)
+
+
+
+# Candidates whose admissibility is tested at once while sampling (the tests
+# are properties of each point alone, so testing ahead changes no choice).
+_TEST_AHEAD = 64
+
+
+def _admissible_ids(cloud, candidates, n, rng, sampler, admissible, rejections) -> np.ndarray:
+    """n candidate ids that pass the ``admissible`` tests, in the sampler's order (see ``sample_cloud_contacts``)."""
+    tally = rejections if rejections is not None else Rejections()
+    points, normals = cloud.points, cloud.normals
+    if sampler == "uniform":
+        order = rng.permutation(candidates)
+        taken: list[np.ndarray] = []
+        have, start = 0, 0
+        while have < n and start < len(order):
+            batch = order[start : start + max(2 * (n - have), _TEST_AHEAD)]
+            start += len(batch)
+            refusal = first_refusal(admissible, points[batch], normals[batch])
+            admitted = np.flatnonzero(refusal < 0)[: n - have]
+            # only the candidates up to the last one taken were offered
+            offered = len(batch) if len(admitted) < n - have else int(admitted[-1]) + 1
+            count_refusals(admissible, refusal[:offered], tally)
+            tally.drawn += offered
+            taken.append(batch[admitted])
+            have += len(admitted)
+        ids = np.sort(np.concatenate(taken)) if taken else np.zeros(0, dtype=np.int64)
+    else:
+        pool = candidates
+        if len(pool) > FPS_POOL:
+            pool = np.sort(rng.choice(pool, size=FPS_POOL, replace=False))
+        ids = pool[_farthest_admissible(points[pool], normals[pool], n, rng, admissible, tally)]
+    if len(ids) < n:
+        raise CloudError(
+            f"cloud {cloud.source}: only {len(ids):,} of its {len(candidates):,} candidate points pass "
+            f"({tally.breakdown()} rejected), fewer than the {n} contacts asked for; give a smaller --finger-radius or "
+            "--approach-length, or a smaller -n"
+        )
+    return ids
+
+
+def _farthest_admissible(points, normals, n, rng, admissible, tally) -> np.ndarray:
+    """Farthest-point sampling that skips the points a test refuses (fewer than n indices if too few pass).
+
+    Each point offered (the random first one, then the farthest from those
+    taken) is taken if it passes, else dropped and counted; the tests run
+    ahead on the next farthest points in batches, their answers kept.
+    """
+    alive = np.ones(len(points), dtype=bool)
+    refusal = np.full(len(points), -2, dtype=np.int64)  # -2 untested, -1 admitted, k refused by rule k
+    chosen: list[int] = []
+
+    def offer(index: int, ahead: np.ndarray) -> bool:
+        if refusal[index] == -2:
+            batch = ahead[refusal[ahead] == -2]
+            refusal[batch] = first_refusal(admissible, points[batch], normals[batch])
+        alive[index] = False  # taken or refused: never offered again
+        tally.drawn += 1
+        if refusal[index] >= 0:
+            count_refusals(admissible, refusal[index : index + 1], tally)
+            return False
+        return True
+
+    while alive.any():  # the first point: drawn at random among those not yet refused
+        index = int(np.flatnonzero(alive)[rng.integers(alive.sum())])
+        if offer(index, np.array([index])):
+            chosen.append(index)
+            break
+    distance = np.full(len(points), np.inf)
+    while chosen and len(chosen) < n and alive.any():
+        offset = points - points[chosen[-1]]
+        np.minimum(distance, np.einsum("ij,ij->i", offset, offset), out=distance)
+        while alive.any():
+            score = np.where(alive, distance, -np.inf)
+            index = int(np.argmax(score))
+            ahead = np.argpartition(-score, min(_TEST_AHEAD, len(score) - 1))[:_TEST_AHEAD] if refusal[index] == -2 else None
+            if ahead is not None:
+                ahead = np.union1d(ahead[alive[ahead]], [index])
+            if offer(index, ahead if ahead is not None else np.array([index])):
+                chosen.append(index)
+                break
+    return np.array(chosen, dtype=np.int64)
