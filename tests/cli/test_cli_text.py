@@ -97,12 +97,14 @@ def test_facet_sampler_advice_when_facet_areas_vary_more_than_100_fold(tmp_path)
     areas = facet_areas(mesh)
     assert sorted(areas.round(6)) == [1.0, 1.0, 200.0, 200.0, 200.0, 200.0]
     assert facet_sampler_advice(mesh) is not None  # exactly 200-fold
-    result = runner.invoke(app, ["enumerate", str(path), "-n", "6", "-o", str(tmp_path / "b.parquet"), "--workers", "1", "-q"])
+    run = ["enumerate", str(path), "-n", "6", "-o", str(tmp_path / "b.parquet"), "--workers", "1"]
+    result = runner.invoke(app, [*run, "-q", "--sampler", "facet"])
     assert result.exit_code == 0, result.output
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("advice: bar.stl: facet areas vary 200-fold") and "--sampler area" in lines[0]
-    quiet = runner.invoke(app, ["enumerate", str(path), "-n", "6", "-o", str(tmp_path / "b.parquet"), "--workers", "1", "--sampler", "area"])
-    assert quiet.exit_code == 0 and "advice" not in quiet.stderr
+    for sampler in ([], ["--sampler", "area"], ["--sampler", "auto"]):  # auto, the default, takes area here
+        quiet = runner.invoke(app, [*run, *sampler])
+        assert quiet.exit_code == 0 and "advice" not in quiet.stderr, quiet.stderr
 
 
 @pytest.mark.parametrize("sampler", ["facet", "area"])
