@@ -54,7 +54,7 @@ def test_a_percentage_is_of_the_largest_distance_between_two_vertices(box):
 
 
 def test_a_surface_with_no_admissible_area_is_one_clear_error(box):
-    with pytest.raises(InvalidInputError, match="none of the surface is admissible.*near an edge"):
+    with pytest.raises(InvalidInputError, match=r"could not place 10 contacts.*near an edge\), so \(almost\) none of the surface is admissible"):
         sample_object(box, 10, rng=0, edge_clearance=0.75)  # more than half of every face's shorter side
 
 
