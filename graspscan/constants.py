@@ -177,6 +177,15 @@ class SurfaceTolerances:
     #: far below any feature a finger could tell apart.
     covered_step: float = 1e-6
 
+    #: A fingertip sphere of radius R resting on a contact touches the surface
+    #: there, at distance R from its centre up to rounding. A surface is in the
+    #: fingertip's way (``surface.reach``) only when it comes closer than R
+    #: minus this times R, minus ``reach_rounding`` times the object's
+    #: bounding-box diagonal (the rounding of distances at the object's scale,
+    #: which matters only for a radius below about 1e-6 of the object).
+    reach_touch: float = 1e-6
+    reach_rounding: float = 1e-12
+
 
 @dataclass(frozen=True)
 class CloudTolerances:

@@ -1,0 +1,46 @@
+"""Time the fingertip reachability test: n contacts on a finely triangulated sphere (a UV sphere).
+
+    PYTHONPATH=. python examples/reach_benchmark.py [--faces 100000] [--contacts 1000]
+
+The sphere has radius 1; the fingertip radius is 5% of it and the approach
+length 20% (the capsule reaches well past the contact's neighbourhood). One
+core: scipy's KD-trees and numpy run single-threaded here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import trimesh
+
+from graspscan.surface.reach import MeshReach
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--faces", type=int, default=100_000)
+    parser.add_argument("--contacts", type=int, default=1000)
+    parser.add_argument("--radius", type=float, default=0.05)
+    parser.add_argument("--approach", type=float, default=0.2)
+    args = parser.parse_args()
+    # a UV sphere of about the requested faces (thin triangles at its poles, wide ones at its equator)
+    side = int(np.ceil(np.sqrt(args.faces / 4)))
+    mesh = trimesh.creation.uv_sphere(radius=1.0, count=[side, side])
+    points, faces = trimesh.sample.sample_surface(mesh, args.contacts, seed=0)
+    normals = -mesh.face_normals[faces]
+    start = time.perf_counter()
+    prepared = MeshReach(mesh)
+    built = time.perf_counter()
+    reachable = prepared.reachable(points, normals, args.radius, args.approach)
+    done = time.perf_counter()
+    print(
+        f"{len(mesh.faces):,} faces, {args.contacts:,} contacts, R = {args.radius}, L = {args.approach}: "
+        f"trees {built - start:.2f} s, test {done - built:.2f} s, total {done - start:.2f} s; "
+        f"{int(reachable.sum())} reachable"
+    )
+
+
+if __name__ == "__main__":
+    main()
