@@ -13,7 +13,8 @@ class Reason(IntEnum):
     """Which of the paper's five tests (§3.1) rejects a grasp first.
 
     The force-space test (§4) runs first, then the torque-space test about
-    each contact in the grasp's order (§5).
+    each contact in the grasp's order (§5). With a finger radius, a grasp
+    whose fingertips would overlap is skipped before them (FINGERS).
     """
 
     PASSED = 0  #: every test passes: the grasp may be force closure
@@ -22,6 +23,7 @@ class Reason(IntEnum):
     TORQUE_ABOUT_2 = 3  #: ... about contact 2
     TORQUE_ABOUT_3 = 4  #: ... about contact 3
     TORQUE_ABOUT_4 = 5  #: ... about contact 4
+    FINGERS = 6  #: two contacts closer than twice the finger radius: not tested (``filter.fingers``)
 
     @classmethod
     def torque_about(cls, contact: int) -> Reason:

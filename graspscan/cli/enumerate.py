@@ -193,8 +193,9 @@ def enumerate_command(
             counts = summary.counts
             resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
             undecided = f" ({counts.undecided:,} undecided, not written)" if counts.undecided else ""
+            fingers = f"{counts.rejected_fingers:,} with overlapping fingertips, " if counts.rejected_fingers else ""
             application.out.print(
-                f"{plural(summary.total, 'grasp')}{resumed}: {counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
+                f"{plural(summary.total, 'grasp')}{resumed}: {fingers}{counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
                 f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
                 f"[green]{counts.force_closure:,} force closure[/]{undecided} in {summary.elapsed_s:.2f} s "
                 f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",

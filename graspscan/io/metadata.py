@@ -170,6 +170,7 @@ _METADATA_SCHEMA = {
     "label_seed": (_INTEGER + _NONE, False),
     "object": (_TEXT, False),
     CONTACTS_DIGEST_KEY: (_TEXT, False),
+    "finger_radius": (_NUMBER + _NONE, False),
 }
 
 
@@ -220,7 +221,7 @@ def _count_types_problem(counts) -> str:
         if not _is_a(value, _INTEGER) or value < 0:
             shown = "missing" if name not in counts else f"{_type_name(value)}"
             return f"counts.{name} must be an integer >= 0, got {shown}"
-    for name in ("undecided", "clarabel"):  # since the certified exact stage
+    for name in ("undecided", "clarabel", "rejected_fingers"):  # counts added in later versions (0 when absent)
         value = counts.get(name, 0)
         if not _is_a(value, _INTEGER) or value < 0:
             return f"counts.{name} must be an integer >= 0, got {_type_name(value)}"
@@ -232,8 +233,8 @@ def counts_problem(
 ) -> str:
     """What in a run's (or a chunk's) counts contradicts itself or the ``rows`` written ('' if nothing).
 
-    The counts' identity: grasps = rejected_force + rejected_torque +
-    exact_checks, and exact_checks >= force_closure + undecided (and >=
+    The counts' identity: grasps = rejected_fingers + rejected_force +
+    rejected_torque + exact_checks (rejected_fingers 0 when absent), and exact_checks >= force_closure + undecided (and >=
     clarabel). The rows: one per force-closure grasp; a labelled file
     (``--all-grasps``, ``--sample-rejected FRACTION``) holds every grasp of
     the exact test and a sample of the filter's rejections, so exact_checks
@@ -253,9 +254,13 @@ def counts_problem(
         return problem
     grasps, rejected_force, rejected_torque, exact_checks, force_closure = (counts[name] for name in COUNT_NAMES)
     undecided, clarabel = counts.get("undecided", 0), counts.get("clarabel", 0)
-    parts = rejected_force + rejected_torque + exact_checks
+    rejected_fingers = counts.get("rejected_fingers", 0)
+    parts = rejected_fingers + rejected_force + rejected_torque + exact_checks
     if parts != grasps:
-        return f"counts.grasps is {grasps:,} but rejected_force + rejected_torque + exact_checks is {parts:,}"
+        return (
+            f"counts.grasps is {grasps:,} but rejected_fingers + rejected_force + rejected_torque + exact_checks "
+            f"is {parts:,}"
+        )
     if force_closure + undecided > exact_checks or clarabel > exact_checks:
         return (
             f"counts.exact_checks is {exact_checks:,}, fewer than force_closure + undecided ({force_closure + undecided:,}) "

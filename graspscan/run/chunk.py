@@ -32,6 +32,7 @@ from ..filter import (
     survivors_of_ranks,
 )
 from ..codes import Reason, Verdict
+from ..filter.fingers import close_pairs, fingers_apart
 from .options import ExactOptions
 
 #: One unit of work: a rank range [start, stop) or an ascending array of ranks.
@@ -52,8 +53,10 @@ LOOKAHEAD_PER_WORKER = 2
 class Counts:
     """What a run (or a chunk) did with its grasps.
 
-    grasps = rejected_force + rejected_torque + exact_checks, and
-    exact_checks >= force_closure + undecided. ``undecided``: grasps the exact
+    grasps = rejected_fingers + rejected_force + rejected_torque +
+    exact_checks, and exact_checks >= force_closure + undecided.
+    ``rejected_fingers``: grasps with two contacts closer than twice the
+    finger radius (``ExactOptions.finger_radius``), never tested. ``undecided``: grasps the exact
     stage could prove neither force closure nor not (``exact.certificate``);
     they are not written (treated as not force closure).
     """
@@ -66,6 +69,8 @@ class Counts:
     undecided: int = 0
     #: exact checks that went to Clarabel (``--exact auto``: those the compiled stage left).
     clarabel: int = 0
+    #: grasps skipped because two of their fingertips would overlap (``filter.fingers``).
+    rejected_fingers: int = 0
 
     def add(self, other: Counts) -> None:
         for name, value in asdict(other).items():
@@ -175,11 +180,14 @@ class ChunkEvaluator:
         self.use_filter = use_filter
         self.exact = ExactOptions() if exact is None else exact
         self.stage = ExactStage(mu, want_margin=self.exact.margin, method=self.exact.method)
+        # the pairs of contacts closer than 2R, from the unscaled positions (R is in the contacts' units)
+        radius = self.exact.finger_radius
+        self.close = None if radius is None else close_pairs(contacts.points, radius)
 
     def __call__(self, start: int, stop: int) -> ChunkResult:
         """Evaluate the grasps of ranks [start, stop)."""
         start, stop = int(start), int(stop)
-        if self.use_filter and self.exact.labelled is None and stop > start:
+        if self.use_filter and self.exact.labelled is None and stop > start and self.close is None:
             started = time.perf_counter()
             found = survivors_of_ranks(self.points, self.normals, start, stop, self.theta, *self.tolerances)
             return self._decided(start, stop, started, *found)
@@ -197,15 +205,28 @@ class ChunkEvaluator:
         first, last = (int(ranks[0]), int(ranks[-1]) + 1) if len(ranks) else (0, 0)
         if self.exact.labelled is not None:
             return self._labelled_result(ranks, first, last, started)
+        rejected_fingers = 0
+        if self.close is not None:
+            apart = self._fingers_apart(ranks)
+            rejected_fingers = len(ranks) - int(np.count_nonzero(apart))
+            ranks = ranks[apart]
         if self.use_filter:
             found = survivors_of_rank_array(self.points, self.normals, ranks, self.theta, *self.tolerances)
-            return self._decided(first, last, started, *found)
-        return self._decided(first, last, started, combinations_from_ranks(ranks, self.n), ranks, 0, 0)
+            return self._decided(first, last, started, *found, rejected_fingers)
+        return self._decided(first, last, started, combinations_from_ranks(ranks, self.n), ranks, 0, 0, rejected_fingers)
 
-    def _decided(self, first, last, started, combos, ranks, rejected_force, rejected_torque) -> ChunkResult:
+    def _fingers_apart(self, ranks: np.ndarray) -> np.ndarray:
+        """(K,) bool: the grasps of ``ranks`` with no two contacts closer than twice the finger radius."""
+        offsets, neighbours = self.close
+        if not len(neighbours):
+            return np.ones(len(ranks), dtype=bool)
+        return fingers_apart(offsets, neighbours, ranks, 0, len(ranks))
+
+    def _decided(self, first, last, started, combos, ranks, rejected_force, rejected_torque, rejected_fingers=0) -> ChunkResult:
         """The exact stage on the (m, 4) grasps ``combos`` that reach it; ``first``..``last`` the chunk's ranks."""
-        counts = Counts(grasps=len(ranks) + rejected_force + rejected_torque)
+        counts = Counts(grasps=len(ranks) + rejected_force + rejected_torque + rejected_fingers)
         counts.rejected_force, counts.rejected_torque = int(rejected_force), int(rejected_torque)
+        counts.rejected_fingers = int(rejected_fingers)
         decided, filtered = self._exact(combos, counts)
         closure = decided.verdict == Verdict.FORCE_CLOSURE
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
@@ -230,13 +251,17 @@ class ChunkEvaluator:
     def _labelled_result(self, ranks, first, last, started) -> ChunkResult:
         """A labelled chunk: the exact test's grasps and the sampled filter rejections
         (every grasp when ``labelled`` is 1), with (K,) float32 margins and int8 verdicts."""
-        reasons = reasons_of_rank_array(self.points, self.normals, ranks, self.theta, *self.tolerances)
+        apart = np.ones(len(ranks), dtype=bool) if self.close is None else self._fingers_apart(ranks)
+        reasons = np.full(len(ranks), Reason.FINGERS, dtype=np.int8)
+        tested = np.ascontiguousarray(ranks[apart])  # too close fingertips are labelled, never tested
+        reasons[apart] = reasons_of_rank_array(self.points, self.normals, tested, self.theta, *self.tolerances)
         combos = combinations_from_ranks(ranks, self.n)
-        survivors = np.flatnonzero(reasons == Reason.PASSED) if self.use_filter else np.arange(len(ranks))
+        survivors = np.flatnonzero(reasons == Reason.PASSED) if self.use_filter else np.flatnonzero(apart)
         counts = Counts(grasps=len(ranks))
+        counts.rejected_fingers = len(ranks) - int(np.count_nonzero(apart))
         if self.use_filter:
             counts.rejected_force = int(np.count_nonzero(reasons == Reason.FORCE))
-            counts.rejected_torque = counts.grasps - counts.rejected_force - survivors.size
+            counts.rejected_torque = counts.grasps - counts.rejected_fingers - counts.rejected_force - survivors.size
         decided, filtered = self._exact(combos[survivors], counts)
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         all_margins = np.full(len(ranks), np.nan, dtype=np.float32)

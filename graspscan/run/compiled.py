@@ -65,10 +65,10 @@ def _dispatchers() -> dict[str, object]:
     from numba.core.registry import CPUDispatcher
 
     from ..exact import certificate_kernels, kernels as exact_kernels
-    from ..filter import chunks, force, grasp, torque, torque_sets, vectors
+    from ..filter import chunks, fingers, force, grasp, torque, torque_sets, vectors
 
     found = {}
-    for module in (vectors, force, torque_sets, torque, grasp, chunks, certificate_kernels, exact_kernels):
+    for module in (vectors, force, torque_sets, torque, grasp, chunks, fingers, certificate_kernels, exact_kernels):
         for name, value in vars(module).items():  # a kernel imported from another module is listed under its own
             if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.__name__:
                 found[f"{module.__name__}.{name}"] = value
@@ -110,16 +110,19 @@ def _warm_up_steps(stage: str) -> list[Callable[[], object]]:
         return [lambda: worker.stage.decide(*grasp)]  # exact.kernels.decide_grasps and the certificate checks
     from ..filter import reasons_of_grasps, reasons_of_rank_array, survivors_of_rank_array, survivors_of_ranks
     from ..filter.chunks import combination_from_rank
+    from ..filter.fingers import close_pairs, fingers_apart
 
     arrays, friction = (worker.points, worker.normals), (worker.theta, *worker.tolerances)
     ranks = np.arange(5, dtype=np.int64)
     grasps = np.ascontiguousarray(worker.points[None, :4]), np.ascontiguousarray(worker.normals[None, :4])
+    close = close_pairs(points, 0.5)  # the fifth contact is 0.91 from the first: a close pair
     return [
         lambda: combination_from_rank(0, 4),
         lambda: survivors_of_ranks(*arrays, 0, 5, *friction),  # rank ranges
         lambda: survivors_of_rank_array(*arrays, ranks, *friction),  # rank arrays
         lambda: reasons_of_rank_array(*arrays, ranks, *friction),  # labelled rows
         lambda: reasons_of_grasps(*grasps, *friction),  # the library's filter_reasons
+        lambda: fingers_apart(*close, ranks, 0, len(ranks)),  # --finger-radius
     ]
 
 

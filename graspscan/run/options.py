@@ -16,6 +16,7 @@ here: ``None`` means "not given".
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..errors import InvalidInputError, OptionConflictError
@@ -105,6 +106,10 @@ class ExactOptions:
         grasp (``--all-grasps``, ``--sample-rejected F``).
     label_seed : int
         The sample's seed.
+    finger_radius : float or None
+        The fingertip radius R, in the contacts' units: a grasp with two
+        contacts closer than 2R is skipped and counted (``rejected_fingers``,
+        ``filter.fingers``). None: no fingertips.
     """
 
     margin: bool = True
@@ -112,12 +117,15 @@ class ExactOptions:
     method: str = "auto"
     labelled: float | None = None
     label_seed: int = 0
+    finger_radius: float | None = None
 
     def __post_init__(self):
         if self.method not in METHODS:
             raise InvalidInputError(f"exact method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.labelled is not None and not 0.0 <= float(self.labelled) <= 1.0:
             raise InvalidInputError(f"the sampled fraction of rejected grasps must be in [0, 1], got {self.labelled}")
+        if self.finger_radius is not None and not (math.isfinite(float(self.finger_radius)) and self.finger_radius > 0):
+            raise InvalidInputError(f"the finger radius must be a finite number > 0, got {self.finger_radius}")
 
 
 @dataclass(frozen=True)

@@ -110,6 +110,7 @@ class EnumerateRequest:
     ranks: tuple[int | None, int | None] | None = None
     yes: bool = False
     labelled: float | None = None
+    finger_radius: float | None = None  # the fingertip radius in the object's units (None: no fingertips)
 
     def __post_init__(self):
         if self.mesh_path is None and self.contacts_path is None:
@@ -146,6 +147,7 @@ class EnumerateRequest:
         return ExactOptions(
             margin=self.margin, certificates=self.certificates, method=self.exact_method,
             labelled=self.labelled, label_seed=self.sampling.seed,
+            finger_radius=self.finger_radius,
         )
 
     @property
@@ -388,6 +390,7 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         "contacts_file_sha256": file_sha256(request.contacts_path) if from_file else None,
         "contacts_sha256": contacts_sha256(contacts),
         **_labels(exact),
+        "finger_radius": exact.finger_radius,
     }
 
 
@@ -425,6 +428,7 @@ def run_metadata(
         "elapsed_s": round(elapsed_s, 3),
         "resumed_grasps": resumed,
         **_labels(exact),
+        "finger_radius": exact.finger_radius,
     }
 
 

@@ -5,7 +5,10 @@ One grasp (``view.GraspView``) becomes a ``trimesh.Scene``:
 - ``mesh``: the object, light grey and semi-transparent;
 - ``contact_0`` .. ``contact_3``: a small sphere at each contact;
 - ``cone_0`` .. ``cone_3``: each contact's friction cone, one colour per
-  finger (the colours of ``FINGER_COLORS``, in the order of the ids).
+  finger (the colours of ``FINGER_COLORS``, in the order of the ids);
+- ``fingertip_0`` .. ``fingertip_3``, when the run had a finger radius R: the
+  fingertip, a translucent sphere of radius R resting on the contact from
+  outside (centre p - R n, n the inward normal), in the finger's colour.
 
 Which way the cones point: the forces a finger may apply at contact p with
 inward normal n form the cone {f : angle(f, n) <= theta}, theta = arctan(mu),
@@ -46,6 +49,7 @@ __all__ = [
     "FINGER_COLORS",
     "SPHERE_RADIUS_FRACTION",
     "contact_spheres",
+    "fingertip_centres",
     "friction_cones",
     "grasp_scene",
     "mesh_part",
@@ -69,6 +73,9 @@ MESH_COLOR = (175, 180, 190)
 MESH_ALPHA = 0.35
 #: Points drawn for a run without a mesh: grey.
 POINT_COLOR = (95, 100, 110)
+#: A fingertip sphere: this opaque, and the icosphere subdivisions it is drawn with.
+FINGERTIP_ALPHA = 0.45
+FINGERTIP_SUBDIVISIONS = 3
 
 
 def scene_scale(mesh: trimesh.Trimesh | np.ndarray) -> float:
@@ -133,6 +140,12 @@ def contact_spheres(points, radius: float) -> tuple[np.ndarray, np.ndarray]:
     return points[:, None] + radius * np.asarray(unit.vertices)[None], np.asarray(unit.faces, dtype=np.int64)
 
 
+def fingertip_centres(points, normals, radius: float) -> np.ndarray:
+    """(c, 3) centres of fingertip spheres of ``radius`` resting on the contacts from outside: p - R n (n inward)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return points - radius * np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+
+
 def mesh_part(mesh: trimesh.Trimesh, alpha: float):
     """The object as a scene part: ("mesh", vertices (v, 3), faces (f, 3), rgba 0-255)."""
     rgba = (*MESH_COLOR, round(255 * alpha))
@@ -150,11 +163,17 @@ def scene_parts(view: GraspView, mesh: trimesh.Trimesh):
         parts.append((f"contact_{finger}", sphere_v[finger], sphere_f, (*color, 255)))
     for finger, color in enumerate(FINGER_COLORS):
         parts.append((f"cone_{finger}", cone_v[finger], cone_f, (*color, 255)))
+    if view.finger_radius is not None:
+        unit = trimesh.creation.icosphere(subdivisions=FINGERTIP_SUBDIVISIONS, radius=1.0)
+        centres = fingertip_centres(view.points, view.normals, view.finger_radius)
+        for finger, color in enumerate(FINGER_COLORS):
+            vertices = centres[finger] + view.finger_radius * np.asarray(unit.vertices)
+            parts.append((f"fingertip_{finger}", vertices, np.asarray(unit.faces), (*color, round(255 * FINGERTIP_ALPHA))))
     return parts
 
 
 def grasp_scene(view: GraspView, mesh: trimesh.Trimesh) -> trimesh.Scene:
-    """The glTF-ready scene of one grasp (module docstring): mesh, 4 spheres, 4 cones.
+    """The glTF-ready scene of one grasp (module docstring): mesh, 4 spheres, 4 cones (and 4 fingertips).
 
     Every part is in world coordinates (identity node transforms); node and
     geometry names are ``mesh``, ``contact_0..3``, ``cone_0..3``. The scene's
@@ -185,6 +204,7 @@ def grasp_scene(view: GraspView, mesh: trimesh.Trimesh) -> trimesh.Scene:
         "mu": view.mu,
         "half_angle_deg": math.degrees(friction_half_angle(view.mu)),
         "cones": "apex at the contact, axis along -inward normal (drawn outside the object)",
+        "finger_radius": view.finger_radius,
     }
     return scene
 

@@ -139,6 +139,9 @@ class GraspView:
         How many grasps the file holds.
     mu : float
         The run's friction coefficient.
+    finger_radius : float or None
+        The run's fingertip radius (its metadata's ``finger_radius``), None
+        when it had none.
     """
 
     ids: tuple[int, int, int, int]
@@ -149,6 +152,7 @@ class GraspView:
     best: int | None
     total: int
     mu: float
+    finger_radius: float | None = None
 
 
 def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
@@ -205,6 +209,7 @@ def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, best: int | N
         best=best,
         total=len(run.margins),
         mu=run.mu,
+        finger_radius=run.metadata.get("finger_radius"),
     )
 
 
