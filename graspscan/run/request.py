@@ -42,7 +42,7 @@ from .chunk import Counts
 from .options import CheckpointOptions, ExactOptions, ExecutionOptions, RowOptions, SamplingOptions
 from .sampling_notes import fingertip_exact, report_metadata as _report_metadata, sampling_notes
 from ..surface.sampling import facet_sampler_advice
-from ..validation import check_extension, check_mu, friction_angle_deg
+from ..validation import check_extension, check_mu, friction_angle_deg, parse_length
 
 #: A run of more grasps than this starts only when confirmed (``yes``, the
 #: CLI's ``--yes``): C(1000, 4) ~ 4e10 takes days on two cores, 1e12 months.
@@ -111,9 +111,10 @@ class EnumerateRequest:
     ranks: tuple[int | None, int | None] | None = None
     yes: bool = False
     labelled: float | None = None
-    edge_clearance: str | None = None  # a length: mesh units, or "D%" of the object's size
+    # the fingertip radius (None: no fingertips), a length: the object's units, or "D%" of its size
+    finger_radius: str | float | None = None
+    edge_clearance: str | None = None  # a length
     edge_angle: float | None = None  # degrees (None: constants.DEFAULT_EDGE_ANGLE_DEG)
-    finger_radius: str | None = None  # a length
     approach_length: str | None = None  # a length
 
     def __post_init__(self):
@@ -126,7 +127,7 @@ class EnumerateRequest:
                     ("-n", self.n), ("--seed", self.seed if self.labelled is None else None), ("--sampler", self.sampler),
                     ("--normals", self.normals), ("--neighbors", self.neighbors), ("--min-planarity", self.min_planarity),
                     ("--edge-clearance", self.edge_clearance), ("--edge-angle", self.edge_angle),
-                    ("--finger-radius", self.finger_radius), ("--approach-length", self.approach_length),
+                    ("--approach-length", self.approach_length),
                 )
                 if value is not None
             ]
@@ -156,6 +157,7 @@ class EnumerateRequest:
         return ExactOptions(
             margin=self.margin, certificates=self.certificates, method=self.exact_method,
             labelled=self.labelled, label_seed=self.sampling.seed,
+            finger_radius=fixed_radius(self.finger_radius, self.from_file),
         )
 
     @property
@@ -177,6 +179,23 @@ class EnumerateRequest:
     def from_file(self) -> bool:
         """The contacts are read from ``contacts_path``, not sampled."""
         return self.contacts_path is not None
+
+
+def fixed_radius(finger_radius, from_file: bool) -> float | None:
+    """The fingertip radius in object units when it is known before sampling (not a ``D%``), else None.
+
+    A ``D%`` radius is resolved once the object's size is known
+    (``sampling_notes.fingertip_exact``); contacts read from a file have no
+    object to take a size from, so theirs must be in their own units.
+    """
+    radius = parse_length(finger_radius, "--finger-radius")
+    if radius is None or not radius.percent:
+        return None if radius is None else radius.value
+    if from_file:
+        raise OptionNotApplicableError(
+            f"--finger-radius {radius} is a share of the object's size; with --contacts give it in the contacts' units"
+        )
+    return None
 
 
 def check_quality_after(request: EnumerateRequest) -> None:
@@ -411,6 +430,7 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         "contacts_file_sha256": file_sha256(request.contacts_path) if from_file else None,
         "contacts_sha256": contacts_sha256(contacts),
         **_labels(exact),
+        "finger_radius": enumeration.exact.finger_radius,  # in the object's units, a D% resolved
         **({} if from_file else sampling.reach_parameters),
     }
 
@@ -449,6 +469,7 @@ def run_metadata(
         "elapsed_s": round(elapsed_s, 3),
         "resumed_grasps": resumed,
         **_labels(exact),
+        "finger_radius": exact.finger_radius,
     }
 
 

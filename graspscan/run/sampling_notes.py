@@ -80,10 +80,6 @@ def _tests_named(info: dict) -> str:
 
 
 def fingertip_exact(exact, info: dict):
-    """``exact`` with the run's fingertip radius (object units) when it has one and the options carry it."""
+    """``exact`` with the run's fingertip radius in object units (a ``D%`` resolved) when the sampling had one."""
     radius = info.get("finger_radius")
-    if radius is None:
-        return exact
-    if any(field.name == "finger_radius" for field in dataclasses.fields(exact)):
-        return dataclasses.replace(exact, finger_radius=radius)
-    return exact
+    return exact if radius is None else dataclasses.replace(exact, finger_radius=radius)
