@@ -84,8 +84,10 @@ def info(
     table.add_column("key", no_wrap=True)
     table.add_column("value", overflow="fold")  # a sha256 or a path folds onto the next line, never cut to "…"
     for key, value in metadata.items():
-        shown = f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else f"{value}"
-        table.add_row(Text(printable(str(key))), Text(printable(shown)))
+        for name, item in (value.items() if isinstance(value, dict) else [(None, value)]):  # a dict: one row a key
+            shown = f"{item:,}" if isinstance(item, int) and not isinstance(item, bool) else f"{item}"
+            label = str(key) if name is None else f"{key}: {name}"
+            table.add_row(Text(printable(label)), Text(printable(shown)))
     for key, value in counts.items():
         shown = f"{value:,}" if isinstance(value, int) else printable(f"{value}")  # a later version's count: any JSON
         table.add_row(Text(f"count: {printable(str(key))}"), Text(shown))

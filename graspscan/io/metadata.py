@@ -173,6 +173,18 @@ _METADATA_SCHEMA = {
     "finger_radius": (_NUMBER + _NONE, False),
 }
 
+# how the contacts were sampled: the automatic sampler's reason, lengths in the
+# object's units, the candidates each admissibility test refused
+_METADATA_SCHEMA.update({
+    "facet_area_spread": (_NUMBER, False),
+    "object_size": (_NUMBER, False),
+    "edge_clearance": (_NUMBER, False),
+    "edge_angle_deg": (_NUMBER, False),
+    "approach_length": (_NUMBER, False),
+    "rejected_candidates": ((dict,), False),
+    "cloud_candidates": (_INTEGER + _NONE, False),
+})
+
 
 def _type_name(value) -> str:
     return {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null"}.get(
