@@ -55,6 +55,11 @@ NORMAL_MODES = ("face", "smooth")
 # facet triangle) pairs at once, to bound memory on facets of many triangles.
 _PAIR_CHUNK = 1 << 20
 
+# Redraws stop early when none of the candidates of this many rounds passed
+# the admissibility tests (8 n candidates, all refused: the admissible share of
+# the surface is almost surely below 1 / n), instead of running every round.
+_HOPELESS_ROUNDS = 8
+
 # A facet of at most this many vertices finds its smallest bounding rectangle
 # by trying every pair of vertices as a side direction; a larger one first
 # finds its convex hull.
@@ -179,22 +184,23 @@ def _redraw_inadmissible(count, draw, surface, bodies, normals, arrays, admissib
 
     pending = np.arange(count)
     tally.drawn += count
+    admitted = 0
     for round_ in range(constants.ADMISSIBLE_REDRAW_ROUNDS):
         covered = bodies.covered(points[pending], faces[pending]) if bodies.may_overlap else np.zeros(pending.size, bool)
         tested = pending[~covered]
         keep = screen(admissible, points[tested], final_normals(tested), tally)
+        admitted += int(keep.sum())
         pending = np.concatenate((pending[covered], tested[~keep]))
         if pending.size == 0:
             return
-        if round_ == constants.ADMISSIBLE_REDRAW_ROUNDS - 1:
+        if round_ == constants.ADMISSIBLE_REDRAW_ROUNDS - 1 or (round_ + 1 >= _HOPELESS_ROUNDS and not admitted):
             break
         pending.sort()
         faces[pending], weights[pending], inward[pending] = draw(pending.size)
         points[pending] = np.einsum("ni,nij->nj", weights[pending], surface.triangles[faces[pending]])
         tally.drawn += pending.size
     raise InvalidInputError(
-        f"could not place {count:,} contacts: of {tally.drawn:,} candidates drawn in {constants.ADMISSIBLE_REDRAW_ROUNDS} "
-        f"rounds, {tally.total:,} were rejected ({tally.breakdown()}), so (almost) none of the surface is admissible; "
+        f"could not place {count:,} contacts: of {tally.drawn:,} candidates drawn, {tally.total:,} were rejected ({tally.breakdown()}), so (almost) none of the surface is admissible; "
         "give a smaller --edge-clearance, --finger-radius or --approach-length"
     )
 
