@@ -41,7 +41,7 @@ def test_no_contact_within_the_clearance_of_a_box_edge_and_every_face_still_samp
     contacts = sample_object(box, 300, rng=1, sampler=sampler, edge_clearance=clearance, report=report)
     assert len(contacts) == 300
     assert box_edge_distance(contacts.points).min() >= clearance
-    sides = {(axis, sign) for axis, sign in zip(np.argmax(np.abs(contacts.normals), axis=1), np.sign(contacts.normals.max(axis=1) + contacts.normals.min(axis=1)))}
+    sides = {tuple(normal) for normal in np.round(contacts.normals).tolist()}  # the six faces' inward normals
     assert len(sides) == 6
     assert report.rejections.counts["edge"] > 0 and report.edge_clearance == clearance
 
@@ -134,7 +134,7 @@ def test_edge_options_refused_where_they_do_not_apply(box):
 def test_a_cloud_refuses_the_edge_clearance_and_names_its_planarity_filter(box):
     from graspscan.surface.cloud import Cloud, prepare_cloud
 
-    points, inward = trimesh.sample.sample_surface(box, 2000, seed=0)[0], None
+    points = trimesh.sample.sample_surface(box, 2000, seed=0)[0]
     cloud = prepare_cloud(Cloud(points), "estimate", 16)
     with pytest.raises(OptionNotApplicableError, match="--min-planarity"):
         sample_object(cloud, 10, rng=0, edge_clearance="1%")
