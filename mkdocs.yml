@@ -15,6 +15,7 @@ nav:
   - Usage: usage.md
   - Method: method.md
   - Point clouds: point-clouds.md
+  - Fingertips: fingertips-notes.md
   - Big jobs: big-jobs.md
   - Promises: promises.md
   - Benchmarks: benchmarks.md

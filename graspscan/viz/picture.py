@@ -159,7 +159,10 @@ def render_grasp_png(view: GraspView, mesh: trimesh.Trimesh, path: str | os.Path
         mpl.Line2D([], [], marker="o", linestyle="none", markersize=8, color=np.asarray(c) / 255.0, label=f"contact {i}")
         for i, c in zip(view.ids, FINGER_COLORS)
     ]
-    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.04), ncol=4, fontsize=8, frameon=False)
+    if view.finger_radius is not None:  # the translucent spheres resting on the contacts
+        handles.append(mpl.Line2D([], [], marker="o", linestyle="none", markersize=11, color="0.55", alpha=0.6,
+                                  label=f"fingertips, radius {view.finger_radius:.3g}"))
+    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.04), ncol=len(handles), fontsize=8, frameon=False)
     fig.text(
         0.5, 0.02, f"friction cones: half angle {theta:.3g}° (mu = {view.mu:.3g}), apex at the contact, "
         "opening outward along the inward normal's line", ha="center", fontsize=7, color="0.3",

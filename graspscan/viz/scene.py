@@ -74,7 +74,7 @@ MESH_ALPHA = 0.35
 #: Points drawn for a run without a mesh: grey.
 POINT_COLOR = (95, 100, 110)
 #: A fingertip sphere: this opaque, and the icosphere subdivisions it is drawn with.
-FINGERTIP_ALPHA = 0.45
+FINGERTIP_ALPHA = 0.6
 FINGERTIP_SUBDIVISIONS = 3
 
 

@@ -142,3 +142,27 @@ def test_a_bad_radius_or_length_is_refused(radius, length):
     points, normals = floor_and_top()
     with pytest.raises(InvalidInputError):
         reachable_on_mesh(slotted_block(0.6), points, normals, radius, length)
+
+
+@pytest.mark.parametrize("name", ["l_prism.stl", "stepped_cross.stl", "star_prism.stl"])
+def test_the_candidate_search_misses_no_triangle(name):
+    """Against every contact's distance to every triangle: the KD-tree search only saves work."""
+    from graspscan.surface.mesh import load_mesh
+    from graspscan.surface.reach import reach_tolerance
+    from tests.common import MESHES
+
+    mesh = load_mesh(MESHES / name)
+    points, faces = trimesh.sample.sample_surface(mesh, 80, seed=1)
+    normals = -mesh.face_normals[faces]
+    triangles = np.asarray(mesh.triangles)
+    diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    for radius, length in ((0.02 * diagonal, 0.0), (0.08 * diagonal, 0.3 * diagonal), (0.2 * diagonal, 0.1 * diagonal)):
+        s0 = points - radius * normals
+        s1 = s0 - length * normals
+        pairs = len(points) * len(triangles)
+        every = segment_triangle_distances(
+            np.repeat(s0, len(triangles), axis=0), np.repeat(s1, len(triangles), axis=0),
+            np.broadcast_to(triangles, (len(points), *triangles.shape)).reshape(pairs, 3, 3),
+        ).reshape(len(points), len(triangles)).min(axis=1)
+        expected = every >= radius - reach_tolerance(radius, diagonal)
+        assert np.array_equal(MeshReach(mesh).reachable(points, normals, radius, length), expected)
