@@ -44,14 +44,15 @@ def main() -> None:
     )
     points, faces = trimesh.sample.sample_surface(mesh, args.contacts, seed=0)
     normals = -mesh.face_normals[faces]
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     prepared = MeshReach(mesh)
     built = time.perf_counter()
     reachable = prepared.reachable(points, normals, args.radius, args.approach)
     done = time.perf_counter()
     print(
         f"{len(mesh.faces):,} faces, {args.contacts:,} contacts, R = {args.radius:.4g}, L = {args.approach:.4g}: "
-        f"trees {built - start:.2f} s, test {done - built:.2f} s, total {done - start:.2f} s; "
+        f"trees {built - start:.2f} s, test {done - built:.2f} s, total {done - start:.2f} s "
+        f"(CPU {time.process_time() - cpu:.2f} s); "
         f"{int(reachable.sum())} reachable"
     )
 

@@ -186,6 +186,11 @@ class SurfaceTolerances:
     reach_touch: float = 1e-6
     reach_rounding: float = 1e-12
 
+    #: A contact within this times the mesh's bounding-box diagonal of a face
+    #: lies on it: the fingertip rests on that face (``surface.reach``).
+    #: Sampled contacts lie on their face to float64 rounding (~1e-16).
+    reach_on_face: float = 1e-9
+
 
 @dataclass(frozen=True)
 class CloudTolerances:

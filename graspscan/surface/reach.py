@@ -23,6 +23,13 @@ object, so a capsule that reached into the object would cross its surface,
 nearer than R to the segment. (With normals the wrong way round the sphere
 may sit wholly inside a thick object and pass.)
 
+On a mesh the sphere rests on the face the contact lies on: its centre is
+p + R u with u that face's outward unit normal (on the side of -n). With
+face normals u is -n itself. Smooth (interpolated) normals tilt away from
+their face: a sphere along -n would cut its own face by R (1 - cos tilt),
+and on a tessellated curved surface nothing would be reachable. A contact
+that lies on no face keeps -n.
+
 On a mesh (``reachable_on_mesh``) the segment-to-triangle distances are
 exact: zero where the segment crosses a triangle, else the least of the two
 endpoints' distances to the triangle and the segment's distances to the
@@ -95,6 +102,9 @@ class MeshReach:
         centroids = triangles.mean(axis=1)
         sizes = np.linalg.norm(triangles - centroids[:, None, :], axis=2).max(axis=1)
         self._centroids, self._sizes = centroids, sizes
+        normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+        length = np.linalg.norm(normals, axis=1)
+        self._face_normals = np.divide(normals, length[:, None], out=np.zeros_like(normals), where=length[:, None] > 0)
         # band k holds the triangles of size in (top / 2^(k+1), top / 2^k]; the last band all below
         top = float(sizes.max())
         with np.errstate(divide="ignore"):
@@ -112,7 +122,8 @@ class MeshReach:
         reachable = np.ones(len(points), dtype=bool)
         for start in range(0, len(points), _CONTACT_CHUNK):
             stop = min(start + _CONTACT_CHUNK, len(points))
-            s0, s1 = _segments(points[start:stop], normals[start:stop], radius, length)
+            inward = self.resting_normals(points[start:stop], normals[start:stop])
+            s0, s1 = _segments(points[start:stop], inward, radius, length)
             probes, owner, spacing = _probes(s0, s1, radius)
             probe_tree = cKDTree(probes)
             pairs = []
@@ -137,6 +148,43 @@ class MeshReach:
             reachable[start + np.unique(contact[near])] = False
         return reachable
 
+    def resting_normals(self, points, normals) -> np.ndarray:
+        """(m, 3) the inward normal of the face each contact lies on, on the side of its given normal.
+
+        A contact within ``tol_surface.reach_on_face`` times the mesh's
+        bounding-box diagonal of a triangle lies on it (the nearest such
+        triangle, of non-zero area); one that lies on none keeps its normal.
+        """
+        points, normals = np.asarray(points, dtype=np.float64), np.asarray(normals, dtype=np.float64)
+        on_face = tol_surface.reach_on_face * self.diagonal
+        found_contacts, found_faces, found_distances = [], [], []
+        contact_tree = cKDTree(points)
+        for faces, size, tree in self._bands:
+            # a triangle holding p has its centroid within its size of p
+            found = contact_tree.sparse_distance_matrix(tree, size + on_face, output_type="ndarray")
+            if not len(found):
+                continue
+            contact, face = found["i"].astype(np.int64), faces[found["j"]]
+            t = self.triangles[face]
+            scaled = self._face_normals[face]
+            distance = _point_triangle(points[contact], t[:, 0], t[:, 1], t[:, 2], scaled)
+            keep = (distance <= on_face) & (np.einsum("ij,ij->i", scaled, scaled) > 0)
+            found_contacts.append(contact[keep])
+            found_faces.append(face[keep])
+            found_distances.append(distance[keep])
+        resting = normals.copy()
+        if found_contacts:
+            contact, face, distance = (np.concatenate(v) for v in (found_contacts, found_faces, found_distances))
+            order = np.lexsort((distance, contact))
+            contact, face = contact[order], face[order]
+            first = np.ones(len(contact), dtype=bool)
+            first[1:] = contact[1:] != contact[:-1]
+            contact, face = contact[first], face[first]
+            unit = self._face_normals[face]
+            side = np.sign(np.einsum("ij,ij->i", unit, normals[contact]))
+            resting[contact] = unit * np.where(side == 0, 1.0, side)[:, None]
+        return resting
+
 
 def reachable_on_mesh(
     mesh: trimesh.Trimesh, points, normals, radius: float, approach_length: float
@@ -150,7 +198,8 @@ def reachable_on_mesh(
         Contact positions on the mesh's surface.
     normals : (m, 3) float
         Unit normals pointing INTO the object (graspscan's convention); the
-        fingertip sits on the side of -normal.
+        fingertip sits on the side of -normal, along the outward normal of
+        the face the contact lies on (``MeshReach.resting_normals``).
     radius : float
         The fingertip's radius R > 0, in the mesh's units.
     approach_length : float

@@ -166,3 +166,28 @@ def test_the_candidate_search_misses_no_triangle(name):
         ).reshape(len(points), len(triangles)).min(axis=1)
         expected = every >= radius - reach_tolerance(radius, diagonal)
         assert np.array_equal(MeshReach(mesh).reachable(points, normals, radius, length), expected)
+
+
+def test_smooth_normals_rest_the_fingertip_on_the_contacts_face():
+    """Interpolated normals tilt from their face; the sphere still rests on the face, as with face normals."""
+    from graspscan.surface.mesh import load_mesh
+    from graspscan.surface.sampling import sample_contacts
+    from tests.common import MESHES
+
+    mesh = load_mesh(MESHES / "torus.stl")
+    face = sample_contacts(mesh, 200, rng=4, normals="face")
+    smooth = sample_contacts(mesh, 200, rng=4, normals="smooth")
+    assert np.array_equal(face.points, smooth.points) and not np.allclose(face.normals, smooth.normals, atol=1e-3)
+    diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    prepared = MeshReach(mesh)
+    expected = prepared.reachable(face.points, face.normals, 0.02 * diagonal, 0.05 * diagonal)
+    assert expected.mean() > 0.9  # the torus's hole is out of reach only near its inner rim
+    assert np.array_equal(prepared.reachable(smooth.points, smooth.normals, 0.02 * diagonal, 0.05 * diagonal), expected)
+    assert np.allclose(prepared.resting_normals(smooth.points, smooth.normals), face.normals, atol=1e-6)
+
+
+def test_a_contact_off_the_surface_keeps_its_normal():
+    mesh = slotted_block(1.0)
+    off = np.array([(0.5, 2.5, 1.0)])  # half a unit above the top face
+    tilted = np.array([(0.6, -0.8, 0.0)])
+    assert np.allclose(MeshReach(mesh).resting_normals(off, tilted), tilted)
