@@ -191,3 +191,16 @@ def test_a_contact_off_the_surface_keeps_its_normal():
     off = np.array([(0.5, 2.5, 1.0)])  # half a unit above the top face
     tilted = np.array([(0.6, -0.8, 0.0)])
     assert np.allclose(MeshReach(mesh).resting_normals(off, tilted), tilted)
+
+
+def test_the_touch_tolerance_is_where_a_wall_starts_to_count():
+    """Walls cutting into the sphere by half the tolerance are ignored, by twice the tolerance they are not."""
+    from graspscan.surface.reach import reach_tolerance
+
+    points, normals = floor_and_top()
+    radius = 0.4
+    tol = reach_tolerance(radius, float(np.linalg.norm([4.0, 2.0, 2.0])))
+    shallow = slotted_block(2 * radius - tol)  # each wall tol / 2 into the sphere
+    deep = slotted_block(2 * radius - 4 * tol)  # each wall 2 tol into it
+    assert reachable_on_mesh(shallow, points, normals, radius, 0.0).tolist() == [True, True, True]
+    assert reachable_on_mesh(deep, points, normals, radius, 0.0).tolist() == [False, True, True]
