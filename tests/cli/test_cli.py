@@ -34,6 +34,7 @@ def test_enumerate_writes_grasps_contacts_and_metadata(tmp_path):
     meta = json.loads(pq.ParquetFile(out).metadata.metadata[b"graspscan"])
     counts = meta["counts"]
     assert counts["grasps"] == 1820 == counts["rejected_force"] + counts["rejected_torque"] + counts["exact_checks"]
+    assert counts["rejected_fingers"] == 0  # no --finger-radius
     assert counts["exact_checks"] >= counts["force_closure"] == grasps.num_rows > 0
     assert meta["n"] == 16 and meta["seed"] == 1 and meta["filter"] is True and len(meta["mesh_sha256"]) == 64
     rows = grasp_rows(out)

@@ -35,7 +35,7 @@ def assert_same_run(path: Path, reference: Path) -> None:
     assert pq.ParquetFile(path).num_row_groups == pq.ParquetFile(reference).num_row_groups
     counts = json.loads(pq.ParquetFile(path).metadata.metadata[b"graspscan"])["counts"]
     assert counts == json.loads(pq.ParquetFile(reference).metadata.metadata[b"graspscan"])["counts"]
-    assert counts["grasps"] == counts["rejected_force"] + counts["rejected_torque"] + counts["exact_checks"]
+    assert counts["grasps"] == counts["rejected_fingers"] + counts["rejected_force"] + counts["rejected_torque"] + counts["exact_checks"]
 
 
 @pytest.fixture(scope="module")

@@ -40,7 +40,7 @@ def test_counts_add_up_and_filter_changes_nothing_but_the_work(box_contacts):
     unfiltered = enumerate_grasps(box_contacts, MU, workers=1, chunk_size=200, use_filter=False)
     assert filtered.table().equals(unfiltered.table())
     c = filtered.counts
-    assert c.grasps == math.comb(14, 4) == c.rejected_force + c.rejected_torque + c.exact_checks
+    assert c.grasps == math.comb(14, 4) == c.rejected_fingers + c.rejected_force + c.rejected_torque + c.exact_checks
     assert c.exact_checks >= c.force_closure > 0 and c.rejected_force + c.rejected_torque > 0
     assert unfiltered.counts.exact_checks == unfiltered.counts.grasps
 

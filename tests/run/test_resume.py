@@ -51,7 +51,7 @@ def assert_same_run(path: Path, reference: Path) -> None:
     assert pq.ParquetFile(path).num_row_groups == pq.ParquetFile(reference).num_row_groups
     counts = metadata(path)["counts"]
     assert counts == metadata(reference)["counts"]
-    assert counts["grasps"] == counts["rejected_force"] + counts["rejected_torque"] + counts["exact_checks"]
+    assert counts["grasps"] == counts["rejected_fingers"] + counts["rejected_force"] + counts["rejected_torque"] + counts["exact_checks"]
 
 
 def interrupt_after(chunks: int):
