@@ -166,9 +166,9 @@ class MeshReach:
                 continue
             contact, face = found["i"].astype(np.int64), faces[found["j"]]
             t = self.triangles[face]
-            scaled = self._face_normals[face]
-            distance = _point_triangle(points[contact], t[:, 0], t[:, 1], t[:, 2], scaled)
-            keep = (distance <= on_face) & (np.einsum("ij,ij->i", scaled, scaled) > 0)
+            face_normals = self._face_normals[face]
+            distance = _point_triangle(points[contact], t[:, 0], t[:, 1], t[:, 2], face_normals)
+            keep = (distance <= on_face) & (np.einsum("ij,ij->i", face_normals, face_normals) > 0)
             found_contacts.append(contact[keep])
             found_faces.append(face[keep])
             found_distances.append(distance[keep])
