@@ -145,3 +145,14 @@ def test_a_run_records_the_radius_and_resumes_only_under_it(tmp_path):
     assert metadata["finger_radius"] == RADIUS
     counts = metadata["counts"]
     assert counts["rejected_fingers"] > 0 and counts_problem(counts, pq.ParquetFile(out).metadata.num_rows) == ""
+
+
+def test_a_labelled_run_without_the_filter_sends_every_other_grasp_to_the_exact_test(contacts):
+    close = too_close(contacts, RADIUS)
+    options = ExactOptions(labelled=1.0, finger_radius=RADIUS)
+    result = ChunkEvaluator(contacts, DEFAULT_MU, use_filter=False, exact=options).evaluate(np.arange(1820, dtype=np.int64))
+    assert np.array_equal(result.reasons == Reason.FINGERS, close)
+    assert np.array_equal(result.verdicts == Verdict.NOT_COMPUTED, close)
+    counts = result.counts
+    assert counts.exact_checks == 1820 - counts.rejected_fingers and counts.rejected_force == counts.rejected_torque == 0
+    assert counts_identity_holds(counts)
