@@ -16,6 +16,7 @@ nav:
   - Method: method.md
   - Point clouds: point-clouds.md
   - Contacts a finger can use: reachability.md
+  - Fingertips: fingertips-notes.md
   - Big jobs: big-jobs.md
   - Promises: promises.md
   - Benchmarks: benchmarks.md

@@ -142,3 +142,65 @@ def test_a_bad_radius_or_length_is_refused(radius, length):
     points, normals = floor_and_top()
     with pytest.raises(InvalidInputError):
         reachable_on_mesh(slotted_block(0.6), points, normals, radius, length)
+
+
+@pytest.mark.parametrize("name", ["l_prism.stl", "stepped_cross.stl", "star_prism.stl"])
+def test_the_candidate_search_misses_no_triangle(name):
+    """Against every contact's distance to every triangle: the KD-tree search only saves work."""
+    from graspscan.surface.mesh import load_mesh
+    from graspscan.surface.reach import reach_tolerance
+    from tests.common import MESHES
+
+    mesh = load_mesh(MESHES / name)
+    points, faces = trimesh.sample.sample_surface(mesh, 80, seed=1)
+    normals = -mesh.face_normals[faces]
+    triangles = np.asarray(mesh.triangles)
+    diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    for radius, length in ((0.02 * diagonal, 0.0), (0.08 * diagonal, 0.3 * diagonal), (0.2 * diagonal, 0.1 * diagonal)):
+        s0 = points - radius * normals
+        s1 = s0 - length * normals
+        pairs = len(points) * len(triangles)
+        every = segment_triangle_distances(
+            np.repeat(s0, len(triangles), axis=0), np.repeat(s1, len(triangles), axis=0),
+            np.broadcast_to(triangles, (len(points), *triangles.shape)).reshape(pairs, 3, 3),
+        ).reshape(len(points), len(triangles)).min(axis=1)
+        expected = every >= radius - reach_tolerance(radius, diagonal)
+        assert np.array_equal(MeshReach(mesh).reachable(points, normals, radius, length), expected)
+
+
+def test_smooth_normals_rest_the_fingertip_on_the_contacts_face():
+    """Interpolated normals tilt from their face; the sphere still rests on the face, as with face normals."""
+    from graspscan.surface.mesh import load_mesh
+    from graspscan.surface.sampling import sample_contacts
+    from tests.common import MESHES
+
+    mesh = load_mesh(MESHES / "torus.stl")
+    face = sample_contacts(mesh, 200, rng=4, normals="face")
+    smooth = sample_contacts(mesh, 200, rng=4, normals="smooth")
+    assert np.array_equal(face.points, smooth.points) and not np.allclose(face.normals, smooth.normals, atol=1e-3)
+    diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    prepared = MeshReach(mesh)
+    expected = prepared.reachable(face.points, face.normals, 0.02 * diagonal, 0.05 * diagonal)
+    assert expected.mean() > 0.9  # the torus's hole is out of reach only near its inner rim
+    assert np.array_equal(prepared.reachable(smooth.points, smooth.normals, 0.02 * diagonal, 0.05 * diagonal), expected)
+    assert np.allclose(prepared.resting_normals(smooth.points, smooth.normals), face.normals, atol=1e-6)
+
+
+def test_a_contact_off_the_surface_keeps_its_normal():
+    mesh = slotted_block(1.0)
+    off = np.array([(0.5, 2.5, 1.0)])  # half a unit above the top face
+    tilted = np.array([(0.6, -0.8, 0.0)])
+    assert np.allclose(MeshReach(mesh).resting_normals(off, tilted), tilted)
+
+
+def test_the_touch_tolerance_is_where_a_wall_starts_to_count():
+    """Walls cutting into the sphere by half the tolerance are ignored, by twice the tolerance they are not."""
+    from graspscan.surface.reach import reach_tolerance
+
+    points, normals = floor_and_top()
+    radius = 0.4
+    tol = reach_tolerance(radius, float(np.linalg.norm([4.0, 2.0, 2.0])))
+    shallow = slotted_block(2 * radius - tol)  # each wall tol / 2 into the sphere
+    deep = slotted_block(2 * radius - 4 * tol)  # each wall 2 tol into it
+    assert reachable_on_mesh(shallow, points, normals, radius, 0.0).tolist() == [True, True, True]
+    assert reachable_on_mesh(deep, points, normals, radius, 0.0).tolist() == [False, True, True]
