@@ -15,6 +15,8 @@ nav:
   - Usage: usage.md
   - Method: method.md
   - Point clouds: point-clouds.md
+  - Contacts a finger can use: reachability.md
+  - Fingertips: fingertips-notes.md
   - Big jobs: big-jobs.md
   - Datasets: datasets.md
   - Promises: promises.md

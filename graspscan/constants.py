@@ -177,6 +177,20 @@ class SurfaceTolerances:
     #: far below any feature a finger could tell apart.
     covered_step: float = 1e-6
 
+    #: A fingertip sphere of radius R resting on a contact touches the surface
+    #: there, at distance R from its centre up to rounding. A surface is in the
+    #: fingertip's way (``surface.reach``) only when it comes closer than R
+    #: minus this times R, minus ``reach_rounding`` times the object's
+    #: bounding-box diagonal (the rounding of distances at the object's scale,
+    #: which matters only for a radius below about 1e-6 of the object).
+    reach_touch: float = 1e-6
+    reach_rounding: float = 1e-12
+
+    #: A contact within this times the mesh's bounding-box diagonal of a face
+    #: lies on it: the fingertip rests on that face (``surface.reach``).
+    #: Sampled contacts lie on their face to float64 rounding (~1e-16).
+    reach_on_face: float = 1e-9
+
 
 @dataclass(frozen=True)
 class CloudTolerances:
@@ -244,3 +258,25 @@ ROBUST_NORMAL_NOISE_DEG = 5.0
 ROBUST_FRICTION_NOISE = 0.1
 ROBUST_SEED = 0
 ROBUST_Z = 1.959963984540054
+
+# --------------------------------------------------------------------------
+# contacts a finger can use: edge clearance, the automatic sampler, redraws
+
+#: ``--edge-angle``'s default: an edge is sharp (no contact within the edge
+#: clearance of it) when its two faces' normals differ by more than this many
+#: degrees. A finely tessellated curve's edges stay far below it; the
+#: coplanar faces of one facet meet at 0 degrees.
+DEFAULT_EDGE_ANGLE_DEG = 20.0
+
+#: ``--sampler auto`` takes the paper's facet sampler when the largest planar
+#: facet's area is at most this many times the smallest's (the bundled meshes:
+#: below 50), else area-uniform sampling (scans, fine or uneven triangulations,
+#: where the facet sampler would crowd contacts onto the small facets).
+AUTO_SAMPLER_FACET_SPREAD = 100.0
+
+#: Candidates that fail an admissibility test (edge clearance, reachability)
+#: are drawn again, at most this many rounds, each round redrawing only those
+#: still rejected. Where 5% of the surface is admissible a contact is still
+#: pending after 400 rounds with probability 1e-9; a surface still short after
+#: them is refused with the rejected counts.
+ADMISSIBLE_REDRAW_ROUNDS = 400

@@ -146,6 +146,10 @@ class GraspView:
         The column ``best`` counts in (None: row order, a ``--no-margin`` run).
     value : float
         The grasp's value in that column (its margin when ``by`` is the margin).
+
+    finger_radius : float or None
+        The run's fingertip radius (its metadata's ``finger_radius``), None
+        when it had none.
     """
 
     ids: tuple[int, int, int, int]
@@ -158,6 +162,8 @@ class GraspView:
     mu: float
     by: str | None = "margin"
     value: float = math.nan
+
+    finger_radius: float | None = None
 
 
 def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
@@ -217,6 +223,8 @@ def _view(run: GraspRun, ids: tuple, margin: float, in_file: bool, best: int | N
         mu=run.mu,
         by=run.order_by,
         value=value,
+
+        finger_radius=run.metadata.get("finger_radius"),
     )
 
 
