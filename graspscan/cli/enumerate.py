@@ -182,7 +182,8 @@ def enumerate_command(
         with CommandEdge("workers stopped; finished objects kept, --resume continues", signals=True):
             template = EnumerateRequest(**dataset_command_options(
                 mesh[0], friction_coefficient(mu, friction_angle), n=n, seed=seed, sampler=value(sampler),
-                normals=value(normals), neighbors=neighbors, min_planarity=min_planarity, workers=workers,
+                normals=value(normals), neighbors=neighbors, min_planarity=min_planarity, edge_clearance=edge_clearance,
+                edge_angle=edge_angle, finger_radius=finger_radius, approach_length=approach_length, workers=workers,
                 chunk_size=chunk_size, use_filter=not no_filter, scheduler=scheduler, checkpoint=not no_checkpoint,
                 checkpoint_interval_s=checkpoint_interval, resume=resume, margin=not no_margin,
                 certificates=certificates, exact_method=value(exact), yes=yes,

@@ -82,6 +82,7 @@ OBJECTS_SCHEMA = pa.schema(
         ("mu", pa.float64()),
         ("seed", pa.int64()),
         ("grasps", pa.int64()),
+        ("rejected_fingers", pa.int64()),
         ("rejected_force", pa.int64()),
         ("rejected_torque", pa.int64()),
         ("exact_checks", pa.int64()),

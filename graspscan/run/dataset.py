@@ -108,6 +108,7 @@ def object_parameters(template: EnumerateRequest) -> dict:
         "chunk_size": template.execution.chunk_grasps,
         "labelled": exact.labelled,
         "label_seed": exact.label_seed if exact.labelled is not None else None,
+        **sampling.reach_parameters,
     }
 
 
@@ -287,7 +288,7 @@ class _DatasetRun:
             source=str(Path(outcome.source).resolve()), kind=outcome.kind, n=self.parameters["n"], mu=self.parameters["mu"],
             seed=self.parameters["seed"], elapsed_s=round(outcome.elapsed_s, 3),
             status=DONE if outcome.done else f"failed: {outcome.error}", parameters=parameters_text(self.parameters),
-            **{key: counts.get(key) for key in ("grasps", "rejected_force", "rejected_torque", "exact_checks",
+            **{key: counts.get(key) for key in ("grasps", "rejected_fingers", "rejected_force", "rejected_torque", "exact_checks",
                                                  "force_closure", "undecided", "clarabel")},
         )
         self.store.write_objects(self.rows.values())

@@ -293,3 +293,20 @@ def test_a_dataset_at_an_fsspec_url_holds_the_files_of_a_local_one(tmp_path, sou
     assert [r.name for r in again.skipped] == ["box"]
     assert rows["box"]["force_closure"] == again.objects[0].force_closure
     fs.rm(f"/graspscan-test-{os.getpid()}", recursive=True)
+
+
+def test_cli_hands_the_reach_options_to_every_object(tmp_path):
+    """--edge-clearance and --finger-radius apply to each object of a dataset and are part of what resume compares."""
+    root = tmp_path / "grasps"
+    args = ("enumerate", BOX, MESHES / "torus.stl", "-n", 12, "--seed", 3, "--workers", 1, "-o", f"{root}/", "--quiet")
+    result = invoke(*args, "--edge-clearance", "1%", "--finger-radius", "2%")
+    assert result.exit_code == 0, result.output
+    for name in ("box", "torus"):
+        recorded = metadata(part_path(root, name))
+        assert recorded["finger_radius"] > 0 and recorded["edge_clearance"] > 0
+        assert json.loads(read_objects(root)[0]["parameters"])["finger_radius_given"] == "2%"
+    assert all(row["rejected_fingers"] is not None for row in read_objects(root))
+    before = metadata(part_path(root, "box"))["finger_radius"]
+    again = invoke(*args, "--edge-clearance", "1%", "--finger-radius", "3%", "--resume")
+    assert again.exit_code == 0, again.output
+    assert metadata(part_path(root, "box"))["finger_radius"] == pytest.approx(1.5 * before)  # redone, not skipped
