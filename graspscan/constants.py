@@ -54,9 +54,19 @@ COVERED_REDRAW_ROUNDS = 64
 #: is refined until (hi - lo) / hi is at most QUALITY_WIDTH, starting from
 #: QUALITY_START_EDGES uniform edges per cone and stopping, whatever the
 #: width, once a cone has QUALITY_MAX_EDGES edges.
-QUALITY_WIDTH = 0.02
-QUALITY_START_EDGES = 8
+QUALITY_WIDTH = 0.005
+QUALITY_START_EDGES = 4
 QUALITY_MAX_EDGES = 64
+
+#: The volume bracket (``quality --volume``): the wrench space's volume
+#: between the pyramids of the epsilon bracket's final edges together with
+#: QUALITY_VOLUME_EDGES uniform ones per cone (volume is global: every
+#: direction counts, not only the one nearest the origin).
+QUALITY_VOLUME_EDGES = 8
+#: Grasps per task of ``quality``'s worker processes, and the rows read and
+#: written at a time by a whole-run ``quality`` (its memory bound).
+QUALITY_BATCH = 32
+QUALITY_ROWS_PER_BLOCK = 8192
 
 #: The smallest extent (largest side of the bounding box) of a point cloud.
 #: Normal estimation squares the cross product of two rows of a

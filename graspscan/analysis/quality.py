@@ -14,38 +14,48 @@ The measures (Ferrari and Canny 1992, the "L1" grasp wrench space):
   ``volume`` is W's 6-D volume.
 
 On circular cones W is the hull of four ellipses and has no closed form, so
-both are computed between two polyhedral approximations of every cone, with
-the same m_i edge angles phi_1 .. phi_m on contact i:
+epsilon is computed between two bounds:
 
-- inscribed: the pyramid whose edges n + mu (cos phi u + sin phi v) lie on
-  the cone; its W is inside the true W, so its epsilon and volume are lower
-  bounds (``epsilon_lo``, ``volume_lo``);
-- circumscribed: the pyramid whose faces touch the cone along those edges
-  (the edges at the angles midway, at radius mu / cos(half the gap)); its W
-  contains the true W: upper bounds (``epsilon_hi``, ``volume_hi``).
+- lower: the pyramids whose edges n + mu (cos phi u + sin phi v) lie on the
+  cone (m_i edge angles phi on contact i) are inside the cones, so the hull of
+  their wrenches is inside the true W and its epsilon (its smallest facet
+  offset, from Qhull: ``scipy.spatial.ConvexHull``) is a lower bound,
+  ``epsilon_lo``;
+- upper: for any unit direction u, the ball of radius epsilon lies in the
+  half-space {w : u . w <= h(u)}, h the true W's support function, which has
+  a closed form (each contact's cone slice reaches g . n + mu |g tangent|,
+  g the force direction u stands for at that contact), so h(u) is an upper
+  bound, ``epsilon_hi``.
 
-Qhull (``scipy.spatial.ConvexHull``) gives each hull's facets; epsilon is the
-smallest facet offset. The angles start uniform (``QUALITY_START_EDGES``)
-and are refined where it matters: each round adds, on every contact whose
-true cone reaches past one of the inscribed hull's facets nearest the origin,
-an edge at that contact's true support point in the facet's normal
-direction (adding edges only grows the inscribed hull and only shrinks the
-circumscribed one). The true cones' support value h(u) in those facet
-directions u is a second upper bound (the ball of radius epsilon lies in
-{w : u . w <= h(u)}); ``epsilon_hi`` is the smaller of the two. Rounds stop
-when (hi - lo) / hi <= the target width (2% by default) or a cone has
-``QUALITY_MAX_EDGES`` edges; the circumscribed hull is built once, on the
-final angles.
+The angles start uniform (``QUALITY_START_EDGES``) and are refined where the
+bound is decided: each round takes the inner hull's facet nearest the origin
+(normal u), records h(u) (the upper bound is the smallest seen), and adds, on
+every contact whose true cone reaches past that facet, an edge at the
+contact's true support angle in direction u, which pushes the facet out.
+Only the one facet that bounds epsilon is refined, so the hull keeps few
+points (Qhull's cost grows with the cube of their number); it grows in
+place (Qhull's incremental mode). Rounds stop when (hi - lo) / hi <= the
+target width (``QUALITY_WIDTH``), no new edge appears, or a cone has
+``QUALITY_MAX_EDGES`` edges.
+
+The volume bracket is computed on request (``volume=True``; NaN otherwise):
+the inscribed and the circumscribed pyramids (faces touching the cone along
+the edges: edges midway at radius mu / cos(half the gap)) at the final
+angles together with ``QUALITY_VOLUME_EDGES`` uniform ones; their hulls'
+volumes bound W's (``volume_lo``, ``volume_hi``).
 
 The epsilon bracket is widened by ``tol_quality.hull`` (times the wrenches' size) on
-each side for Qhull's rounding, so it holds in floating point. Grasps whose
+each side for Qhull's rounding and the seeded jitter that keeps Qhull's
+points in general position, so it holds in floating point. Grasps whose
 wrenches span fewer than six dimensions have epsilon = volume = 0 exactly
-(status ``FLAT``). Qhull is retried on other seeded jitters when it fails;
-a hull it still cannot build (status ``HULL_FAILED``) keeps the bounds that
-still hold (epsilon_lo = 0 at worst) and NaN for the others, never an
-exception. A refined hull that fails stops the refinement: when the bracket
-is then wider than the target, the status is ``HULL_FAILED`` too (with both
-bounds finite), never ``INTERIOR``.
+(status ``FLAT``). When the inner hull has the origin on its boundary, the
+circumscribed pyramids' hull is built too: without the origin inside it,
+epsilon is 0 exactly (``NOT_INTERIOR``). Qhull is retried on other seeded
+jitters when it fails; a hull it still cannot build (status
+``HULL_FAILED``) keeps the bounds that still hold (epsilon_lo = 0 at worst)
+and NaN for the others, never an exception. A refined hull that fails stops
+the refinement: when the bracket is then wider than the target, the status
+is ``HULL_FAILED`` too (with both bounds finite), never ``INTERIOR``.
 """
 
 from __future__ import annotations
@@ -56,12 +66,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ..exact.grasp_matrix import contact_frames
-from ..constants import MAX_MESH_COORDINATE, QUALITY_MAX_EDGES, QUALITY_START_EDGES, QUALITY_WIDTH, tol_exact, tol_quality
+from ..constants import (
+    MAX_MESH_COORDINATE, QUALITY_BATCH, QUALITY_MAX_EDGES, QUALITY_START_EDGES, QUALITY_VOLUME_EDGES, QUALITY_WIDTH, tol_exact,
+    tol_quality,
+)
 from ..errors import InvalidInputError
 from ..validation import check_grasps, check_mu
+from .quality_hull import InnerHull, circumscribed, edge_wrenches, hull_epsilon_volume, support, wrench_maps
 
 __all__ = [
     "FLAT",
@@ -71,6 +84,8 @@ __all__ = [
     "QUALITY_COLUMNS",
     "STATUS_NAMES",
     "GraspQuality",
+    "QualityPool",
+    "as_columns",
     "grasp_qualities",
     "grasp_quality",
     "torque_frame",
@@ -94,11 +109,6 @@ QUALITY_COLUMNS = (
     "quality_status",
 )
 
-#: Facets refined per hull and round: the ones nearest the origin.
-_REFINED_FACETS = 4
-#: Seeded jitters tried per hull before it counts as failed (Qhull's facet
-#: merges fail on some jitters of a point set and not on others).
-_HULL_ATTEMPTS = 4
 
 
 @dataclass(frozen=True)
@@ -118,6 +128,10 @@ class GraspQuality:
     width: float
     edges: int
     status: int
+
+    def __post_init__(self):
+        for name in ("epsilon_lo", "epsilon_hi", "volume_lo", "volume_hi", "width"):
+            object.__setattr__(self, name, float(getattr(self, name)))
 
 
 def torque_frame(contact_points, mesh=None, origin=None) -> tuple[np.ndarray, float]:
@@ -169,78 +183,22 @@ def torque_frame(contact_points, mesh=None, origin=None) -> tuple[np.ndarray, fl
     return centre, length
 
 
-def _wrench_sets(frames, arms, angles, radii):
-    """Wrenches of the edges of one polyhedral cone per contact.
-
-    frames : (4, 3, 3), columns normal, u, v; arms : (4, 3) (p - o) / L;
-    angles, radii : four (m_i,) arrays. Returns (sum m_i, 6) and the (sum m_i,)
-    contact index of each row.
-    """
-    rows, owner = [], []
-    for i in range(4):
-        a, r = angles[i], radii[i]
-        forces = frames[i, :, 0] + (r * np.cos(a))[:, None] * frames[i, :, 1] + (r * np.sin(a))[:, None] * frames[i, :, 2]
-        rows.append(np.concatenate([forces, np.cross(arms[i], forces)], axis=1))
-        owner.append(np.full(len(a), i))
-    return np.concatenate(rows), np.concatenate(owner)
+def _uniform(count: int) -> np.ndarray:
+    return 2.0 * np.pi * np.arange(count) / count
 
 
-def _circumscribed(angles: list[np.ndarray], mu: float):
-    """Edge angles and radii of the pyramids whose faces touch the cone at ``angles``."""
-    edge_angles, radii = [], []
-    for a in angles:
-        following = np.append(a[1:], a[0] + 2.0 * np.pi)
-        half_gap = 0.5 * (following - a)
-        edge_angles.append(a + half_gap)
-        radii.append(mu / np.cos(half_gap))
-    return edge_angles, radii
+def _inscribed(maps: np.ndarray, angles: list[np.ndarray], mu: float) -> np.ndarray:
+    """Wrenches of the inscribed pyramids' edges at ``angles`` (four arrays)."""
+    owner = np.repeat(np.arange(4), [len(a) for a in angles])
+    every = np.concatenate(angles)
+    return edge_wrenches(maps, owner, every, np.full(len(every), mu))
 
 
-def _hull(wrenches: np.ndarray, slack: float):
-    """Hull of conv({0}, wrenches), or None when Qhull fails on every jitter tried.
-
-    The wrenches are first moved by a seeded pseudo-random amount of at
-    most ``slack / 10`` per coordinate (so by less than ``slack / 4``):
-    points in general position keep Qhull clear of the facet merges that
-    make it fail on the many coplanar edges of these cones. A move of
-    every point by at most r changes the hull's support function, hence
-    epsilon, by at most r, which the caller's ``slack`` covers. When Qhull
-    still fails, the next seed's jitter is tried, up to ``_HULL_ATTEMPTS``.
-
-    Returns
-    -------
-    (epsilon, volume, normals (f, 6), offsets (f,)) for the f facets nearest the origin.
-    """
-    hull = None
-    for seed in range(_HULL_ATTEMPTS):
-        jitter = np.random.default_rng(seed).uniform(-0.1 * slack, 0.1 * slack, size=wrenches.shape)
-        points = np.vstack([np.zeros((1, 6)), wrenches + jitter])
-        try:
-            hull = ConvexHull(points)
-            break
-        except (QhullError, ValueError):
-            continue
-    if hull is None:
-        return None
-    offsets = -hull.equations[:, -1]  # distance of each facet's plane from the origin
-    order = np.argsort(offsets)
-    # The origin is point 0: a hull vertex means it is on the boundary.
-    epsilon = 0.0 if 0 in hull.vertices else max(float(offsets[order[0]]), 0.0)
-    nearest = order[np.unique(np.round(offsets[order], 12), return_index=True)[1][:_REFINED_FACETS]]
-    return epsilon, float(hull.volume), hull.equations[nearest, :6], offsets[nearest]
-
-
-def _support(frames, arms, direction, mu):
-    """Each contact's true-cone support value and support angle in a wrench direction.
-
-    The wrench of force f at contact i dotted with u = (u_f, u_t) is f . g_i,
-    g_i = u_f + u_t x arm_i; over the cone's slice n + t (|t| <= mu) its
-    maximum is g.n + mu |g tangent|, at the tangent angle of g.
-    """
-    g = direction[:3][None, :] + np.cross(direction[3:][None, :], arms)  # (4, 3)
-    along = np.einsum("ij,ijk->ik", g, frames)  # (4, 3): g . n, g . u, g . v
-    values = along[:, 0] + mu * np.hypot(along[:, 1], along[:, 2])
-    return values, np.arctan2(along[:, 2], along[:, 1])
+def _outer(maps: np.ndarray, angles: list[np.ndarray], mu: float) -> np.ndarray:
+    """Wrenches of the circumscribed pyramids' edges, faces touching the cone at ``angles``."""
+    edge_angles, radii = circumscribed(angles, mu)
+    owner = np.repeat(np.arange(4), [len(a) for a in angles])
+    return edge_wrenches(maps, owner, np.concatenate(edge_angles), np.concatenate(radii))
 
 
 def grasp_quality(
@@ -254,6 +212,7 @@ def grasp_quality(
     edges: int = QUALITY_START_EDGES,
     max_edges: int = QUALITY_MAX_EDGES,
     adaptive: bool = True,
+    volume: bool = False,
 ) -> GraspQuality:
     """The Ferrari-Canny bracket of one grasp (module docstring).
 
@@ -276,7 +235,10 @@ def grasp_quality(
     max_edges : int
         Stop refining once a cone has this many edges.
     adaptive : bool
-        False: just the uniform ``edges``-edge pyramids, no refinement.
+        False: just the uniform ``edges``-edge pyramids, no refinement (then
+        ``epsilon_hi`` is the circumscribed pyramids' epsilon).
+    volume : bool
+        Also bracket the volume (NaN otherwise, 0 when ``FLAT``).
 
     Returns
     -------
@@ -287,98 +249,87 @@ def grasp_quality(
     mu = check_mu(mu)
     if edges < 3:
         raise InvalidInputError(f"a polyhedral cone needs at least 3 edges, got {edges}")
-    frames = contact_frames(n[0])
-    arms = (p[0] - np.asarray(origin, dtype=np.float64)) / float(length)
-    angles = [2.0 * np.pi * np.arange(edges) / edges for _ in range(4)]
-    inscribed, _ = _wrench_sets(frames, arms, angles, [np.full(edges, mu)] * 4)
+    maps = wrench_maps(contact_frames(n[0]), (p[0] - np.asarray(origin, dtype=np.float64)) / float(length))
+    angles = [_uniform(edges) for _ in range(4)]
+    inscribed = _inscribed(maps, angles, mu)
     singular = np.linalg.svd(inscribed, compute_uv=False)
     if singular[-1] <= tol_exact.rank * singular[0]:
         return GraspQuality(0.0, 0.0, 0.0, 0.0, 0.0, edges, FLAT)
-    support_bound = np.inf  # min over explored unit directions u of the true W's support h(u) >= epsilon
-    scale = _wrench_sets(frames, arms, *_circumscribed(angles, mu))[0]
-    slack = tol_quality.hull * float(np.abs(scale).max())  # Qhull's rounding and the jitter, relative to the wrenches' size
-    lo, inner = 0.0, None
-    cut_short = False  # refinement stopped by a hull Qhull could not build, not by the width or the edges
+    # Qhull's rounding and the jitter, relative to the wrenches' size (the circumscribed ones are the largest)
+    slack = tol_quality.hull * float(np.abs(inscribed).max()) / np.cos(np.pi / edges)
+    inner = InnerHull(inscribed, slack)
+    if not inner.ok:
+        return GraspQuality(0.0, np.nan, 0.0, np.nan, 1.0, edges, HULL_FAILED)
+    lo, support_bound, cut_short = 0.0, np.inf, False
     while True:
-        # Rounds refine the inscribed pyramids: lo from their hull, hi from the true
-        # support function in its critical facets' directions.
-        inscribed, _ = _wrench_sets(frames, arms, angles, [np.full(len(a), mu) for a in angles])
-        hull = _hull(inscribed, slack)
-        if hull is None:
-            cut_short = True
-            break  # keep the last round's bound: it holds
-        if inner is None and hull[0] == 0.0:
-            # The origin is not inside the inscribed W: perhaps not even inside the circumscribed one,
-            # and then epsilon is 0 exactly, whatever the refinement.
-            outer = _hull(_wrench_sets(frames, arms, *_circumscribed(angles, mu))[0], slack)
+        epsilon, normal, offset = inner.nearest()
+        if epsilon == 0.0:
+            # The origin is on the inner hull's boundary: perhaps outside the circumscribed pyramids' hull
+            # too, and then epsilon is 0 exactly, whatever the refinement.
+            outer = hull_epsilon_volume(_outer(maps, angles, mu), slack)
             if outer is not None and outer[0] == 0.0:
-                return GraspQuality(0.0, 0.0, hull[1], outer[1], 0.0, len(angles[0]), NOT_INTERIOR)
-        inner = hull
-        lo = max(lo, inner[0] - slack)
-        if not adaptive:
-            break
-        added, bound = _refinement(frames, arms, mu, inner)
-        support_bound = min(support_bound, bound)
+                count = max(len(a) for a in angles)
+                return GraspQuality(0.0, 0.0, *_volumes(maps, angles, mu, slack, volume, inner), 0.0, count, NOT_INTERIOR)
+        lo = max(lo, epsilon - slack)
+        unit = normal / np.linalg.norm(normal)
+        values, support_angles = support(maps, unit[None, :], mu)
+        support_bound = min(support_bound, float(values.max()))
         hi = support_bound + slack
-        if hi - lo <= width * hi or max(len(a) for a in angles) >= max_edges:
+        if not adaptive or hi - lo <= width * hi or max(len(a) for a in angles) >= max_edges:
             break
-        merged = [_merge_angles(a, extra, max_edges) for a, extra in zip(angles, added)]
-        if all(len(m) == len(a) for m, a in zip(merged, angles)):
+        added = [
+            _new_angle(angles[i], support_angles[0, i]) if values[0, i] > offset and len(angles[i]) < max_edges else None
+            for i in range(4)
+        ]
+        fresh = [i for i in range(4) if added[i] is not None]
+        if not fresh:
             break  # no new edge: the refinement has converged as far as it can
-        angles = merged
-    # The circumscribed pyramids with faces at the final angles: hi and the volume's upper bound.
-    circumscribed, _ = _wrench_sets(frames, arms, *_circumscribed(angles, mu))
-    outer = _hull(circumscribed, slack)
+        for i in fresh:
+            angles[i] = np.sort(np.append(angles[i], added[i]))
+        wrenches = edge_wrenches(maps, np.array(fresh), np.array([added[i] for i in fresh]), np.full(len(fresh), mu))
+        if not inner.add(wrenches):
+            cut_short = True
+            break  # keep this round's bounds: they hold
     count = max(len(a) for a in angles)
-    if inner is None:
-        return GraspQuality(0.0, np.nan, 0.0, np.nan, 1.0, count, HULL_FAILED)
     lo = max(lo, 0.0)
-    if outer is None:  # lo and the support bound still hold
-        hi = support_bound + slack if np.isfinite(support_bound) else np.nan
-        return GraspQuality(lo, hi, inner[1], np.nan, (hi - lo) / hi if hi > 0 else 1.0, count, HULL_FAILED)
-    hi = min(outer[0] + slack, support_bound + slack) if outer[0] > 0.0 else 0.0
+    if not adaptive:  # the uniform pyramids alone: hi is the circumscribed ones' epsilon (nested as edges are added)
+        outer = hull_epsilon_volume(_outer(maps, angles, mu), slack)
+        hi = np.nan if outer is None else outer[0] + slack if outer[0] > 0.0 else 0.0
+    volume_lo, volume_hi = _volumes(maps, angles, mu, slack, volume, inner if inner.ok else None)
     spread = (hi - lo) / hi if hi > 0.0 else 0.0
-    if hi > 0.0 and cut_short and spread > width:
+    if cut_short and spread > width:
         # the bounds hold, but the bracket is wider than asked because Qhull failed: say so
-        return GraspQuality(lo, hi, inner[1], outer[1], spread, count, HULL_FAILED)
-    return GraspQuality(lo, hi, inner[1], outer[1], spread, count, INTERIOR if hi > 0.0 else NOT_INTERIOR)
+        return GraspQuality(lo, hi, volume_lo, volume_hi, spread, count, HULL_FAILED)
+    return GraspQuality(lo, hi, volume_lo, volume_hi, spread, count, INTERIOR if hi > 0.0 else NOT_INTERIOR)
 
 
-def _refinement(frames, arms, mu, inner):
-    """New edge angles per contact from the inscribed hull's facets nearest the origin.
+def _new_angle(angles: np.ndarray, angle: float) -> float | None:
+    """``angle`` in [0, 2 pi), or None when within ``tol_quality.same_edge_angle`` of one of ``angles``."""
+    angle = float(np.mod(angle, 2.0 * np.pi))
+    gap = np.abs(np.mod(angles - angle + np.pi, 2.0 * np.pi) - np.pi)
+    return angle if gap.min() > tol_quality.same_edge_angle else None
 
-    For each such facet (unit normal u, offset d), a contact whose true cone
-    reaches past it (support value h_i(u) > d) gets an edge at its true
-    support angle in direction u, which pushes the facet out. Returns four
-    (a_i,) arrays and min over those u of max_i h_i(u), the true W's support
-    value h(u): an upper bound on epsilon (the ball of radius epsilon fits
-    in the half-space {w : u . w <= h(u)}).
+
+def _volumes(maps, angles, mu, slack, wanted: bool, inner: InnerHull | None) -> tuple[float, float]:
+    """(volume_lo, volume_hi): the pyramids at ``angles`` and ``QUALITY_VOLUME_EDGES`` uniform edges; NaN unless wanted.
+
+    The inscribed hull is ``inner`` grown by the uniform edges it lacks (NaN
+    when that fails), the circumscribed one is built once (NaN when it fails).
     """
-    added = [[] for _ in range(4)]
-    bound = np.inf
-    for direction, offset in zip(inner[2], inner[3]):
-        values, support = _support(frames, arms, direction, mu)
-        bound = min(bound, float(values.max()))
-        for i in np.flatnonzero(values > offset):
-            added[i].append(support[i])
-    return [np.asarray(a) for a in added], bound
-
-
-def _merge_angles(angles: np.ndarray, extra: np.ndarray, max_edges: int) -> np.ndarray:
-    """Sorted ``angles`` in [0, 2 pi) with up to ``max_edges - len(angles)`` of ``extra`` added.
-
-    A new angle within ``tol_quality.same_edge_angle`` of one already there (around
-    the circle) is dropped.
-    """
-    fresh: list[float] = []
-    for angle in np.mod(extra, 2.0 * np.pi):
-        if len(angles) + len(fresh) >= max_edges:
-            break
-        present = np.concatenate([angles, fresh])
-        gap = np.abs(np.mod(present - angle + np.pi, 2.0 * np.pi) - np.pi)
-        if gap.min() > tol_quality.same_edge_angle:
-            fresh.append(float(angle))
-    return np.sort(np.concatenate([angles, fresh])) if fresh else angles
+    if not wanted:
+        return np.nan, np.nan
+    merged = []
+    for a in angles:
+        extra = [x for x in _uniform(QUALITY_VOLUME_EDGES) if _new_angle(a, x) is not None]
+        merged.append(np.sort(np.concatenate([a, extra])) if extra else a)
+    volume_lo = np.nan
+    if inner is not None:
+        owner = np.repeat(np.arange(4), [len(m) - len(a) for m, a in zip(merged, angles)])
+        extra = np.concatenate([np.setdiff1d(m, a) for m, a in zip(merged, angles)])
+        if not len(extra) or inner.add(edge_wrenches(maps, owner, extra, np.full(len(extra), mu))):
+            volume_lo = inner.volume
+    outer = hull_epsilon_volume(_outer(maps, merged, mu), slack)
+    return volume_lo, (outer[1] if outer is not None else np.nan)
 
 
 # --------------------------------------------------------------------------
@@ -408,6 +359,60 @@ def _worker_rows(batch: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     return _rows(*batch, *_worker_args)
 
 
+def as_columns(table: np.ndarray) -> dict[str, np.ndarray]:
+    """(K, 7) rows -> dict of (K,) arrays keyed by ``QUALITY_COLUMNS`` (int16 edges, int8 status)."""
+    columns = {name: table[:, c] for c, name in enumerate(QUALITY_COLUMNS)}
+    columns["quality_edges"] = columns["quality_edges"].astype(np.int16)
+    columns["quality_status"] = columns["quality_status"].astype(np.int8)
+    return columns
+
+
+class QualityPool:
+    """``grasp_quality`` of batches of grasps, in this process (1 worker) or a pool of ``workers`` processes.
+
+    ``rate(batches)`` yields each batch's (K, 7) rows in order, with at most
+    twice the workers' batches in flight, so an iterator of batches read as
+    they are needed keeps the memory bounded. The results do not depend on
+    the number of workers (each grasp's computation is seeded by itself).
+    Used as a context manager: leaving it (finished, failed or
+    interrupted) terminates the workers.
+    """
+
+    def __init__(self, mu: float, origin, length: float, *, workers: int = 1, **options):
+        if workers < 1:
+            raise InvalidInputError(f"workers must be >= 1, got {workers}")
+        self.args = (check_mu(mu), np.asarray(origin, dtype=np.float64), float(length), options)
+        self.workers = workers
+        self.pool = None
+
+    def __enter__(self) -> QualityPool:
+        if self.workers > 1:
+            methods = multiprocessing.get_all_start_methods()
+            context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+            self.pool = context.Pool(self.workers, initializer=_init_worker, initargs=(self.args,))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+
+    def rate(self, batches):
+        """Yield (K, 7) float64 rows of ``QUALITY_COLUMNS`` per (points (K, 4, 3), normals (K, 4, 3)) batch."""
+        if self.pool is None:
+            for batch in batches:
+                yield _rows(*batch, *self.args)
+            return
+        pending = []
+        for batch in batches:
+            pending.append(self.pool.apply_async(_worker_rows, (batch,)))
+            while len(pending) >= 2 * self.workers:
+                yield pending.pop(0).get()
+        while pending:
+            yield pending.pop(0).get()
+
+
 def grasp_qualities(
     points,
     normals,
@@ -416,7 +421,7 @@ def grasp_qualities(
     length: float,
     *,
     workers: int = 1,
-    batch_size: int = 32,
+    batch_size: int = QUALITY_BATCH,
     on_progress: Callable[[int], None] | None = None,
     **options,
 ) -> dict[str, np.ndarray]:
@@ -439,33 +444,12 @@ def grasp_qualities(
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 4, 3)
     q = np.asarray(normals, dtype=np.float64).reshape(-1, 4, 3)
-    mu = check_mu(mu)
-    if workers < 1:
-        raise InvalidInputError(f"workers must be >= 1, got {workers}")
     batches = [(p[a : a + batch_size], q[a : a + batch_size]) for a in range(0, len(p), batch_size)]
-    args = (mu, np.asarray(origin, dtype=np.float64), float(length), options)
     parts, done = [], 0
-    if workers == 1 or len(batches) <= 1:
-        for batch in batches:
-            parts.append(_rows(*batch, *args))
-            done += len(batch[0])
+    with QualityPool(mu, origin, length, workers=min(workers, max(len(batches), 1)), **options) as pool:
+        for rows in pool.rate(batches):
+            parts.append(rows)
+            done += len(rows)
             if on_progress:
                 on_progress(done)
-    else:
-        methods = multiprocessing.get_all_start_methods()
-        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        pool = context.Pool(min(workers, len(batches)), initializer=_init_worker, initargs=(args,))
-        try:
-            for rows in pool.imap(_worker_rows, batches):
-                parts.append(rows)
-                done += len(rows)
-                if on_progress:
-                    on_progress(done)
-        finally:
-            pool.terminate()
-            pool.join()
-    table = np.concatenate(parts) if parts else np.empty((0, len(QUALITY_COLUMNS)))
-    columns = {name: table[:, c] for c, name in enumerate(QUALITY_COLUMNS)}
-    columns["quality_edges"] = columns["quality_edges"].astype(np.int16)
-    columns["quality_status"] = columns["quality_status"].astype(np.int8)
-    return columns
+    return as_columns(np.concatenate(parts) if parts else np.empty((0, len(QUALITY_COLUMNS))))

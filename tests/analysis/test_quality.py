@@ -100,13 +100,13 @@ def box_contacts():
 
 
 def test_tetrahedron_bracket_holds_the_independently_minimised_epsilon():
-    """Regular tetrahedron: epsilon_lo <= min_u h(u) <= epsilon_hi, width <= 2%."""
+    """Regular tetrahedron: epsilon_lo <= min_u h(u) <= epsilon_hi, width within the target, volumes ordered."""
     points, normals = tetrahedron_grasp()
     mu = DEFAULT_MU
     u = np.random.default_rng(1).normal(size=6)
     assert true_support(u, points, normals, mu) == pytest.approx(dense_support(u, points, normals, mu), rel=1e-5)
     reference = epsilon_by_minimisation(points, normals, mu)
-    quality = grasp_quality(points, normals, mu, np.zeros(3), 1.0)
+    quality = grasp_quality(points, normals, mu, np.zeros(3), 1.0, volume=True)
     assert quality.status == INTERIOR and reference > 0
     assert quality.epsilon_lo <= reference * (1 + 1e-9)
     assert reference <= quality.epsilon_hi * (1 + 1e-6)
@@ -115,9 +115,11 @@ def test_tetrahedron_bracket_holds_the_independently_minimised_epsilon():
 
 
 def test_bracket_shrinks_as_the_uniform_pyramids_get_more_edges():
-    """Nested uniform pyramids (4, 8, 16 edges): epsilon_lo never falls, epsilon_hi never rises."""
+    """Nested uniform pyramids (8, 16, 32 edges): epsilon_lo never falls, epsilon_hi never rises, nor the volumes."""
     points, normals = tetrahedron_grasp()
-    brackets = [grasp_quality(points, normals, DEFAULT_MU, np.zeros(3), 1.0, edges=m, adaptive=False) for m in (4, 8, 16)]
+    brackets = [
+        grasp_quality(points, normals, DEFAULT_MU, np.zeros(3), 1.0, edges=m, adaptive=False, volume=True) for m in (8, 16, 32)
+    ]
     lows = [q.epsilon_lo for q in brackets]
     highs = [q.epsilon_hi for q in brackets]
     widths = [q.width for q in brackets]
@@ -140,7 +142,7 @@ def test_lo_le_hi_and_zero_for_every_grasp_that_is_not_force_closure():
     assert 0 < closure.sum() < len(ids)
     assert (lo[~closure] == 0).all()
     assert (hi[closure] > 0).all()
-    # the circumscribed pyramids lie inside cones of coefficient mu / cos(pi / 8) (the widest gap)
+    # the first circumscribed pyramids lie inside cones of coefficient mu / cos(pi / m) (the widest gap)
     wider = graspscan.force_closure_margin(points, normals, 1.001 * DEFAULT_MU / math.cos(math.pi / QUALITY_START_EDGES))
     assert (wider == 0).sum() > 0
     assert (hi[wider == 0] <= 10 * tol_quality.hull).all()
@@ -192,12 +194,13 @@ def test_torque_frame_centre_of_mass_centroid_or_given():
 def test_a_hull_qhull_cannot_build_gives_epsilon_lo_zero_and_a_reason(monkeypatch):
     """Qhull failing on every hull: status HULL_FAILED, epsilon_lo = 0, upper bounds NaN, no exception."""
     import graspscan.analysis.quality as quality
+    import graspscan.analysis.quality_hull as quality_hull
     from scipy.spatial import QhullError
 
-    def failing(points):
+    def failing(points, **options):
         raise QhullError("QH6154 Qhull precision error: initial simplex is flat")
 
-    monkeypatch.setattr(quality, "ConvexHull", failing)
+    monkeypatch.setattr(quality_hull, "ConvexHull", failing)
     points, normals = tetrahedron_grasp()
     result = grasp_quality(points, normals, DEFAULT_MU, np.zeros(3), 1.0)
     assert result.status == quality.HULL_FAILED
@@ -229,22 +232,17 @@ def test_a_qhull_failure_in_a_later_round_does_not_stop_refinement_short_of_the_
 
 
 def test_a_bracket_wider_than_the_target_after_a_qhull_failure_is_reported_as_hull_failed(monkeypatch):
-    """Qhull failing on every refined inscribed hull: status HULL_FAILED with the bounds that held, not INTERIOR."""
+    """Qhull failing on every refined inner hull: status HULL_FAILED with the bounds that held, not INTERIOR."""
     import graspscan.analysis.quality as quality
-    from scipy.spatial import ConvexHull, QhullError
-
+    import graspscan.analysis.quality_hull as quality_hull
     grasp = _grasp_where_qhull_fails_in_the_second_round()
-    mu = grasp[2]
 
-    def failing_when_refined(points):
-        # the inscribed cones' edges have tangential force mu (the normals are +-y); refined ones have more edges
-        tangential = np.hypot(points[1:, 0], points[1:, 2])
-        if len(points) > 4 * QUALITY_START_EDGES + 1 and tangential.max() < 1.01 * mu:
-            raise QhullError("QH6271 qhull topology error: wide merge")
-        return ConvexHull(points)
+    def refusing(self, wrenches):  # the first hull builds; no refined one does, on any jitter
+        self.hull = None
+        return False
 
     assert grasp_quality(*grasp, adaptive=False).width > QUALITY_WIDTH  # the first round is not enough
-    monkeypatch.setattr(quality, "ConvexHull", failing_when_refined)
+    monkeypatch.setattr(quality_hull.InnerHull, "add", refusing)
     result = grasp_quality(*grasp)
     assert result.status == quality.HULL_FAILED
-    assert 0.0 < result.epsilon_lo < result.epsilon_hi
+    assert 0.0 <= result.epsilon_lo < result.epsilon_hi
