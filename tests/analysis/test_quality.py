@@ -63,15 +63,22 @@ def dense_support(direction, points, normals, mu, samples=3600) -> float:
 
 
 def epsilon_by_minimisation(points, normals, mu, starts=500, refined=4, seed=0) -> float:
-    """epsilon = min over unit u of the support value h(u) = max_i h_i(u).
+    """epsilon = min over unit u of the support value h(u) = max_i h_i(u) (``minimise_support``)."""
+    return minimise_support(points, normals, mu, starts, refined, seed)[0]
 
-    Dense random directions, then the best ones refined by SLSQP on the smooth epigraph form
-    min s  s.t.  s >= h_i(u) (i = 1..4),  |u| = 1.  Every value is some h(u): an upper bound.
+
+def minimise_support(points, normals, mu, starts=500, refined=4, seed=0, extra=None) -> tuple[float, np.ndarray]:
+    """The smallest support value found and its unit direction.
+
+    Dense random directions (and ``extra`` ones), then the best ones refined by SLSQP on the smooth
+    epigraph form min s  s.t.  s >= h_i(u) (i = 1..4),  |u| = 1.  Every value is some h(u): an upper bound.
     """
     rng = np.random.default_rng(seed)
     directions = rng.normal(size=(starts, 6))
+    if extra is not None:
+        directions = np.vstack([extra, directions])
     values = np.array([true_support(u, points, normals, mu) for u in directions])
-    best = values.min()
+    best, where = values.min(), directions[np.argmin(values)] / np.linalg.norm(directions[np.argmin(values)])
 
     maps = contact_maps(points)
 
@@ -88,8 +95,10 @@ def epsilon_by_minimisation(points, normals, mu, starts=500, refined=4, seed=0) 
         result = minimize(lambda x: x[6], start, method="SLSQP", constraints=constraints,
                           options={"ftol": 1e-12, "maxiter": 100})
         if result.success:
-            best = min(best, true_support(result.x[:6], points, normals, mu))
-    return best
+            value = true_support(result.x[:6], points, normals, mu)
+            if value < best:
+                best, where = value, result.x[:6] / np.linalg.norm(result.x[:6])
+    return best, where
 
 
 def box_contacts():
@@ -246,3 +255,162 @@ def test_a_bracket_wider_than_the_target_after_a_qhull_failure_is_reported_as_hu
     result = grasp_quality(*grasp)
     assert result.status == quality.HULL_FAILED
     assert 0.0 <= result.epsilon_lo < result.epsilon_hi
+
+
+def ray_extent(direction, points, normals, mu) -> float:
+    """max t with t u in the true-cone wrench space, by Clarabel (an SOCP, independent of Qhull and the support formula).
+
+    W = {sum_i (f_i, p_i x f_i) : f_i in cone i, sum_i f_i . n_i <= 1}; forces in each contact's frame
+    (n, a, b): f = c_n n + c_a a + c_b b with |(c_a, c_b)| <= mu c_n. min_u max{t : t u in W} = epsilon.
+    """
+    import clarabel
+    from scipy import sparse
+
+    u = direction / np.linalg.norm(direction)
+    columns = []
+    for p, n in zip(points, normals):
+        a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a /= np.linalg.norm(a)
+        frame = np.stack([n, a, np.cross(n, a)], axis=1)
+        columns.append(np.vstack([frame, np.cross(p, frame.T).T]))
+    equality = np.hstack(columns + [-u[:, None]])  # sum_i W_i c_i - t u = 0
+    budget = np.zeros((1, 13))
+    budget[0, [0, 3, 6, 9]] = 1.0  # sum c_n <= 1
+    cones = np.zeros((12, 13))
+    for i in range(4):
+        cones[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = -np.diag([mu, 1.0, 1.0])  # (mu c_n, c_a, c_b) in SOC
+    a = sparse.csc_matrix(np.vstack([equality, budget, cones]))
+    b = np.concatenate([np.zeros(6), [1.0], np.zeros(12)])
+    q = np.zeros(13)
+    q[12] = -1.0
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
+    cone_types = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(1)] + [clarabel.SecondOrderConeT(3)] * 4
+    solution = clarabel.DefaultSolver(sparse.csc_matrix((13, 13)), q, a, b, cone_types, settings).solve()
+    assert str(solution.status) in ("Solved", "AlmostSolved")
+    return float(solution.x[12])
+
+
+def dense_inscribed(points, normals, mu, edges=24) -> tuple[float, np.ndarray]:
+    """epsilon of the hull of ``edges`` uniform inscribed edges per cone (a lower bound), and its 8 nearest facets' normals.
+
+    Built here from the test's own frames, without the library's refinement, jitter or incremental hull.
+    """
+    from scipy.spatial import ConvexHull
+
+    angles = np.linspace(0.0, 2.0 * np.pi, edges, endpoint=False)
+    rows = [np.zeros(6)]
+    for p, n in zip(points, normals):
+        a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a /= np.linalg.norm(a)
+        forces = n + mu * (np.cos(angles)[:, None] * a + np.sin(angles)[:, None] * np.cross(n, a))
+        rows.extend(np.concatenate([forces, np.cross(p, forces)], axis=1))
+    hull = ConvexHull(np.array(rows))
+    offsets = -hull.equations[:, -1]
+    return float(offsets.min()), hull.equations[np.argsort(offsets)[:8], :6]
+
+
+def barely_closing_friction(points, normals, steps=30) -> float:
+    """The smallest mu at which the grasp is force closure, to 2^-30 relative, by bisection on the exact test."""
+    low, high = 1e-3, 2.0
+    assert graspscan.is_force_closure(points[None], normals[None], high)[0]
+    for _ in range(steps):
+        middle = math.sqrt(low * high)
+        low, high = (low, middle) if graspscan.is_force_closure(points[None], normals[None], middle)[0] else (middle, high)
+    return high
+
+
+def bracket_grasps():
+    """(name, points, normals, mu, origin, length): the grasps the bracket is held to an independent epsilon on."""
+    points, normals = tetrahedron_grasp()
+    flat = points * np.array([1.0, 1.0, 0.05])  # nearly coplanar contacts: a thin wrench space
+    flat_normals = -flat / np.linalg.norm(flat, axis=1, keepdims=True)
+    contacts, origin, length = box_contacts()
+    closure = graspscan.enumerate_grasps(contacts, DEFAULT_MU, workers=1, ranks=np.arange(0, 91390, 331)).table()
+    ids = np.stack([closure.column(c).to_numpy().astype(int) for c in "ijkl"], axis=1)
+    box = [(f"box {k}", contacts.points[ids[k]], contacts.normals[ids[k]], DEFAULT_MU, origin, length) for k in (0, 7, 19)]
+    edge = ids[3]
+    critical = barely_closing_friction(contacts.points[edge], contacts.normals[edge])
+    return [
+        ("tetrahedron", points, normals, DEFAULT_MU, np.zeros(3), 1.0),
+        ("tetrahedron, mu 0.02: barely six-dimensional", points, normals, 0.02, np.zeros(3), 1.0),
+        ("flattened tetrahedron", flat, flat_normals, DEFAULT_MU, np.zeros(3), 1.0),
+        *box,
+        ("box grasp at 1.02 times its critical friction", contacts.points[edge], contacts.normals[edge],
+         1.02 * critical, origin, length),
+    ]
+
+
+GRASP_NAMES = [
+    "tetrahedron", "tetrahedron, mu 0.02: barely six-dimensional", "flattened tetrahedron", "box 0", "box 7", "box 19",
+    "box grasp at 1.02 times its critical friction",
+]
+
+
+#: The grasps checked in every test session (the others with the long tests: a few seconds each).
+FAST_GRASPS = ("flattened tetrahedron", "box grasp at 1.02 times its critical friction")
+
+
+@pytest.fixture(scope="module")
+def grasps_by_name():
+    return {grasp[0]: grasp[1:] for grasp in bracket_grasps()}
+
+
+@pytest.mark.parametrize(
+    "name", [name if name in FAST_GRASPS else pytest.param(name, marks=pytest.mark.long) for name in GRASP_NAMES]
+)
+def test_the_bracket_holds_an_independent_epsilon(grasps_by_name, name):
+    """The bracket against independent bounds: lo <= min_u h(u) (SLSQP) and lo <= max{t : t u in W} (Clarabel, an
+    SOCP per direction u); hi >= the epsilon of a dense uniform inscribed hull built here.
+
+    The minimiser starts from random directions and that hull's nearest facets.
+    Near-degenerate grasps (a flattened tetrahedron, a tiny mu) and a grasp barely force closure included.
+    """
+    points, normals, mu, origin, length = grasps_by_name[name]
+    quality = grasp_quality(points, normals, mu, origin, length)
+    arms = (points - origin) / length  # the test's support functions take torques about the origin, scaled
+    assert quality.status == INTERIOR
+    below, starts = dense_inscribed(arms, normals, mu)  # an independent lower bound of epsilon
+    reference, best = minimise_support(arms, normals, mu, starts=200, extra=starts)  # an independent upper bound
+    assert 0.0 < below <= reference * (1 + 1e-9)
+    assert below <= quality.epsilon_hi
+    assert quality.epsilon_lo <= reference * (1 + 1e-9)
+    directions = np.vstack([best, starts, np.random.default_rng(2).normal(size=(16, 6))])
+    extents = np.array([ray_extent(u, arms, normals, mu) for u in directions])  # each >= epsilon
+    assert quality.epsilon_lo <= extents.min() * (1 + 1e-7)
+    assert extents.min() <= reference * (1 + 1e-5)  # Clarabel and the support formula agree on epsilon's size
+    assert quality.width <= QUALITY_WIDTH
+
+
+def test_bracket_widths_on_a_sample_of_box_grasps():
+    """40 force-closure box grasps: median width <= 0.5%, largest <= 2%, every one within the target."""
+    contacts, origin, length = box_contacts()
+    closure = graspscan.enumerate_grasps(contacts, DEFAULT_MU, workers=1, ranks=np.arange(0, 91390, 97)).table()
+    ids = np.stack([closure.column(c).to_numpy().astype(int) for c in "ijkl"], axis=1)[:40]
+    columns = grasp_qualities(contacts.points[ids], contacts.normals[ids], DEFAULT_MU, origin, length)
+    assert len(ids) == 40 and (columns["quality_status"] == INTERIOR).all()
+    assert np.median(columns["epsilon_width"]) <= 0.005
+    assert columns["epsilon_width"].max() <= min(QUALITY_WIDTH, 0.02)
+
+
+def test_one_and_two_workers_give_the_same_brackets():
+    """The bracket of a grasp does not depend on the worker that computes it (its jitter is seeded by itself)."""
+    contacts, origin, length = box_contacts()
+    rng = np.random.default_rng(11)
+    ids = np.stack([rng.choice(len(contacts), 4, replace=False) for _ in range(40)])
+    one = grasp_qualities(contacts.points[ids], contacts.normals[ids], DEFAULT_MU, origin, length, workers=1)
+    two = grasp_qualities(contacts.points[ids], contacts.normals[ids], DEFAULT_MU, origin, length, workers=2,
+                          batch_size=8)
+    for name in one:
+        assert np.array_equal(one[name], two[name], equal_nan=True), name
+
+
+def test_volume_bracket_only_on_request_and_ordered():
+    """volume=False: NaN volumes, the same epsilon bracket; volume=True: 0 < volume_lo <= volume_hi."""
+    points, normals = tetrahedron_grasp()
+    plain = grasp_quality(points, normals, DEFAULT_MU, np.zeros(3), 1.0)
+    full = grasp_quality(points, normals, DEFAULT_MU, np.zeros(3), 1.0, volume=True)
+    assert math.isnan(plain.volume_lo) and math.isnan(plain.volume_hi)
+    assert (plain.epsilon_lo, plain.epsilon_hi) == (full.epsilon_lo, full.epsilon_hi)
+    assert 0.0 < full.volume_lo <= full.volume_hi
