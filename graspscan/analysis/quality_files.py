@@ -112,6 +112,7 @@ def run_quality(
     on_start: Callable[[int], None] | None = None,
     on_progress: Callable[[int], None] | None = None,
     replace_input: bool = False,
+    volume: bool = False,
 ) -> QualitySummary:
     """Ferrari-Canny brackets of a run's grasps, written as a new grasps Parquet.
 
@@ -137,8 +138,13 @@ def run_quality(
         ``on_start(rows)`` once the rows are chosen, ``on_progress(done)``
         after each batch.
     replace_input : bool
-        Allow ``output == path`` (``enumerate --quality``): the grasps are
-        read whole first and the file is replaced atomically.
+        Allow ``output == path`` (``enumerate --quality``): the file is
+        replaced atomically.
+    volume : bool
+        Bracket the wrench space's volume too (NaN otherwise).
+
+    With neither ``top`` nor ``min_margin``, every row is rated and the
+    file is streamed, a block of rows at a time (``quality_run``).
 
     Raises
     ------
@@ -160,17 +166,22 @@ def run_quality(
     with OutputLock(output):  # held by enumerate --quality already: taken again
         return _rate_locked(
             path, output, started, top=top, min_margin=min_margin, torque_origin=torque_origin, mesh=mesh,
-            workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input,
+            workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input, volume=volume,
         )
 
 
 def _rate_locked(
     path: Path, output: Path, started: float, *, top, min_margin, torque_origin, mesh, workers, on_start, on_progress,
-    replace_input,
+    replace_input, volume=False,
 ) -> QualitySummary:
     """``run_quality`` once its output is locked."""
     import time
 
+    if top is None and min_margin is None:
+        return _rate_every_row(
+            path, output, started, torque_origin=torque_origin, mesh=mesh, workers=workers, on_start=on_start,
+            on_progress=on_progress, replace_input=replace_input, volume=volume,
+        )
     grasps = GraspFile(path)
     table, metadata = grasps.read(), grasps.metadata
     contacts = grasps.contacts
@@ -195,7 +206,7 @@ def _rate_locked(
     chosen = ids[rows]
     columns = grasp_qualities(
         contacts.points[chosen], contacts.normals[chosen], float(metadata["mu"]), origin, length,
-        workers=workers, on_progress=on_progress,
+        workers=workers, on_progress=on_progress, volume=volume,
     )
     kept = table.drop_columns([c for c in QUALITY_COLUMNS if c in table.column_names]).take(pa.array(rows))
     for name in QUALITY_COLUMNS:
@@ -211,6 +222,7 @@ def _rate_locked(
         "length": length,
         "widest_epsilon_width": widest,
         "statuses": statuses,
+        "volume": volume,
     }
     kept = kept.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
     if replace_input:  # enumerate --quality: the contacts beside it stay, and the digest still names them
@@ -220,4 +232,43 @@ def _rate_locked(
         write_pair(output, lambda handle: pq.write_table(kept, handle), lambda handle: handle.write(source))
     return QualitySummary(
         output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses
+    )
+
+
+def _rate_every_row(
+    path: Path, output: Path, started: float, *, torque_origin, mesh, workers, on_start, on_progress, replace_input,
+    volume,
+) -> QualitySummary:
+    """``run_quality`` of every row: streamed through the worker pool (``quality_run.rate_every_row``)."""
+    import time
+
+    from .quality_run import rate_every_row
+
+    grasps = GraspFile(path)
+    metadata = dict(grasps.metadata)
+    contacts = grasps.contacts
+    solid = _object_mesh(metadata, Path(mesh) if mesh else None)
+    origin, length = torque_frame(contacts.points, solid, torque_origin)
+    if torque_origin is not None:
+        origin_from = "given"
+    elif solid is not None and solid.is_watertight:
+        origin_from = "mesh centre of mass"
+    else:
+        origin_from = "contacts centroid"
+    rows = int(metadata.pop("rows", grasps.parquet.metadata.num_rows))
+    quality = {
+        "source": str(path.resolve()),
+        "selection": {"top": None, "min_margin": None, "rows": rows, "of": rows},
+        "torque_origin": [float(x) for x in origin],
+        "torque_origin_from": origin_from,
+        "length": length,
+        "volume": volume,
+    }
+    rated = rate_every_row(
+        grasps, output, metadata, quality, origin=origin, length=length, workers=workers, volume=volume,
+        on_start=on_start, on_progress=on_progress, replace_input=replace_input,
+    )
+    return QualitySummary(
+        output, rated.rows, tuple(float(x) for x in origin), length, rated.widest, time.perf_counter() - started,
+        rated.statuses,
     )

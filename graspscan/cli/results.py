@@ -48,6 +48,9 @@ def quality(
     mesh: MeshOfRun = None,
     workers: Workers = None,
     quiet: Quiet = False,
+    volume: Annotated[
+        bool, typer.Option("--volume", help="Also bracket the wrench space's volume (slower) [default: volume columns NaN].")
+    ] = False,
 ) -> None:
     """Ferrari-Canny quality of a run's grasps, bracketed on the true friction cones.
 
@@ -55,12 +58,14 @@ def quality(
     epsilon_lo <= epsilon <= epsilon_hi (the largest origin-centred ball in
     the L1 grasp wrench space: normal forces summing to at most 1, torques
     about the torque origin divided by the object's largest distance from
-    it), epsilon_width = (hi - lo) / hi (refined to at most 2%),
-    volume_lo <= volume <= volume_hi (the space's 6-D volume),
+    it), epsilon_width = (hi - lo) / hi (refined to at most 0.5%),
+    volume_lo <= volume <= volume_hi (the space's 6-D volume; with
+    --volume, NaN otherwise),
     quality_edges and quality_status (0 interior, 1 not interior: epsilon
     0, 2 flat: wrenches span fewer than 6 dimensions, 3 hull failed) to a
     new file, with a copy of the contacts beside it. The input is never
-    overwritten.
+    overwritten. Without --top or --min-margin every row is rated, on the
+    worker pool, streamed a block of rows at a time.
     """
     from ..run.enumeration import worker_count
     from ..run.options import ExecutionOptions
@@ -71,7 +76,7 @@ def quality(
         local_workers = worker_count(ExecutionOptions(workers=workers))
     rate_grasps(
         grasps, output, quiet, "workers stopped, no output written",
-        top=top, min_margin=min_margin, torque_origin=torque_origin, mesh=mesh, workers=local_workers,
+        top=top, min_margin=min_margin, torque_origin=torque_origin, mesh=mesh, workers=local_workers, volume=volume,
     )
 
 
