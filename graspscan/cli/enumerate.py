@@ -201,7 +201,7 @@ def enumerate_command(
                 highlight=False,
             )
         if with_quality:
-            # Post-processing the finished file: it is read whole, then replaced atomically with the rated one.
+            # Post-processing the finished file: it is rated a block of rows at a time, then replaced atomically.
             rate_grasps(
                 summary.output, summary.output, quiet, f"{summary.output} stays as enumerate wrote it, without quality",
                 replace_input=True, workers=worker_count(request.execution),

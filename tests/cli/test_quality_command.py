@@ -54,7 +54,7 @@ def test_quality_refuses_workers_0(run, tmp_path):
 def test_sigterm_during_quality_exits_143(run, tmp_path):
     """SIGTERM stops quality's workers with the shell's 128 + 15, like enumerate (it was 130)."""
     big = tmp_path / "big.parquet"
-    assert invoke("enumerate", BOX, "-n", 20, "-o", big, "--workers", 1, "-q").exit_code == 0  # rated in far longer than the wait below
+    assert invoke("enumerate", BOX, "-n", 30, "-o", big, "--workers", 1, "-q").exit_code == 0  # rated in far longer than the wait below
     process = subprocess.Popen(
         [sys.executable, "-m", "graspscan", "quality", str(big), "-o", str(tmp_path / "q.parquet"), "--workers", "2"],
         env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

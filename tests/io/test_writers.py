@@ -136,17 +136,17 @@ def _lock_is_free(output: Path) -> bool:
 def test_enumerate_quality_holds_the_lock_through_its_quality_phase(tmp_path, monkeypatch):
     """Regression: the lock was released before the quality phase, so a second run could switch in
     its contacts while the first replaced the grasps."""
-    import graspscan.analysis.quality_files as quality_files
+    from graspscan.analysis.quality import QualityPool
 
     out = tmp_path / "out.parquet"
     free = []
-    rate = quality_files.grasp_qualities
+    start = QualityPool.__enter__
 
-    def rate_and_look(*args, **kwargs):
+    def start_and_look(self):
         free.append(_lock_is_free(out))
-        return rate(*args, **kwargs)
+        return start(self)
 
-    monkeypatch.setattr(quality_files, "grasp_qualities", rate_and_look)
+    monkeypatch.setattr(QualityPool, "__enter__", start_and_look)
     result = invoke("enumerate", BOX, "-n", 8, "--quality", "-o", out, "--workers", 1, "-q")
     assert result.exit_code == 0, result.output
     assert free == [False]
@@ -196,14 +196,12 @@ def test_a_failed_quality_write_leaves_the_old_pair_together(runs, monkeypatch, 
     assert invoke("quality", runs / "a.parquet", "-o", runs / "q.parquet", "-q", "--workers", 1).exit_code == 0
     pair = (runs / "q.parquet", runs / "q.contacts.parquet")
     old = [p.read_bytes() for p in pair]
-    write_table = pq.write_table
 
-    def full_disk(table, where, *args, **kwargs):
-        if "i" in table.column_names:  # the grasps, not the contacts
-            raise OSError(code, os.strerror(code))
-        return write_table(table, where, *args, **kwargs)
+    def full_disk(writer, *args, **kwargs):  # writing the grasps (the contacts copy is written as bytes)
+        raise OSError(code, os.strerror(code))
 
-    monkeypatch.setattr(pq, "write_table", full_disk)
+    monkeypatch.setattr(pq.ParquetWriter, "write_batch", full_disk)  # the rows, when there are any
+    monkeypatch.setattr(pq.ParquetWriter, "add_key_value_metadata", full_disk)  # the footer's metadata, last
     one_error_line(invoke("quality", runs / "b.parquet", "-o", pair[0], "-q", "--workers", 1), os.strerror(code))
     assert [p.read_bytes() for p in pair] == old
     assert sorted(p.name for p in runs.iterdir() if p.name.startswith(".")) == []
