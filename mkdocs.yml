@@ -13,6 +13,7 @@ theme:
 nav:
   - Overview: index.md
   - Usage: usage.md
+  - Ranking by epsilon: ranking-epsilon.md
   - Method: method.md
   - Point clouds: point-clouds.md
   - Big jobs: big-jobs.md

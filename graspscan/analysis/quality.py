@@ -273,7 +273,8 @@ def grasp_quality(
         lo = max(lo, epsilon - slack)
         unit = normal / np.linalg.norm(normal)
         values, support_angles = support(maps, unit[None, :], mu)
-        support_bound = min(support_bound, float(values.max()))
+        # W's support value: the contacts' largest, or 0 (the origin is in W) when every one is negative
+        support_bound = min(support_bound, max(float(values.max()), 0.0))
         hi = support_bound + slack
         if not adaptive or hi - lo <= width * hi or max(len(a) for a in angles) >= max_edges:
             break
