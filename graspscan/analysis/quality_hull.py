@@ -78,7 +78,7 @@ def _epsilon(hull: ConvexHull) -> tuple[float, int]:
     """(the smallest facet offset, at least 0; 0 when the origin, point 0, is a vertex) and that facet's index."""
     offsets = -hull.equations[:, -1]
     nearest = int(np.argmin(offsets))
-    if 0 in hull.vertices:
+    if (hull.simplices == 0).any():  # ``hull.vertices`` sorts them all again on every access
         return 0.0, nearest
     return max(float(offsets[nearest]), 0.0), nearest
 
