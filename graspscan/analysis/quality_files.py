@@ -120,6 +120,7 @@ def run_quality(
     on_start: Callable[[int], None] | None = None,
     on_progress: Callable[[int], None] | None = None,
     replace_input: bool = False,
+    volume: bool = False,
 ) -> QualitySummary:
     """Ferrari-Canny brackets of a run's grasps, written as a new grasps Parquet.
 
@@ -155,8 +156,13 @@ def run_quality(
         ``on_start(rows)`` once the rows are chosen, ``on_progress(done)``
         after each batch.
     replace_input : bool
-        Allow ``output == path`` (``enumerate --quality``): the grasps are
-        read whole first and the file is replaced atomically.
+        Allow ``output == path`` (``enumerate --quality``): the file is
+        replaced atomically.
+    volume : bool
+        Bracket the wrench space's volume too (NaN otherwise).
+
+    With neither ``top`` nor ``min_margin``, every row is rated and the
+    file is streamed, a block of rows at a time (``quality_run``).
 
     Raises
     ------
@@ -184,17 +190,22 @@ def run_quality(
             )
         return _rate_locked(
             path, output, started, top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh,
-            workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input,
+            workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input, volume=volume,
         )
 
 
 def _rate_locked(
     path: Path, output: Path, started: float, *, top, min_margin, by, torque_origin, mesh, workers, on_start, on_progress,
-    replace_input,
+    replace_input, volume=False,
 ) -> QualitySummary:
     """``run_quality`` once its output is locked."""
     import time
 
+    if top is None and min_margin is None:
+        return _rate_every_row(
+            path, output, started, torque_origin=torque_origin, mesh=mesh, workers=workers, on_start=on_start,
+            on_progress=on_progress, replace_input=replace_input, volume=volume,
+        )
     grasps = GraspFile(path)
     table, metadata = grasps.read(), grasps.metadata
     contacts = grasps.contacts
@@ -213,7 +224,7 @@ def _rate_locked(
     chosen = ids[rows]
     columns = grasp_qualities(
         contacts.points[chosen], contacts.normals[chosen], float(metadata["mu"]), origin, length,
-        workers=workers, on_progress=on_progress,
+        workers=workers, on_progress=on_progress, volume=volume,
     )
     kept = table.drop_columns([c for c in QUALITY_COLUMNS if c in table.column_names]).take(pa.array(rows))
     for name in QUALITY_COLUMNS:
@@ -229,6 +240,7 @@ def _rate_locked(
         "length": length,
         "widest_epsilon_width": widest,
         "statuses": statuses,
+        "volume": volume,
     }
     _write(path, output, kept, metadata, replace_input)
     return QualitySummary(
@@ -316,4 +328,43 @@ def _rate_robust(
     return QualitySummary(
         output, len(rows), (math.nan,) * 3, math.nan, 0.0, time.perf_counter() - started, {},
         by=selection["by"], robust=metadata["robust"],
+    )
+
+
+def _rate_every_row(
+    path: Path, output: Path, started: float, *, torque_origin, mesh, workers, on_start, on_progress, replace_input,
+    volume,
+) -> QualitySummary:
+    """``run_quality`` of every row: streamed through the worker pool (``quality_run.rate_every_row``)."""
+    import time
+
+    from .quality_run import rate_every_row
+
+    grasps = GraspFile(path)
+    metadata = dict(grasps.metadata)
+    contacts = grasps.contacts
+    solid = _object_mesh(metadata, Path(mesh) if mesh else None)
+    origin, length = torque_frame(contacts.points, solid, torque_origin)
+    if torque_origin is not None:
+        origin_from = "given"
+    elif solid is not None and solid.is_watertight:
+        origin_from = "mesh centre of mass"
+    else:
+        origin_from = "contacts centroid"
+    rows = int(metadata.pop("rows", grasps.parquet.metadata.num_rows))
+    quality = {
+        "source": str(path.resolve()),
+        "selection": {"top": None, "min_margin": None, "rows": rows, "of": rows},
+        "torque_origin": [float(x) for x in origin],
+        "torque_origin_from": origin_from,
+        "length": length,
+        "volume": volume,
+    }
+    rated = rate_every_row(
+        grasps, output, metadata, quality, origin=origin, length=length, workers=workers, volume=volume,
+        on_start=on_start, on_progress=on_progress, replace_input=replace_input,
+    )
+    return QualitySummary(
+        output, rated.rows, tuple(float(x) for x in origin), length, rated.widest, time.perf_counter() - started,
+        rated.statuses,
     )

@@ -78,6 +78,9 @@ def quality(
     mesh: MeshOfRun = None,
     workers: Workers = None,
     quiet: Quiet = False,
+    volume: Annotated[
+        bool, typer.Option("--volume", help="Also bracket the wrench space's volume (slower) [default: volume columns NaN].")
+    ] = False,
 ) -> None:
     """Ferrari-Canny quality of a run's grasps, bracketed on the true friction cones.
 
@@ -85,12 +88,14 @@ def quality(
     epsilon_lo <= epsilon <= epsilon_hi (the largest origin-centred ball in
     the L1 grasp wrench space: normal forces summing to at most 1, torques
     about the torque origin divided by the object's largest distance from
-    it), epsilon_width = (hi - lo) / hi (refined to at most 2%),
-    volume_lo <= volume <= volume_hi (the space's 6-D volume),
+    it), epsilon_width = (hi - lo) / hi (refined to at most 0.5%),
+    volume_lo <= volume <= volume_hi (the space's 6-D volume; with
+    --volume, NaN otherwise),
     quality_edges and quality_status (0 interior, 1 not interior: epsilon
     0, 2 flat: wrenches span fewer than 6 dimensions, 3 hull failed) to a
     new file, with a copy of the contacts beside it. The input is never
-    overwritten.
+    overwritten. Without --top or --min-margin every row is rated, on the
+    worker pool, streamed a block of rows at a time.
 
     With --robust S, instead: p_fc, the share of S perturbed copies of each
     grasp that the exact stage proves force closure (each contact slid on
@@ -115,7 +120,7 @@ def quality(
         local_workers = worker_count(ExecutionOptions(workers=workers))
     rate_grasps(
         grasps, output, quiet, "workers stopped, no output written",
-        top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh, workers=local_workers,
+        top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh, workers=local_workers, volume=volume,
         robust=None if robust is None else {
             "samples": robust, "position_noise": position_noise, "normal_noise": normal_noise,
             "friction_noise": friction_noise, "seed": seed,
