@@ -17,7 +17,6 @@ nav:
   - Method: method.md
   - Point clouds: point-clouds.md
   - Contacts a finger can use: reachability.md
-  - Fingertips: fingertips-notes.md
   - Big jobs: big-jobs.md
   - Datasets: datasets.md
   - Promises: promises.md
