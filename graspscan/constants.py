@@ -223,3 +223,20 @@ tol_exact = ExactTolerances()
 tol_surface = SurfaceTolerances()
 tol_cloud = CloudTolerances()
 tol_quality = QualityTolerances()
+
+# ---------------------------------------------------------------- critical friction (enumerate --critical-friction)
+
+#: The relative width of a grasp's proved critical-friction bracket: force
+#: closure is proved at mu_min and not force closure at fl(mu_min (1 - this))
+#: (``exact.critical``). Far above float32's relative spacing (6e-8), so the
+#: upper end is stored exactly in the float32 column and the bracket stays
+#: proved after rounding; far below any friction a planner can tell apart.
+CRITICAL_FRICTION_WIDTH = 1e-4
+
+#: A grasp still force closure at this friction (a cone half angle of 0.06
+#: degrees, far below ice on ice) is not searched further: its mu_min is a
+#: proved friction at or below it, with no lower end claimed
+#: (``exact.critical``). Some grasps need no friction at all (two contacts on
+#: each of two opposite faces whose segments cross), and below it the
+#: threshold t* > mu tol_exact.margin falls under the solvers' absolute gaps.
+CRITICAL_FRICTION_FLOOR = 1e-3

@@ -123,6 +123,13 @@ def enumerate_command(
         Optional[float],
         typer.Option("--sample-rejected", help="Like --all-grasps, but only this fraction (drawn with --seed) of the grasps the filter rejected."),
     ] = None,
+    critical_friction: Annotated[
+        bool,
+        typer.Option(
+            "--critical-friction",
+            help="Add mu_min: the least friction each grasp needs, proved to 1e-4 (WHERE mu_min <= X is the run at mu = X).",
+        ),
+    ] = False,
 ) -> None:
     """Find every force-closure grasp of n sampled contacts and write them to Parquet.
 
@@ -178,6 +185,7 @@ def enumerate_command(
                 ranks=rows,
                 yes=yes,
                 labelled=RowOptions.labelled_fraction(all_grasps, sample_rejected),
+                critical_friction=critical_friction,
             )
             if with_quality:
                 check_quality_after(request)

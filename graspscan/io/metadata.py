@@ -169,6 +169,9 @@ _METADATA_SCHEMA = {
     "labelled": (_NUMBER + _NONE, False),
     "label_seed": (_INTEGER + _NONE, False),
     "object": (_TEXT, False),
+    "critical_friction": ((bool,), False),
+    "critical_friction_width": (_NUMBER, False),
+    "critical_friction_floor": (_NUMBER, False),
     CONTACTS_DIGEST_KEY: (_TEXT, False),
 }
 

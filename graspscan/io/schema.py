@@ -27,18 +27,24 @@ ID_COLUMNS = ("i", "j", "k", "l")
 FORCES_TYPE = pa.list_(pa.float64(), 12)
 
 
-def grasp_schema(n: int, margin: bool = True, certificates: bool = False, labelled: bool = False) -> pa.Schema:
+def grasp_schema(
+    n: int, margin: bool = True, certificates: bool = False, labelled: bool = False, critical_friction: bool = False
+) -> pa.Schema:
     """design.md's grasp rows: contact ids (uint16, uint32 past 65535), margin, and optionally forces.
 
     Labelled rows (``--all-grasps``, ``--sample-rejected``) add ``reason``
     (int8, the filter's code, ``codes.Reason``) and ``verdict`` (int8, ``codes.Verdict``);
-    their margin is NaN where the exact test did not run.
+    their margin is NaN where the exact test did not run. ``critical_friction``
+    adds ``mu_min`` (float32: force closure proved at it, and where
+    ``mu_min_bracketed`` (bool), not force closure at fl(mu_min (1 - w)),
+    ``exact.critical``).
     """
     index_type = pa.uint16() if n <= 65536 else pa.uint32()
     fields = [(name, index_type) for name in ID_COLUMNS]
     fields += [("margin", pa.float32())] if margin else []
     fields += [("forces", FORCES_TYPE)] if certificates else []
     fields += [("reason", pa.int8()), ("verdict", pa.int8())] if labelled else []
+    fields += [("mu_min", pa.float32()), ("mu_min_bracketed", pa.bool_())] if critical_friction else []
     return pa.schema(fields)
 
 
@@ -63,4 +69,6 @@ def record_batch(result, schema: pa.Schema) -> pa.RecordBatch:
         columns.append(pa.FixedSizeListArray.from_arrays(pa.array(forces), 12))
     if "reason" in schema.names:
         columns += [pa.array(result.reasons), pa.array(result.verdicts)]
+    if "mu_min" in schema.names:
+        columns += [pa.array(result.mu_min, type=pa.float32()), pa.array(result.mu_min_bracketed, type=pa.bool_())]
     return pa.RecordBatch.from_arrays(columns, schema=schema)

@@ -24,6 +24,7 @@ from ..ranks import combinations_from_ranks
 from ..contacts import Contacts
 from ..validation import unit_scaled
 from ..exact import ExactResult, ExactStage
+from ..exact.critical import critical_frictions
 from ..filter import (
     filter_tolerances,
     friction_half_angle,
@@ -110,6 +111,10 @@ class ChunkResult:
     #: (``codes.Reason``), verdicts (m,) int8 ``codes.Verdict``, margins NaN where not computed.
     reasons: np.ndarray | None = None
     verdicts: np.ndarray | None = None
+    #: ``ExactOptions.critical_friction`` only: (m,) float32 mu_min and (m,) bool
+    #: whether its lower end is proved too (``exact.critical``).
+    mu_min: np.ndarray | None = None
+    mu_min_bracketed: np.ndarray | None = None
 
 
 def sampled(ranks: np.ndarray, fraction: float, seed: int) -> np.ndarray:
@@ -211,7 +216,10 @@ class ChunkEvaluator:
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         forces = decided.forces[closure] if self.exact.certificates else None
         margins = decided.margin[closure].astype(np.float32)
-        return ChunkResult(first, last, combos[closure], margins, counts, timing, forces)
+        result = ChunkResult(first, last, combos[closure], margins, counts, timing, forces)
+        if self.exact.critical_friction:
+            critical_of(self, result, decided[closure], combos[closure])
+        return result
 
     def _exact(self, combos: np.ndarray, counts: Counts) -> tuple[ExactResult, float]:
         """The exact stage on the grasps ``combos`` (m, 4): only they are gathered; ``counts`` gets its share.
@@ -300,4 +308,17 @@ def joined_results(parts: list[ChunkResult]) -> ChunkResult:
         forces=joined("forces"),
         reasons=joined("reasons"),
         verdicts=joined("verdicts"),
+        mu_min=joined("mu_min"),
+        mu_min_bracketed=joined("mu_min_bracketed"),
     )
+
+
+def critical_of(evaluator: ChunkEvaluator, result: ChunkResult, closure: ExactResult, combos: np.ndarray) -> None:
+    """Add the force-closure rows' mu_min (``exact.critical``) to ``result``; its time counts as exact."""
+    started = time.perf_counter()
+    found = critical_frictions(
+        evaluator.points[combos], evaluator.normals[combos], evaluator.stage.mu, closure.forces, closure.t_lo,
+        evaluator.exact.method,
+    )
+    result.mu_min, result.mu_min_bracketed = found.mu_min, found.bracketed
+    result.timing.exact_s += time.perf_counter() - started

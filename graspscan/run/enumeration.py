@@ -165,7 +165,8 @@ class GraspEnumeration:
             self.plan = ChunkPlan(0, len(self.explicit_ranks), self.chunk_size)  # chunks of positions in the array
         self.total = self.plan.grasps
         self.schema = grasp_schema(
-            n, margin=self.exact.margin, certificates=self.exact.certificates, labelled=self.exact.labelled is not None
+            n, margin=self.exact.margin, certificates=self.exact.certificates, labelled=self.exact.labelled is not None,
+            critical_friction=self.exact.critical_friction,
         )
         self.counts = Counts()
         self.timing = Timing()

@@ -105,6 +105,9 @@ class ExactOptions:
         grasp (``--all-grasps``, ``--sample-rejected F``).
     label_seed : int
         The sample's seed.
+    critical_friction : bool
+        Also return each force-closure row's mu_min (``exact.critical``);
+        not with labelled rows.
     """
 
     margin: bool = True
@@ -112,8 +115,11 @@ class ExactOptions:
     method: str = "auto"
     labelled: float | None = None
     label_seed: int = 0
+    critical_friction: bool = False
 
     def __post_init__(self):
+        if self.critical_friction and self.labelled is not None:
+            raise OptionConflictError("--critical-friction gives force-closure rows their mu_min; not with labelled rows")
         if self.method not in METHODS:
             raise InvalidInputError(f"exact method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.labelled is not None and not 0.0 <= float(self.labelled) <= 1.0:

@@ -110,6 +110,7 @@ class EnumerateRequest:
     ranks: tuple[int | None, int | None] | None = None
     yes: bool = False
     labelled: float | None = None
+    critical_friction: bool = False  # each force-closure row's mu_min (``exact.critical``)
 
     def __post_init__(self):
         if self.mesh_path is None and self.contacts_path is None:
@@ -145,7 +146,7 @@ class EnumerateRequest:
         """How the exact stage runs and which rows the chunks return."""
         return ExactOptions(
             margin=self.margin, certificates=self.certificates, method=self.exact_method,
-            labelled=self.labelled, label_seed=self.sampling.seed,
+            labelled=self.labelled, label_seed=self.sampling.seed, critical_friction=self.critical_friction,
         )
 
     @property
@@ -388,6 +389,19 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         "contacts_file_sha256": file_sha256(request.contacts_path) if from_file else None,
         "contacts_sha256": contacts_sha256(contacts),
         **_labels(exact),
+        **_critical(exact),
+    }
+
+
+def _critical(exact: ExactOptions) -> dict:
+    """The critical-friction part of a run's metadata and checkpoint parameters (the bracket's width when on)."""
+    from ..constants import CRITICAL_FRICTION_FLOOR, CRITICAL_FRICTION_WIDTH
+
+    if not exact.critical_friction:
+        return {"critical_friction": False}
+    return {
+        "critical_friction": True, "critical_friction_width": CRITICAL_FRICTION_WIDTH,
+        "critical_friction_floor": CRITICAL_FRICTION_FLOOR,
     }
 
 
@@ -425,6 +439,7 @@ def run_metadata(
         "elapsed_s": round(elapsed_s, 3),
         "resumed_grasps": resumed,
         **_labels(exact),
+        **_critical(exact),
     }
 
 

@@ -1,0 +1,226 @@
+r"""The friction a force-closure grasp needs, bracketed by proofs: compiled, one grasp at a time.
+
+graspscan's force closure at friction mu (``certificate``) is rank(G*) = 6 and
+t*(mu) > tau(mu) = fl(mu tol_exact.margin). It only grows with mu: forces f
+with slacks mu f_n,i - ||f_t,i|| >= t > mu m (m = tol_exact.margin) have
+f_n,i > m, so at mu' > mu their slacks are at least t + (mu' - mu) m > mu' m.
+(G does not depend on mu, so neither does the rank condition.) The grasps
+force closure at some mu therefore form an interval [mu_c, inf) or (mu_c, inf),
+and ``critical_frictions`` brackets its end:
+
+    force closure proved at hi,  not force closure proved at lo = fl(hi (1 - w)),
+
+w the relative width (``constants.CRITICAL_FRICTION_WIDTH``), hi a float32
+value (the smallest float32 at which the forces found prove force closure),
+so the float32 column holds hi exactly.
+
+The method (Dinkelbach's, for the fractional program mu_c = min over
+equilibria f of max_i ||f_t,i|| / (f_n,i - m)): forces f that prove force
+closure somewhere give the smallest float32 mu at which they still do
+(``upper_end``: a certificate check, no solve), the first from the run's
+own certificate. Then, repeatedly, the exact stage's interior-point method
+(``kernels.solve_grasp``, margin mode) solves the program at x = fl(hi (1 - w)):
+
+- t_hi(x) <= tau(x): not force closure at x is proved; [x, hi] is the bracket;
+- t_lo(x) > tau(x): its optimal forces give a new hi = ``upper_end`` < x
+  (a Dinkelbach step: the optimum's own cone-angle ratio, never below mu_c);
+- neither (x within the solver's gap of the root): the next solve is at the
+  midpoint of x and hi, whose optimal forces then bring hi below the root by
+  about w / 2, after which x lies well below it.
+
+Each step lowers hi by at least the factor 1 - w, and the optimum's ratio
+converges to mu_c (superlinearly when one contact's cone is the last to be
+active). A grasp the method cannot bracket within ``max_solves`` solves is
+left UNSETTLED for the numpy path (``critical``: bisection with Clarabel);
+one proved force closure at or below ``constants.CRITICAL_FRICTION_FLOOR`` is
+not searched further (FLOORED: its lower end is not claimed).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .certificate_kernels import gram_of, grasp_matrix_of, grasp_norms, model_errors, primal_lower_bound, sigma_lower_bound
+from .kernels import null_space, solve_grasp
+
+_kernel = njit(cache=True, nogil=True, error_model="numpy")
+
+#: ``critical_frictions``' status codes (FLOORED: force closure proved at a friction at or below the floor).
+BRACKETED, UNSETTLED, FLOORED = 1, 2, 3
+
+#: float32 steps an ``upper_end`` climbs above its estimate before it gives up
+#: (the estimate is rounded up by far more than the certificate's rounding terms).
+_UPPER_STEPS = 8
+
+
+@_kernel
+def float32_at_least(x) -> float:
+    """The smallest float32 value >= x (as a float64)."""
+    v = np.float32(x)
+    if np.float64(v) < x:
+        v = np.nextafter(v, np.float32(np.inf))
+    return np.float64(v)
+
+
+@_kernel
+def upper_end(g, eps_g, frobenius, sigma_lo, f, margin, limit) -> float:
+    """The smallest float32 mu <= ``limit`` at which the forces f (12,) prove force closure (inf if none is found).
+
+    The float slacks give mu > ||f_t,i|| / (f_n,i - margin) for each i; the
+    rigorous check (``primal_lower_bound`` > fl(mu margin)) at that value
+    rounded up to float32, else up to ``_UPPER_STEPS`` float32 steps above.
+    """
+    top = max(max(f[0], f[3]), max(f[6], f[9]))
+    if not top > 0.0:
+        return np.inf
+    estimate = 0.0
+    for i in range(4):
+        normal = f[3 * i] / top if top > 1.0 else f[3 * i]
+        tangent = math.sqrt(f[3 * i + 1] * f[3 * i + 1] + f[3 * i + 2] * f[3 * i + 2])
+        if top > 1.0:
+            tangent = tangent / top
+        if not normal > margin:
+            return np.inf
+        estimate = max(estimate, tangent / (normal - margin))
+    mu = float32_at_least(estimate * (1.0 + 1e-12))
+    for _ in range(_UPPER_STEPS):
+        if not mu <= limit:
+            return np.inf
+        if primal_lower_bound(g, eps_g, frobenius, sigma_lo, f, mu) > mu * margin:
+            return mu
+        mu = float32_at_least(mu * (1.0 + 2.0**-24))
+    return np.inf
+
+
+@_kernel
+def critical_frictions(
+    points, normals, mu, run_forces, run_t, margin, rank, margin_gap, condition_guard, max_iterations, step_fraction,
+    factor, floor, max_solves, hi_out, lo_out, status, solves,
+) -> None:
+    """Bracket the critical friction of a chunk of force-closure grasps (module docstring).
+
+    Parameters
+    ----------
+    points, normals : (K, 4, 3) float64
+        Positions and unit inward normals of grasps proved force closure at ``mu``.
+    mu : float
+        The run's friction.
+    run_forces : (K, 12) float64
+        Their certificates at ``mu`` (NaN rows: start from ``mu`` itself).
+    run_t : (K,) float64
+        Their proved t_lo at ``mu`` (the secant's first point).
+    margin, rank, margin_gap, condition_guard : float
+        tol_exact.margin, .rank, .margin_gap, .proposer_condition.
+    max_iterations : int; step_fraction : float
+        ``kernels.solve_grasp``'s.
+    factor : float
+        fl(1 - w), w the bracket's relative width.
+    floor : float
+        A grasp proved force closure at a friction at or below this is FLOORED there.
+    max_solves : int
+        Interior-point solves per grasp before it is left UNSETTLED.
+    hi_out : (K,) float64, out
+        The float32 value at which force closure is proved (BRACKETED and FLOORED rows).
+    lo_out : (K,) float64, out
+        fl(hi_out factor), at which not force closure is proved.
+    status : (K,) int8, out
+        BRACKETED or UNSETTLED.
+    solves : (K,) int64, out
+        Interior-point solves spent.
+    """
+    q = np.empty((4, 3))
+    frames = np.empty((4, 3, 3))
+    g = np.empty((6, 12))
+    errors = np.empty(4)
+    block_norms = np.empty(4)
+    gram = np.empty((6, 6))
+    chol = np.empty((6, 6))
+    columns = np.empty((6, 12))
+    basis = np.empty((6, 12))
+    vectors = np.empty((6, 12))
+    betas = np.empty(12)
+    null = np.empty((12, 6))
+    r = np.empty((6, 6))
+    cones = np.empty((10, 16))
+    sevens = np.empty((5, 7))
+    twelves = np.empty((2, 12))
+    scaling = np.empty((7, 4))
+    geometry = np.empty((6, 4))
+    h = np.empty((7, 7))
+    low = np.empty((7, 7))
+    w = np.empty(6)
+    best = np.empty(12)
+    for k in range(points.shape[0]):
+        status[k] = UNSETTLED
+        hi_out[k], lo_out[k] = np.nan, np.nan
+        solves[k] = 0
+        grasp_matrix_of(points[k], normals[k], q, frames, g)
+        eps_g = model_errors(q, frames, errors)
+        frobenius = grasp_norms(g, block_norms)
+        sigma_est = null_space(g, columns, basis, vectors, betas, null, r)
+        if not sigma_est > condition_guard * frobenius:
+            continue
+        trace = gram_of(g, gram)
+        shift = sigma_est * sigma_est * (1.0 - 1e-3) - 64 * 2.0**-53 * trace
+        sigma_lo = sigma_lower_bound(g, gram, shift, chol)
+        if not sigma_lo - eps_g > rank:
+            continue
+        hi = upper_end(g, eps_g, frobenius, sigma_lo, run_forces[k], margin, np.inf)
+        if not hi < np.inf:
+            hi = float32_at_least(mu)  # force closure at mu, hence at anything above it
+        lo = 0.0  # the largest friction proved not force closure
+        # The last two solves that proved force closure, (x, t_lo(x) - x margin), for the secant.
+        a_x, a_phi, b_x, b_phi = mu, run_t[k] - mu * margin, np.nan, np.nan
+        undecided_at = -1.0
+        spent = 0
+        while spent < max_solves:
+            if hi <= floor:
+                hi_out[k] = hi
+                status[k] = FLOORED
+                break
+            final_lo = hi * factor
+            if undecided_at >= 0.0:
+                x = 0.5 * (undecided_at + hi)
+            elif final_lo <= lo or not b_x == b_x:
+                x = final_lo
+            else:
+                # The secant's root, aimed w / 2 above: its optimum's ratio then lands in
+                # [root, root (1 + w / 2)] and the next lower end below the root.
+                slope = (a_phi - b_phi) / (a_x - b_x)
+                x = (b_x - b_phi / slope) * (1.0 + 0.5 * (1.0 - factor)) if slope > 0.0 else final_lo
+                if not x < final_lo:
+                    x = final_lo
+                elif not x > lo:
+                    x = 0.5 * (lo + final_lo)
+            undecided_at = -1.0
+            tau = x * margin
+            t_lo, t_hi, _ = solve_grasp(
+                g, null, r, errors, block_norms, eps_g, frobenius, sigma_lo, x, tau, margin_gap,
+                max_iterations, step_fraction, True, cones, sevens, twelves, scaling, geometry, h, low, w, best,
+            )
+            spent += 1
+            closure, not_closure = t_lo > tau, t_hi <= tau
+            if closure and not_closure:  # a wrong proof: leave it to the next solver
+                break
+            if closure:
+                new = upper_end(g, eps_g, frobenius, sigma_lo, best, margin, hi)
+                if not new < hi:
+                    break
+                hi = new
+                if b_x == b_x:
+                    a_x, a_phi = b_x, b_phi
+                b_x, b_phi = x, t_lo - tau
+            elif not_closure:
+                if x == final_lo:
+                    hi_out[k], lo_out[k] = hi, final_lo
+                    status[k] = BRACKETED
+                    break
+                lo = max(lo, x)
+            elif x == final_lo:
+                undecided_at = x
+            else:
+                break
+        solves[k] = spent
