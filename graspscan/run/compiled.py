@@ -64,11 +64,11 @@ def _dispatchers() -> dict[str, object]:
     """Every compiled function of the kernel modules, by qualified name."""
     from numba.core.registry import CPUDispatcher
 
-    from ..exact import certificate_kernels, kernels as exact_kernels
+    from ..exact import certificate_kernels, critical_kernels, kernels as exact_kernels
     from ..filter import chunks, force, grasp, torque, torque_sets, vectors
 
     found = {}
-    for module in (vectors, force, torque_sets, torque, grasp, chunks, certificate_kernels, exact_kernels):
+    for module in (vectors, force, torque_sets, torque, grasp, chunks, certificate_kernels, exact_kernels, critical_kernels):
         for name, value in vars(module).items():  # a kernel imported from another module is listed under its own
             if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.__name__:
                 found[f"{module.__name__}.{name}"] = value
@@ -107,7 +107,13 @@ def _warm_up_steps(stage: str) -> list[Callable[[], object]]:
     worker = ChunkEvaluator(Contacts(points, -points / np.linalg.norm(points, axis=1, keepdims=True)), 0.5)
     if stage == "exact":
         grasp = np.ascontiguousarray(worker.points[None, :4]), np.ascontiguousarray(worker.normals[None, :4])
-        return [lambda: worker.stage.decide(*grasp)]  # exact.kernels.decide_grasps and the certificate checks
+        from ..exact.critical import critical_frictions
+
+        def critical():  # --critical-friction: exact.critical_kernels, from the stage's proof
+            decided = worker.stage.decide(*grasp)
+            return critical_frictions(*grasp, worker.stage.mu, decided.forces, decided.t_lo)
+
+        return [lambda: worker.stage.decide(*grasp), critical]  # exact.kernels.decide_grasps and the certificate checks
     from ..filter import reasons_of_grasps, reasons_of_rank_array, survivors_of_rank_array, survivors_of_ranks
     from ..filter.chunks import combination_from_rank
 
