@@ -35,6 +35,11 @@ from ..codes import Verdict
 #: Rows checked per record batch.
 VERIFY_BATCH_ROWS = 65_536
 
+#: A ``--critical-friction`` file has each row's mu_min bracket re-proved
+#: from scratch (two Clarabel solves and their proofs, about 2 ms a row) for
+#: every row up to this many, else for this many rows drawn with a fixed seed.
+VERIFY_CRITICAL_ROWS = 2_000
+
 
 @dataclass
 class Failure:
@@ -61,6 +66,9 @@ class VerifyReport:
     rows: int = 0
     failed: int = 0
     failures: list[Failure] = field(default_factory=list)
+    #: ``--critical-friction`` files: rows whose mu_min bracket was re-proved, of ``critical_of`` rows.
+    critical_rows: int = 0
+    critical_of: int = 0
 
     @property
     def ok(self) -> bool:
@@ -105,11 +113,15 @@ def verify_file(
     stated = mu is not None or friction_angle is not None
     friction = friction_coefficient(mu, friction_angle) if stated else None
     grasps = GraspFile(path)
-    if "forces" not in grasps.names:
+    critical = "mu_min" in grasps.names
+    if "forces" not in grasps.names and not critical:
         raise OutputError(f"{path} holds no certificates (write it with graspscan enumerate --certificates)")
     run_mu = float(grasps.metadata["mu"])
     contacts = grasps.contacts
     report = VerifyReport(path, mu=run_mu if friction is None else friction, run_mu=run_mu)
+    if "forces" not in grasps.names:
+        _verify_critical(grasps, report, limit)
+        return report
     labelled = "verdict" in grasps.names  # --all-grasps: only the rows it calls force closure claim a proof
     columns = ["i", "j", "k", "l", "forces"] + (["verdict"] if labelled else [])
     first_row, previous = 0, None
@@ -138,7 +150,48 @@ def verify_file(
         report.rows += int(np.count_nonzero(claimed))
         first_row += len(ids)
         previous = ids[-1] if len(ids) else previous
+    if critical:
+        _verify_critical(grasps, report, limit)
     return report
+
+
+def _verify_critical(grasps: GraspFile, report: VerifyReport, limit: int) -> None:
+    """Re-prove the mu_min bracket of every row, or of ``VERIFY_CRITICAL_ROWS`` seeded rows (``exact.critical.proved_ends``)."""
+    from ..exact.critical import proved_ends
+
+    total, contacts = int(grasps.metadata["rows"]), grasps.contacts
+    chosen = np.arange(total) if total <= VERIFY_CRITICAL_ROWS else np.sort(
+        np.random.default_rng(0).choice(total, VERIFY_CRITICAL_ROWS, replace=False)
+    )
+    report.critical_of = total
+    first_row, previous = 0, None
+    for batch in grasps.batches(VERIFY_BATCH_ROWS, ["i", "j", "k", "l", "mu_min", "mu_min_bracketed"]):
+        ids = grasp_ids(batch)
+        problem = rank_order_problem(ids, previous, first_row)
+        if problem:
+            raise OutputError(f"{report.path.name}: {problem}")
+        rows = chosen[(chosen >= first_row) & (chosen < first_row + len(ids))] - first_row
+        picked = ids[rows]
+        bad = (picked < 0).any(axis=1) | (picked >= len(contacts)).any(axis=1) | (np.diff(picked, axis=1) <= 0).any(axis=1)
+        mu_min = batch.column("mu_min").to_numpy(zero_copy_only=False)[rows]
+        bracketed = batch.column("mu_min_bracketed").to_numpy(zero_copy_only=False)[rows].astype(bool)
+        upper, lower = np.zeros(len(rows), dtype=bool), np.zeros(len(rows), dtype=bool)
+        good = np.flatnonzero(~bad)
+        if good.size:
+            safe = picked[good]
+            upper[good], lower[good] = proved_ends(contacts.points[safe], contacts.normals[safe], mu_min[good], bracketed[good])
+        for offset in np.flatnonzero(~(upper & lower)):
+            what = (
+                f"contact ids not increasing in 0..{len(contacts) - 1}" if bad[offset]
+                else f"mu_min {float(mu_min[offset]):.9g} is not proved force closure" if not upper[offset]
+                else f"not force closure is not proved at mu_min (1 - w) below mu_min {float(mu_min[offset]):.9g}"
+            )
+            if len(report.failures) < limit:
+                report.failures.append(Failure(first_row + int(rows[offset]), tuple(int(c) for c in picked[offset]), what))
+        report.failed += int(np.count_nonzero(~(upper & lower)))
+        report.critical_rows += len(rows)
+        first_row += len(ids)
+        previous = ids[-1] if len(ids) else previous
 
 
 def _forces(column: pa.Array) -> np.ndarray:

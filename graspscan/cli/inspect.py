@@ -120,14 +120,24 @@ def verify(
     if report.failed > len(report.failures):
         err.print(f"... and {report.failed - len(report.failures):,} more", highlight=False, markup=False)
     if not report.ok:
-        err.print(f"{report.failed:,} of {report.rows:,} rows failed at mu = {report.mu:.6g}", highlight=False, markup=False)
+        checked = report.rows + report.critical_rows
+        err.print(f"{report.failed:,} of {checked:,} checks failed at mu = {report.mu:.6g}", highlight=False, markup=False)
         raise typer.Exit(code=1)
     source = " (the run's)" if report.runs_mu else ""
-    application.out.print(
-        f"{grasps}: all {report.rows:,} certificates prove force closure at mu = {report.mu:.6g}{source}",
-        highlight=False,
-        markup=False,
-    )
+    if report.rows or not report.critical_of:
+        application.out.print(
+            f"{grasps}: all {report.rows:,} certificates prove force closure at mu = {report.mu:.6g}{source}",
+            highlight=False,
+            markup=False,
+        )
+    if report.critical_of:
+        sample = "" if report.critical_rows == report.critical_of else f" (a seeded sample of {report.critical_of:,} rows)"
+        application.out.print(
+            f"{grasps}: mu_min of {report.critical_rows:,} rows{sample} re-proved: force closure at mu_min, "
+            "not at mu_min (1 - 1e-4) where bracketed",
+            highlight=False,
+            markup=False,
+        )
 
 
 @app.command(short_help="See a grasp: a glTF scene or a picture.")

@@ -125,18 +125,20 @@ class _Grasp:
         eps_g = np.sqrt(np.sum(self.errors * self.errors, axis=-1)) * (1 + gamma(4))
         self.full_rank = bool(self.sigma_lo[0] - eps_g[0] > tol_exact.rank)
 
+    def candidates(self, mu: float, profile: str) -> tuple[np.ndarray, np.ndarray]:
+        """Clarabel's forces (1, 12) (polished onto null(G~) where rank 6 is proved) and wrench (1, 6) at mu."""
+        _, forces, wrenches, _ = ClarabelSOCP(mu, profile).solve(self.g)
+        forces = np.where(np.isfinite(forces), forces, 0.0)
+        wrenches = np.where(np.isfinite(wrenches), wrenches, 0.0)
+        return (polished_forces(self.g, self.gram, forces) if self.full_rank else forces), wrenches
+
     def verdict(self, mu: float) -> int:
         """+1 force closure proved at mu, -1 not force closure proved, 0 neither (Clarabel proposes, ``certificate`` checks)."""
         tau = mu * tol_exact.margin
         for profile in ("fast", "tight"):
-            _, forces, wrenches, _ = ClarabelSOCP(mu, profile).solve(self.g)
-            forces = np.where(np.isfinite(forces), forces, 0.0)
-            wrenches = np.where(np.isfinite(wrenches), wrenches, 0.0)
+            forces, wrenches = self.candidates(mu, profile)
             t_hi = dual_upper_bounds(self.g, self.errors, wrenches, mu)[0]
-            t_lo = -np.inf
-            if self.full_rank:
-                forces = polished_forces(self.g, self.gram, forces)
-                t_lo = primal_lower_bounds(self.g, self.errors, self.sigma_lo, forces, mu)[0]
+            t_lo = primal_lower_bounds(self.g, self.errors, self.sigma_lo, forces, mu)[0] if self.full_rank else -np.inf
             closure, not_closure = t_lo > tau, t_hi <= tau
             if closure != not_closure:
                 return 1 if closure else -1
@@ -175,3 +177,44 @@ def bisected_with_clarabel(points: np.ndarray, normals: np.ndarray, mu: float) -
             return hi, False
     final = float(lower_end(hi))
     return hi, bool(hi > CRITICAL_FRICTION_FLOOR and lo >= final and grasp.verdict(final) < 0)
+
+
+def proved_ends(points, normals, mu_min, bracketed) -> tuple[np.ndarray, np.ndarray]:
+    """Re-prove each grasp's critical-friction bracket from scratch, as ``graspscan verify`` does.
+
+    Clarabel proposes (nothing of the compiled search is used); the upper end
+    is checked by ``certificate.verify_certificates`` (plain numpy, from the
+    points, normals and forces alone) at mu_min as stored, the lower end by
+    ``certificate``'s dual proof at fl(mu_min (1 - w)).
+
+    Parameters
+    ----------
+    points, normals : (K, 4, 3) float64
+    mu_min : (K,) float32 or float64
+    bracketed : (K,) bool
+        Rows whose lower end is claimed.
+
+    Returns
+    -------
+    upper : (K,) bool
+        Force closure is proved at mu_min.
+    lower : (K,) bool
+        Not force closure is proved at fl(mu_min (1 - w)) (True where not claimed).
+    """
+    from .certificate import verify_certificates
+
+    mu_min = np.asarray(mu_min, dtype=np.float64)
+    upper = np.zeros(len(mu_min), dtype=bool)
+    lower = ~np.asarray(bracketed, dtype=bool)
+    for k, mu in enumerate(mu_min):
+        if not (np.isfinite(mu) and mu > 0.0):
+            lower[k] = False
+            continue
+        grasp = _Grasp(points[k], normals[k])
+        for profile in ("fast", "tight"):
+            upper[k] = bool(verify_certificates(points[k][None], normals[k][None], float(mu), grasp.candidates(float(mu), profile)[0])[0])
+            if upper[k]:
+                break
+        if not lower[k]:
+            lower[k] = grasp.verdict(float(lower_end(mu))) < 0
+    return upper, lower
