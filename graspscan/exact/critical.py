@@ -94,8 +94,8 @@ def critical_frictions(points, normals, mu: float, forces=None, t_lo=None, metho
     hi = np.full(count, np.nan)
     status = np.full(count, critical_kernels.UNSETTLED, dtype=np.int8)
     solves = np.zeros(count, dtype=np.int64)
+    lo = np.zeros(count)
     if method == "auto" and count:
-        lo = np.empty(count)
         start = np.full((count, 12), np.nan) if forces is None else np.ascontiguousarray(forces, dtype=np.float64)
         run_t = np.full(count, np.nan) if t_lo is None else np.ascontiguousarray(t_lo, dtype=np.float64)
         critical_kernels.critical_frictions(
@@ -106,7 +106,8 @@ def critical_frictions(points, normals, mu: float, forces=None, t_lo=None, metho
     bracketed = status == critical_kernels.BRACKETED
     left = np.flatnonzero(status == critical_kernels.UNSETTLED)
     for row in left:
-        hi[row], bracketed[row] = bisected_with_clarabel(points[row], normals[row], mu)
+        start = (lo[row], hi[row]) if method == "auto" and np.isfinite(hi[row]) else (0.0, mu)
+        hi[row], bracketed[row] = bisected_with_clarabel(points[row], normals[row], mu, *start)
     by_clarabel = np.zeros(count, dtype=bool)
     by_clarabel[left] = True
     # hi holds float32 values: the cast is exact, never below what was proved
@@ -145,12 +146,17 @@ class _Grasp:
         return 0
 
 
-def bisected_with_clarabel(points: np.ndarray, normals: np.ndarray, mu: float) -> tuple[float, bool]:
+def bisected_with_clarabel(
+    points: np.ndarray, normals: np.ndarray, mu: float, low: float = 0.0, high: float | None = None
+) -> tuple[float, bool]:
     """mu_min of one grasp proved force closure at ``mu``, by bisection with Clarabel.
 
     Parameters
     ----------
     points, normals : (4, 3) float64
+    low, high : float, optional
+        A friction already proved not force closure (0: none) and one proved
+        force closure (default ``mu``): where the bisection starts.
 
     Returns
     -------
@@ -161,8 +167,8 @@ def bisected_with_clarabel(points: np.ndarray, normals: np.ndarray, mu: float) -
         Not force closure is proved at fl(mu_min (1 - w)).
     """
     grasp = _Grasp(points, normals)
-    hi = critical_kernels.float32_at_least(mu)
-    lo = 0.0  # not force closure at 0 needs no proof: no friction, no equilibrium inside the cones
+    hi = critical_kernels.float32_at_least(mu if high is None else high)
+    lo = low  # at 0 it needs no proof: t* <= mu = 0
     for _ in range(CLARABEL_BISECTIONS):
         final = float(lower_end(hi))
         if lo >= final or hi <= CRITICAL_FRICTION_FLOOR:

@@ -123,9 +123,11 @@ def critical_frictions(
     max_solves : int
         Interior-point solves per grasp before it is left UNSETTLED.
     hi_out : (K,) float64, out
-        The float32 value at which force closure is proved (BRACKETED and FLOORED rows).
+        The float32 value at which force closure is proved (BRACKETED and FLOORED rows;
+        UNSETTLED ones: the lowest proved, or NaN where the grasp was not tried).
     lo_out : (K,) float64, out
-        fl(hi_out factor), at which not force closure is proved.
+        fl(hi_out factor), at which not force closure is proved (UNSETTLED rows: the
+        largest friction proved not force closure, 0 if none).
     status : (K,) int8, out
         BRACKETED or UNSETTLED.
     solves : (K,) int64, out
@@ -175,6 +177,7 @@ def critical_frictions(
         # The last two solves that proved force closure, (x, t_lo(x) - x margin), for the secant.
         a_x, a_phi, b_x, b_phi = mu, run_t[k] - mu * margin, np.nan, np.nan
         undecided_at = -1.0
+        expect_not = False
         spent = 0
         while spent < max_solves:
             if hi <= floor:
@@ -186,6 +189,7 @@ def critical_frictions(
                 x = 0.5 * (undecided_at + hi)
             elif final_lo <= lo or not b_x == b_x:
                 x = final_lo
+                expect_not = final_lo <= lo
             else:
                 # The secant's root, aimed w / 2 above: its optimum's ratio then lands in
                 # [root, root (1 + w / 2)] and the next lower end below the root.
@@ -193,14 +197,18 @@ def critical_frictions(
                 x = (b_x - b_phi / slope) * (1.0 + 0.5 * (1.0 - factor)) if slope > 0.0 else final_lo
                 if not x < final_lo:
                     x = final_lo
+                    expect_not = slope > 0.0
                 elif not x > lo:
                     x = 0.5 * (lo + final_lo)
             undecided_at = -1.0
             tau = x * margin
+            # Where not force closure is expected, a verdict is enough (it stops at the first proof);
+            # elsewhere the optimum's forces make the next step.
             t_lo, t_hi, _ = solve_grasp(
                 g, null, r, errors, block_norms, eps_g, frobenius, sigma_lo, x, tau, margin_gap,
-                max_iterations, step_fraction, True, cones, sevens, twelves, scaling, geometry, h, low, w, best,
+                max_iterations, step_fraction, not expect_not, cones, sevens, twelves, scaling, geometry, h, low, w, best,
             )
+            expect_not = False
             spent += 1
             closure, not_closure = t_lo > tau, t_hi <= tau
             if closure and not_closure:  # a wrong proof: leave it to the next solver
@@ -224,3 +232,5 @@ def critical_frictions(
             else:
                 break
         solves[k] = spent
+        if status[k] == UNSETTLED:  # what was proved, for the next solver to start from
+            hi_out[k], lo_out[k] = hi, lo
