@@ -17,6 +17,7 @@ nav:
   - Point clouds: point-clouds.md
   - Big jobs: big-jobs.md
   - Promises: promises.md
+  - Ranking grasps: ranking.md
   - Benchmarks: benchmarks.md
   - API: api.md
   - Contributing: CONTRIBUTING.md

@@ -37,7 +37,7 @@ from .grasp_matrix import contact_frames, grasp_matrices, normalized_positions
 from .stage import KERNEL_ITERATIONS, KERNEL_STEP_FRACTION, METHODS
 
 #: Interior-point solves per grasp in the compiled method before it goes to Clarabel.
-CRITICAL_SOLVES = 24
+CRITICAL_SOLVES = 48
 
 #: Clarabel solves per grasp in the bisection (2^-50 of the start: far past the width).
 CLARABEL_BISECTIONS = 60
@@ -169,11 +169,15 @@ def bisected_with_clarabel(
     grasp = _Grasp(points, normals)
     hi = critical_kernels.float32_at_least(mu if high is None else high)
     lo = low  # at 0 it needs no proof: t* <= mu = 0
+    # Steps down from hi of w, 2w, 4w, ... while force closure holds (a start near the
+    # root, as the compiled search leaves it, ends in a few solves), then bisection.
+    step = CRITICAL_FRICTION_WIDTH if high is not None else 0.5
     for _ in range(CLARABEL_BISECTIONS):
         final = float(lower_end(hi))
         if lo >= final or hi <= CRITICAL_FRICTION_FLOOR:
             break
-        x = 0.5 * (lo + hi)
+        x = hi * (1.0 - step) if lo == low and step < 0.5 else 0.5 * (lo + hi)
+        step *= 2.0
         verdict = grasp.verdict(x)
         if verdict > 0:
             hi = critical_kernels.float32_at_least(x)  # force closure at x, hence at the float32 above it

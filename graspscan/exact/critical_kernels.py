@@ -24,8 +24,9 @@ own certificate. Then, repeatedly, the exact stage's interior-point method
 - t_hi(x) <= tau(x): not force closure at x is proved; [x, hi] is the bracket;
 - t_lo(x) > tau(x): its optimal forces give a new hi = ``upper_end`` < x
   (a Dinkelbach step: the optimum's own cone-angle ratio, never below mu_c);
-- neither (x within the solver's gap of the root): the next solve is at the
-  midpoint of x and hi, whose optimal forces then bring hi below the root by
+- neither: x once more in verdict mode (whose dual proofs do not wait for a
+  positive t, as the margin mode's do: below mu_c, t* = 0 is the optimum), then
+  (x within the solver's gap of the root) the midpoint of x and hi, whose optimal forces then bring hi below the root by
   about w / 2, after which x lies well below it.
 
 Each step lowers hi by at least the factor 1 - w, and the optimum's ratio
@@ -85,7 +86,13 @@ def upper_end(g, eps_g, frobenius, sigma_lo, f, margin, limit) -> float:
         if not normal > margin:
             return np.inf
         estimate = max(estimate, tangent / (normal - margin))
-    mu = float32_at_least(estimate * (1.0 + 1e-12))
+    return proved_from(g, eps_g, frobenius, sigma_lo, f, margin, float32_at_least(estimate * (1.0 + 1e-12)), limit)
+
+
+@_kernel
+def proved_from(g, eps_g, frobenius, sigma_lo, f, margin, mu, limit) -> float:
+    """The first of the float32 values mu, mu + 1 step, ... (``_UPPER_STEPS`` of them, none above ``limit``)
+    at which the forces f prove force closure; inf if none."""
     for _ in range(_UPPER_STEPS):
         if not mu <= limit:
             return np.inf
@@ -177,6 +184,7 @@ def critical_frictions(
         # The last two solves that proved force closure, (x, t_lo(x) - x margin), for the secant.
         a_x, a_phi, b_x, b_phi = mu, run_t[k] - mu * margin, np.nan, np.nan
         undecided_at = -1.0
+        retry_at, retried = -1.0, False
         expect_not = False
         spent = 0
         while spent < max_solves:
@@ -185,7 +193,9 @@ def critical_frictions(
                 status[k] = FLOORED
                 break
             final_lo = hi * factor
-            if undecided_at >= 0.0:
+            if retry_at >= 0.0:  # the same lower end once more, in verdict mode
+                x, expect_not = retry_at, True
+            elif undecided_at >= 0.0:
                 x = 0.5 * (undecided_at + hi)
             elif final_lo <= lo or not b_x == b_x:
                 x = final_lo
@@ -200,7 +210,7 @@ def critical_frictions(
                     expect_not = slope > 0.0
                 elif not x > lo:
                     x = 0.5 * (lo + final_lo)
-            undecided_at = -1.0
+            undecided_at, retry_at = -1.0, -1.0
             tau = x * margin
             # Where not force closure is expected, a verdict is enough (it stops at the first proof);
             # elsewhere the optimum's forces make the next step.
@@ -215,6 +225,8 @@ def critical_frictions(
                 break
             if closure:
                 new = upper_end(g, eps_g, frobenius, sigma_lo, best, margin, hi)
+                if not new < hi:  # an optimum that nearly unloads a contact: its proof at x still holds above x
+                    new = proved_from(g, eps_g, frobenius, sigma_lo, best, margin, float32_at_least(x), hi)
                 if not new < hi:
                     break
                 hi = new
@@ -227,6 +239,8 @@ def critical_frictions(
                     status[k] = BRACKETED
                     break
                 lo = max(lo, x)
+            elif x == final_lo and not retried:
+                retry_at, retried = x, True
             elif x == final_lo:
                 undecided_at = x
             else:
