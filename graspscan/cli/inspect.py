@@ -120,8 +120,11 @@ def verify(
     if report.failed > len(report.failures):
         err.print(f"... and {report.failed - len(report.failures):,} more", highlight=False, markup=False)
     if not report.ok:
-        checked = report.rows + report.critical_rows
-        err.print(f"{report.failed:,} of {checked:,} checks failed at mu = {report.mu:.6g}", highlight=False, markup=False)
+        if report.critical_rows:  # certificates and mu_min brackets
+            what = f"{report.rows + report.critical_rows:,} checks"
+        else:
+            what = f"{report.rows:,} rows"
+        err.print(f"{report.failed:,} of {what} failed at mu = {report.mu:.6g}", highlight=False, markup=False)
         raise typer.Exit(code=1)
     source = " (the run's)" if report.runs_mu else ""
     if report.rows or not report.critical_of:
