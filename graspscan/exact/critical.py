@@ -136,7 +136,8 @@ class _Grasp:
     def verdict(self, mu: float) -> int:
         """+1 force closure proved at mu, -1 not force closure proved, 0 neither (Clarabel proposes, ``certificate`` checks)."""
         tau = mu * tol_exact.margin
-        for profile in ("fast", "tight"):
+        # a duality gap of solver_gap cannot settle t* against a tau below it: straight to the tight solve
+        for profile in ("fast", "tight") if tau > 10 * tol_exact.solver_gap else ("tight",):
             forces, wrenches = self.candidates(mu, profile)
             t_hi = dual_upper_bounds(self.g, self.errors, wrenches, mu)[0]
             t_lo = primal_lower_bounds(self.g, self.errors, self.sigma_lo, forces, mu)[0] if self.full_rank else -np.inf
