@@ -15,26 +15,34 @@ value (the smallest float32 at which the forces found prove force closure),
 so the float32 column holds hi exactly.
 
 The method (Dinkelbach's, for the fractional program mu_c = min over
-equilibria f of max_i ||f_t,i|| / (f_n,i - m)): forces f that prove force
-closure somewhere give the smallest float32 mu at which they still do
-(``upper_end``: a certificate check, no solve), the first from the run's
-own certificate. Then, repeatedly, the exact stage's interior-point method
-(``kernels.solve_grasp``, margin mode) solves the program at x = fl(hi (1 - w)):
+equilibria f of max_i ||f_t,i|| / (f_n,i - m), with a secant to aim it):
+forces f that prove force closure somewhere give the smallest float32 mu at
+which they still do (``upper_end``: a certificate check, no solve), the first
+from the run's own certificate. Then, repeatedly, the exact stage's
+interior-point method (``kernels.solve_grasp``) solves the program at a
+friction x below hi: the secant of t*(mu) - tau(mu) through the last two
+solves that proved force closure (the run's the first) aims x a half width
+above its root, so that the optimum's forces land hi within [root, root
+(1 + w / 2)]; once that root is at or above lo = fl(hi (1 - w)), or with no
+secant yet, x = lo.
 
-- t_hi(x) <= tau(x): not force closure at x is proved; [x, hi] is the bracket;
-- t_lo(x) > tau(x): its optimal forces give a new hi = ``upper_end`` < x
-  (a Dinkelbach step: the optimum's own cone-angle ratio, never below mu_c);
+- t_lo(x) > tau(x): the optimum's forces give a new hi = ``upper_end`` < x
+  (a Dinkelbach step: their own cone-angle ratio, never below mu_c), or the
+  float32 at x itself where the optimum all but unloads a contact;
+- t_hi(x) <= tau(x): not force closure at x is proved; at x = lo, [lo, hi] is
+  the bracket;
 - neither: x once more in verdict mode (whose dual proofs do not wait for a
-  positive t, as the margin mode's do: below mu_c, t* = 0 is the optimum), then
-  (x within the solver's gap of the root) the midpoint of x and hi, whose optimal forces then bring hi below the root by
-  about w / 2, after which x lies well below it.
+  positive t, as the margin mode's do: below mu_c, t* = 0 is the optimum),
+  then the midpoint of x and hi.
 
-Each step lowers hi by at least the factor 1 - w, and the optimum's ratio
-converges to mu_c (superlinearly when one contact's cone is the last to be
-active). A grasp the method cannot bracket within ``max_solves`` solves is
-left UNSETTLED for the numpy path (``critical``: bisection with Clarabel);
-one proved force closure at or below ``constants.CRITICAL_FRICTION_FLOOR`` is
-not searched further (FLOORED: its lower end is not claimed).
+Where the secant expects no force closure at lo, that solve runs in verdict
+mode (it stops at the first proof). Each step lowers hi by at least the factor
+1 - w. t*(mu) is convex near the root in practice, so the secant's root lies
+above the true one and the search closes in from above. A grasp the method
+cannot bracket within ``max_solves`` solves is left UNSETTLED for the numpy
+path (``critical``: Clarabel, from what was proved here); one proved force
+closure at or below ``constants.CRITICAL_FRICTION_FLOOR`` is not searched
+further (FLOORED: its lower end is not claimed).
 """
 
 from __future__ import annotations
