@@ -119,3 +119,16 @@ def test_float32_at_least_never_rounds_below(x):
 def test_the_lower_end_is_the_stored_value_times_one_minus_the_width_in_float64():
     mu_min = np.float32(0.2)
     assert lower_end(mu_min) == float(mu_min) * (1.0 - CRITICAL_FRICTION_WIDTH)
+
+
+@pytest.mark.long
+@pytest.mark.parametrize("name", sorted({**grasp_families.ALL, **grasp_families.ILL_CONDITIONED}))
+def test_many_brackets_of_every_family_hold_clarabels_root(name):
+    """200 grasps of each family (fewer where fewer are force closure), each bracket against Clarabel's bisection."""
+    points, normals, decided = force_closure_grasps(name, 600, rng=11)
+    found = critical_frictions(points, normals, MU, decided.forces, decided.t_lo)
+    for row in np.flatnonzero(found.mu_min > CRITICAL_FRICTION_FLOOR)[:200]:
+        hi = float(found.mu_min[row])
+        lo = float(lower_end(found.mu_min[row])) if found.bracketed[row] else 0.0
+        root = clarabel_root(points[row], normals[row], 0.5 * (lo or CRITICAL_FRICTION_FLOOR), 2.0 * hi)
+        assert lo * (1 - 1e-9) <= root <= hi * (1 + 1e-9), (name, row, lo, root, hi)
