@@ -13,14 +13,13 @@ theme:
 nav:
   - Overview: index.md
   - Usage: usage.md
-  - Ranking by epsilon: ranking-epsilon.md
   - Method: method.md
   - Point clouds: point-clouds.md
   - Contacts a finger can use: reachability.md
-  - Big jobs: big-jobs.md
+  - Ranking grasps: ranking.md
   - Datasets: datasets.md
+  - Big jobs: big-jobs.md
   - Promises: promises.md
-  - Robustness and sorting: ranking-robust.md
   - Benchmarks: benchmarks.md
   - API: api.md
   - Contributing: CONTRIBUTING.md

@@ -140,6 +140,13 @@ def enumerate_command(
         Optional[float],
         typer.Option("--sample-rejected", help="Like --all-grasps, but only this fraction (drawn with --seed) of the grasps the filter rejected."),
     ] = None,
+    critical_friction: Annotated[
+        bool,
+        typer.Option(
+            "--critical-friction",
+            help="Add mu_min: the least friction each grasp needs, proved to 1e-4 (WHERE mu_min <= X is the run at mu = X).",
+        ),
+    ] = False,
 ) -> None:
     """Find every force-closure grasp of n sampled contacts and write them to Parquet.
 
@@ -183,7 +190,8 @@ def enumerate_command(
             template = EnumerateRequest(**dataset_command_options(
                 mesh[0], friction_coefficient(mu, friction_angle), n=n, seed=seed, sampler=value(sampler),
                 normals=value(normals), neighbors=neighbors, min_planarity=min_planarity, edge_clearance=edge_clearance,
-                edge_angle=edge_angle, finger_radius=finger_radius, approach_length=approach_length, workers=workers,
+                edge_angle=edge_angle, finger_radius=finger_radius, approach_length=approach_length,
+                critical_friction=critical_friction, workers=workers,
                 chunk_size=chunk_size, use_filter=not no_filter, scheduler=scheduler, checkpoint=not no_checkpoint,
                 checkpoint_interval_s=checkpoint_interval, resume=resume, margin=not no_margin,
                 certificates=certificates, exact_method=value(exact), yes=yes,
@@ -226,6 +234,7 @@ def enumerate_command(
                 edge_angle=edge_angle,
                 finger_radius=finger_radius,
                 approach_length=approach_length,
+                critical_friction=critical_friction,
             )
             if with_quality:
                 check_quality_after(request)

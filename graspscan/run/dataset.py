@@ -108,6 +108,7 @@ def object_parameters(template: EnumerateRequest) -> dict:
         "chunk_size": template.execution.chunk_grasps,
         "labelled": exact.labelled,
         "label_seed": exact.label_seed if exact.labelled is not None else None,
+        "critical_friction": exact.critical_friction,
         **sampling.reach_parameters,
     }
 

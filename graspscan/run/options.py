@@ -151,6 +151,9 @@ class ExactOptions:
         The fingertip radius R, in the contacts' units: a grasp with two
         contacts closer than 2R is skipped and counted (``rejected_fingers``,
         ``filter.fingers``). None: no fingertips.
+    critical_friction : bool
+        Also return each force-closure row's mu_min (``exact.critical``);
+        not with labelled rows.
     """
 
     margin: bool = True
@@ -159,8 +162,11 @@ class ExactOptions:
     labelled: float | None = None
     label_seed: int = 0
     finger_radius: float | None = None
+    critical_friction: bool = False
 
     def __post_init__(self):
+        if self.critical_friction and self.labelled is not None:
+            raise OptionConflictError("--critical-friction gives force-closure rows their mu_min; not with labelled rows")
         if self.method not in METHODS:
             raise InvalidInputError(f"exact method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.labelled is not None and not 0.0 <= float(self.labelled) <= 1.0:

@@ -118,6 +118,7 @@ class EnumerateRequest:
     edge_clearance: str | None = None  # a length
     edge_angle: float | None = None  # degrees (None: constants.DEFAULT_EDGE_ANGLE_DEG)
     approach_length: str | None = None  # a length
+    critical_friction: bool = False  # each force-closure row's mu_min (``exact.critical``)
 
     def __post_init__(self):
         if self.mesh_path is None and self.contacts_path is None:
@@ -158,7 +159,7 @@ class EnumerateRequest:
         """How the exact stage runs and which rows the chunks return."""
         return ExactOptions(
             margin=self.margin, certificates=self.certificates, method=self.exact_method,
-            labelled=self.labelled, label_seed=self.sampling.seed,
+            labelled=self.labelled, label_seed=self.sampling.seed, critical_friction=self.critical_friction,
             finger_radius=fixed_radius(self.finger_radius, self.from_file),
         )
 
@@ -434,6 +435,19 @@ def checkpoint_parameters(request: EnumerateRequest, contacts: Contacts, enumera
         **_labels(exact),
         "finger_radius": enumeration.exact.finger_radius,  # in the object's units, a D% resolved
         **({} if from_file else sampling.reach_parameters),
+        **_critical(exact),
+    }
+
+
+def _critical(exact: ExactOptions) -> dict:
+    """The critical-friction part of a run's metadata and checkpoint parameters (the bracket's width when on)."""
+    from ..constants import CRITICAL_FRICTION_FLOOR, CRITICAL_FRICTION_WIDTH
+
+    if not exact.critical_friction:
+        return {"critical_friction": False}
+    return {
+        "critical_friction": True, "critical_friction_width": CRITICAL_FRICTION_WIDTH,
+        "critical_friction_floor": CRITICAL_FRICTION_FLOOR,
     }
 
 
@@ -472,6 +486,7 @@ def run_metadata(
         "resumed_grasps": resumed,
         **_labels(exact),
         "finger_radius": exact.finger_radius,
+        **_critical(exact),
     }
 
 
