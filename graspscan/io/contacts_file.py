@@ -26,6 +26,7 @@ from ..contacts import Contacts, contact_id_dtype
 from ..errors import ContactsError, InvalidInputError
 from ..validation import is_number, unit_scaled
 from .files import stage_file, write_atomically
+from .keyvalue import footer_text, metadata_disagreement
 from .schema import METADATA_KEY
 
 __all__ = [
@@ -69,7 +70,7 @@ def write_contacts_parquet(contacts: Contacts, path: str | os.PathLike, metadata
     The table goes to a temporary file beside ``path`` that replaces ``path``
     only once complete; on any failure nothing is left behind. ``metadata``
     (JSON-serialisable: how the contacts were made, the run's parameters) goes
-    into the file's key-value metadata under ``graspscan``
+    into the file's key-value metadata and its Arrow schema under ``graspscan``
     (``read_contacts_metadata``).
 
     Returns
@@ -192,11 +193,13 @@ def read_contacts_metadata(path: str | os.PathLike) -> dict:
     ``graspscan sample`` records the mesh, n, seed, sampler and normals;
     ``graspscan enumerate`` the run's parameters too (mu, friction angle,
     filter). Empty for a text file or a Parquet file written by others.
+    Read from the footer's key-value metadata; the copy in the Arrow schema
+    (``keyvalue``), when there is one, must be the same.
 
     Raises
     ------
     ContactsError
-        The file is missing or unreadable.
+        The file is missing or unreadable, or its two copies differ.
     """
     path = Path(path)
     try:
@@ -206,9 +209,13 @@ def read_contacts_metadata(path: str | os.PathLike) -> dict:
     except OSError as exc:
         raise ContactsError(f"cannot read contacts {path}: {exc.strerror or exc}") from exc
     try:
-        raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY.encode())
+        parquet = pq.ParquetFile(path)
     except (OSError, pa.ArrowException) as exc:
         raise ContactsError(f"cannot read contacts Parquet {path}: {' '.join(str(exc).split())}") from exc
+    disagreement = metadata_disagreement(parquet)  # the footer is read; the Arrow schema's copy must match it
+    if disagreement:
+        raise ContactsError(f"contacts Parquet {path} is not trusted: {disagreement}")
+    raw = footer_text(parquet)
     try:
         return json.loads(raw) if raw else {}
     except ValueError:

@@ -28,6 +28,7 @@ from ..errors import GraspscanError, OutputError, printable
 from ..ranks import grasp_count
 from ..validation import friction_angle_deg
 from .files import sha256_of_file
+from .keyvalue import metadata_disagreement
 from .paths import CONTACTS_SUFFIX, contacts_path_for
 from .schema import METADATA_KEY
 
@@ -119,6 +120,9 @@ def read_run_metadata(path: str | os.PathLike) -> dict:
     if _CONTACT_COLUMNS <= names and "i" not in names:
         raise OutputError(f"{path} is a contacts file, not a grasps file{_grasps_beside(Path(path))}")
     raw = (parquet.metadata.metadata or {}).get(METADATA_KEY.encode())
+    disagreement = metadata_disagreement(parquet)  # the footer is read; the Arrow schema's copy must match it
+    if disagreement:
+        raise OutputError(f"{Path(path).name} is not trusted: {disagreement}")
     if raw is None:
         raise OutputError(f"{path} has no graspscan metadata (not written by graspscan enumerate?)")
     try:

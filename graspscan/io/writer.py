@@ -2,8 +2,10 @@
 
 ``box.parquet`` holds one row per force-closure grasp (``schema``) and the
 run's JSON metadata (``metadata``); ``box.contacts.parquet`` holds the
-contacts. Rows are written as row groups while the run goes, into a
-temporary file (``files``); the pair appears at its paths only when complete,
+contacts. Rows are gathered into row groups of about a million rows
+(``constants.ROW_GROUP_ROWS``, fewer for wide rows: ``row_group_rows``)
+and written while the run goes, into a temporary file (``files``), so the
+footer grows with the rows, not with the chunks; the pair appears at its paths only when complete,
 so an interrupted or failed run leaves nothing at the output path and an
 existing pair there is untouched until the new one is whole. Every command
 that writes a pair switches it with ``switch_pair`` (``enumerate`` through
@@ -20,17 +22,42 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..constants import ROW_GROUP_BYTES, ROW_GROUP_ROWS
 from ..contacts import Contacts
 from ..errors import OutputError, OutputInUseError
 from .contacts_file import stage_contacts_parquet
+from .keyvalue import footer_entries, footer_text
 from .files import (
     Write, hidden_name, new_temporary, remove_quietly, sha256_of_file, stage_file, sync_file, sync_folder, write_failure,
 )
-from .metadata import CONTACTS_DIGEST_KEY, CONTACTS_METADATA_KEYS, METADATA_KEY
+from .metadata import CONTACTS_DIGEST_KEY, CONTACTS_METADATA_KEYS
 from .paths import CONTACTS_SUFFIX, check_output_path, contacts_path_for
 from .schema import ID_COLUMNS
 
-__all__ = ["GraspFileWriter", "check_not_a_runs_file", "switch_pair", "write_pair"]
+__all__ = ["GraspFileWriter", "check_not_a_runs_file", "row_group_rows", "switch_pair", "write_pair"]
+
+#: Bytes a row takes in memory per column type, where the type does not say
+#: (variable-width columns, which grasp rows do not have): a guess.
+_VARIABLE_WIDTH_BYTES = 32
+
+
+def _column_bytes(kind: pa.DataType) -> int:
+    if pa.types.is_fixed_size_list(kind):
+        return kind.list_size * _column_bytes(kind.value_type)
+    try:
+        return max(1, kind.bit_width // 8)
+    except ValueError:  # not fixed width
+        return _VARIABLE_WIDTH_BYTES
+
+
+def row_group_rows(schema: pa.Schema) -> int:
+    """Rows in a row group of ``schema``'s rows: ``ROW_GROUP_ROWS``, or fewer so a group stays near ``ROW_GROUP_BYTES``.
+
+    Decided by the schema alone, so every run of the same rows cuts them
+    into the same row groups.
+    """
+    row = sum(_column_bytes(field.type) for field in schema) or 1
+    return max(1, min(ROW_GROUP_ROWS, ROW_GROUP_BYTES // row))
 
 
 class GraspFileWriter:
@@ -38,6 +65,11 @@ class GraspFileWriter:
 
     Use as a context manager: on an exception (including KeyboardInterrupt)
     the temporary file is removed and nothing appears at ``path``.
+
+    Batches are gathered until they make a row group of ``group_rows``
+    rows, which is then written (the last, shorter group on ``finish``):
+    the groups start at rows 0, G, 2G, ... whatever the batches, so the same
+    rows always make the same file. At most one group is held in memory.
 
     Parameters
     ----------
@@ -49,10 +81,22 @@ class GraspFileWriter:
         Where the file grows until it is complete; default ``path``'s folder.
         Must be on the same file system (a resumable run uses its checkpoint
         folder, so a killed run leaves nothing beside the output).
+    group_rows : int, optional
+        Rows per row group; default ``row_group_rows(schema)``.
     """
 
-    def __init__(self, path: str | os.PathLike, schema: pa.Schema, temporary_folder: str | os.PathLike | None = None):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        schema: pa.Schema,
+        temporary_folder: str | os.PathLike | None = None,
+        group_rows: int | None = None,
+    ):
         self.path = check_output_path(path)
+        self.schema = schema
+        self.group_rows = row_group_rows(schema) if group_rows is None else max(1, int(group_rows))
+        self._pending: list[pa.RecordBatch] = []
+        self._pending_rows = 0
         try:
             self.temporary = new_temporary(self.path, temporary_folder)
         except OSError as error:
@@ -64,18 +108,36 @@ class GraspFileWriter:
             raise write_failure(self.path, error) from None
 
     def write(self, batch: pa.RecordBatch) -> None:
-        """Append ``batch``'s rows (none: nothing).
+        """Append ``batch``'s rows (none: nothing); a row group is written each time ``group_rows`` are gathered.
 
         Raises
         ------
         OutputError
             The rows cannot be written (a full disk, a file-size limit): one line.
         """
-        if batch.num_rows:
-            try:
-                self.writer.write_batch(batch)
-            except (OSError, pa.ArrowException) as error:
-                raise write_failure(self.path, error) from None
+        if not batch.num_rows:
+            return
+        self._pending.append(batch)
+        self._pending_rows += batch.num_rows
+        while self._pending_rows >= self.group_rows:
+            self._write_group(self.group_rows)
+
+    def flush(self) -> None:
+        """Write the rows gathered so far as one (short) row group; ``finish`` does it."""
+        if self._pending_rows:
+            self._write_group(self._pending_rows)
+
+    def _write_group(self, rows: int) -> None:
+        """Write the first ``rows`` gathered rows as one row group and keep the rest."""
+        gathered = pa.Table.from_batches(self._pending, schema=self.schema)
+        group = pa.concat_batches(gathered.slice(0, rows).to_batches())
+        rest = gathered.slice(rows)
+        try:
+            self.writer.write_batch(group, row_group_size=rows)
+        except (OSError, pa.ArrowException) as error:
+            raise write_failure(self.path, error) from None
+        self._pending = [batch for batch in rest.to_batches() if batch.num_rows]
+        self._pending_rows = rest.num_rows
 
     def finish(self, metadata: dict, contacts: Contacts) -> None:
         """Write the contacts file, record its sha256 in the metadata, then switch the pair into place.
@@ -88,8 +150,9 @@ class GraspFileWriter:
         parameters = {key: metadata[key] for key in CONTACTS_METADATA_KEYS if key in metadata}
         staged = stage_contacts_parquet(contacts, contacts_path, metadata=parameters)
         try:
+            self.flush()
             metadata = {**metadata, CONTACTS_DIGEST_KEY: sha256_of_file(staged)}
-            self.writer.add_key_value_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
+            self.writer.add_key_value_metadata(footer_entries(self.schema, json.dumps(metadata, sort_keys=True)))
             self.writer.close()
             self.writer = None
             sync_file(self.temporary)
@@ -100,6 +163,7 @@ class GraspFileWriter:
             staged.unlink(missing_ok=True)
 
     def abort(self) -> None:
+        self._pending, self._pending_rows = [], 0
         if self.writer is not None:
             try:
                 self.writer.close()
@@ -226,13 +290,13 @@ def check_not_a_runs_file(path: str | os.PathLike) -> None:
 def _grasps_digest(path: Path) -> tuple[bool, str | None]:
     """Whether ``path`` is a grasps Parquet (it has the id columns), and the contacts digest its metadata records."""
     try:
-        schema = pq.read_schema(path)
+        parquet = pq.ParquetFile(path)
     except (OSError, pa.ArrowException):
         return False, None
-    if not set(ID_COLUMNS) <= set(schema.names):
+    if not set(ID_COLUMNS) <= set(parquet.schema_arrow.names):
         return False, None
     try:
-        recorded = json.loads((schema.metadata or {}).get(METADATA_KEY.encode(), b"{}")).get(CONTACTS_DIGEST_KEY)
+        recorded = json.loads(footer_text(parquet) or b"{}").get(CONTACTS_DIGEST_KEY)
     except (ValueError, AttributeError, RecursionError):
         recorded = None
     return True, recorded if isinstance(recorded, str) else None
