@@ -3,6 +3,9 @@
 One row per grasp with the four fingers' positions and inward normals:
 ``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, margin`` and whatever other
 columns the file has (quality, labels), as wide Parquet, JSON Lines or npz.
+Each says which object and which friction its grasps are of: the wide
+Parquet keeps the run's metadata, a JSON line has ``object`` and ``mu``
+fields, an npz ``object`` (a 0-d string array) and ``mu`` (0-d float64).
 The file is written under a temporary name beside its path and renamed when
 complete (``io.files``); an output that is one of the input files is refused.
 """
@@ -22,12 +25,12 @@ from ..errors import InvalidInputError
 from ..io.files import write_atomically
 from ..io.lock import OutputLock
 from ..io.metadata import METADATA_KEY
-from ..io.paths import check_not_a_contacts_file, check_not_an_input, check_output_path, contacts_path_for
+from ..io.paths import check_not_a_contacts_file, check_not_an_input, check_output_path, contacts_path_for, stem_of
 from ..io.readers import GraspFile
 from ..ranks import FINGERS
 from ..validation import check_extension
 
-__all__ = ["EXPORT_FORMATS", "EXPORT_SUFFIXES", "export_columns", "export_grasps"]
+__all__ = ["EXPORT_FORMATS", "EXPORT_SUFFIXES", "export_columns", "export_grasps", "object_name"]
 
 EXPORT_FORMATS = ("wide", "jsonl", "npz")
 
@@ -40,6 +43,24 @@ _AXES = "xyz"
 def export_columns() -> list[str]:
     """The per-finger columns after i, j, k, l: p0_x .. p3_z, then n0_x .. n3_z."""
     return [f"{kind}{f}_{axis}" for kind in "pn" for f in range(FINGERS) for axis in _AXES]
+
+
+def object_name(metadata: dict, path: Path) -> str:
+    """The name of the object a grasps file is of.
+
+    The metadata's ``object_name`` when it records one; else the partition's
+    name of a file in a dataset folder ``object=NAME/``; else the stem of
+    the mesh or contacts file the run read; else the grasps file's stem.
+    """
+    recorded = metadata.get("object_name")
+    if isinstance(recorded, str) and recorded:
+        return recorded
+    if path.parent.name.startswith("object=") and len(path.parent.name) > len("object="):
+        return path.parent.name[len("object="):]
+    source = metadata.get("mesh") or metadata.get("contacts_file")
+    if isinstance(source, str) and source:
+        return Path(source).stem
+    return stem_of(path)
 
 
 def _wide_batch(batch: pa.RecordBatch, grasps: GraspFile, ids: np.ndarray | None = None) -> pa.RecordBatch:
@@ -91,10 +112,11 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
     fmt : {"wide", "jsonl", "npz"}
         wide: Parquet with ``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z`` and
         the file's other columns (``margin``, quality, labels), its run
-        metadata kept. jsonl: one JSON object a line with the same keys
-        (NaN written as null). npz: ``ids (K, 4)``, ``points (K, 4, 3)``,
-        ``normals (K, 4, 3)``, ``margin (K,)`` and one (K,) array per other
-        column.
+        metadata kept. jsonl: one JSON object a line with the same keys (NaN
+        written as null), then ``object`` (the object's name,
+        ``object_name``) and ``mu``. npz: ``object`` (0-d string), ``mu`` (0-d
+        float64), ``ids (K, 4)``, ``points (K, 4, 3)``, ``normals (K, 4,
+        3)``, ``margin (K,)`` and one (K,) array per other column.
     output : path-like
         The file to write (refused when it is the grasps or contacts file).
 
@@ -113,6 +135,7 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
     grasps = GraspFile(path)
     metadata, contacts, parquet = grasps.metadata, grasps.contacts, grasps.parquet
     metadata.pop("rows", None)
+    called, mu = object_name(metadata, path), float(metadata["mu"])
     rows = 0
 
     def batches():
@@ -142,7 +165,10 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
                 names = batch.schema.names
                 columns = [batch.column(n).to_pylist() for n in names]
                 lines = [
-                    json.dumps({n: _json_value(v) for n, v in zip(names, values)}, separators=(",", ":"))
+                    json.dumps(
+                        {**{n: _json_value(v) for n, v in zip(names, values)}, "object": called, "mu": mu},
+                        separators=(",", ":"),
+                    )
                     for values in zip(*columns)
                 ]
                 if lines:
@@ -151,7 +177,10 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
         def write(handle):
             table = parquet.read()
             ids = grasps.ids(table)
-            arrays = {"ids": ids, "points": contacts.points[ids], "normals": contacts.normals[ids]}
+            arrays = {
+                "object": np.array(called), "mu": np.array(mu, dtype=np.float64),
+                "ids": ids, "points": contacts.points[ids], "normals": contacts.normals[ids],
+            }
             for name in table.column_names:
                 if name not in "ijkl":
                     arrays[name] = _npz_array(table.column(name))

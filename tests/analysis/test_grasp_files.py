@@ -106,3 +106,28 @@ def test_outputs_that_are_an_input_file_are_refused(rated_run, tmp_path):
         result = invoke(*args)
         assert result.exit_code == 1 and "refusing to write" in result.output, result.output
     assert rated_run.read_bytes() == before
+
+
+@pytest.mark.parametrize("fmt", ["jsonl", "npz"])
+def test_export_says_which_object_and_which_friction(rated_run, tmp_path, fmt):
+    """An exported file read alone names its object and mu: npz 0-d arrays, a field of every JSON line."""
+    out = tmp_path / f"grasps.{fmt}"
+    assert invoke("export", rated_run, "--format", fmt, "-o", out).exit_code == 0
+    mu = json.loads(pq.ParquetFile(rated_run).metadata.metadata[b"graspscan"])["mu"]
+    if fmt == "npz":
+        with np.load(out) as data:  # no pickle needed: a string array, not an object array
+            assert data["object"].shape == () and str(data["object"]) == "box"
+            assert data["mu"].shape == () and data["mu"].dtype == np.float64 and float(data["mu"]) == mu
+    else:
+        records = [json.loads(line) for line in out.read_text().splitlines()]
+        assert records and all(r["object"] == "box" and r["mu"] == mu for r in records)
+
+
+def test_the_object_name_is_the_recorded_one_the_partition_or_the_source_stem():
+    from graspscan.analysis.export import object_name
+
+    assert object_name({"object_name": "mug"}, Path("d/object=cup/part-0.parquet")) == "mug"
+    assert object_name({"mesh": "/m/cup.v2.stl"}, Path("d/object=cup/part-0.parquet")) == "cup"
+    assert object_name({"mesh": "/m/cup.v2.stl"}, Path("out/run.parquet")) == "cup.v2"
+    assert object_name({"contacts_file": "/c/points.txt", "mesh": None}, Path("run.parquet")) == "points"
+    assert object_name({}, Path("out/run.parquet")) == "run"
