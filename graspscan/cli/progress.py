@@ -1,12 +1,145 @@
-"""The progress bars of the commands that run workers (on stderr, gone when done)."""
+"""The progress of the commands that run workers, on stderr.
+
+On a terminal: rich progress bars, gone when done. Anywhere else (a log
+file, a pipe, a batch scheduler's output): ``StatusLines``, one plain line
+every ``PLAIN_INTERVAL_S`` seconds (done / total, rate, ETA) and a last line
+at the end, with no control character (no ``\\r``, no ANSI escape), so a log
+reads line by line. ``status_line`` prints one line of status the same way
+(a bar on a terminal stays below it).
+"""
 
 from __future__ import annotations
 
+import sys
+import time
+import unicodedata
+
 from . import application
+
+__all__ = [
+    "PLAIN_INTERVAL_S",
+    "StatusLines",
+    "enumerate_hooks",
+    "enumerate_progress",
+    "quality_hooks",
+    "quality_progress",
+    "status_line",
+    "stderr_is_terminal",
+]
+
+#: Seconds between two plain progress lines (the first comes this long after the start).
+PLAIN_INTERVAL_S = 5.0
+
+
+def stderr_is_terminal() -> bool:
+    """Whether stderr is a terminal (then progress is a live bar, else plain lines)."""
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):  # no stderr, or a closed one
+        return False
+
+
+def _plain(text: str) -> str:
+    """``text`` on one line with every control or format character (escape, ``\\r``, newline) made a space."""
+    return "".join(" " if unicodedata.category(c) in ("Cc", "Cf", "Cs", "Zl", "Zp") else c for c in str(text))
+
+
+def status_line(text: str) -> None:
+    """Print one line of status on stderr: above the bar on a terminal, a plain line elsewhere."""
+    if stderr_is_terminal():
+        application.err.console.print(_plain(text), highlight=False, markup=False)
+    else:
+        print(_plain(text), file=sys.stderr, flush=True)
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    hours, rest = divmod(seconds, 3600)
+    return f"{hours}:{rest // 60:02d}:{rest % 60:02d}"
+
+
+class StatusLines:
+    """Plain progress lines for a log: ``WHAT done/total (P%), DETAIL; RATE/s, elapsed H:MM:SS, ETA H:MM:SS``.
+
+    A line is printed on ``advance`` once ``interval_s`` seconds have passed
+    since the last (never more often), and a last one, ending ``done``,
+    when the ``with`` block ends without an error.
+
+    Parameters
+    ----------
+    what : str
+        What is counted (``grasps``).
+    interval_s : float, optional
+        Seconds between two lines (default ``PLAIN_INTERVAL_S``).
+    clock : callable
+        Seconds, monotonic (for tests).
+    """
+
+    def __init__(self, what: str, interval_s: float | None = None, clock=time.monotonic):
+        self.what = what
+        self.interval_s = float(PLAIN_INTERVAL_S if interval_s is None else interval_s)
+        self._clock = clock
+        self.total: int | None = None
+        self.done = 0
+        self.detail = ""
+        self._resumed = 0
+        self._started = clock()
+        self._last = self._started
+        self._counting = False
+
+    def __enter__(self) -> StatusLines:
+        return self
+
+    def __exit__(self, exc_type, exc, traceback) -> None:
+        if exc_type is None and self._counting:
+            self.report(final=True)
+
+    def line(self, text: str) -> None:
+        """Print one plain line now (a note between the progress lines)."""
+        print(_plain(text), file=sys.stderr, flush=True)
+
+    def start(self, total: int | None) -> None:
+        """Start counting (again) towards ``total`` (None: unknown); the last line of a count before ends it."""
+        if self._counting and self.done:
+            self.report(final=True)
+        self.total, self.done, self.detail, self._resumed = total, 0, "", 0
+        self._started = self._last = self._clock()
+        self._counting = True
+
+    def resume(self, done: int, detail: str = "") -> None:
+        """``done`` were done before this run (a checkpoint): counted, but not in the rate."""
+        self.done, self._resumed, self.detail = done, done, detail
+
+    def advance(self, done: int, detail: str = "") -> None:
+        """``done`` are done now; a line if the last is ``interval_s`` old."""
+        self.done, self.detail = done, detail
+        finished = self.total is not None and done >= self.total  # the last line says it
+        if not finished and self._clock() - self._last >= self.interval_s:
+            self.report()
+
+    def report(self, final: bool = False) -> None:
+        """Print the line of the count now."""
+        now = self._clock()
+        self._last = now
+        elapsed = now - self._started
+        parts = [f"{self.what} {self.done:,}" + (f"/{self.total:,}" if self.total is not None else "")]
+        if self.total:
+            parts[0] += f" ({100.0 * self.done / self.total:.1f}%)"
+        if self.detail:
+            parts[0] += f", {self.detail}"
+        rate = (self.done - self._resumed) / elapsed if elapsed > 0 else 0.0
+        timing = [f"{rate:,.0f}/s" if elapsed > 0 else "", f"elapsed {_duration(elapsed)}"]
+        if final:
+            timing.append("done")
+        elif self.total is not None and rate > 0:
+            timing.append(f"ETA {_duration(max(0, self.total - self.done) / rate)}")
+        self.line(f"{parts[0]}; {', '.join(t for t in timing if t)}")
 
 
 def enumerate_progress():
-    """The bar of ``enumerate`` and ``bench``: grasps done, force closure found, rate, ETA."""
+    """The progress of ``enumerate`` and ``bench``: grasps done, force closure found, rate, ETA."""
+    if not stderr_is_terminal():
+        return StatusLines("grasps")
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     return Progress(
@@ -23,8 +156,22 @@ def enumerate_progress():
     )
 
 
+def _plain_enumerate_hooks(lines: StatusLines) -> dict:
+    def found(counts) -> str:
+        return f"force closure {counts.force_closure:,}"
+
+    return {
+        "on_start": lines.start,
+        "on_chunk": lambda counts: lines.advance(counts.grasps, found(counts)),
+        "on_resume": lambda counts: lines.resume(counts.grasps, found(counts)),
+        "on_estimate": lambda estimate: lines.line(estimate.describe()),
+    }
+
+
 def enumerate_hooks(progress) -> dict:
-    """``run_enumerate`` callbacks that drive ``enumerate_progress``'s bar."""
+    """``run_enumerate`` callbacks that drive ``enumerate_progress``'s bar (or its plain lines)."""
+    if isinstance(progress, StatusLines):
+        return _plain_enumerate_hooks(progress)
     task = None
 
     def on_start(total: int) -> None:
@@ -50,7 +197,9 @@ def enumerate_hooks(progress) -> dict:
 
 
 def quality_progress():
-    """The bar of ``quality``: grasps rated of those chosen, ETA."""
+    """The progress of ``quality``: grasps rated of those chosen, ETA."""
+    if not stderr_is_terminal():
+        return StatusLines("quality")
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     return Progress(
@@ -66,7 +215,9 @@ def quality_progress():
 
 
 def quality_hooks(progress) -> dict:
-    """``run_quality`` callbacks that drive ``quality_progress``'s bar."""
+    """``run_quality`` callbacks that drive ``quality_progress``'s bar (or its plain lines)."""
+    if isinstance(progress, StatusLines):
+        return {"on_start": progress.start, "on_progress": progress.advance}
     task = progress.add_task("quality", total=None)
     return {
         "on_start": lambda total: progress.update(task, total=total),

@@ -38,9 +38,11 @@ def test_counts_read_as_numbers():
         "1 grasp", "2 grasps", "664,668,499,500 grasps"]
 
 
-def test_progress_shows_thousands_separators():
+def test_progress_shows_thousands_separators(monkeypatch):
+    from graspscan.cli import progress as progress_module
     from graspscan.cli.progress import enumerate_progress
 
+    monkeypatch.setattr(progress_module, "stderr_is_terminal", lambda: True)  # the bar of a terminal
     progress = enumerate_progress()
     task = progress.add_task("enumerate", total=664668499500, found=0, rate="")
     progress.update(task, completed=150000)

@@ -69,7 +69,8 @@ def test_output_to_a_pipe_is_neither_wrapped_nor_truncated(tmp_path, monkeypatch
     done = runner.invoke(cli.app, ["bench", str(sheet), "-n", "7", "--grasps", "20", "--workers", "1"])
     assert done.exit_code == 0, done.output
     assert "Unfiltered (s)" in done.stdout and "Exact us/query" in done.stdout and "…" not in done.stdout
-    warning = [line for line in done.stderr.splitlines() if line.strip()]
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    warning = [line for line in lines if not line.startswith("grasps ")]  # the rest: plain progress lines
     assert len(warning) == 1 and warning[0].startswith("warning: mesh") and warning[0].endswith("where the surface is open")
     done = runner.invoke(cli.app, ["enumerate", str(BOX), "-n", "24", "-o", str(tmp_path / "b.parquet"), "--workers", "1"])
     assert done.exit_code == 0, done.output
