@@ -46,7 +46,7 @@ def uninterrupted(tmp_path_factory) -> Path:
 
 
 def assert_same_run(path: Path, reference: Path) -> None:
-    """Same rows, same row groups (one per non-empty chunk), same counts."""
+    """Same rows, same row groups, same counts."""
     assert pq.read_table(path).equals(pq.read_table(reference))
     assert pq.ParquetFile(path).num_row_groups == pq.ParquetFile(reference).num_row_groups
     counts = metadata(path)["counts"]
@@ -210,3 +210,50 @@ def test_a_second_run_on_a_live_output_is_refused_naming_the_holder_and_resume_r
     resumed = invoke("enumerate", BOX, *RUN, "-o", out, "--workers", 1, "--resume")
     assert resumed.exit_code == 1 and "seed 1 then, 4 now" in resumed.output, resumed.output  # A's rows are not B's
     assert segments(out) == kept and not out.exists()
+
+
+#: Rows per row group in the tests below: a run of RUN's ~17,000 rows makes about 25 groups, so a
+#: kill falls with some groups written to the unfinished output and the rest still gathered.
+SMALL_GROUP_ROWS = 700
+
+
+def group_sizes(path: Path) -> list[int]:
+    metadata = pq.ParquetFile(path).metadata
+    return [metadata.row_group(g).num_rows for g in range(metadata.num_row_groups)]
+
+
+@pytest.mark.subprocess
+def test_sigkill_with_rows_gathered_for_a_row_group_then_resume_gives_the_uninterrupted_file(tmp_path, monkeypatch):
+    """Row groups span chunks: a SIGKILL loses the gathered rows with the unfinished output, and --resume
+    rebuilds them from the checkpoint into the same row groups an uninterrupted run writes."""
+    import graspscan.io.writer as writer_module
+
+    monkeypatch.setattr(writer_module, "ROW_GROUP_ROWS", SMALL_GROUP_ROWS)
+    reference = tmp_path / "reference" / "box.parquet"
+    reference.parent.mkdir()
+    run_enumerate(EnumerateRequest(output=reference, mu=DEFAULT_MU, mesh_path=BOX, n=45, seed=4, chunk_size=1000, workers=1))
+    sizes = group_sizes(reference)
+    assert len(sizes) > 5 and set(sizes[:-1]) == {SMALL_GROUP_ROWS}
+
+    out = tmp_path / "box.parquet"
+    program = (
+        f"import graspscan.io.writer as w; w.ROW_GROUP_ROWS = {SMALL_GROUP_ROWS}\n"
+        "from graspscan.cli import app; app(prog_name='graspscan')"
+    )
+    command = [sys.executable, "-c", program, "enumerate", str(BOX), *RUN, "-o", str(out), "--workers", "1",
+               "--checkpoint-interval", "0", "--quiet"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while len(segments(out)) < 40 and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert process.poll() is None, process.communicate()
+    os.killpg(process.pid, signal.SIGKILL)
+    process.communicate(timeout=30)
+    assert 40 <= len(segments(out)) < CHUNKS and not out.exists()
+
+    summary = run_enumerate(EnumerateRequest(
+        output=out, mu=DEFAULT_MU, mesh_path=BOX, n=45, seed=4, chunk_size=1000, workers=1, resume=True
+    ))
+    assert summary.resumed >= 40_000
+    assert_same_run(out, reference)
+    assert group_sizes(out) == sizes
