@@ -229,8 +229,8 @@ tol_quality = QualityTolerances()
 # ROW_GROUP_ROWS rows, or fewer when its rows are wide, so that a group holds
 # at most about ROW_GROUP_BYTES (a row of ids and a margin is 12 bytes, one
 # with a certificate 108): the footer, which every reader loads whole, then
-# grows by about 0.5 kB per million rows, not per chunk. The writer holds at
-# most one group in memory. Group boundaries fall at multiples of the group's
+# grows by about 340 bytes per million rows, not per chunk. The writer holds
+# at most one group in memory. Group boundaries fall at multiples of the group's
 # rows, so a resumed run writes the same row groups as an uninterrupted one.
 ROW_GROUP_ROWS = 1_000_000
 ROW_GROUP_BYTES = 64 * 2**20

@@ -10,7 +10,7 @@ While ``graspscan enumerate -o box.parquet`` runs, the hidden folder
   sha256 of the contacts themselves, the graspscan version). A run resumes
   only under the same parameters;
 - segments ``chunks-RUNID-FIRST-STOP.parquet``: the rows of chunks
-  FIRST..STOP-1, one row group per non-empty chunk (as in the output), their
+  FIRST..STOP-1, one row group per non-empty chunk, their
   counts and the run id in the file's key-value metadata. Only segments of
   the manifest's run id are resumed from: a segment another run renamed into
   the folder is deleted, never trusted. A segment is written under a temporary name and
@@ -25,9 +25,10 @@ A segment closes every ``interval_s`` seconds (or, once the run is older than
 year writes about 9,000 segments, not 3 million), and when the run stops on an
 exception (Ctrl-C, SIGTERM), so a SIGKILL loses at most about that much
 finished work plus the chunks in flight. A resumed run copies the segments'
-row groups into its output, then evaluates the remaining chunks: the same
-rows in the same row groups, and the same counts, as a run that was never
-interrupted. The folder is removed once the output is in place.
+rows into its output, then evaluates the remaining chunks: the same rows
+in the same row groups (the writer cuts them at multiples of its group
+size, wherever the chunks end), and the same counts, as a run that was
+never interrupted. The folder is removed once the output is in place.
 """
 
 from __future__ import annotations
@@ -199,7 +200,7 @@ class Checkpoint:
         return total
 
     def finished_batches(self) -> Iterator[pa.RecordBatch]:
-        """The rows of the finished segments, in rank order, one batch per row group (per chunk)."""
+        """The rows of the finished segments, in rank order, one batch per row group (per chunk) of a segment."""
         for segment in self.segments:
             parquet = pq.ParquetFile(segment.path)
             for group in range(parquet.num_row_groups):
