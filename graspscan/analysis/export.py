@@ -27,6 +27,7 @@ from ..io.lock import OutputLock
 from ..io.metadata import METADATA_KEY
 from ..io.paths import check_not_a_contacts_file, check_not_an_input, check_output_path, contacts_path_for, stem_of
 from ..io.readers import GraspFile
+from ..io.writer import RowGroups
 from ..ranks import FINGERS
 from ..validation import check_extension
 
@@ -148,16 +149,19 @@ def export_grasps(path: str | os.PathLike, fmt: str, output: str | os.PathLike, 
             yield _wide_batch(batch, grasps, ids)
 
     if fmt == "wide":
-        def write(handle):
-            writer = None
+        def write(handle):  # row groups of about a million rows, as a run's (``RowGroups``)
+            writer = groups = None
             for batch in batches():
                 if writer is None:
                     schema = batch.schema.with_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
                     writer = pq.ParquetWriter(handle, schema)
-                writer.write_batch(batch)
+                    groups = RowGroups(writer, batch.schema)
+                groups.add(batch)
             if writer is None:  # no rows: still a file with the columns
                 empty = _wide_batch(pa.RecordBatch.from_pylist([], schema=parquet.schema_arrow), grasps)
                 writer = pq.ParquetWriter(handle, empty.schema.with_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)}))
+            else:
+                groups.flush()
             writer.close()
     elif fmt == "jsonl":
         def write(handle):

@@ -34,7 +34,7 @@ from .metadata import CONTACTS_DIGEST_KEY, CONTACTS_METADATA_KEYS
 from .paths import CONTACTS_SUFFIX, check_output_path, contacts_path_for
 from .schema import ID_COLUMNS
 
-__all__ = ["GraspFileWriter", "check_not_a_runs_file", "row_group_rows", "switch_pair", "write_pair"]
+__all__ = ["GraspFileWriter", "RowGroups", "check_not_a_runs_file", "row_group_rows", "switch_pair", "write_pair"]
 
 #: Bytes a row takes in memory per column type, where the type does not say
 #: (variable-width columns, which grasp rows do not have): a guess.
@@ -60,16 +60,67 @@ def row_group_rows(schema: pa.Schema) -> int:
     return max(1, min(ROW_GROUP_ROWS, ROW_GROUP_BYTES // row))
 
 
+class RowGroups:
+    """Record batches gathered into row groups of ``rows`` rows for a ``pq.ParquetWriter``.
+
+    A group is written once ``rows`` rows are gathered, the last (shorter)
+    one on ``flush``: the groups start at rows 0, G, 2G, ... whatever the
+    batches, so the same rows always make the same row groups. At most one
+    group is held in memory. Write errors (OSError, ArrowException) are the
+    caller's to report.
+
+    Parameters
+    ----------
+    writer : pyarrow.parquet.ParquetWriter
+    schema : pyarrow.Schema
+        The batches' schema.
+    rows : int, optional
+        Rows per group; default ``row_group_rows(schema)``.
+    """
+
+    def __init__(self, writer: pq.ParquetWriter, schema: pa.Schema, rows: int | None = None):
+        self.writer = writer
+        self.schema = schema.remove_metadata()
+        self.rows = row_group_rows(schema) if rows is None else max(1, int(rows))
+        self._pending: list[pa.RecordBatch] = []
+        self._pending_rows = 0
+
+    def add(self, batch: pa.RecordBatch) -> None:
+        """Gather ``batch``'s rows; write every whole group they complete."""
+        if not batch.num_rows:
+            return
+        self._pending.append(batch)
+        self._pending_rows += batch.num_rows
+        while self._pending_rows >= self.rows:
+            self._write(self.rows)
+
+    def flush(self) -> None:
+        """Write the rows gathered so far as one group."""
+        if self._pending_rows:
+            self._write(self._pending_rows)
+
+    def drop(self) -> None:
+        """Forget the gathered rows (the file is abandoned)."""
+        self._pending, self._pending_rows = [], 0
+
+    def _write(self, rows: int) -> None:
+        gathered = pa.Table.from_batches(self._pending, schema=self.schema)
+        group = pa.concat_batches(gathered.slice(0, rows).to_batches())
+        self.writer.write_batch(group, row_group_size=rows)
+        rest = gathered.slice(rows)
+        self._pending = [batch for batch in rest.to_batches() if batch.num_rows]
+        self._pending_rows = rest.num_rows
+
+
 class GraspFileWriter:
     """Writes grasp record batches to ``path`` atomically.
 
     Use as a context manager: on an exception (including KeyboardInterrupt)
     the temporary file is removed and nothing appears at ``path``.
 
-    Batches are gathered until they make a row group of ``group_rows``
-    rows, which is then written (the last, shorter group on ``finish``):
-    the groups start at rows 0, G, 2G, ... whatever the batches, so the same
-    rows always make the same file. At most one group is held in memory.
+    Batches are gathered into row groups of ``group_rows`` rows
+    (``RowGroups``; the last, shorter group on ``finish``), so the same rows
+    always make the same file, whatever batches they came in.
 
     Parameters
     ----------
@@ -94,9 +145,6 @@ class GraspFileWriter:
     ):
         self.path = check_output_path(path)
         self.schema = schema
-        self.group_rows = row_group_rows(schema) if group_rows is None else max(1, int(group_rows))
-        self._pending: list[pa.RecordBatch] = []
-        self._pending_rows = 0
         try:
             self.temporary = new_temporary(self.path, temporary_folder)
         except OSError as error:
@@ -106,6 +154,11 @@ class GraspFileWriter:
         except (OSError, pa.ArrowException) as error:
             self.temporary.unlink(missing_ok=True)
             raise write_failure(self.path, error) from None
+        self.groups = RowGroups(self.writer, schema, group_rows)
+
+    @property
+    def group_rows(self) -> int:
+        return self.groups.rows
 
     def write(self, batch: pa.RecordBatch) -> None:
         """Append ``batch``'s rows (none: nothing); a row group is written each time ``group_rows`` are gathered.
@@ -115,29 +168,17 @@ class GraspFileWriter:
         OutputError
             The rows cannot be written (a full disk, a file-size limit): one line.
         """
-        if not batch.num_rows:
-            return
-        self._pending.append(batch)
-        self._pending_rows += batch.num_rows
-        while self._pending_rows >= self.group_rows:
-            self._write_group(self.group_rows)
+        try:
+            self.groups.add(batch)
+        except (OSError, pa.ArrowException) as error:
+            raise write_failure(self.path, error) from None
 
     def flush(self) -> None:
         """Write the rows gathered so far as one (short) row group; ``finish`` does it."""
-        if self._pending_rows:
-            self._write_group(self._pending_rows)
-
-    def _write_group(self, rows: int) -> None:
-        """Write the first ``rows`` gathered rows as one row group and keep the rest."""
-        gathered = pa.Table.from_batches(self._pending, schema=self.schema)
-        group = pa.concat_batches(gathered.slice(0, rows).to_batches())
-        rest = gathered.slice(rows)
         try:
-            self.writer.write_batch(group, row_group_size=rows)
+            self.groups.flush()
         except (OSError, pa.ArrowException) as error:
             raise write_failure(self.path, error) from None
-        self._pending = [batch for batch in rest.to_batches() if batch.num_rows]
-        self._pending_rows = rest.num_rows
 
     def finish(self, metadata: dict, contacts: Contacts) -> None:
         """Write the contacts file, record its sha256 in the metadata, then switch the pair into place.
@@ -163,7 +204,7 @@ class GraspFileWriter:
             staged.unlink(missing_ok=True)
 
     def abort(self) -> None:
-        self._pending, self._pending_rows = [], 0
+        self.groups.drop()
         if self.writer is not None:
             try:
                 self.writer.close()

@@ -19,11 +19,18 @@ def group_sizes(path) -> list[int]:
     return [metadata.row_group(g).num_rows for g in range(metadata.num_row_groups)]
 
 
-def test_a_run_of_many_small_chunks_writes_one_row_group_and_a_small_footer(tmp_path):
-    """Regression: every non-empty chunk was a row group, ~340 bytes of footer each (549 chunks here: ~190 kB)."""
-    out = tmp_path / "box.parquet"
+@pytest.fixture(scope="module")
+def small_chunks_run(tmp_path_factory):
+    """A box run of 549 chunks of 50 grasps."""
+    out = tmp_path_factory.mktemp("chunks") / "box.parquet"
     result = invoke("enumerate", BOX, "-n", 30, "--seed", 1, "--chunk-size", 50, "-o", out, "--workers", 1, "-q")
     assert result.exit_code == 0, result.output
+    return out
+
+
+def test_a_run_of_many_small_chunks_writes_one_row_group_and_a_small_footer(small_chunks_run):
+    """Regression: every non-empty chunk was a row group, ~340 bytes of footer each (549 chunks here: ~190 kB)."""
+    out = small_chunks_run
     rows = pq.ParquetFile(out).metadata.num_rows
     assert rows > 1000  # many chunks held rows
     assert group_sizes(out) == [rows]
@@ -61,3 +68,13 @@ def test_a_group_of_wide_rows_stays_near_the_byte_size():
     narrow, wide = grasp_schema(100), grasp_schema(100, certificates=True, labelled=True)
     assert row_group_rows(narrow) == ROW_GROUP_ROWS  # 12 bytes a row
     assert row_group_rows(wide) == ROW_GROUP_BYTES // (4 * 2 + 4 + 12 * 8 + 2) < ROW_GROUP_ROWS
+
+
+def test_a_wide_export_read_in_small_batches_writes_one_row_group(small_chunks_run, tmp_path):
+    """Regression: export wrote a row group per batch it read (65,536 rows; 10 here), each ~3 kB of footer."""
+    from graspscan.analysis.export import export_grasps
+
+    out = tmp_path / "wide.parquet"
+    rows = export_grasps(small_chunks_run, "wide", out, batch_rows=10)
+    assert group_sizes(out) == [rows] and rows == pq.ParquetFile(small_chunks_run).metadata.num_rows
+    assert pq.read_table(out).schema.metadata[b"graspscan"]
