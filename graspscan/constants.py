@@ -307,3 +307,13 @@ CRITICAL_FRICTION_WIDTH = 1e-4
 #: each of two opposite faces whose segments cross), and below it the
 #: threshold t* > mu tol_exact.margin falls under the solvers' absolute gaps.
 CRITICAL_FRICTION_FLOOR = 1e-3
+
+# Output files (io). A grasps file's rows are gathered into row groups of
+# ROW_GROUP_ROWS rows, or fewer when its rows are wide, so that a group holds
+# at most about ROW_GROUP_BYTES (a row of ids and a margin is 12 bytes, one
+# with a certificate 108): the footer, which every reader loads whole, then
+# grows by about 340 bytes per million rows, not per chunk. The writer holds
+# at most one group in memory. Group boundaries fall at multiples of the group's
+# rows, so a resumed run writes the same row groups as an uninterrupted one.
+ROW_GROUP_ROWS = 1_000_000
+ROW_GROUP_BYTES = 64 * 2**20

@@ -6,6 +6,9 @@ columns the file has (quality, labels), as wide Parquet, JSON Lines or npz.
 Rows keep the file's (rank) order, or with ``by`` go best first by that
 numeric column (``io.order``: largest first, ``mu_min`` smallest first; ties
 in rank order, NaN last).
+Each says which object and which friction its grasps are of: the wide
+Parquet keeps the run's metadata, a JSON line has ``object`` and ``mu``
+fields, an npz ``object`` (a 0-d string array) and ``mu`` (0-d float64).
 The file is written under a temporary name beside its path and renamed when
 complete (``io.files``); an output that is one of the input files is refused.
 """
@@ -26,12 +29,13 @@ from ..io.files import write_atomically
 from ..io.lock import OutputLock
 from ..io.metadata import METADATA_KEY
 from ..io.order import best_first, order_column
-from ..io.paths import check_not_a_contacts_file, check_not_an_input, check_output_path, contacts_path_for
+from ..io.paths import check_not_a_contacts_file, check_not_an_input, check_output_path, contacts_path_for, stem_of
 from ..io.readers import GraspFile
+from ..io.writer import RowGroups
 from ..ranks import FINGERS
 from ..validation import check_extension
 
-__all__ = ["EXPORT_FORMATS", "EXPORT_SUFFIXES", "export_columns", "export_grasps"]
+__all__ = ["EXPORT_FORMATS", "EXPORT_SUFFIXES", "export_columns", "export_grasps", "object_name"]
 
 EXPORT_FORMATS = ("wide", "jsonl", "npz")
 
@@ -44,6 +48,24 @@ _AXES = "xyz"
 def export_columns() -> list[str]:
     """The per-finger columns after i, j, k, l: p0_x .. p3_z, then n0_x .. n3_z."""
     return [f"{kind}{f}_{axis}" for kind in "pn" for f in range(FINGERS) for axis in _AXES]
+
+
+def object_name(metadata: dict, path: Path) -> str:
+    """The name of the object a grasps file is of.
+
+    The metadata's ``object_name`` when it records one; else the partition's
+    name of a file in a dataset folder ``object=NAME/``; else the stem of
+    the mesh or contacts file the run read; else the grasps file's stem.
+    """
+    recorded = metadata.get("object_name")
+    if isinstance(recorded, str) and recorded:
+        return recorded
+    if path.parent.name.startswith("object=") and len(path.parent.name) > len("object="):
+        return path.parent.name[len("object="):]
+    source = metadata.get("mesh") or metadata.get("contacts_file")
+    if isinstance(source, str) and source:
+        return Path(source).stem
+    return stem_of(path)
 
 
 def _wide_batch(batch: pa.RecordBatch, grasps: GraspFile, ids: np.ndarray | None = None) -> pa.RecordBatch:
@@ -97,10 +119,11 @@ def export_grasps(
     fmt : {"wide", "jsonl", "npz"}
         wide: Parquet with ``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z`` and
         the file's other columns (``margin``, quality, labels), its run
-        metadata kept. jsonl: one JSON object a line with the same keys
-        (NaN written as null). npz: ``ids (K, 4)``, ``points (K, 4, 3)``,
-        ``normals (K, 4, 3)``, ``margin (K,)`` and one (K,) array per other
-        column.
+        metadata kept. jsonl: one JSON object a line with the same keys (NaN
+        written as null), then ``object`` (the object's name,
+        ``object_name``) and ``mu``. npz: ``object`` (0-d string), ``mu`` (0-d
+        float64), ``ids (K, 4)``, ``points (K, 4, 3)``, ``normals (K, 4,
+        3)``, ``margin (K,)`` and one (K,) array per other column.
     output : path-like
         The file to write (refused when it is the grasps or contacts file).
     by : str, optional
@@ -124,6 +147,7 @@ def export_grasps(
     grasps = GraspFile(path)
     metadata, contacts, parquet = grasps.metadata, grasps.contacts, grasps.parquet
     metadata.pop("rows", None)
+    called, mu = object_name(metadata, path), float(metadata["mu"])
     rows = 0
     column = None if by is None else order_column(parquet.schema_arrow, by, path.name)
 
@@ -151,16 +175,19 @@ def export_grasps(
             yield _wide_batch(batch, grasps, ids)
 
     if fmt == "wide":
-        def write(handle):
-            writer = None
+        def write(handle):  # row groups of about a million rows, as a run's (``RowGroups``)
+            writer = groups = None
             for batch in batches():
                 if writer is None:
                     schema = batch.schema.with_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
                     writer = pq.ParquetWriter(handle, schema)
-                writer.write_batch(batch)
+                    groups = RowGroups(writer, batch.schema)
+                groups.add(batch)
             if writer is None:  # no rows: still a file with the columns
                 empty = _wide_batch(pa.RecordBatch.from_pylist([], schema=parquet.schema_arrow), grasps)
                 writer = pq.ParquetWriter(handle, empty.schema.with_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)}))
+            else:
+                groups.flush()
             writer.close()
     elif fmt == "jsonl":
         def write(handle):
@@ -168,7 +195,10 @@ def export_grasps(
                 names = batch.schema.names
                 columns = [batch.column(n).to_pylist() for n in names]
                 lines = [
-                    json.dumps({n: _json_value(v) for n, v in zip(names, values)}, separators=(",", ":"))
+                    json.dumps(
+                        {**{n: _json_value(v) for n, v in zip(names, values)}, "object": called, "mu": mu},
+                        separators=(",", ":"),
+                    )
                     for values in zip(*columns)
                 ]
                 if lines:
@@ -177,7 +207,10 @@ def export_grasps(
         def write(handle):
             table, ids = ordered() if column is not None else (parquet.read(), None)
             ids = grasps.ids(table) if ids is None else ids
-            arrays = {"ids": ids, "points": contacts.points[ids], "normals": contacts.normals[ids]}
+            arrays = {
+                "object": np.array(called), "mu": np.array(mu, dtype=np.float64),
+                "ids": ids, "points": contacts.points[ids], "normals": contacts.normals[ids],
+            }
             for name in table.column_names:
                 if name not in "ijkl":
                     arrays[name] = _npz_array(table.column(name))
