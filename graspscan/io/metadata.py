@@ -351,7 +351,8 @@ def run_consistency_problem(
     Checked: mu against friction_angle_deg and the contacts file's mu; n
     against the contacts; counts.grasps against C(n, 4), or B - A for a run
     of ranks [A, B); the counts' identity and the rows (``counts_problem``);
-    a quality file's rows against its ``quality.selection``.
+    a quality file's rows against its ``quality.selection``; grasps skipped
+    for overlapping fingertips only under a recorded finger radius.
     """
     problem = _friction_problem(metadata, contacts_metadata)
     if problem:
@@ -383,6 +384,8 @@ def run_consistency_problem(
     problem = counts_problem(counts, rows, labelled=labelled, fraction=fraction, subset=subset)
     if problem:
         return problem
+    if counts.get("rejected_fingers", 0) and metadata.get("finger_radius") is None:
+        return f"counts.rejected_fingers is {counts['rejected_fingers']:,} but the run records no finger_radius"
     if force_closure_rows is not None:
         force_closure = counts["force_closure"]
         if force_closure_rows > force_closure or (not subset and force_closure_rows != force_closure):

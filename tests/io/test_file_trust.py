@@ -94,6 +94,15 @@ def test_run_consistency_problem_compares_the_friction_three_ways():
     assert "\x1b" not in problem and 'records mu "\\u001b[31m"' in problem  # a string, quoted and escaped
 
 
+def test_run_consistency_problem_refuses_fingertip_rejections_without_a_finger_radius():
+    counts = {**COUNTS, "rejected_force": 5, "rejected_fingers": 5}
+    metadata = {"mu": DEFAULT_MU, "friction_angle_deg": 10.0, "n": 8, "counts": counts, "finger_radius": 0.1}
+    assert run_consistency_problem(metadata, rows=30) == ""
+    problem = run_consistency_problem({**metadata, "finger_radius": None}, rows=30)
+    assert "counts.rejected_fingers is 5 but the run records no finger_radius" in problem
+    assert run_consistency_problem({**metadata, "counts": COUNTS, "finger_radius": None}, rows=30) == ""
+
+
 def test_rank_order_problem_names_the_file_rows():
     ids = np.array([[0, 1, 2, 3], [0, 1, 2, 4], [0, 1, 2, 4]])
     assert rank_order_problem(ids[:2]) == ""
