@@ -63,7 +63,8 @@ class EnumerateRequest:
     (read them) supplies the contacts; with both, the contacts come from the
     file and the mesh is only recorded in the metadata. The sampling options
     (``n``, ``seed``, ``sampler``, ``normals``, ``neighbors``,
-    ``min_planarity``) are refused beside a contacts file, except ``seed``
+    ``min_planarity``, ``edge_clearance``, ``edge_angle``,
+    ``approach_length``) are refused beside a contacts file, except ``seed``
     for a labelled run (it also draws the sample of rejected grasps).
     ``output`` None is ``default_output_path``.
 
@@ -94,7 +95,7 @@ class EnumerateRequest:
     contacts_path: Path | None = None
     n: int | None = None
     seed: int | None = None
-    sampler: str | None = None  # None: "facet" for a mesh, "fps" for a point cloud
+    sampler: str | None = None  # None: "auto" for a mesh (facet or area by the facets' areas), "fps" for a point cloud
     normals: str | None = None  # None: "face"; a cloud: "face" (given if any, else estimated), "given", "estimate"
     neighbors: int | None = None  # a point cloud's PCA neighbourhood K (None: chosen)
     min_planarity: float | None = None  # a point cloud's contact candidates (None: the default)
