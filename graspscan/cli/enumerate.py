@@ -8,6 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
+from ..constants import CRITICAL_FRICTION_WIDTH
 from . import application
 from .application import app
 from .edge import CommandEdge
@@ -144,7 +145,7 @@ def enumerate_command(
         bool,
         typer.Option(
             "--critical-friction",
-            help="Add mu_min: the least friction each grasp needs, proved to 1e-4 (WHERE mu_min <= X is the run at mu = X).",
+            help=f"Add mu_min: the least friction each grasp needs, proved to {CRITICAL_FRICTION_WIDTH:g} (WHERE mu_min <= X is the run at mu = X).",
         ),
     ] = False,
 ) -> None:

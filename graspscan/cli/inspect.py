@@ -7,6 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
+from ..constants import CRITICAL_FRICTION_WIDTH
 from . import application
 from .application import app
 from .edge import CommandEdge
@@ -142,7 +143,7 @@ def verify(
         sample = "" if report.critical_rows == report.critical_of else f" (a seeded sample of {report.critical_of:,} rows)"
         application.out.print(
             f"{grasps}: mu_min of {report.critical_rows:,} rows{sample} re-proved: force closure at mu_min, "
-            "not at mu_min (1 - 1e-4) where bracketed",
+            f"not at mu_min (1 - {CRITICAL_FRICTION_WIDTH:g}) where bracketed",
             highlight=False,
             markup=False,
         )
