@@ -6,9 +6,11 @@ While ``graspscan enumerate -o box.parquet`` runs, the hidden folder
 - ``manifest.json``: the run's identity (``run_id``, a random token drawn
   when the checkpoint is made; a resumed run keeps it) and the parameters
   that decide the rows and the counts (mu, n, seed, sampler, normals,
-  filter, chunk size, grasp count, the sha256 of the mesh or contacts file, a
-  sha256 of the contacts themselves, the graspscan version). A run resumes
-  only under the same parameters;
+  filter, margin, certificates, exact method, chunk size, grasp count and
+  ranks, labelled rows, the finger radius and the edge and fingertip options,
+  critical friction, the sha256 of the mesh or contacts file, a sha256 of the
+  contacts themselves, the graspscan version: ``request.checkpoint_parameters``).
+  A run resumes only under the same parameters;
 - segments ``chunks-RUNID-FIRST-STOP.parquet``: the rows of chunks
   FIRST..STOP-1, one row group per non-empty chunk, their
   counts and the run id in the file's key-value metadata. Only segments of
