@@ -271,16 +271,32 @@ def part_describes(root: str | os.PathLike, name: str, row: dict) -> bool:
     return not part_record_problem(found, name, row)
 
 
+#: The run options a part's metadata records as its row's parameters do:
+#: a part written under other values of them can have its row's counts.
+_ROW_OPTIONS = ("seed", "filter", "margin", "certificates", "exact", "labelled", "label_seed", "critical_friction")
+
+
 def part_record_problem(found, name: str, row: dict) -> str:
     """What differs between a part's metadata ``found`` and its objects row ('' if nothing).
 
-    Compared: the object's name, the source's sha256, mu, n and the counts.
+    Compared: the object's name, the source's sha256, mu, n, the counts, and
+    the options that change the rows but not the counts (``_ROW_OPTIONS``, as
+    the row's parameters record them).
     """
     if not isinstance(found, dict) or not isinstance(found.get("counts"), dict):
         return "no run metadata"
     for key, expected in (("object_name", name), ("mesh_sha256", row.get("source_sha256")), ("mu", row.get("mu")),
                           ("n", row.get("n"))):
         if found.get(key) != expected:
+            return key
+    try:
+        parameters = json.loads(row.get("parameters") or "{}")
+    except (TypeError, ValueError):
+        return "parameters"
+    if not isinstance(parameters, dict):
+        return "parameters"
+    for key in _ROW_OPTIONS:
+        if found.get(key) != parameters.get(key):
             return key
     if found["counts"] != {key: row.get(key) for key in found["counts"]}:
         return "counts"

@@ -171,6 +171,19 @@ def test_resume_redoes_an_object_whose_part_is_not_the_one_its_row_describes(tmp
     assert pq.read_table(part_path(root, "box")).equals(expected)
 
 
+@pytest.mark.subprocess
+def test_resume_redoes_an_object_whose_part_has_the_same_counts_under_other_options(tmp_path):
+    """A part written with --certificates has its row's counts: the options in its footer tell it apart."""
+    root, other = tmp_path / "grasps", tmp_path / "other"
+    run_dataset([BOX], root, template())
+    expected = pq.read_table(part_path(root, "box"))
+    run_dataset([BOX], other, template(certificates=True))
+    shutil.copy(part_path(other, "box"), part_path(root, "box"))
+    again = run_dataset([BOX], root, template(resume=True))
+    assert not again.skipped
+    assert pq.read_table(part_path(root, "box")).equals(expected)
+
+
 def test_an_object_without_force_closure_grasps_gets_an_empty_part(tmp_path):
     root = tmp_path / "grasps"
     run_dataset([BOX], root, template(n=4, mu=0.01))
