@@ -68,13 +68,14 @@ def grasp_columns_problem(schema: pa.Schema, metadata: dict) -> str:
     Each of i, j, k, l is there, of ``schema.grasp_schema``'s id type for the
     run's n (uint16, uint32 past 65,536 contacts); ``margin`` (float32),
     ``forces`` (fixed_size_list<double>[12]), ``reason`` and ``verdict``
-    (int8), when present, are of theirs; a run that says it has margins,
-    certificates or labels has those columns. Other columns (quality,
+    (int8), ``mu_min`` (float32) and ``mu_min_bracketed`` (bool), when
+    present, are of theirs; a run that says it has margins, certificates,
+    labels or critical frictions has those columns. Other columns (quality,
     exported fingers) are not checked.
     """
-    expected = grasp_schema(metadata["n"], margin=True, certificates=True, labelled=True)
+    expected = grasp_schema(metadata["n"], margin=True, certificates=True, labelled=True, critical_friction=True)
     names = set(schema.names)
-    for name in (*ID_COLUMNS, "margin", "forces", "reason", "verdict"):
+    for name in (*ID_COLUMNS, "margin", "forces", "reason", "verdict", "mu_min", "mu_min_bracketed"):
         if name not in names:
             continue
         kind = schema.field(name).type
@@ -90,6 +91,7 @@ def grasp_columns_problem(schema: pa.Schema, metadata: dict) -> str:
     required += ["margin"] if metadata.get("margin") is True else []
     required += ["forces"] if metadata.get("certificates") is True else []
     required += ["reason", "verdict"] if labelled else []
+    required += ["mu_min", "mu_min_bracketed"] if metadata.get("critical_friction") is True else []
     missing = [name for name in required if name not in names]
     if missing:
         return f"it has no column {', '.join(missing)}"

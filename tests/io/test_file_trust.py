@@ -13,13 +13,15 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
 from graspscan.constants import DEFAULT_MU
 from graspscan.errors import printable
 from graspscan.io.metadata import counts_problem, run_consistency_problem
-from graspscan.io.readers import GraspFile, rank_order_problem
+from graspscan.io.readers import GraspFile, grasp_columns_problem, rank_order_problem
+from graspscan.io.schema import grasp_schema
 from graspscan.run.checkpoint import SEGMENT_METADATA_KEY
 from graspscan.run.request import EnumerateRequest, run_enumerate
 from tests.common import BOX, invoke
@@ -101,6 +103,16 @@ def test_run_consistency_problem_refuses_fingertip_rejections_without_a_finger_r
     problem = run_consistency_problem({**metadata, "finger_radius": None}, rows=30)
     assert "counts.rejected_fingers is 5 but the run records no finger_radius" in problem
     assert run_consistency_problem({**metadata, "counts": COUNTS, "finger_radius": None}, rows=30) == ""
+
+
+def test_grasp_columns_problem_holds_the_critical_friction_columns_to_their_types():
+    run = {"n": 8, "margin": True, "critical_friction": True}
+    good = grasp_schema(8, critical_friction=True)
+    assert grasp_columns_problem(good, run) == ""
+    assert "it has no column mu_min, mu_min_bracketed" in grasp_columns_problem(grasp_schema(8), run)
+    wrong = good.set(good.get_field_index("mu_min"), pa.field("mu_min", pa.string()))
+    assert "column mu_min must be float" in grasp_columns_problem(wrong, run)
+    assert grasp_columns_problem(grasp_schema(8), {**run, "critical_friction": False}) == ""
 
 
 def test_rank_order_problem_names_the_file_rows():
