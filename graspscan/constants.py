@@ -281,8 +281,9 @@ DEFAULT_EDGE_ANGLE_DEG = 20.0
 #: ``--sampler auto`` takes the paper's facet sampler when the largest planar
 #: facet's area is at most this many times the smallest's (the bundled meshes:
 #: below 50), else area-uniform sampling (scans, fine or uneven triangulations,
-#: where the facet sampler would crowd contacts onto the small facets).
-AUTO_SAMPLER_FACET_SPREAD = 100.0
+#: where the facet sampler would crowd contacts onto the small facets): the
+#: spread past which a run that names the facet sampler is advised otherwise.
+AUTO_SAMPLER_FACET_SPREAD = FACET_AREA_SPREAD_ADVICE
 
 #: Candidates that fail an admissibility test (edge clearance, reachability)
 #: are drawn again, at most this many rounds, each round redrawing only those

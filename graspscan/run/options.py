@@ -47,7 +47,7 @@ class SamplingOptions:
     seed : int
         The sampling's random seed.
     sampler : str or None
-        None: "facet" for a mesh, "fps" for a point cloud.
+        None: "auto" for a mesh (``mesh_sampler``), "fps" for a point cloud.
     normals : str
         A mesh: "face" or "smooth"; a cloud: "face" (its file's normals if
         any, else estimated), "estimate" or "given".
