@@ -26,7 +26,7 @@ from ..errors import InvalidInputError, OutputError
 from ..validation import check_grasps, friction_coefficient
 from ..codes import Verdict
 
-__all__ = ["CheckResult", "CheckTarget", "check_grasp", "check_target"]
+__all__ = ["CheckResult", "CheckTarget", "check_grasp", "check_target", "overlapping_fingertips"]
 
 _GRASP_COLUMNS = {"i", "j", "k", "l"}  # margin too, unless a --no-margin run
 
@@ -46,12 +46,16 @@ class CheckTarget:
         records none (a text file, or contacts that ``sample`` wrote).
     place : str
         Where a grasp named by ``best`` stands ("best 0 of 1,000 by p_fc"), else ''.
+    finger_radius : float or None
+        The fingertip radius the file records (its run's, in the object's
+        units), None if it records none.
     """
 
     contacts: Contacts
     ids: tuple[int, int, int, int]
     run_mu: float | None
     place: str = ""
+    finger_radius: float | None = None
 
 
 def _is_grasps_file(path: Path) -> bool:
@@ -109,13 +113,14 @@ def check_target(
 
         run = read_grasp_run(path, by=by)
         contacts, run_mu = run.contacts, run.mu
+        radius = _recorded_radius(run.metadata)
         if best is not None:
             view = select_grasp(run, best=best)
             from ..io.order import direction
 
             first = direction(view.by).split()[0]
             place = f"best {view.best:,} of {view.total:,} by {view.by} (0 = {first}; {view.by} {view.value:.6g})"
-            return CheckTarget(contacts, view.ids, run_mu, place if view.by else "")
+            return CheckTarget(contacts, view.ids, run_mu, place if view.by else "", radius)
     else:
         if best is not None:
             from ..io.metadata import parquet_file_problem
@@ -128,19 +133,43 @@ def check_target(
 
         check_pair_beside(path)  # a run's contacts file must still be its grasps file's
         contacts = read_contacts(path)
-        recorded = read_contacts_metadata(path).get("mu")
+        recorded_metadata = read_contacts_metadata(path)
+        recorded = recorded_metadata.get("mu")
         run_mu = float(recorded) if recorded is not None else None
+        radius = _recorded_radius(recorded_metadata)
     n = len(contacts)
     if rank is not None:
         total = grasp_count(n)
         if not 0 <= rank < total:
             raise InvalidInputError(f"rank {rank} is out of range: {n} contacts have {total:,} grasps (ranks 0..{total - 1:,})")
         chosen = combinations_from_ranks(np.array([rank]), n)[0]
-        return CheckTarget(contacts, tuple(int(c) for c in chosen), run_mu)
+        return CheckTarget(contacts, tuple(int(c) for c in chosen), run_mu, finger_radius=radius)
     chosen = [int(c) for c in ids]
     if len(chosen) != FINGERS or len(set(chosen)) != FINGERS or min(chosen) < 0 or max(chosen) >= n:
         raise InvalidInputError(f"contact ids must be 4 distinct ids in 0..{n - 1}, got {chosen}")
-    return CheckTarget(contacts, tuple(chosen), run_mu)
+    return CheckTarget(contacts, tuple(chosen), run_mu, finger_radius=radius)
+
+
+def _recorded_radius(metadata: dict) -> float | None:
+    """The fingertip radius a file's metadata records (object units), None if none."""
+    radius = metadata.get("finger_radius")
+    return float(radius) if radius is not None else None
+
+
+def overlapping_fingertips(points: np.ndarray, ids, radius: float) -> tuple[tuple[int, int, float], ...]:
+    """The pairs of a grasp's contacts closer than 2 ``radius`` (fingertips that would overlap).
+
+    The rule the chunk worker applies (``filter.fingers.close_pairs``):
+    contacts exactly 2R apart touch and fit. Each pair is (id a, id b,
+    their distance), a < b in the order of ``ids``.
+    """
+    pairs = []
+    for a in range(FINGERS):
+        for b in range(a + 1, FINGERS):
+            distance = float(np.linalg.norm(points[ids[a]] - points[ids[b]]))
+            if distance < 2.0 * radius:
+                pairs.append((int(ids[a]), int(ids[b]), distance))
+    return tuple(pairs)
 
 
 @dataclass(frozen=True)
@@ -165,6 +194,12 @@ class CheckResult:
         or ``Verdict.UNDECIDED``).
     place : str
         Where a grasp named by ``best`` stands in its file (``CheckTarget.place``), else ''.
+    finger_radius : float or None
+        The run's fingertip radius (None: the run had none).
+    overlapping : tuple of (int, int, float)
+        With a radius: the pairs of contacts closer than twice it, with
+        their distance (``overlapping_fingertips``); a run with that radius
+        skips such a grasp (``rejected_fingers``).
     """
 
     ids: tuple[int, int, int, int]
@@ -174,6 +209,8 @@ class CheckResult:
     margin: float
     verdict: int
     place: str = ""
+    finger_radius: float | None = None
+    overlapping: tuple[tuple[int, int, float], ...] = ()
 
     @property
     def runs_mu(self) -> bool:
@@ -246,7 +283,9 @@ def check_grasp(
     outcomes = five_test_outcomes(points[0], normals[0], friction)
     decided = decide(points, normals, friction)
     names = ["force space (§4)"] + [f"torque space about contact {c} (§5)" for c in chosen]
+    radius = target.finger_radius
+    overlapping = () if radius is None else overlapping_fingertips(target.contacts.points, target.ids, radius)
     return CheckResult(
         target.ids, friction, target.run_mu, tuple(zip(names, outcomes)), float(decided.margin[0]), int(decided.verdict[0]),
-        target.place,
+        target.place, radius, overlapping,
     )

@@ -56,6 +56,13 @@ def check(
         verdict += " (undecided: float64 proves neither)"
     filter_word = "passes" if result.filter_passes else "rejects"
     application.out.print(f"filter {filter_word}; exact margin {result.margin:.6g}; verdict: {verdict}", highlight=False)
+    if result.overlapping:
+        pairs = ", ".join(f"{a} and {b} ({d:.6g} apart)" for a, b, d in result.overlapping)
+        application.out.print(
+            f"fingertips of radius {result.finger_radius:.6g} overlap (closer than {2 * result.finger_radius:.6g}): "
+            f"contacts {pairs}; the run skips this grasp (rejected_fingers)",
+            highlight=False, markup=False,
+        )
     if result.unsound:  # would be a soundness bug: say so loudly
         application.err.print("[red]filter rejected a force-closure grasp: please report this[/]")
         raise typer.Exit(code=1)

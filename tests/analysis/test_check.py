@@ -98,3 +98,25 @@ def test_enumerate_from_contacts_records_no_sampling_values(mu03_run, tmp_path):
     assert invoke("enumerate", "--contacts", contacts, "-o", out, "--workers", 1, "--quiet").exit_code == 0
     meta = json.loads(pq.ParquetFile(out).metadata.metadata[b"graspscan"])
     assert meta["n"] == 12 and meta["seed"] is None and meta["sampler"] is None and meta["normals"] is None
+
+
+def test_check_says_when_the_runs_fingertips_would_overlap(tmp_path):
+    """A grasp with two contacts closer than twice the run's fingertip radius is one the run skips."""
+    from scipy.spatial import cKDTree
+
+    from graspscan.io.contacts_file import read_contacts
+
+    out = tmp_path / "fingers.parquet"
+    radius = 0.15
+    result = invoke("enumerate", BOX, "-n", 12, "--seed", 4, "--finger-radius", radius, "-o", out, "--workers", 1, "--quiet")
+    assert result.exit_code == 0, result.output
+    points = read_contacts(out.with_name("fingers.contacts.parquet")).points
+    a, b = sorted(cKDTree(points).query_pairs(2 * radius))[0]
+    others = [c for c in range(12) if c not in (a, b)][:2]
+    close = invoke("check", out, a, b, *others)
+    assert close.exit_code == 0, close.output
+    distance = np.linalg.norm(points[a] - points[b])
+    assert f"fingertips of radius {radius:.6g} overlap" in close.output
+    assert f"contacts {a} and {b} ({distance:.6g} apart)" in close.output and "rejected_fingers" in close.output
+    best = invoke("check", out, "--best", 0)  # a grasp of the file: its fingertips fit
+    assert best.exit_code == 0 and "overlap" not in best.output
