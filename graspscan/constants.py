@@ -291,6 +291,11 @@ AUTO_SAMPLER_FACET_SPREAD = 100.0
 #: them is refused with the rejected counts.
 ADMISSIBLE_REDRAW_ROUNDS = 400
 
+#: A fingertip radius above this many times the object's size is refused: the
+#: sphere is then a half-space to the object, every two contacts would be one
+#: fingertip, and the distance searches would overflow long before 1e300.
+MAX_FINGER_RADIUS_SIZES = 1000.0
+
 # ---------------------------------------------------------------- critical friction (enumerate --critical-friction)
 
 #: The relative width of a grasp's proved critical-friction bracket: force

@@ -201,7 +201,7 @@ def sample_object(
         rules = []
         if radius is not None:
             report.size = object_size(obj.points)
-            report.finger_radius = radius.resolve(report.size)
+            report.finger_radius = _checked_radius(radius, report.size)
             report.approach_length = 0.0 if approach is None else approach.resolve(report.size)
             rules.append(_cloud_reach(obj.points, report.finger_radius, report.approach_length))
         planarity = None if min_planarity is None else float(min_planarity)
@@ -231,13 +231,25 @@ def sample_object(
     elif edge_angle is not None:
         raise OptionConflictError("--edge-angle says which edges --edge-clearance keeps contacts from: give both")
     if radius is not None:
-        report.finger_radius = radius.resolve(report.size)
+        report.finger_radius = _checked_radius(radius, report.size)
         report.approach_length = 0.0 if approach is None else approach.resolve(report.size)
         rules.append(_mesh_reach(obj, report.finger_radius, report.approach_length))
     return sample_contacts(
         obj, count, rng=generator, sampler=report.sampler, normals=normals or "face", admissible=rules,
         rejections=report.rejections,
     )
+
+
+def _checked_radius(radius, size: float) -> float:
+    """``radius`` in the object's units, refused above ``MAX_FINGER_RADIUS_SIZES`` times its ``size``."""
+    from ..constants import MAX_FINGER_RADIUS_SIZES
+
+    value = radius.resolve(size)
+    if not value <= MAX_FINGER_RADIUS_SIZES * size:
+        raise InvalidInputError(
+            f"--finger-radius {radius} is more than {MAX_FINGER_RADIUS_SIZES:,.0f} times the object's size ({size:.6g})"
+        )
+    return value
 
 
 def _mesh_reach(mesh: trimesh.Trimesh, radius: float, length: float) -> Admissibility:

@@ -118,6 +118,7 @@ class MeshReach:
     def reachable(self, points, normals, radius: float, approach_length: float) -> np.ndarray:
         """(m,) bool: which contacts (points, inward normals) a sphere of ``radius`` reaches along ``approach_length``."""
         points, normals, radius, length = _check_inputs(points, normals, radius, approach_length)
+        length = _within_reach(length, self.diagonal)
         limit = radius - reach_tolerance(radius, self.diagonal)
         reachable = np.ones(len(points), dtype=bool)
         for start in range(0, len(points), _CONTACT_CHUNK):
@@ -248,6 +249,7 @@ def reachable_on_cloud(cloud_points, points, normals, radius: float, approach_le
         raise InvalidInputError("a reachability test needs a cloud with at least one point")
     points, normals, radius, length = _check_inputs(points, normals, radius, approach_length)
     diagonal = float(np.linalg.norm(np.ptp(cloud, axis=0)))
+    length = _within_reach(length, diagonal)
     limit = radius - reach_tolerance(radius, diagonal)
     tree = cKDTree(cloud)
     reachable = np.ones(len(points), dtype=bool)
@@ -340,6 +342,17 @@ def _segment_segment(p1, q1, p2, q2) -> np.ndarray:
     s = np.where(low, np.clip(np.divide(-c, a, out=zeros.copy(), where=a > 0), 0.0, 1.0), s)
     s = np.where(high, np.clip(np.divide(b - c, a, out=zeros.copy(), where=a > 0), 0.0, 1.0), s)
     return np.linalg.norm((p1 + s[:, None] * d1) - (p2 + t[:, None] * d2), axis=1)
+
+
+def _within_reach(length: float, diagonal: float) -> float:
+    """The approach length past which the capsule can meet nothing: the object's diagonal.
+
+    The contact p lies on the object, so every point of the object is within
+    ``diagonal`` of it; a centre R + t out along the normal, t >= diagonal, is
+    then at least R from all of it. Cutting the path there changes no answer
+    and keeps the probes along it bounded however long the approach.
+    """
+    return min(length, diagonal)
 
 
 def _segments(points, normals, radius, length):

@@ -204,3 +204,15 @@ def test_the_touch_tolerance_is_where_a_wall_starts_to_count():
     deep = slotted_block(2 * radius - 4 * tol)  # each wall 2 tol into it
     assert reachable_on_mesh(shallow, points, normals, radius, 0.0).tolist() == [True, True, True]
     assert reachable_on_mesh(deep, points, normals, radius, 0.0).tolist() == [False, True, True]
+
+
+def test_an_approach_far_past_the_object_answers_as_one_across_it():
+    """The path past the object's diagonal meets nothing: a huge approach is refused nowhere and costs no more."""
+    block = slotted_block(1.2)
+    points, normals = floor_and_top()
+    diagonal = float(np.linalg.norm(np.ptp(block.vertices, axis=0)))
+    across = reachable_on_mesh(block, points, normals, 0.4, diagonal)
+    assert reachable_on_mesh(block, points, normals, 0.4, 1e300).tolist() == across.tolist()
+    cloud = block_cloud(block, 5_000)
+    assert (reachable_on_cloud(cloud, points, normals, 0.4, 1e300)
+            == reachable_on_cloud(cloud, points, normals, 0.4, diagonal)).all()

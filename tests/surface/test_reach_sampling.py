@@ -104,3 +104,13 @@ def test_a_cloud_of_the_wide_slot_block_has_its_floor_reachable():
     floor = floor[(floor[:, 0] > 2 - width / 2) & (floor[:, 0] < 2 + width / 2)]
     assert len(floor) > 0
     assert (np.abs(floor[:, 0] - 2.0) <= width / 2 - RADIUS + 1e-6).all()
+
+
+@pytest.mark.parametrize("radius", [1e300, "1e9%"])
+def test_a_fingertip_far_larger_than_the_object_is_one_error(radius):
+    from graspscan.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="times the object's size"):
+        sample_object(slotted_block(1.2), 10, rng=0, finger_radius=radius)
+    with pytest.raises(InvalidInputError, match="times the object's size"):
+        sample_object(block_cloud(1.2, 500), 10, rng=0, finger_radius=radius)
