@@ -114,3 +114,23 @@ def test_a_fingertip_far_larger_than_the_object_is_one_error(radius):
         sample_object(slotted_block(1.2), 10, rng=0, finger_radius=radius)
     with pytest.raises(InvalidInputError, match="times the object's size"):
         sample_object(block_cloud(1.2, 500), 10, rng=0, finger_radius=radius)
+
+
+@pytest.mark.parametrize("width", [0.3, 0.6, 1.2])
+def test_the_walls_of_a_slot_get_inward_normals_on_a_cloud(width):
+    """Both walls of a slot face each other: a ray out of one crosses the other and leaves the block (two crossings).
+
+    Counting only whether a ray meets the cloud, both rays from a wall meet it,
+    and the centroid test (the centre lies across the slot) turned the walls
+    outward: estimated normals pointed the wrong way and the true normals were
+    refused as inconsistent.
+    """
+    mesh = slotted_block(width)
+    points, faces = trimesh.sample.sample_surface(mesh, 8000, seed=1)
+    true = -np.asarray(mesh.face_normals)[faces]
+    walls = in_slot(points, width) & (np.abs(points[:, 1] - 1.0) > 1e-9)
+    estimated = prepare_cloud(Cloud(points), "estimate", 16)
+    agree = np.einsum("ij,ij->i", estimated.normals, true)
+    assert (agree[walls] > 0).mean() > 0.99 and (agree > 0).mean() > 0.99
+    given = prepare_cloud(Cloud(points, true), "given", 16)
+    assert np.array_equal(given.normals, true)

@@ -29,9 +29,10 @@ Inward, per component, by visibility:
    does not: on a plate 100x wider than thick every point of its big faces is
    on the hull.
 2. A component with no point on the hull (a concave face) casts rays from a
-   few of its points along +n and -n through the cloud: a ray into a closed
-   object must leave it through the surface (a cloud point near the ray),
-   one out of it often escapes.
+   few of its points along +n and -n through the cloud and counts the
+   surface crossings (runs of steps near cloud points): a ray into a closed
+   object leaves it after an odd number, one out of it after an even number
+   (none, or two across a slot: into the facing wall and out beyond it).
 3. A component neither test decides (a few points, or all rays hit) takes the
    centroid test: most normals point towards the cloud's centre.
 
@@ -387,16 +388,26 @@ def _hull_votes(points, normals, labels, components) -> tuple[np.ndarray, np.nda
 
 
 def _ray_votes(tree, points, normals, members, spacing: float, scale: float) -> float:
-    """+1 per sample whose ray along +n hits the cloud and along -n escapes, -1 the other way round."""
+    """+1 per sample whose ray along +n crosses the surface an odd number of times and along -n an even one.
+
+    A ray from a point of a closed surface into the object leaves it for good
+    after an odd number of crossings, one out of it after an even number
+    (none where it escapes at once, two where it crosses a slot into the
+    facing wall and out through the far side). -1 the other way round; a
+    sample whose two parities agree (a ray grazing an edge) casts no vote.
+    """
     radius = max(2.0 * spacing, scale / RAY_STEPS)
     steps = np.arange(2.0 * radius, scale, radius)
     picks = members[np.linspace(0, len(members) - 1, min(RAY_SAMPLES, len(members))).astype(np.int64)]
-    hits = []
+    odd = []
     for direction in (1.0, -1.0):
         where = points[picks, None, :] + direction * steps[None, :, None] * normals[picks, None, :]
         distance, _ = tree.query(where.reshape(-1, 3), k=1, distance_upper_bound=radius, workers=1)
-        hits.append(np.isfinite(distance).reshape(len(picks), -1).any(axis=1))
-    return float(np.sum(hits[0] & ~hits[1]) - np.sum(hits[1] & ~hits[0]))
+        hits = np.isfinite(distance).reshape(len(picks), -1)
+        # a crossing is a run of steps near the cloud
+        crossings = hits[:, 0] + np.count_nonzero(hits[:, 1:] & ~hits[:, :-1], axis=1)
+        odd.append(crossings % 2 == 1)
+    return float(np.sum(odd[0] & ~odd[1]) - np.sum(odd[1] & ~odd[0]))
 
 
 def inward_signs(tree, points, normals, labels, components: int, spacing: float, all_points=None) -> np.ndarray:
