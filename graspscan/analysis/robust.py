@@ -37,7 +37,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from ..codes import Verdict
-from ..constants import ROBUST_Z
+from ..constants import MAX_MU, ROBUST_Z
 from ..errors import InvalidInputError
 from ..exact.each_mu import verdicts_each_mu
 from ..validation import check_grasps
@@ -158,7 +158,8 @@ def _draws(ids: np.ndarray, noise: RobustNoise) -> tuple[np.ndarray, np.ndarray,
     steps = z[:, :12].reshape(s, 4, 3) * noise.position
     angles = z[:, 12:16] * math.radians(noise.normal_deg)
     directions = z[:, 16:28].reshape(s, 4, 3)
-    factors = np.exp(z[:, 28] * noise.friction)
+    with np.errstate(over="ignore"):  # a factor past MAX_MU / mu is cut to it in perturbed_copies
+        factors = np.exp(z[:, 28] * noise.friction)
     return steps, angles, directions, factors
 
 
@@ -174,7 +175,9 @@ def perturbed_copies(ids, points, normals, mu: float, surface, noise: RobustNois
     steps = np.stack([d[0] for d in draws])  # (G, S, 4, 3)
     angles = np.stack([d[1] for d in draws])[..., None]
     directions = np.stack([d[2] for d in draws])
-    mus = mu * np.stack([d[3] for d in draws])
+    # a copy's friction stays within what the exact stage decides (mu <= MAX_MU):
+    # a huge spread gives copies at MAX_MU (or 0, no friction at all), not inf
+    mus = np.minimum(mu * np.stack([d[3] for d in draws]), MAX_MU)
     centres = np.asarray(points, dtype=np.float64).reshape(grasps * 4, 3)
     moved = (np.asarray(points, dtype=np.float64)[:, None] + steps).transpose(0, 2, 1, 3).reshape(grasps * 4, s, 3)
     if noise.position > 0:

@@ -108,3 +108,15 @@ def test_position_noise_takes_mesh_units_or_a_percentage_of_the_object():
             position_noise(bad, 2.0)
     with pytest.raises(InvalidInputError, match="--robust"):
         RobustNoise(0, 0.1, 1.0, 0.1, 0)
+
+
+def test_a_huge_friction_spread_gives_copies_the_largest_friction_not_inf(box):
+    """exp(F z) overflows for a spread like 1e300: those copies have all the friction there is, and are force closure."""
+    from graspscan.constants import MAX_MU
+
+    points = [[1, 0.2, 0.1], [-1, -0.2, -0.1], [0.3, 0.7, -0.2], [-0.3, -0.7, 0.2]]
+    noise = RobustNoise(40, 0.0, 0.0, 1e300, 0)
+    _, _, mus = perturbed_copies(np.array([[0, 1, 2, 3]]), np.array([points]), SIDES[None], 0.5, box, noise)
+    assert np.isfinite(mus).all() and mus.max() == MAX_MU
+    high = int(np.count_nonzero(mus == MAX_MU))
+    assert 0 < high < 40 and p_fc(box, points, SIDES, 0.5, noise)["p_fc"][0] == high / 40
