@@ -81,7 +81,8 @@ class VerifyReport:
 
 
 def verify_file(
-    path: str | os.PathLike, limit: int = 20, *, mu: float | None = None, friction_angle: float | None = None
+    path: str | os.PathLike, limit: int = 20, *, mu: float | None = None, friction_angle: float | None = None,
+    all_rows: bool = False,
 ) -> VerifyReport:
     """Re-check every row of a ``--certificates`` grasps file.
 
@@ -94,6 +95,10 @@ def verify_file(
     mu, friction_angle : float, optional
         The friction to check the proofs under (``validation.friction_coefficient``);
         default the run's.
+    all_rows : bool
+        A ``--critical-friction`` file: re-prove the mu_min bracket of every
+        row; by default of every row up to ``VERIFY_CRITICAL_ROWS``, else of
+        that many rows drawn with a fixed seed.
 
     Returns
     -------
@@ -120,7 +125,7 @@ def verify_file(
     contacts = grasps.contacts
     report = VerifyReport(path, mu=run_mu if friction is None else friction, run_mu=run_mu)
     if "forces" not in grasps.names:
-        _verify_critical(grasps, report, limit)
+        _verify_critical(grasps, report, limit, None if all_rows else VERIFY_CRITICAL_ROWS)
         return report
     labelled = "verdict" in grasps.names  # --all-grasps: only the rows it calls force closure claim a proof
     columns = ["i", "j", "k", "l", "forces"] + (["verdict"] if labelled else [])
@@ -151,17 +156,17 @@ def verify_file(
         first_row += len(ids)
         previous = ids[-1] if len(ids) else previous
     if critical:
-        _verify_critical(grasps, report, limit)
+        _verify_critical(grasps, report, limit, None if all_rows else VERIFY_CRITICAL_ROWS)
     return report
 
 
-def _verify_critical(grasps: GraspFile, report: VerifyReport, limit: int) -> None:
-    """Re-prove the mu_min bracket of every row, or of ``VERIFY_CRITICAL_ROWS`` seeded rows (``exact.critical.proved_ends``)."""
+def _verify_critical(grasps: GraspFile, report: VerifyReport, limit: int, sample: int | None) -> None:
+    """Re-prove the mu_min bracket of every row, or of ``sample`` seeded rows (``exact.critical.proved_ends``)."""
     from ..exact.critical import proved_ends
 
     total, contacts = int(grasps.metadata["rows"]), grasps.contacts
-    chosen = np.arange(total) if total <= VERIFY_CRITICAL_ROWS else np.sort(
-        np.random.default_rng(0).choice(total, VERIFY_CRITICAL_ROWS, replace=False)
+    chosen = np.arange(total) if sample is None or total <= sample else np.sort(
+        np.random.default_rng(0).choice(total, sample, replace=False)
     )
     report.critical_of = total
     first_row, previous = 0, None

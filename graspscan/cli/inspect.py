@@ -111,6 +111,9 @@ def verify(
     ],
     mu: RunMu = None,
     friction_angle: RunFrictionAngle = None,
+    all_rows: Annotated[
+        bool, typer.Option("--all-rows", help="Re-prove every row's mu_min bracket, not a seeded sample of 2,000.")
+    ] = False,
 ) -> None:
     """Re-check every row's force-closure proof against the contacts file beside it.
 
@@ -118,12 +121,15 @@ def verify(
     under the run's friction, which the file's mu, its friction angle and its
     contacts file must agree on. A file that contradicts itself (its counts,
     its rows, its contacts) or whose columns are not of their schema's types
-    is refused. Prints each row that fails and exits 1 if any does.
+    is refused. Prints each row that fails and exits 1 if any does. The
+    mu_min brackets of a --critical-friction file cost a few milliseconds a
+    row: past 2,000 rows a seeded sample of 2,000 is re-proved, unless
+    --all-rows.
     """
     from ..analysis.verify import verify_file
 
     with CommandEdge():
-        report = verify_file(grasps, mu=mu, friction_angle=friction_angle)
+        report = verify_file(grasps, mu=mu, friction_angle=friction_angle, all_rows=all_rows)
     err = application.err
     if not report.runs_mu:
         err.print(f"note: mu = {report.mu:.6g} differs from the run's mu = {report.run_mu:.6g}", highlight=False)

@@ -124,3 +124,23 @@ def test_resume_refuses_a_changed_critical_friction(tmp_path):
     assert any(checkpoint_path_for(out).glob("chunks-*"))
     with pytest.raises(CheckpointError, match="critical_friction"):
         run_enumerate(EnumerateRequest(**request, critical_friction=True, resume=True))
+
+
+def test_verify_all_rows_re_proves_every_bracket_and_catches_a_row_outside_the_sample(runs, tmp_path, monkeypatch):
+    """A lowered mu_min on one row the seeded sample leaves out passes the sample, not --all-rows."""
+    high, _ = runs
+    monkeypatch.setattr(verify, "VERIFY_CRITICAL_ROWS", 40)
+    total = pq.read_metadata(high).num_rows
+    sampled = set(np.random.default_rng(0).choice(total, 40, replace=False).tolist())
+    table = pq.read_table(high)
+    mu_min = table.column("mu_min").to_numpy().copy()
+    row = next(r for r in np.argsort(-mu_min) if int(r) not in sampled)  # a grasp that needs friction
+    mu_min[row] *= np.float32(0.5)
+    forged = tmp_path / "high.parquet"
+    lowered = table.set_column(table.schema.get_field_index("mu_min"), "mu_min", pa.array(mu_min, pa.float32()))
+    pq.write_table(lowered.replace_schema_metadata(pq.read_metadata(high).metadata), forged)
+    (tmp_path / "high.contacts.parquet").write_bytes(high.with_name("high.contacts.parquet").read_bytes())
+    assert verify.verify_file(forged).ok
+    result = invoke("verify", forged, "--all-rows")
+    assert result.exit_code == 1 and f"row {row} " in result.output and "not proved force closure" in result.output
+    assert f"1 of {total:,} checks failed" in result.output
