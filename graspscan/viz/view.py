@@ -242,5 +242,6 @@ def describe_grasp(view: GraspView) -> str:
         return f"grasp ({ids}): force closure (margin not recorded: --no-margin run), row {view.best:,} of {view.total:,}"
     if view.in_file:
         shown = "" if view.by == "margin" else f", {view.by} {view.value:.4g}"
-        return f"grasp ({ids}): margin {view.margin:.4g}{shown}, best {view.best:,} of {view.total:,} by {view.by} ({_first(view.by)})"
+        margin = "margin not recorded" if math.isnan(view.margin) else f"margin {view.margin:.4g}"
+        return f"grasp ({ids}): {margin}{shown}, best {view.best:,} of {view.total:,} by {view.by} ({_first(view.by)})"
     return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}"

@@ -53,3 +53,12 @@ def test_the_picture_draws_them(fingertip_run, tmp_path):
     result = invoke("show", fingertip_run, "--png", tmp_path / "grasp.png")
     assert result.exit_code == 0, result.output
     assert (tmp_path / "grasp.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_a_no_margin_run_shown_by_mu_min_says_its_margin_is_not_recorded(tmp_path):
+    out = tmp_path / "nm.parquet"
+    result = invoke("enumerate", BOX, "-n", 8, "--friction-angle", 30, "--critical-friction", "--no-margin", "-o", out, "-q")
+    assert result.exit_code == 0, result.output
+    shown = invoke("show", out, "--by", "mu_min", "-o", tmp_path / "nm.glb")
+    assert shown.exit_code == 0, shown.output
+    assert "margin not recorded, mu_min" in shown.output and "margin nan" not in shown.output
