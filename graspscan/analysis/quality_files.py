@@ -256,7 +256,10 @@ def _chosen(table: pa.Table, ids: np.ndarray, path: Path, top, min_margin, by) -
     if "margin" in table.column_names:
         margins = table.column("margin").to_numpy().astype(np.float64)
     elif column is None and (top is not None or min_margin is not None):
-        raise OutputError(f"{path} has no margins (a --no-margin run): --top and --min-margin need them")
+        raise OutputError(
+            f"{path} has no margins (a --no-margin run): --min-margin, and --top without --by, need them "
+            "(--top K --by COLUMN picks by another column)"
+        )
     else:
         margins = np.zeros(len(ids))  # all rows, in file order
     values = None if column is None else table.column(column).to_numpy(zero_copy_only=False).astype(np.float64)

@@ -11,7 +11,7 @@ import pytest
 from graspscan.analysis import quality_run
 from graspscan.analysis.quality import QUALITY_COLUMNS
 from graspscan.analysis.quality_files import run_quality
-from tests.common import BOX, invoke
+from tests.common import BOX, invoke, one_error_line
 
 
 @pytest.fixture(scope="module")
@@ -94,3 +94,12 @@ def test_volume_on_request(run_file, tmp_path):
     assert (0 < columns["volume_lo"]).all() and (columns["volume_lo"] <= columns["volume_hi"]).all()
     assert quality_entry(full.output)["volume"] is True
     assert np.array_equal(plain["epsilon_lo"], columns["epsilon_lo"])
+
+
+def test_top_on_a_no_margin_run_points_to_by(tmp_path):
+    """--top K --by COLUMN works on a --no-margin run: the refusal of --top alone says so."""
+    run = tmp_path / "nm.parquet"
+    result = invoke("enumerate", BOX, "-n", 8, "--friction-angle", 30, "--critical-friction", "--no-margin", "-o", run, "-q")
+    assert result.exit_code == 0, result.output
+    one_error_line(invoke("quality", run, "--top", 3), "no margins", "--top K --by COLUMN")
+    assert invoke("quality", run, "--top", 3, "--by", "mu_min", "-q").exit_code == 0
