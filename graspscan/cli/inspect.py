@@ -57,6 +57,13 @@ def check(
         verdict += " (undecided: float64 proves neither)"
     filter_word = "passes" if result.filter_passes else "rejects"
     application.out.print(f"filter {filter_word}; exact margin {result.margin:.6g}; verdict: {verdict}", highlight=False)
+    if result.overlapping:
+        pairs = ", ".join(f"{a} and {b} ({d:.6g} apart)" for a, b, d in result.overlapping)
+        application.out.print(
+            f"fingertips of radius {result.finger_radius:.6g} overlap (closer than {2 * result.finger_radius:.6g}): "
+            f"contacts {pairs}; the run skips this grasp (rejected_fingers)",
+            highlight=False, markup=False,
+        )
     if result.unsound:  # would be a soundness bug: say so loudly
         application.err.print("[red]filter rejected a force-closure grasp: please report this[/]")
         raise typer.Exit(code=1)
@@ -105,6 +112,9 @@ def verify(
     ],
     mu: RunMu = None,
     friction_angle: RunFrictionAngle = None,
+    all_rows: Annotated[
+        bool, typer.Option("--all-rows", help="Re-prove every row's mu_min bracket, not a seeded sample of 2,000.")
+    ] = False,
 ) -> None:
     """Re-check every row's force-closure proof against the contacts file beside it.
 
@@ -112,12 +122,15 @@ def verify(
     under the run's friction, which the file's mu, its friction angle and its
     contacts file must agree on. A file that contradicts itself (its counts,
     its rows, its contacts) or whose columns are not of their schema's types
-    is refused. Prints each row that fails and exits 1 if any does.
+    is refused. Prints each row that fails and exits 1 if any does. The
+    mu_min brackets of a --critical-friction file cost a few milliseconds a
+    row: past 2,000 rows a seeded sample of 2,000 is re-proved, unless
+    --all-rows.
     """
     from ..analysis.verify import verify_file
 
     with CommandEdge():
-        report = verify_file(grasps, mu=mu, friction_angle=friction_angle)
+        report = verify_file(grasps, mu=mu, friction_angle=friction_angle, all_rows=all_rows)
     err = application.err
     if not report.runs_mu:
         err.print(f"note: mu = {report.mu:.6g} differs from the run's mu = {report.run_mu:.6g}", highlight=False)
