@@ -29,7 +29,7 @@ from ..ranks import grasp_count
 from ..validation import friction_angle_deg
 from .files import sha256_of_file
 from .keyvalue import metadata_disagreement
-from .paths import CONTACTS_SUFFIX, contacts_path_for
+from .paths import contacts_path_for, grasps_path_for
 from .schema import METADATA_KEY
 
 __all__ = [
@@ -140,10 +140,8 @@ def read_run_metadata(path: str | os.PathLike) -> dict:
 
 def _grasps_beside(contacts_path: Path) -> str:
     """``: give its grasps file X.parquet`` when a run's contacts file has one beside it, else ''."""
-    if not contacts_path.name.endswith(CONTACTS_SUFFIX):
-        return ""
-    grasps_path = contacts_path.with_name(contacts_path.name[: -len(CONTACTS_SUFFIX)] + ".parquet")
-    return f" (give its grasps file {grasps_path})" if grasps_path.is_file() else ""
+    grasps_path = grasps_path_for(contacts_path)
+    return f" (give its grasps file {grasps_path})" if grasps_path is not None and grasps_path.is_file() else ""
 
 
 COUNT_NAMES = ("grasps", "rejected_force", "rejected_torque", "exact_checks", "force_closure")
@@ -473,10 +471,8 @@ def check_pair_beside(contacts_path: str | os.PathLike) -> None:
         ``check_contacts_pair`` of the grasps file beside it fails.
     """
     contacts_path = Path(contacts_path)
-    if not contacts_path.name.endswith(CONTACTS_SUFFIX):
-        return
-    grasps_path = contacts_path.with_name(contacts_path.name[: -len(CONTACTS_SUFFIX)] + ".parquet")
-    if not grasps_path.is_file():
+    grasps_path = grasps_path_for(contacts_path)
+    if grasps_path is None or not grasps_path.is_file():
         return
     try:
         metadata = read_run_metadata(grasps_path)

@@ -1,7 +1,9 @@
 """Where graspscan writes, checked before any work: no output over an input, no grasps over contacts.
 
 ``box.parquet``'s contacts go to ``box.contacts.parquet`` beside it
-(``contacts_path_for``). Two paths name one file when they resolve alike or
+(``contacts_path_for``); a dataset's part ``ROOT/object=NAME/part-00000.parquet``
+has its contacts at ``ROOT/_contacts/object=NAME/contacts.parquet``
+(``grasps_path_for`` goes back). Two paths name one file when they resolve alike or
 share an inode (``same_file``); an output is refused when it is an input, or
 a folder (a checkpoint) holding one.
 """
@@ -9,6 +11,7 @@ a folder (a checkpoint) holding one.
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -27,6 +30,7 @@ __all__ = [
     "check_outputs_are_not_inputs",
     "check_pair_names_fit",
     "contacts_path_for",
+    "grasps_path_for",
     "same_file",
     "stem_of",
 ]
@@ -42,9 +46,46 @@ def stem_of(path: str | os.PathLike) -> str:
     return name[: -len(".parquet")] if name.endswith(".parquet") else name
 
 
+#: A dataset part's name in its partition folder ``object=NAME`` (``io.dataset`` writes ``part-00000.parquet``).
+_PART = re.compile(r"part-\d+\.parquet")
+
+#: The dataset folder that holds the parts' contacts, and the one parts are written in before they are committed.
+_CONTACTS_FOLDER, _STAGING_FOLDER = "_contacts", "_staging"
+
+
+def _is_dataset_part(path: Path) -> bool:
+    """``ROOT/object=NAME/part-00000.parquet`` (a committed part: staged parts keep the single-file rule)."""
+    return (bool(_PART.fullmatch(path.name)) and path.parent.name.startswith("object=")
+            and path.parent.parent.name != _STAGING_FOLDER)
+
+
 def contacts_path_for(grasps_path: str | os.PathLike) -> Path:
-    """``box.parquet`` -> ``box.contacts.parquet`` (same folder)."""
-    return Path(grasps_path).with_name(stem_of(grasps_path) + CONTACTS_SUFFIX)
+    """``box.parquet`` -> ``box.contacts.parquet`` (same folder).
+
+    A dataset's part ``ROOT/object=NAME/part-00000.parquet`` ->
+    ``ROOT/_contacts/object=NAME/contacts.parquet``, where the dataset run
+    puts it (out of the parts' ``*/*.parquet`` glob).
+    """
+    path = Path(grasps_path)
+    if _is_dataset_part(path):
+        return path.parent.parent / _CONTACTS_FOLDER / path.parent.name / "contacts.parquet"
+    return path.with_name(stem_of(path) + CONTACTS_SUFFIX)
+
+
+def grasps_path_for(contacts_path: str | os.PathLike) -> Path | None:
+    """The grasps file whose contacts ``contacts_path`` would be (``contacts_path_for`` reversed), or None.
+
+    ``box.contacts.parquet`` -> ``box.parquet``;
+    ``ROOT/_contacts/object=NAME/contacts.parquet`` ->
+    ``ROOT/object=NAME/part-00000.parquet``; any other name -> None.
+    """
+    path = Path(contacts_path)
+    if path.name.endswith(CONTACTS_SUFFIX):
+        return path.with_name(path.name[: -len(CONTACTS_SUFFIX)] + ".parquet")
+    if (path.name == "contacts.parquet" and path.parent.name.startswith("object=")
+            and path.parent.parent.name == _CONTACTS_FOLDER):
+        return path.parent.parent.parent / path.parent.name / "part-00000.parquet"
+    return None
 
 
 def check_output_path(path: str | os.PathLike) -> Path:

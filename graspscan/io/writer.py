@@ -31,7 +31,7 @@ from .files import (
     Write, hidden_name, new_temporary, remove_quietly, sha256_of_file, stage_file, sync_file, sync_folder, write_failure,
 )
 from .metadata import CONTACTS_DIGEST_KEY, CONTACTS_METADATA_KEYS
-from .paths import CONTACTS_SUFFIX, check_output_path, contacts_path_for
+from .paths import check_output_path, contacts_path_for, grasps_path_for
 from .schema import ID_COLUMNS
 
 __all__ = ["GraspFileWriter", "RowGroups", "check_not_a_runs_file", "row_group_rows", "switch_pair", "write_pair"]
@@ -311,9 +311,9 @@ def check_not_a_runs_file(path: str | os.PathLike) -> None:
             f"refusing to write contacts over {path}: it is a run's grasps file (its contacts are "
             f"{contacts_path_for(path).name}); choose another output path"
         )
-    if not path.name.endswith(CONTACTS_SUFFIX):
+    grasps_path = grasps_path_for(path)
+    if grasps_path is None:
         return
-    grasps_path = path.with_name(path.name[: -len(CONTACTS_SUFFIX)] + ".parquet")
     is_grasps, recorded = _grasps_digest(grasps_path) if grasps_path.is_file() else (False, None)
     if not is_grasps:
         return

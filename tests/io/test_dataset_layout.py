@@ -83,3 +83,17 @@ def test_a_folder_of_other_files_is_refused_but_a_dataset_folder_is_reused(tmp_p
     (root / "notes.txt").write_text("mine")
     with pytest.raises(OutputError, match="'notes.txt', which is no part of a graspscan dataset"):
         check_dataset_folder(root)
+
+
+def test_a_parts_contacts_are_found_under_contacts_and_staged_parts_keep_the_single_file_rule(tmp_path):
+    """Every reader finds a part's contacts where the dataset run commits them; writers staging a part do not."""
+    from graspscan.io.paths import contacts_path_for, grasps_path_for
+
+    assert contacts_path_for(part_path(tmp_path, "box")) == contacts_path(tmp_path, "box")
+    assert grasps_path_for(contacts_path(tmp_path, "box")) == part_path(tmp_path, "box")
+    staged = staging_folder(tmp_path, "box") / "part-00000.parquet"
+    assert contacts_path_for(staged) == staged.with_name("part-00000.contacts.parquet")
+    assert contacts_path_for(tmp_path / "box.parquet") == tmp_path / "box.contacts.parquet"
+    assert grasps_path_for(tmp_path / "box.contacts.parquet") == tmp_path / "box.parquet"
+    assert contacts_path_for(tmp_path / "object=box" / "best.parquet") == tmp_path / "object=box" / "best.contacts.parquet"
+    assert grasps_path_for(tmp_path / "contacts.parquet") is None

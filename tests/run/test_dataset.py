@@ -310,3 +310,14 @@ def test_cli_hands_the_reach_options_to_every_object(tmp_path):
     again = invoke(*args, "--edge-clearance", "1%", "--finger-radius", "3%", "--resume")
     assert again.exit_code == 0, again.output
     assert metadata(part_path(root, "box"))["finger_radius"] == pytest.approx(1.5 * before)  # redone, not skipped
+
+
+def test_commands_on_a_part_find_its_contacts_under_contacts(tmp_path):
+    """``verify`` and ``check`` on ``grasps/object=box/part-00000.parquet`` read ``grasps/_contacts/object=box/``."""
+    root = tmp_path / "grasps"
+    assert invoke("enumerate", BOX, "-n", 12, "--workers", 1, "--certificates", "-o", f"{root}/", "--quiet").exit_code == 0
+    part = part_path(root, "box")
+    verified = invoke("verify", part)
+    assert verified.exit_code == 0 and "all 56 certificates prove force closure" in verified.output, verified.output
+    checked = invoke("check", part, 0, 1, 2, 3)
+    assert checked.exit_code == 0, checked.output
