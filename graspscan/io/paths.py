@@ -107,7 +107,19 @@ def check_output_path(path: str | os.PathLike) -> Path:
     if path.exists() and not path.is_file():
         # os.replace at the end would swap a device or fifo for the grasps file
         raise OutputError(f"cannot write {path}: it exists and is not a regular file")
+    if _in_a_partition(path):
+        # the dataset's readers (read_parquet('ROOT/*/*.parquet'), pyarrow.dataset) would take its rows as the object's
+        raise OutputError(
+            f"refusing to write {path}: it is inside the dataset partition {folder}/, whose readers would take it for "
+            "the object's rows; give -o a path outside the dataset"
+        )
     return path
+
+
+def _in_a_partition(path: Path) -> bool:
+    """Whether ``path`` lies in a dataset's ``ROOT/object=NAME/`` (a folder whose parent holds ``_objects.parquet``)."""
+    folder = path.parent
+    return folder.name.startswith("object=") and (folder.parent / "_objects.parquet").is_file()
 
 
 def check_pair_names_fit(grasps_path: str | os.PathLike) -> None:

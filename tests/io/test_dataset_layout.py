@@ -97,3 +97,19 @@ def test_a_parts_contacts_are_found_under_contacts_and_staged_parts_keep_the_sin
     assert grasps_path_for(tmp_path / "box.contacts.parquet") == tmp_path / "box.parquet"
     assert contacts_path_for(tmp_path / "object=box" / "best.parquet") == tmp_path / "object=box" / "best.contacts.parquet"
     assert grasps_path_for(tmp_path / "contacts.parquet") is None
+
+
+def test_no_file_is_written_into_a_partition_where_the_datasets_readers_would_take_it_for_rows(tmp_path):
+    """``quality`` on a part would default to ``object=box/part-00000.quality.parquet``: refused, one line."""
+    from graspscan.io.paths import check_output_path
+
+    write_objects(tmp_path, [{"name": "box", "status": "done"}])
+    part_path(tmp_path, "box").parent.mkdir()
+    for name in ("part-00000.quality.parquet", "x.npz"):
+        with pytest.raises(OutputError, match="inside the dataset partition"):
+            check_output_path(part_path(tmp_path, "box").with_name(name))
+    staging_folder(tmp_path, "box").mkdir(parents=True)
+    assert check_output_path(staging_folder(tmp_path, "box") / "part-00000.parquet")
+    assert check_output_path(tmp_path.parent / "box.quality.parquet")
+    (tmp_path / "elsewhere" / "object=box").mkdir(parents=True)  # a folder of that name outside a dataset
+    assert check_output_path(tmp_path / "elsewhere" / "object=box" / "best.parquet")
