@@ -317,3 +317,11 @@ CRITICAL_FRICTION_FLOOR = 1e-3
 # rows, so a resumed run writes the same row groups as an uninterrupted one.
 ROW_GROUP_ROWS = 1_000_000
 ROW_GROUP_BYTES = 64 * 2**20
+
+# Dataset runs (run.dataset). The objects table is rewritten whole, so it is
+# rewritten at most every OBJECTS_TABLE_INTERVAL_S seconds (and when the run
+# ends or is interrupted), not after every object: 10,000 rewrites of a
+# growing table would cost the driver a time that grows as the square of the
+# count. An object replacing a part that a done row describes is written at
+# once, so that a kill never leaves a row describing a part it is not.
+OBJECTS_TABLE_INTERVAL_S = 2.0

@@ -13,8 +13,15 @@ as for one object), and:
   each whole on one worker of one pool (or as Dask tasks with a scheduler),
   then the large ones one at a time, split into chunks over every worker;
 - commits each finished object as it comes: its staged contacts and part
-  renamed into place, then the objects table rewritten atomically; a failed
-  object gets a ``failed: REASON`` row and the others go on.
+  renamed into place; a failed object gets a ``failed: REASON`` row and the
+  others go on. The objects table is rewritten atomically at most every
+  ``OBJECTS_TABLE_INTERVAL_S``, before each large object and when the run
+  ends (or is interrupted); it
+  holds rows only for objects whose files it describes (an object not yet
+  run has no row, or its earlier run's). A kill before a rewrite leaves new
+  objects without a row (redone on resume) and never a done row over
+  another part: replacing a part a done row describes rewrites the table at
+  once.
 
 One run writes a dataset folder at a time (the folder's ``OutputLock``).
 Objects of the folder that this run does not name keep their rows.
@@ -30,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import __version__
-from ..constants import SMALL_OBJECT_CHUNKS
+from ..constants import OBJECTS_TABLE_INTERVAL_S, SMALL_OBJECT_CHUNKS
 from ..errors import GraspscanError, GraspscanWarning, InvalidInputError, OptionConflictError
 from ..io.dataset import (
     DONE, LocalDataset, check_dataset_folder, object_names, parameters_text, staging_folder,
@@ -215,6 +222,11 @@ class _DatasetRun:
         self.on_object = on_object
         self.parameters = object_parameters(template)
         self.rows = {row["name"]: row for row in store.read_objects()}  # objects of earlier runs keep their rows
+        self.earlier = list(self.rows)  # the table keeps its rows' order; new objects follow in the order given
+        self.rows_before = set(self.earlier)
+        self.digests: dict[str, str] = {}  # source sha256 of each object to run, recorded in its row when it is
+        self.written_at = time.monotonic()  # when the objects table was last rewritten
+        self.unwritten = False  # rows changed since
         self.records: dict[str, ObjectRecord] = {}
         self.order: list[str] = []
         self.small: list[ObjectTask] = []
@@ -237,7 +249,7 @@ class _DatasetRun:
                 continue
             task = ObjectTask(name, source, staging_folder(self.root, name), self.template, whole=self.whole, upload=self.upload)
             (self.small if self.whole else self.large).append(task)
-            self.rows.setdefault(name, {"name": name})["source_sha256"] = digest
+            self.digests[name] = digest
 
     def _done_before(self, name: str, digest: str) -> bool:
         row = self.rows.get(name)
@@ -249,16 +261,27 @@ class _DatasetRun:
 
     def run_all(self) -> None:
         """The small objects side by side, then the large ones one at a time over every worker."""
-        if self.small:
-            executor = self._object_executor(len(self.small))
-            try:
-                for outcome in executor.run(self.small):
-                    self._record(outcome)
-            finally:
-                executor.close()
-        for task in self.large:
-            self._record(run_object(task))
+        try:
+            if self.small:
+                executor = self._object_executor(len(self.small))
+                try:
+                    for outcome in executor.run(self.small):
+                        self._record(outcome)
+                finally:
+                    executor.close()
+            for task in self.large:  # each seconds long or more: the rows so far are written before it starts
+                self._write_objects(force=True)
+                self._record(run_object(task))
+        finally:
+            self._write_objects(force=True)  # Ctrl-C included: the objects committed so far keep their rows
         self.store.remove_staging()
+
+    def _write_objects(self, force: bool = False) -> None:
+        """Rewrite the objects table if rows changed and ``force`` or ``OBJECTS_TABLE_INTERVAL_S`` has passed."""
+        if self.unwritten and (force or time.monotonic() - self.written_at >= OBJECTS_TABLE_INTERVAL_S):
+            names = [*self.earlier, *(name for name in self.order if name not in self.rows_before)]
+            self.store.write_objects(self.rows[name] for name in names if name in self.rows)  # in the order given
+            self.written_at, self.unwritten = time.monotonic(), False
 
     def _object_executor(self, count: int):
         """Where the small objects run: the Dask cluster, one local pool, or this process."""
@@ -273,9 +296,9 @@ class _DatasetRun:
     def _record(self, outcome: ObjectOutcome, digest: str | None = "") -> None:
         """Commit a finished object (or record its failure), then rewrite the objects table."""
         name = outcome.name
+        replaces_done = self.rows.get(name, {}).get("status") == DONE  # its part is about to change
         row = self.rows.setdefault(name, {"name": name})
-        if digest != "":
-            row["source_sha256"] = digest
+        row["source_sha256"] = self.digests.get(name) if digest == "" else digest
         if outcome.done:
             try:
                 part, contacts = self._staged(outcome)
@@ -292,7 +315,8 @@ class _DatasetRun:
             **{key: counts.get(key) for key in ("grasps", "rejected_fingers", "rejected_force", "rejected_torque", "exact_checks",
                                                  "force_closure", "undecided", "clarabel")},
         )
-        self.store.write_objects(self.rows.values())
+        self.unwritten = True
+        self._write_objects(force=replaces_done)
         self._report(ObjectRecord(
             name, Path(outcome.source), row["status"], outcome.total, counts.get("force_closure", 0), outcome.elapsed_s,
         ))

@@ -321,3 +321,38 @@ def test_commands_on_a_part_find_its_contacts_under_contacts(tmp_path):
     assert verified.exit_code == 0 and "all 56 certificates prove force closure" in verified.output, verified.output
     checked = invoke("check", part, 0, 1, 2, 3)
     assert checked.exit_code == 0, checked.output
+
+
+def test_the_objects_table_is_rewritten_once_for_objects_done_within_the_interval(tmp_path, monkeypatch):
+    """Not after every object (a cost growing as the square of the count): the rows still come in the order given."""
+    import graspscan.run.dataset as dataset_module
+    from graspscan.io.dataset import LocalDataset
+
+    writes = []
+    original = LocalDataset.write_objects
+    monkeypatch.setattr(dataset_module, "OBJECTS_TABLE_INTERVAL_S", 3600.0, raising=False)
+    monkeypatch.setattr(LocalDataset, "write_objects", lambda self, rows: writes.append(1) or original(self, rows))
+    sources = [MESHES / f"{name}.stl" for name in ("torus", "box", "l_prism")]
+    run_dataset(sources, tmp_path / "grasps", template())
+    assert len(writes) == 1
+    assert [row["name"] for row in read_objects(tmp_path / "grasps")] == ["torus", "box", "l_prism"]
+
+
+def test_an_interrupted_run_leaves_rows_only_for_what_is_on_disk(tmp_path):
+    """No rows without a status for objects not yet run; a replaced part's row is the new one, written at once."""
+    root = tmp_path / "grasps"
+    sources = [MESHES / f"{name}.stl" for name in MESH_NAMES]
+
+    def interrupt(record):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_dataset(sources, root, template(), on_object=interrupt)
+    rows = read_objects(root)
+    assert [(row["name"], row["status"]) for row in rows] == [("box", "done")] and part_path(root, "box").is_file()
+    run_dataset(sources, root, template())
+    with pytest.raises(KeyboardInterrupt):
+        run_dataset(sources, root, template(seed=4), on_object=interrupt)
+    rows = {row["name"]: row for row in read_objects(root)}
+    assert json.loads(rows["box"]["parameters"])["seed"] == 4 and metadata(part_path(root, "box"))["seed"] == 4
+    assert json.loads(rows["torus"]["parameters"])["seed"] == 3 and metadata(part_path(root, "torus"))["seed"] == 3
