@@ -66,6 +66,10 @@ CONTACTS_METADATA_KEYS = (
 )
 
 
+#: A dataset folder's objects table (``io.dataset.OBJECTS_NAME``): the mark of a dataset, which readers name.
+_OBJECTS_TABLE = "_objects.parquet"
+
+
 def parquet_file_problem(path: str | os.PathLike) -> str:
     """What keeps ``path`` from being a Parquet file, in the user's words ('' if it may be one).
 
@@ -77,6 +81,8 @@ def parquet_file_problem(path: str | os.PathLike) -> str:
     if not path.exists():
         return f"no such file: {path}"
     if path.is_dir():
+        if (path / _OBJECTS_TABLE).is_file():
+            return f"{path} is a dataset folder, not a file: give one object's part, {path}/object=NAME/part-00000.parquet"
         return f"{path} is a folder, not a file"
     if not path.is_file():
         return f"{path} is not a regular file"
@@ -123,6 +129,9 @@ def read_run_metadata(path: str | os.PathLike) -> dict:
     disagreement = metadata_disagreement(parquet)  # the footer is read; the Arrow schema's copy must match it
     if disagreement:
         raise OutputError(f"{Path(path).name} is not trusted: {disagreement}")
+    if raw is None and Path(path).name == _OBJECTS_TABLE:
+        raise OutputError(f"{path} is a dataset's objects table, not a grasps file: give one object's part, "
+                          f"{Path(path).parent}/object=NAME/part-00000.parquet")
     if raw is None:
         raise OutputError(f"{path} has no graspscan metadata (not written by graspscan enumerate?)")
     try:

@@ -113,3 +113,18 @@ def test_no_file_is_written_into_a_partition_where_the_datasets_readers_would_ta
     assert check_output_path(tmp_path.parent / "box.quality.parquet")
     (tmp_path / "elsewhere" / "object=box").mkdir(parents=True)  # a folder of that name outside a dataset
     assert check_output_path(tmp_path / "elsewhere" / "object=box" / "best.parquet")
+
+
+def test_commands_given_the_dataset_folder_or_its_objects_table_name_a_part_to_give(tmp_path):
+    from graspscan.io.metadata import read_run_metadata
+
+    write_objects(tmp_path, [{"name": "box", "status": "done"}])
+    with pytest.raises(OutputError, match="is a dataset folder, not a file: give one object's part"):
+        read_run_metadata(tmp_path)
+    with pytest.raises(OutputError, match="is a dataset's objects table, not a grasps file: give one object's part"):
+        read_run_metadata(objects_path(tmp_path))
+    from graspscan.errors import ContactsError
+    from graspscan.io.contacts_file import read_contacts
+
+    with pytest.raises(ContactsError, match="is a dataset folder, not a file: give one object's part"):
+        read_contacts(tmp_path)
