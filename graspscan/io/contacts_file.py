@@ -157,7 +157,9 @@ def read_contacts(path: str | os.PathLike) -> Contacts:
     if not path.exists():
         raise ContactsError(f"contacts file not found: {path}")
     if path.is_dir() and (path / "_objects.parquet").is_file():
-        raise ContactsError(f"{path} is a dataset folder, not a file: give one object's part, {path}/object=NAME/part-00000.parquet")
+        raise ContactsError(
+            f"{path} is a dataset folder, not a file: give one object's part, {path}/object=NAME/part-00000.parquet"
+        )
     if path.is_dir():
         raise ContactsError(f"contacts path is a directory, not a file: {path}")
     try:

@@ -82,7 +82,8 @@ def parquet_file_problem(path: str | os.PathLike) -> str:
         return f"no such file: {path}"
     if path.is_dir():
         if (path / _OBJECTS_TABLE).is_file():
-            return f"{path} is a dataset folder, not a file: give one object's part, {path}/object=NAME/part-00000.parquet"
+            return (f"{path} is a dataset folder, not a file: give one object's part, "
+                    f"{path}/object=NAME/part-00000.parquet")
         return f"{path} is a folder, not a file"
     if not path.is_file():
         return f"{path} is not a regular file"

@@ -64,7 +64,7 @@ class DatasetNote(GraspscanWarning):
 
 
 def dataset_sources(inputs: Iterable[str | Path]) -> list[Path]:
-    """The object files of ``inputs``: files as given, a folder's mesh and cloud files (not recursive, sorted).
+    """The object files of ``inputs``, once each: files as given, a folder's mesh and cloud files (not recursive, sorted).
 
     Raises
     ------
@@ -82,7 +82,14 @@ def dataset_sources(inputs: Iterable[str | Path]) -> list[Path]:
             sources.append(item)
     if not sources:
         raise InvalidInputError("give at least one mesh or point cloud")
-    return sources
+    unique: dict[Path, Path] = {}  # a file named twice (``a/*.stl a/box.stl``) is one object, not box and box-2
+    for source in sources:
+        try:
+            key = source.resolve()
+        except (OSError, RuntimeError):  # a symlink loop: it fails as an object of its own
+            key = source
+        unique.setdefault(key, source)
+    return list(unique.values())
 
 
 def is_dataset_run(inputs: Sequence[str | Path], output: str | None) -> bool:

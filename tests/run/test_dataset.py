@@ -356,3 +356,11 @@ def test_an_interrupted_run_leaves_rows_only_for_what_is_on_disk(tmp_path):
     rows = {row["name"]: row for row in read_objects(root)}
     assert json.loads(rows["box"]["parameters"])["seed"] == 4 and metadata(part_path(root, "box"))["seed"] == 4
     assert json.loads(rows["torus"]["parameters"])["seed"] == 3 and metadata(part_path(root, "torus"))["seed"] == 3
+
+
+def test_a_file_given_twice_is_one_object(tmp_path):
+    from graspscan.run.dataset import dataset_sources
+
+    others = sorted(p for p in MESHES.iterdir() if p.suffix == ".stl" and p.name not in ("box.stl", "torus.stl"))
+    given = [BOX, MESHES / "torus.stl", MESHES / ".." / "meshes" / "box.stl", MESHES]
+    assert dataset_sources(given) == [BOX, MESHES / "torus.stl", *others]
