@@ -243,12 +243,17 @@ class _DatasetRun:
 
     def plan(self, sources: list[Path]) -> None:
         """Name the objects, skip those done earlier (with ``resume``), and sort the rest into small and large."""
-        for name, source in zip(object_names(sources), sources):
-            self.order.append(name)
+        names = object_names(sources)
+        taken = {name.lower() for name in [*names, *self.rows]}
+        for name, source in zip(names, sources):
             try:
-                digest = file_sha256(source)
+                digest, problem = file_sha256(source), None
             except GraspscanError as error:
-                self._record(ObjectOutcome(name, source, error=str(error)), digest=None)
+                digest, problem = None, error
+            name = self._own_name(name, source, digest, taken)
+            self.order.append(name)
+            if problem is not None:
+                self._record(ObjectOutcome(name, source, error=str(problem)), digest=None)
                 continue
             if self.template.resume and self._done_before(name, digest):
                 row = self.rows[name]
@@ -257,6 +262,27 @@ class _DatasetRun:
             task = ObjectTask(name, source, staging_folder(self.root, name), self.template, whole=self.whole, upload=self.upload)
             (self.small if self.whole else self.large).append(task)
             self.digests[name] = digest
+
+    def _own_name(self, name: str, source: Path, digest: str | None, taken: set[str]) -> str:
+        """``name``, or ``name-2``, ... when an earlier run's object of that name is another file.
+
+        Another file: another path and other contents (a file moved, or
+        edited in place, is the same object). A dataset grown by a run over
+        new files never has an earlier object replaced by a new one of the
+        same stem.
+        """
+        row, path = self.rows.get(name), str(source.resolve())
+        mine = row is None or row.get("source") in (None, path) or row.get("source_sha256") == digest
+        if mine and name not in self.order:  # (a name this run gave already, below, is never given twice)
+            return name
+        for earlier, other in self.rows.items():  # the name an earlier run gave this file (a/box.stl b/box.stl, then b)
+            if other.get("source") == path and earlier not in self.order:
+                return earlier
+        count = 2
+        while f"{name}-{count}".lower() in taken:
+            count += 1
+        taken.add(f"{name}-{count}".lower())
+        return f"{name}-{count}"
 
     def _done_before(self, name: str, digest: str) -> bool:
         row = self.rows.get(name)

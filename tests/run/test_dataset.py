@@ -364,3 +364,22 @@ def test_a_file_given_twice_is_one_object(tmp_path):
     others = sorted(p for p in MESHES.iterdir() if p.suffix == ".stl" and p.name not in ("box.stl", "torus.stl"))
     given = [BOX, MESHES / "torus.stl", MESHES / ".." / "meshes" / "box.stl", MESHES]
     assert dataset_sources(given) == [BOX, MESHES / "torus.stl", *others]
+
+
+def test_a_new_file_with_an_earlier_objects_stem_is_a_new_object_and_a_moved_one_is_the_same(tmp_path):
+    """Growing a dataset by a run over other files never replaces an earlier object of the same stem."""
+    root, other, moved = tmp_path / "grasps", tmp_path / "other", tmp_path / "moved"
+    other.mkdir()
+    moved.mkdir()
+    shutil.copy(MESHES / "torus.stl", other / "box.stl")
+    shutil.copy(BOX, moved / "box.stl")
+    run_dataset([BOX], root, template())
+    kept = pq.read_table(part_path(root, "box"))
+    run_dataset([other / "box.stl"], root, template())
+    rows = {row["name"]: row for row in read_objects(root)}
+    assert sorted(rows) == ["box", "box-2"] and rows["box-2"]["source"] == str((other / "box.stl").resolve())
+    assert pq.read_table(part_path(root, "box")).equals(kept)
+    summary = run_dataset([moved / "box.stl"], root, template(resume=True))
+    assert [(record.name, record.skipped) for record in summary.objects] == [("box", True)]
+    summary = run_dataset([other / "box.stl"], root, template(resume=True))
+    assert [(record.name, record.skipped) for record in summary.objects] == [("box-2", True)]
