@@ -29,7 +29,7 @@ from ..ranks import grasp_count
 from ..validation import friction_angle_deg
 from .files import sha256_of_file
 from .keyvalue import metadata_disagreement
-from .paths import CONTACTS_SUFFIX, contacts_path_for
+from .paths import contacts_path_for, grasps_path_for
 from .schema import METADATA_KEY
 
 __all__ = [
@@ -66,6 +66,10 @@ CONTACTS_METADATA_KEYS = (
 )
 
 
+#: A dataset folder's objects table (``io.dataset.OBJECTS_NAME``): the mark of a dataset, which readers name.
+_OBJECTS_TABLE = "_objects.parquet"
+
+
 def parquet_file_problem(path: str | os.PathLike) -> str:
     """What keeps ``path`` from being a Parquet file, in the user's words ('' if it may be one).
 
@@ -77,6 +81,9 @@ def parquet_file_problem(path: str | os.PathLike) -> str:
     if not path.exists():
         return f"no such file: {path}"
     if path.is_dir():
+        if (path / _OBJECTS_TABLE).is_file():
+            return (f"{path} is a dataset folder, not a file: give one object's part, "
+                    f"{path}/object=NAME/part-00000.parquet")
         return f"{path} is a folder, not a file"
     if not path.is_file():
         return f"{path} is not a regular file"
@@ -123,6 +130,9 @@ def read_run_metadata(path: str | os.PathLike) -> dict:
     disagreement = metadata_disagreement(parquet)  # the footer is read; the Arrow schema's copy must match it
     if disagreement:
         raise OutputError(f"{Path(path).name} is not trusted: {disagreement}")
+    if raw is None and Path(path).name == _OBJECTS_TABLE:
+        raise OutputError(f"{path} is a dataset's objects table, not a grasps file: give one object's part, "
+                          f"{Path(path).parent}/object=NAME/part-00000.parquet")
     if raw is None:
         raise OutputError(f"{path} has no graspscan metadata (not written by graspscan enumerate?)")
     try:
@@ -140,10 +150,8 @@ def read_run_metadata(path: str | os.PathLike) -> dict:
 
 def _grasps_beside(contacts_path: Path) -> str:
     """``: give its grasps file X.parquet`` when a run's contacts file has one beside it, else ''."""
-    if not contacts_path.name.endswith(CONTACTS_SUFFIX):
-        return ""
-    grasps_path = contacts_path.with_name(contacts_path.name[: -len(CONTACTS_SUFFIX)] + ".parquet")
-    return f" (give its grasps file {grasps_path})" if grasps_path.is_file() else ""
+    grasps_path = grasps_path_for(contacts_path)
+    return f" (give its grasps file {grasps_path})" if grasps_path is not None and grasps_path.is_file() else ""
 
 
 COUNT_NAMES = ("grasps", "rejected_force", "rejected_torque", "exact_checks", "force_closure")
@@ -476,10 +484,8 @@ def check_pair_beside(contacts_path: str | os.PathLike) -> None:
         ``check_contacts_pair`` of the grasps file beside it fails.
     """
     contacts_path = Path(contacts_path)
-    if not contacts_path.name.endswith(CONTACTS_SUFFIX):
-        return
-    grasps_path = contacts_path.with_name(contacts_path.name[: -len(CONTACTS_SUFFIX)] + ".parquet")
-    if not grasps_path.is_file():
+    grasps_path = grasps_path_for(contacts_path)
+    if grasps_path is None or not grasps_path.is_file():
         return
     try:
         metadata = read_run_metadata(grasps_path)

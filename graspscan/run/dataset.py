@@ -13,8 +13,15 @@ as for one object), and:
   each whole on one worker of one pool (or as Dask tasks with a scheduler),
   then the large ones one at a time, split into chunks over every worker;
 - commits each finished object as it comes: its staged contacts and part
-  renamed into place, then the objects table rewritten atomically; a failed
-  object gets a ``failed: REASON`` row and the others go on.
+  renamed into place; a failed object gets a ``failed: REASON`` row and the
+  others go on. The objects table is rewritten atomically at most every
+  ``OBJECTS_TABLE_INTERVAL_S``, before each large object and when the run
+  ends (or is interrupted); it
+  holds rows only for objects whose files it describes (an object not yet
+  run has no row, or its earlier run's). A kill before a rewrite leaves new
+  objects without a row (redone on resume) and never a done row over
+  another part: replacing a part a done row describes rewrites the table at
+  once.
 
 One run writes a dataset folder at a time (the folder's ``OutputLock``).
 Objects of the folder that this run does not name keep their rows.
@@ -30,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import __version__
-from ..constants import SMALL_OBJECT_CHUNKS
+from ..constants import OBJECTS_TABLE_INTERVAL_S, SMALL_OBJECT_CHUNKS
 from ..errors import GraspscanError, GraspscanWarning, InvalidInputError, OptionConflictError
 from ..io.dataset import (
     DONE, LocalDataset, check_dataset_folder, object_names, parameters_text, staging_folder,
@@ -57,7 +64,7 @@ class DatasetNote(GraspscanWarning):
 
 
 def dataset_sources(inputs: Iterable[str | Path]) -> list[Path]:
-    """The object files of ``inputs``: files as given, a folder's mesh and cloud files (not recursive, sorted).
+    """The object files of ``inputs``, once each: files as given, a folder's mesh and cloud files (not recursive, sorted).
 
     Raises
     ------
@@ -75,7 +82,14 @@ def dataset_sources(inputs: Iterable[str | Path]) -> list[Path]:
             sources.append(item)
     if not sources:
         raise InvalidInputError("give at least one mesh or point cloud")
-    return sources
+    unique: dict[Path, Path] = {}  # a file named twice (``a/*.stl a/box.stl``) is one object, not box and box-2
+    for source in sources:
+        try:
+            key = source.resolve()
+        except (OSError, RuntimeError):  # a symlink loop: it fails as an object of its own
+            key = source
+        unique.setdefault(key, source)
+    return list(unique.values())
 
 
 def is_dataset_run(inputs: Sequence[str | Path], output: str | None) -> bool:
@@ -215,6 +229,11 @@ class _DatasetRun:
         self.on_object = on_object
         self.parameters = object_parameters(template)
         self.rows = {row["name"]: row for row in store.read_objects()}  # objects of earlier runs keep their rows
+        self.earlier = list(self.rows)  # the table keeps its rows' order; new objects follow in the order given
+        self.rows_before = set(self.earlier)
+        self.digests: dict[str, str] = {}  # source sha256 of each object to run, recorded in its row when it is
+        self.written_at = time.monotonic()  # when the objects table was last rewritten
+        self.unwritten = False  # rows changed since
         self.records: dict[str, ObjectRecord] = {}
         self.order: list[str] = []
         self.small: list[ObjectTask] = []
@@ -224,12 +243,17 @@ class _DatasetRun:
 
     def plan(self, sources: list[Path]) -> None:
         """Name the objects, skip those done earlier (with ``resume``), and sort the rest into small and large."""
-        for name, source in zip(object_names(sources), sources):
-            self.order.append(name)
+        names = object_names(sources)
+        taken = {name.lower() for name in [*names, *self.rows]}
+        for name, source in zip(names, sources):
             try:
-                digest = file_sha256(source)
+                digest, problem = file_sha256(source), None
             except GraspscanError as error:
-                self._record(ObjectOutcome(name, source, error=str(error)), digest=None)
+                digest, problem = None, error
+            name = self._own_name(name, source, digest, taken)
+            self.order.append(name)
+            if problem is not None:
+                self._record(ObjectOutcome(name, source, error=str(problem)), digest=None)
                 continue
             if self.template.resume and self._done_before(name, digest):
                 row = self.rows[name]
@@ -237,7 +261,28 @@ class _DatasetRun:
                 continue
             task = ObjectTask(name, source, staging_folder(self.root, name), self.template, whole=self.whole, upload=self.upload)
             (self.small if self.whole else self.large).append(task)
-            self.rows.setdefault(name, {"name": name})["source_sha256"] = digest
+            self.digests[name] = digest
+
+    def _own_name(self, name: str, source: Path, digest: str | None, taken: set[str]) -> str:
+        """``name``, or ``name-2``, ... when an earlier run's object of that name is another file.
+
+        Another file: another path and other contents (a file moved, or
+        edited in place, is the same object). A dataset grown by a run over
+        new files never has an earlier object replaced by a new one of the
+        same stem.
+        """
+        row, path = self.rows.get(name), str(source.resolve())
+        mine = row is None or row.get("source") in (None, path) or row.get("source_sha256") == digest
+        if mine and name not in self.order:  # (a name this run gave already, below, is never given twice)
+            return name
+        for earlier, other in self.rows.items():  # the name an earlier run gave this file (a/box.stl b/box.stl, then b)
+            if other.get("source") == path and earlier not in self.order:
+                return earlier
+        count = 2
+        while f"{name}-{count}".lower() in taken:
+            count += 1
+        taken.add(f"{name}-{count}".lower())
+        return f"{name}-{count}"
 
     def _done_before(self, name: str, digest: str) -> bool:
         row = self.rows.get(name)
@@ -249,16 +294,27 @@ class _DatasetRun:
 
     def run_all(self) -> None:
         """The small objects side by side, then the large ones one at a time over every worker."""
-        if self.small:
-            executor = self._object_executor(len(self.small))
-            try:
-                for outcome in executor.run(self.small):
-                    self._record(outcome)
-            finally:
-                executor.close()
-        for task in self.large:
-            self._record(run_object(task))
+        try:
+            if self.small:
+                executor = self._object_executor(len(self.small))
+                try:
+                    for outcome in executor.run(self.small):
+                        self._record(outcome)
+                finally:
+                    executor.close()
+            for task in self.large:  # each seconds long or more: the rows so far are written before it starts
+                self._write_objects(force=True)
+                self._record(run_object(task))
+        finally:
+            self._write_objects(force=True)  # Ctrl-C included: the objects committed so far keep their rows
         self.store.remove_staging()
+
+    def _write_objects(self, force: bool = False) -> None:
+        """Rewrite the objects table if rows changed and ``force`` or ``OBJECTS_TABLE_INTERVAL_S`` has passed."""
+        if self.unwritten and (force or time.monotonic() - self.written_at >= OBJECTS_TABLE_INTERVAL_S):
+            names = [*self.earlier, *(name for name in self.order if name not in self.rows_before)]
+            self.store.write_objects(self.rows[name] for name in names if name in self.rows)  # in the order given
+            self.written_at, self.unwritten = time.monotonic(), False
 
     def _object_executor(self, count: int):
         """Where the small objects run: the Dask cluster, one local pool, or this process."""
@@ -273,9 +329,9 @@ class _DatasetRun:
     def _record(self, outcome: ObjectOutcome, digest: str | None = "") -> None:
         """Commit a finished object (or record its failure), then rewrite the objects table."""
         name = outcome.name
+        replaces_done = self.rows.get(name, {}).get("status") == DONE  # its part is about to change
         row = self.rows.setdefault(name, {"name": name})
-        if digest != "":
-            row["source_sha256"] = digest
+        row["source_sha256"] = self.digests.get(name) if digest == "" else digest
         if outcome.done:
             try:
                 part, contacts = self._staged(outcome)
@@ -292,7 +348,8 @@ class _DatasetRun:
             **{key: counts.get(key) for key in ("grasps", "rejected_fingers", "rejected_force", "rejected_torque", "exact_checks",
                                                  "force_closure", "undecided", "clarabel")},
         )
-        self.store.write_objects(self.rows.values())
+        self.unwritten = True
+        self._write_objects(force=replaces_done)
         self._report(ObjectRecord(
             name, Path(outcome.source), row["status"], outcome.total, counts.get("force_closure", 0), outcome.elapsed_s,
         ))

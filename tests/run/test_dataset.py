@@ -323,3 +323,76 @@ def test_cli_hands_the_reach_options_to_every_object(tmp_path):
     again = invoke(*args, "--edge-clearance", "1%", "--finger-radius", "3%", "--resume")
     assert again.exit_code == 0, again.output
     assert metadata(part_path(root, "box"))["finger_radius"] == pytest.approx(1.5 * before)  # redone, not skipped
+
+
+def test_commands_on_a_part_find_its_contacts_under_contacts(tmp_path):
+    """``verify`` and ``check`` on ``grasps/object=box/part-00000.parquet`` read ``grasps/_contacts/object=box/``."""
+    root = tmp_path / "grasps"
+    assert invoke("enumerate", BOX, "-n", 12, "--workers", 1, "--certificates", "-o", f"{root}/", "--quiet").exit_code == 0
+    part = part_path(root, "box")
+    verified = invoke("verify", part)
+    assert verified.exit_code == 0 and "all 56 certificates prove force closure" in verified.output, verified.output
+    checked = invoke("check", part, 0, 1, 2, 3)
+    assert checked.exit_code == 0, checked.output
+
+
+def test_the_objects_table_is_rewritten_once_for_objects_done_within_the_interval(tmp_path, monkeypatch):
+    """Not after every object (a cost growing as the square of the count): the rows still come in the order given."""
+    import graspscan.run.dataset as dataset_module
+    from graspscan.io.dataset import LocalDataset
+
+    writes = []
+    original = LocalDataset.write_objects
+    monkeypatch.setattr(dataset_module, "OBJECTS_TABLE_INTERVAL_S", 3600.0, raising=False)
+    monkeypatch.setattr(LocalDataset, "write_objects", lambda self, rows: writes.append(1) or original(self, rows))
+    sources = [MESHES / f"{name}.stl" for name in ("torus", "box", "l_prism")]
+    run_dataset(sources, tmp_path / "grasps", template())
+    assert len(writes) == 1
+    assert [row["name"] for row in read_objects(tmp_path / "grasps")] == ["torus", "box", "l_prism"]
+
+
+def test_an_interrupted_run_leaves_rows_only_for_what_is_on_disk(tmp_path):
+    """No rows without a status for objects not yet run; a replaced part's row is the new one, written at once."""
+    root = tmp_path / "grasps"
+    sources = [MESHES / f"{name}.stl" for name in MESH_NAMES]
+
+    def interrupt(record):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_dataset(sources, root, template(), on_object=interrupt)
+    rows = read_objects(root)
+    assert [(row["name"], row["status"]) for row in rows] == [("box", "done")] and part_path(root, "box").is_file()
+    run_dataset(sources, root, template())
+    with pytest.raises(KeyboardInterrupt):
+        run_dataset(sources, root, template(seed=4), on_object=interrupt)
+    rows = {row["name"]: row for row in read_objects(root)}
+    assert json.loads(rows["box"]["parameters"])["seed"] == 4 and metadata(part_path(root, "box"))["seed"] == 4
+    assert json.loads(rows["torus"]["parameters"])["seed"] == 3 and metadata(part_path(root, "torus"))["seed"] == 3
+
+
+def test_a_file_given_twice_is_one_object(tmp_path):
+    from graspscan.run.dataset import dataset_sources
+
+    others = sorted(p for p in MESHES.iterdir() if p.suffix == ".stl" and p.name not in ("box.stl", "torus.stl"))
+    given = [BOX, MESHES / "torus.stl", MESHES / ".." / "meshes" / "box.stl", MESHES]
+    assert dataset_sources(given) == [BOX, MESHES / "torus.stl", *others]
+
+
+def test_a_new_file_with_an_earlier_objects_stem_is_a_new_object_and_a_moved_one_is_the_same(tmp_path):
+    """Growing a dataset by a run over other files never replaces an earlier object of the same stem."""
+    root, other, moved = tmp_path / "grasps", tmp_path / "other", tmp_path / "moved"
+    other.mkdir()
+    moved.mkdir()
+    shutil.copy(MESHES / "torus.stl", other / "box.stl")
+    shutil.copy(BOX, moved / "box.stl")
+    run_dataset([BOX], root, template())
+    kept = pq.read_table(part_path(root, "box"))
+    run_dataset([other / "box.stl"], root, template())
+    rows = {row["name"]: row for row in read_objects(root)}
+    assert sorted(rows) == ["box", "box-2"] and rows["box-2"]["source"] == str((other / "box.stl").resolve())
+    assert pq.read_table(part_path(root, "box")).equals(kept)
+    summary = run_dataset([moved / "box.stl"], root, template(resume=True))
+    assert [(record.name, record.skipped) for record in summary.objects] == [("box", True)]
+    summary = run_dataset([other / "box.stl"], root, template(resume=True))
+    assert [(record.name, record.skipped) for record in summary.objects] == [("box-2", True)]
