@@ -85,6 +85,7 @@ def test_an_interrupt_midway_leaves_nothing_written(run_file, tmp_path, monkeypa
     assert set(tmp_path.iterdir()) == before
 
 
+@pytest.mark.long
 def test_volume_on_request(run_file, tmp_path):
     """--volume: finite volume brackets, recorded in the metadata; without it NaN volumes."""
     plain = columns_of(run_quality(run_file, tmp_path / "plain.parquet", workers=1).output)

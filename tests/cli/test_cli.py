@@ -144,7 +144,7 @@ def test_existing_output_survives_a_failed_run(tmp_path):
     assert result.exit_code == 1 and out.read_bytes() == b"precious"
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("signum", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.long)])
 @pytest.mark.subprocess
 def test_interrupt_stops_workers_and_leaves_no_output(tmp_path, signum):
     """A long run is signalled part-way: non-zero exit within seconds, nothing at the output path."""

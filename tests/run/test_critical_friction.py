@@ -126,6 +126,7 @@ def test_resume_refuses_a_changed_critical_friction(tmp_path):
         run_enumerate(EnumerateRequest(**request, critical_friction=True, resume=True))
 
 
+@pytest.mark.long
 def test_verify_all_rows_re_proves_every_bracket_and_catches_a_row_outside_the_sample(runs, tmp_path, monkeypatch):
     """A lowered mu_min on one row the seeded sample leaves out passes the sample, not --all-rows."""
     high, _ = runs

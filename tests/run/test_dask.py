@@ -65,6 +65,7 @@ def test_scheduler_output_equals_the_local_pool_for_the_same_seed(tmp_path, clus
     assert not checkpoint_path_for(out).exists()
 
 
+@pytest.mark.long
 def test_a_worker_killed_mid_run_has_its_chunks_recomputed(tmp_path, cluster, local_output):
     """SIGKILL one worker process part-way: the scheduler reruns its chunks elsewhere; no row is missing."""
     local_cluster, client = cluster

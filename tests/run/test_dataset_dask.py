@@ -40,7 +40,7 @@ def assert_same_parts(root, reference) -> None:
         assert pq.read_table(contacts_path(root, row["name"])).equals(pq.read_table(contacts_path(reference, row["name"])))
 
 
-@pytest.mark.parametrize("shared", [True, False], ids=["workers-write-parts", "rows-through-the-driver"])
+@pytest.mark.parametrize("shared", [True, pytest.param(False, marks=pytest.mark.long)], ids=["workers-write-parts", "rows-through-the-driver"])
 def test_small_objects_on_the_cluster_give_the_pool_files(tmp_path, scheduler, shared, monkeypatch):
     reference = tmp_path / "pool"
     run_dataset(OBJECTS, reference, template(workers=2))
@@ -58,6 +58,7 @@ def test_small_objects_on_the_cluster_give_the_pool_files(tmp_path, scheduler, s
     assert_same_parts(root, reference)
 
 
+@pytest.mark.long
 def test_large_objects_run_their_chunks_on_the_cluster_with_the_pool_files(tmp_path, scheduler):
     reference = tmp_path / "pool"
     run_dataset(OBJECTS[:2], reference, template(workers=2, chunk_size=100))  # 5 chunks an object: split, not whole
