@@ -106,6 +106,17 @@ def _object_mesh(metadata: dict, mesh: Path | None):
     return load_mesh(recorded)
 
 
+def _torque_frame_of(metadata: dict, contacts, mesh, torque_origin) -> tuple[np.ndarray, float, str]:
+    """The run's torque origin and length (``quality.torque_frame``) and where the origin came from."""
+    solid = _object_mesh(metadata, Path(mesh) if mesh else None)
+    origin, length = torque_frame(contacts.points, solid, torque_origin)
+    if torque_origin is not None:
+        return origin, length, "given"
+    if solid is not None and solid.is_watertight:
+        return origin, length, "mesh centre of mass"
+    return origin, length, "contacts centroid"
+
+
 def run_quality(
     path: str | os.PathLike,
     output: str | os.PathLike | None = None,
@@ -211,14 +222,7 @@ def _rate_locked(
     contacts = grasps.contacts
     ids = grasps.ids(table)
     rows, selection = _chosen(table, ids, path, top, min_margin, by)
-    solid = _object_mesh(metadata, Path(mesh) if mesh else None)
-    origin, length = torque_frame(contacts.points, solid, torque_origin)
-    if torque_origin is not None:
-        origin_from = "given"
-    elif solid is not None and solid.is_watertight:
-        origin_from = "mesh centre of mass"
-    else:
-        origin_from = "contacts centroid"
+    origin, length, origin_from = _torque_frame_of(metadata, contacts, mesh, torque_origin)
     if on_start:
         on_start(len(rows))
     chosen = ids[rows]
@@ -346,14 +350,7 @@ def _rate_every_row(
     grasps = GraspFile(path)
     metadata = dict(grasps.metadata)
     contacts = grasps.contacts
-    solid = _object_mesh(metadata, Path(mesh) if mesh else None)
-    origin, length = torque_frame(contacts.points, solid, torque_origin)
-    if torque_origin is not None:
-        origin_from = "given"
-    elif solid is not None and solid.is_watertight:
-        origin_from = "mesh centre of mass"
-    else:
-        origin_from = "contacts centroid"
+    origin, length, origin_from = _torque_frame_of(metadata, contacts, mesh, torque_origin)
     rows = int(metadata.pop("rows", grasps.parquet.metadata.num_rows))
     quality = {
         "source": str(path.resolve()),
