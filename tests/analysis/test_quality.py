@@ -348,8 +348,8 @@ GRASP_NAMES = [
 ]
 
 
-#: The grasps checked in every test session (the others with the long tests: a few seconds each).
-FAST_GRASPS = ("flattened tetrahedron", "box grasp at 1.02 times its critical friction")
+#: The grasp checked in every test session (the others with the long tests: a few seconds each).
+FAST_GRASPS = ("box grasp at 1.02 times its critical friction",)
 
 
 @pytest.fixture(scope="module")

@@ -309,6 +309,7 @@ def test_prism_grasps_pass():
         assert paper_literal_test(grasp, THETA_10)
 
 
+@pytest.mark.long
 def test_paper_literal_test_rejects_spanning_grasps_that_we_pass():
     """Regression for both corrections: random grasps the printed test wrongly rejects pass here."""
     rng = np.random.default_rng(13)

@@ -626,7 +626,11 @@ def _torque_space_margin(points, normals, theta, k):
     return solution.x[3]
 
 
-@pytest.mark.parametrize("family", ["box", "sphere", "random", "coplanar", "three_collinear", "lever_arm_in_cone", "antipodal_pair"])
+@pytest.mark.parametrize(
+    "family",
+    ["box", "random", "coplanar", "three_collinear"]
+    + [pytest.param(family, marks=pytest.mark.long) for family in ("sphere", "lever_arm_in_cone", "antipodal_pair")],
+)
 def test_torque_test_matches_torque_space_socp(family):
     """Every reject has a direction v separating all torque sets; no pass has one with a strict margin."""
     rng = np.random.default_rng(17)

@@ -86,11 +86,13 @@ def test_a_worker_killed_mid_run_has_its_chunks_recomputed(tmp_path, cluster, lo
     assert_same_run(out, local_output)
 
 
+@pytest.mark.long
 def test_scheduler_and_workers_together_is_a_usage_error():
     result = run(enumerate_command(Path("never.parquet"), "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"))
     assert result.returncode == 2 and "not both" in result.stderr
 
 
+@pytest.mark.long
 def test_an_unreachable_scheduler_is_one_line_and_exit_1(tmp_path):
     pytest.importorskip("distributed", reason="the dask extra is not installed: pip install 'graspscan[dask]'")
     out = tmp_path / "box.parquet"

@@ -76,6 +76,7 @@ def interrupted_request(out: Path, mesh: Path = BOX, chunks: int = 5, **changes)
 
 
 @pytest.mark.subprocess
+@pytest.mark.long  # the default run kills a run with rows gathered for a row group and resumes it
 def test_sigkill_of_the_process_group_then_resume_gives_the_uninterrupted_file(tmp_path, uninterrupted):
     """SIGKILL part-way (after some chunks are checkpointed); --resume finishes it; no checkpoint remains."""
     out = tmp_path / "box.parquet"

@@ -302,6 +302,7 @@ def test_the_cycle_finder_finds_a_circle():
 
 
 @pytest.mark.subprocess
+@pytest.mark.long  # the default run has test_dask's install-hint test on the same unimportable dask
 def test_the_core_imports_and_runs_with_dask_unimportable():
     """With dask and distributed blocked, every core module imports and a run works, and none tries to import them."""
     script = (
