@@ -216,7 +216,7 @@ class Length:
         return self.value * size / 100.0 if self.percent else self.value
 
 
-def parse_length(text, option: str) -> Length | None:
+def parse_length(text, option: str, positive: bool = False) -> Length | None:
     """``D`` (object units) or ``D%`` (of the object's size) as a ``Length``; None stays None.
 
     A ``Length`` or a number passes through (a number is in object units).
@@ -224,7 +224,7 @@ def parse_length(text, option: str) -> Length | None:
     Raises
     ------
     InvalidInputError
-        Not a finite number >= 0, with or without a trailing ``%``.
+        Not a finite number >= 0 (> 0 when ``positive``), with or without a trailing ``%``.
     """
     if text is None or isinstance(text, Length):
         return text
@@ -236,6 +236,6 @@ def parse_length(text, option: str) -> Length | None:
         value = float(raw[:-1] if percent else raw)
     except ValueError:
         raise InvalidInputError(f"{option} takes a length (D, or D% of the object's size), got {text!r}") from None
-    if not math.isfinite(value) or value < 0.0:
-        raise InvalidInputError(f"{option} must be a finite length >= 0, got {text!r}")
+    if not math.isfinite(value) or value < 0.0 or (positive and value == 0.0):
+        raise InvalidInputError(f"{option} must be a finite length {'> 0' if positive else '>= 0'}, got {text!r}")
     return Length(value, percent)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import graspscan
+from graspscan.errors import InvalidInputError
 from graspscan.validation import check_grasps, unit_scaled
 from tests import grasp_families
 
@@ -57,3 +58,17 @@ def test_normals_of_extreme_length_were_called_zero(box_grasps, scale):
 def test_a_power_of_two_scale_changes_no_bit(box_grasps):
     points, normals, margins = box_grasps
     np.testing.assert_array_equal(graspscan.force_closure_margin(points * 2.0**-700, normals, MU), margins)
+
+
+@pytest.mark.parametrize("text", ["-1", "0", "0%", "-2%"])
+def test_a_radius_says_it_must_be_positive_for_zero_and_for_negatives(text):
+    """A fingertip radius names its whole admissible range (> 0) whichever side of it the value falls."""
+    from graspscan.validation import parse_length
+
+    with pytest.raises(InvalidInputError, match=r"--finger-radius must be a finite length > 0"):
+        parse_length(text, "--finger-radius", positive=True)
+    if text.startswith("-"):
+        with pytest.raises(InvalidInputError, match=r"--edge-clearance must be a finite length >= 0"):
+            parse_length(text, "--edge-clearance")
+    else:
+        assert parse_length(text, "--edge-clearance").value == 0.0

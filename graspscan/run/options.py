@@ -81,13 +81,11 @@ class SamplingOptions:
             ("edge_clearance", "--edge-clearance"), ("finger_radius", "--finger-radius"),
             ("approach_length", "--approach-length"),
         ):
-            object.__setattr__(self, name, parse_length(getattr(self, name), option))
+            object.__setattr__(self, name, parse_length(getattr(self, name), option, positive=name == "finger_radius"))
         if self.approach_length is not None and self.finger_radius is None:
             raise OptionConflictError("--approach-length is the fingertip's approach: give --finger-radius too")
         if self.edge_angle is not None and self.edge_clearance is None:
             raise OptionConflictError("--edge-angle says which edges --edge-clearance keeps contacts from: give both")
-        if self.finger_radius is not None and self.finger_radius.value <= 0.0:
-            raise InvalidInputError(f"--finger-radius must be > 0, got {self.finger_radius}")
 
     def for_grasps(self) -> SamplingOptions:
         """These options, refused unless they sample enough contacts for a four-finger grasp."""

@@ -192,7 +192,7 @@ def fixed_radius(finger_radius, from_file: bool) -> float | None:
     (``sampling_notes.fingertip_exact``); contacts read from a file have no
     object to take a size from, so theirs must be in their own units.
     """
-    radius = parse_length(finger_radius, "--finger-radius")
+    radius = parse_length(finger_radius, "--finger-radius", positive=True)
     if radius is None or not radius.percent:
         return None if radius is None else radius.value
     if from_file:

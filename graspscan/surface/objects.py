@@ -182,12 +182,10 @@ def sample_object(
     generator = _as_generator(rng)
     report = report if report is not None else SamplingReport()
     clearance = parse_length(edge_clearance, "--edge-clearance")
-    radius = parse_length(finger_radius, "--finger-radius")
+    radius = parse_length(finger_radius, "--finger-radius", positive=True)
     approach = parse_length(approach_length, "--approach-length")
     if approach is not None and radius is None:
         raise OptionConflictError("--approach-length is the fingertip's approach: give --finger-radius too")
-    if radius is not None and radius.value <= 0.0:
-        raise InvalidInputError(f"--finger-radius must be > 0, got {radius}")
     if is_cloud(obj):
         if sampler in SAMPLERS:
             raise InvalidInputError(

@@ -127,7 +127,7 @@ def test_edge_options_refused_where_they_do_not_apply(box):
         sample_object(box, 10, rng=0, edge_angle=30.0)
     with pytest.raises(OptionConflictError, match="--finger-radius"):
         sample_object(box, 10, rng=0, approach_length=0.1)
-    with pytest.raises(InvalidInputError, match="--finger-radius must be > 0"):
+    with pytest.raises(InvalidInputError, match="--finger-radius must be a finite length > 0"):
         sample_object(box, 10, rng=0, finger_radius="0")
 
 
