@@ -14,7 +14,7 @@ import numpy as np
 
 from .constants import tol_surface
 from .errors import InvalidInputError
-from .validation import check_coordinates
+from .validation import check_coordinates, float_rows
 
 __all__ = ["Contacts", "contact_id_dtype"]
 
@@ -61,10 +61,10 @@ class Contacts:
     point_ids: np.ndarray | None = field(default=None)
 
     def __post_init__(self) -> None:
-        points = _as_float_rows("points", self.points)
+        points = float_rows("points", self.points)
         check_coordinates(points)
         n = len(points)
-        normals = _as_float_rows("normals", self.normals)
+        normals = float_rows("normals", self.normals)
         if normals.shape != points.shape:
             raise InvalidInputError(
                 f"normals must have the shape of points {points.shape}, got {normals.shape}"
@@ -117,16 +117,3 @@ class Contacts:
 
     def __repr__(self) -> str:
         return f"Contacts(n={len(self)})"
-
-
-def _as_float_rows(name: str, value) -> np.ndarray:
-    """``value`` as a fresh (n, 3) float64 array of finite numbers."""
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be an (n, 3) array of numbers") from None
-    if array.ndim != 2 or array.shape[1] != 3:
-        raise InvalidInputError(f"{name} must have shape (n, 3), got {array.shape}")
-    if not np.isfinite(array).all():
-        raise InvalidInputError(f"{name} must be finite (found NaN or inf)")
-    return array

@@ -239,3 +239,16 @@ def parse_length(text, option: str, positive: bool = False) -> Length | None:
     if not math.isfinite(value) or value < 0.0 or (positive and value == 0.0):
         raise InvalidInputError(f"{option} must be a finite length {'> 0' if positive else '>= 0'}, got {text!r}")
     return Length(value, percent)
+
+
+def float_rows(name: str, value) -> np.ndarray:
+    """``value`` as a fresh (n, 3) float64 array of finite numbers."""
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be an (n, 3) array of numbers") from None
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise InvalidInputError(f"{name} must have shape (n, 3), got {array.shape}")
+    if not np.isfinite(array).all():
+        raise InvalidInputError(f"{name} must be finite (found NaN or inf)")
+    return array

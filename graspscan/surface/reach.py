@@ -58,6 +58,7 @@ from scipy.spatial import cKDTree
 
 from ..constants import tol_surface
 from ..errors import InvalidInputError
+from ..validation import float_rows
 
 __all__ = [
     "MeshReach",
@@ -244,7 +245,7 @@ def reachable_on_cloud(cloud_points, points, normals, radius: float, approach_le
         True when no cloud point is closer than R - tol to the segment
         c .. c + L u.
     """
-    cloud = _as_rows("cloud_points", cloud_points)
+    cloud = float_rows("cloud_points", cloud_points)
     if len(cloud) == 0:
         raise InvalidInputError("a reachability test needs a cloud with at least one point")
     points, normals, radius, length = _check_inputs(points, normals, radius, approach_length)
@@ -372,21 +373,9 @@ def _probes(s0, s1, radius):
     return probes.reshape(-1, 3), owner, spacing
 
 
-def _as_rows(name, value) -> np.ndarray:
-    try:
-        array = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be an (n, 3) array of numbers") from None
-    if array.ndim != 2 or array.shape[1] != 3:
-        raise InvalidInputError(f"{name} must have shape (n, 3), got {array.shape}")
-    if not np.isfinite(array).all():
-        raise InvalidInputError(f"{name} must be finite (found NaN or inf)")
-    return array
-
-
 def _check_inputs(points, normals, radius, approach_length):
-    points = _as_rows("points", points)
-    normals = _as_rows("normals", normals)
+    points = float_rows("points", points)
+    normals = float_rows("normals", normals)
     if normals.shape != points.shape:
         raise InvalidInputError(f"normals must have the shape of points {points.shape}, got {normals.shape}")
     radius, length = float(radius), float(approach_length)
