@@ -7,6 +7,9 @@ module-level value is needed (parametrize lists, module-scoped fixtures).
 from __future__ import annotations
 
 import ast
+import os
+import subprocess
+import time
 from pathlib import Path
 
 from typer.testing import CliRunner
@@ -57,6 +60,21 @@ def interrupt_after(chunks: int):
             raise KeyboardInterrupt
 
     return on_chunk
+
+
+def start_when_ready(command: list[str], ready: Path, timeout: float = 120.0, **popen) -> subprocess.Popen:
+    """Start ``command`` (text pipes) and return once its work loop runs: it created ``ready`` (``GRASPSCAN_READY_FILE``).
+
+    The command's signal handlers are then in place and its workers at work, however slowly the
+    machine started it; it is asserted still running (else its output is shown).
+    """
+    environment = {**os.environ, "PYTHONPATH": str(ROOT), "GRASPSCAN_READY_FILE": str(ready)}
+    process = subprocess.Popen(command, env=environment, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
+    deadline = time.monotonic() + timeout
+    while not ready.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert ready.exists() and process.poll() is None, process.communicate(timeout=timeout) if process.poll() is not None else "not ready"
+    return process
 
 
 def one_error_line(result, *words: str) -> str:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.common import BOX, ROOT
+from tests.common import BOX, ROOT, start_when_ready
 
 
 def _children(pid: int) -> list[int]:
@@ -36,17 +36,14 @@ def _alive(pid: int) -> bool:
 def test_pool_workers_computed_on_and_printed_broken_pipes_after_their_driver_was_killed(tmp_path):
     """SIGKILL of enumerate's driver: its workers finished their chunks and printed BrokenPipeError tracebacks. Now
     they end within a second or two, and print nothing."""
-    driver = subprocess.Popen(
-        [sys.executable, "-m", "graspscan", "enumerate", str(BOX), "-n", "60", "--workers", "2", "-q", "--no-checkpoint",
+    driver = start_when_ready(
+        [sys.executable, "-m", "graspscan", "enumerate", str(BOX), "-n", "60", "--workers", "2", "--no-checkpoint",
          "-o", str(tmp_path / "out.parquet")],
-        env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        tmp_path / "ready",
     )
     try:
-        deadline = time.monotonic() + 60
-        while len(workers := _children(driver.pid)) < 2 and time.monotonic() < deadline and driver.poll() is None:
-            time.sleep(0.1)
-        assert len(workers) == 2, driver.poll()
-        time.sleep(0.5)  # the workers are in their first chunks
+        workers = _children(driver.pid)  # its first chunk is back: the pool's workers are in their next ones
+        assert len(workers) == 2, workers
         driver.send_signal(signal.SIGKILL)
         killed = time.monotonic()
         driver.wait(timeout=10)
@@ -57,6 +54,7 @@ def test_pool_workers_computed_on_and_printed_broken_pipes_after_their_driver_wa
     finally:
         for worker in _children(driver.pid):
             os.kill(worker, signal.SIGKILL)
+        driver.stdout.close()
         driver.stderr.close()
     assert gone_after < 3, f"workers still computing {gone_after:.1f} s after their driver was killed"
     assert "Traceback" not in stderr and "BrokenPipeError" not in stderr, stderr

@@ -6,19 +6,28 @@ every ``PLAIN_INTERVAL_S`` seconds (done / total, rate, ETA) and a last line
 at the end, with no control character (no ``\\r``, no ANSI escape), so a log
 reads line by line. ``status_line`` prints one line of status the same way
 (a bar on a terminal stays below it).
+
+A test hook: when the environment variable ``GRASPSCAN_READY_FILE`` names
+a file, a command that runs workers creates it once its first result is
+back (``announce_ready``), so that a test signals the command while its work
+loop runs instead of sleeping for a guess at its start-up.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 import unicodedata
+from pathlib import Path
 
 from . import application
 
 __all__ = [
     "PLAIN_INTERVAL_S",
+    "READY_FILE_VARIABLE",
     "StatusLines",
+    "announce_ready",
     "dataset_hooks",
     "dataset_progress",
     "enumerate_hooks",
@@ -31,6 +40,27 @@ __all__ = [
 
 #: Seconds between two plain progress lines (the first comes this long after the start).
 PLAIN_INTERVAL_S = 5.0
+
+#: The test hook's variable (module docstring): the file a command creates once its work loop runs.
+READY_FILE_VARIABLE = "GRASPSCAN_READY_FILE"
+
+
+def announce_ready(hooks: dict, name: str) -> dict:
+    """``hooks`` with ``hooks[name]`` (a progress callback) also creating ``$GRASPSCAN_READY_FILE`` on its first call.
+
+    Unchanged when the variable is not set: the test hook costs a run nothing.
+    """
+    path = os.environ.get(READY_FILE_VARIABLE)
+    if not path:
+        return hooks
+    inner = hooks.get(name)
+
+    def hook(*args) -> None:
+        if inner is not None:
+            inner(*args)
+        Path(path).touch()
+
+    return {**hooks, name: hook}
 
 
 def stderr_is_terminal() -> bool:
@@ -177,8 +207,12 @@ def _plain_enumerate_hooks(lines: StatusLines) -> dict:
 
 def enumerate_hooks(progress) -> dict:
     """``run_enumerate`` callbacks that drive ``enumerate_progress``'s bar (or its plain lines)."""
-    if isinstance(progress, StatusLines):
-        return _plain_enumerate_hooks(progress)
+    return announce_ready(_plain_enumerate_hooks(progress) if isinstance(progress, StatusLines) else _bar_hooks(progress),
+                          "on_chunk")
+
+
+def _bar_hooks(progress) -> dict:
+    """``enumerate_hooks`` of a rich progress bar."""
     task = None
 
     def on_start(total: int) -> None:

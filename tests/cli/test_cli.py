@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -15,7 +14,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from graspscan.cli import app
-from tests.common import BOX, invoke, runner
+from tests.common import BOX, invoke, runner, start_when_ready
 
 
 def grasp_rows(path: Path) -> np.ndarray:
@@ -147,24 +146,19 @@ def test_existing_output_survives_a_failed_run(tmp_path):
 @pytest.mark.parametrize("signum", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.long)])
 @pytest.mark.subprocess
 def test_interrupt_stops_workers_and_leaves_no_output(tmp_path, signum):
-    """A long run is signalled part-way: non-zero exit within seconds, nothing at the output path."""
+    """A long run is signalled part-way, its first chunk back: non-zero exit within seconds, nothing at the output path."""
     out = tmp_path / "big.parquet"
     command = [sys.executable, "-m", "graspscan.cli", "enumerate", str(BOX), "-n", "160", "-o", str(out),
-               "--workers", "2", "--no-filter", "--quiet"]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    deadline = time.monotonic() + 60
-    while not list(tmp_path.glob(".big.parquet.checkpoint/.big.parquet.*.tmp")) and time.monotonic() < deadline:
-        time.sleep(0.1)  # wait until the run is under way (its temporary file exists, in its checkpoint)
-    assert process.poll() is None, process.communicate()
-    time.sleep(1.0)
+               "--workers", "2", "--no-filter"]
+    process = start_when_ready(command, tmp_path / "ready", start_new_session=True)
     os.killpg(process.pid, signum) if signum == signal.SIGINT else process.send_signal(signum)
     started = time.monotonic()
     _, stderr = process.communicate(timeout=30)
     assert time.monotonic() - started < 10
     assert process.returncode == 128 + signum  # the shell's convention: 130 for Ctrl-C, 143 for SIGTERM
-    assert b"interrupted" in stderr and b"Traceback" not in stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
     assert not out.exists() and not (tmp_path / "big.contacts.parquet").exists()
-    left = list(tmp_path.iterdir())  # at most the checkpoint, if a chunk finished: no temporary file
+    left = [p for p in tmp_path.iterdir() if p.name != "ready"]  # at most the checkpoint: no temporary file
     assert left in ([], [tmp_path / ".big.parquet.checkpoint"])
     assert all(p.name == "manifest.json" or p.name.startswith("chunks-") for folder in left for p in folder.iterdir())
 

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tests.common import BOX, ROOT, invoke, one_error_line
+from tests.common import BOX, invoke, one_error_line, start_when_ready
 
 
 @pytest.fixture(scope="module")
@@ -52,15 +50,17 @@ def test_quality_refuses_workers_0(run, tmp_path):
 
 @pytest.mark.subprocess
 def test_sigterm_during_quality_exits_143(run, tmp_path):
-    """SIGTERM stops quality's workers with the shell's 128 + 15, like enumerate (it was 130)."""
+    """SIGTERM stops quality's workers with the shell's 128 + 15, like enumerate (it was 130).
+
+    Regression of the test itself: it slept 2.5 s for the start-up and failed (-15, the signal's
+    default) when a loaded machine took longer; now it waits for the command's first result.
+    """
     big = tmp_path / "big.parquet"
-    assert invoke("enumerate", BOX, "-n", 30, "-o", big, "--workers", 1, "-q").exit_code == 0  # rated in far longer than the wait below
-    process = subprocess.Popen(
+    assert invoke("enumerate", BOX, "-n", 30, "-o", big, "--workers", 1, "-q").exit_code == 0  # 3,558 grasps: seconds to rate
+    process = start_when_ready(
         [sys.executable, "-m", "graspscan", "quality", str(big), "-o", str(tmp_path / "q.parquet"), "--workers", "2"],
-        env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        tmp_path / "ready",
     )
-    time.sleep(2.5)  # past start-up: the command's signal handlers are in place
-    assert process.poll() is None, process.communicate()
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=30)
     assert process.returncode == 143, stderr
