@@ -409,6 +409,30 @@ def test_what_the_docs_and_docstrings_name_exists(check):
     assert problems == [], "\n".join(problems)
 
 
+def test_the_checks_find_what_does_not_exist():
+    """Each check, on a page that names things that are not there (and a docstring's relative names)."""
+    page = ROOT / "docs" / "usage.md"  # where the text stands, for its line numbers and relative paths
+    text = "\n".join([
+        "`tests/no_such_test.py`, `tests/exact/test_certificates.py::test_no_such_test`, `::test_nor_this`",
+        "`graspscan.exact.stage.no_such_name` and `chunks.no_such_kernel`; `paper_force_test`",
+        "graspscan enumerate box.stl --no-such-option; `check --robust`",
+        "as design.md says, and /work/shared/notes.md",
+    ])
+    found = {check.__name__: check(page, text) for check in (named_paths, outside_files, dotted_names, option_names)}
+    assert [p.split(": ", 1)[1] for p in found["named_paths"]] == [
+        "no such file tests/no_such_test.py", "tests/exact/test_certificates.py has no test_no_such_test",
+        "tests/exact/test_certificates.py has no test_nor_this"]
+    assert len(found["outside_files"]) == 3  # design.md, notes.md, the /work/ path
+    assert [p.split(": ", 1)[1] for p in found["dotted_names"]] == [
+        "graspscan.exact.stage.no_such_name does not exist", "chunks.no_such_kernel does not exist",
+        "paper_force_test is named nowhere in the code"]
+    assert [p.split(": ", 1)[1] for p in found["option_names"]] == [
+        "--no-such-option is not an option of the command this line runs", "--robust is not an option of the command this line runs"]
+    module = ROOT / "graspscan" / "filter" / "reasons.py"
+    assert dotted_names(module, "``chunks.filter_grasps`` ``tol_filter.sign`` ``chunks.nothing``") == [
+        "graspscan/filter/reasons.py:1: chunks.nothing does not exist"]
+
+
 def usage_sections() -> dict[str, str]:
     """``docs/usage.md``'s ``## COMMAND`` sections: command -> its text."""
     text = text_of(ROOT / "docs" / "usage.md")
