@@ -388,11 +388,6 @@ class GraspRun:
         """(m,) int64: row indices by ``order_by``, best first, ties in row order (``io.order.best_first``)."""
         return best_first(self.margins if self.order_values is None else self.order_values, self.order_by)
 
-    @cached_property
-    def margin_order(self) -> np.ndarray:
-        """(m,) int64: row indices by margin, largest first, ties in row order."""
-        return np.argsort(-self.margins, kind="stable")
-
 
 def read_grasp_run(path: str | os.PathLike, mesh: str | os.PathLike | None = None, by: str | None = None) -> GraspRun:
     """Read a run's force-closure grasps, metadata and contacts.

@@ -101,7 +101,7 @@ class SamplingOptions:
     seed : int
         The sampling's random seed.
     sampler : str or None
-        None: "auto" for a mesh (``mesh_sampler``), "fps" for a point cloud.
+        None: "auto" for a mesh (facet or area by the spread of the facets' areas), "fps" for a point cloud.
     normals : str
         A mesh: "face" or "smooth"; a cloud: "face" (its file's normals if
         any, else estimated), "estimate" or "given".
@@ -162,11 +162,6 @@ class SamplingOptions:
         if self.n is not None and self.n < FINGERS:
             raise InvalidInputError(f"n must be at least 4 for four-finger grasps, got {self.n}")
         return self
-
-    @property
-    def mesh_sampler(self) -> str:
-        """The sampler asked for on a mesh: the one given, else "auto" (facet or area by the facets' areas)."""
-        return self.sampler or "auto"
 
 
 #: A contacts file's sampling: nothing sampled (``n`` is the file's once read).
