@@ -306,7 +306,7 @@ def test_a_fifo_among_the_objects_fails_alone_instead_of_hanging_the_run(tmp_pat
 
     threading.Thread(target=release, daemon=True).start()
     try:
-        summary = run_dataset([BOX, fifo], tmp_path / "grasps", template())
+        summary = run_dataset([BOX, fifo], template(tmp_path / "grasps"))
     finally:
         done.set()
     assert not released, "the run opened the fifo and waited for a writer"
