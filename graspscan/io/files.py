@@ -35,7 +35,6 @@ __all__ = [
     "new_temporary",
     "remove_quietly",
     "replace_file",
-    "sha256_of_file",
     "stage_file",
     "sync_file",
     "sync_folder",
@@ -186,11 +185,6 @@ def file_sha256(path: str | os.PathLike, error: type[Exception] = ContactsError,
         if error is OSError:
             raise
         raise error(f"cannot read {what + ' ' if what else ''}{path}: {failure.strerror or failure}") from None
-
-
-def sha256_of_file(path: str | os.PathLike) -> str:
-    """``file_sha256(path, OSError)``, by the name ``io.metadata`` still calls it."""
-    return file_sha256(path, OSError)
 
 
 def contacts_sha256(contacts) -> str:

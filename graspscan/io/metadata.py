@@ -28,7 +28,7 @@ from ..errors import GraspscanError, OutputError, printable
 from ..ranks import grasp_count
 from ..record import RECORDED_TYPES, Counts
 from ..validation import friction_angle_deg
-from .files import input_file_problem, sha256_of_file
+from .files import file_sha256, input_file_problem
 from .keyvalue import metadata_disagreement
 from .paths import contacts_path_for, grasps_path_for
 from .schema import METADATA_KEY
@@ -457,7 +457,7 @@ def check_contacts_pair(grasps_path: str | os.PathLike, metadata: Mapping | None
     if recorded is None or not contacts_path.exists():
         return contacts_path  # an older file, or no contacts: the reader says what it needs
     try:
-        actual = sha256_of_file(contacts_path)
+        actual = file_sha256(contacts_path, OSError)
     except OSError as error:
         raise OutputError(f"cannot read {contacts_path}: {error.strerror or error}") from None
     if actual != recorded:
