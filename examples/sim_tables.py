@@ -34,7 +34,7 @@ import pyarrow.parquet as pq
 from graspscan.analysis.prediction import MEASURES, auc, bootstrap, oriented, spearman
 from graspscan.analysis.robust import wilson_interval
 from graspscan.codes import Reason, Verdict
-from graspscan.run.bench import bundled_objects
+from graspscan.run.paper_table import bundled_objects
 
 #: External meshes: file, the units its coordinates are in, as pybullet_data ships them.
 EXTERNAL = (

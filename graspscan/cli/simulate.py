@@ -117,7 +117,7 @@ def simulate(
     install graspscan[sim]). The same bytes for any --workers.
     """
     from ..run.enumeration import worker_count
-    from ..run.options import ExecutionOptions
+    from ..record import ExecutionOptions
 
     options = {
         "grip": grip, "force": force, "mass": mass, "units": units.value, "mu": mu, "finger_radius": finger_radius,
