@@ -16,8 +16,9 @@ if TYPE_CHECKING:  # for type checkers and the API docs (griffe); at run time th
     from .exact import decide, force_closure_margin, is_force_closure, verify_certificates
     from .filter import filter_reasons, filter_reasons_reference, positive_span_filter
     from .io.contacts_file import read_contacts, write_contacts_parquet
-    from .run.chunk import Counts
+    from .record import Counts, SamplingOptions
     from .run.enumeration import GraspEnumeration, enumerate_grasps
+    from .sim.run import simulate_grasps
     from .surface.mesh import load_mesh, mesh_sha256
     from .surface.objects import load_object, sample_object
     from .surface.sampling import sample_contacts
@@ -36,7 +37,8 @@ _EXPORTS = {
     "MeshWarning": "errors",
     "load_mesh": "surface.mesh",
     "mesh_sha256": "surface.mesh",
-    "Counts": "run.chunk",
+    "Counts": "record",
+    "SamplingOptions": "record",
     "GraspEnumeration": "run.enumeration",
     "enumerate_grasps": "run.enumeration",
     "sample_contacts": "surface.sampling",
@@ -45,6 +47,7 @@ _EXPORTS = {
     "filter_reasons": "filter",
     "filter_reasons_reference": "filter",
     "positive_span_filter": "filter",
+    "simulate_grasps": "sim.run",
 }
 
 
@@ -72,6 +75,7 @@ __all__ = [
     "Counts",
     "GraspEnumeration",
     "MeshWarning",
+    "SamplingOptions",
     "decide",
     "enumerate_grasps",
     "filter_reasons",
@@ -85,6 +89,7 @@ __all__ = [
     "read_contacts",
     "sample_contacts",
     "sample_object",
+    "simulate_grasps",
     "verify_certificates",
     "write_contacts_parquet",
 ]

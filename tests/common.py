@@ -7,11 +7,13 @@ module-level value is needed (parametrize lists, module-scoped fixtures).
 from __future__ import annotations
 
 import ast
+import importlib.util
 import os
 import subprocess
 import time
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 import graspscan
@@ -22,6 +24,14 @@ BOX = MESHES / "box.stl"  # the 2 x 1.4 x 1 box
 L_PRISM = MESHES / "l_prism.stl"  # an L of legs 0.8 wide in a 2 x 2 square, 1 deep: a concave corner at (-0.2, -0.2)
 
 runner = CliRunner()
+
+#: Whether the ``sim`` extra (MuJoCo and CoACD) is installed.
+SIM_INSTALLED = all(importlib.util.find_spec(name) is not None for name in ("mujoco", "coacd"))
+
+#: Tests that need the ``sim`` extra: skipped without it, except in CI (``CI=true``), which installs it and must run them.
+needs_sim = pytest.mark.skipif(
+    not SIM_INSTALLED and os.environ.get("CI") != "true", reason="needs the sim extra: pip install graspscan[sim]"
+)
 
 
 def invoke(*args, **kwargs):
@@ -88,12 +98,15 @@ def one_error_line(result, *words: str) -> str:
     return lines[0]
 
 
-def import_graph() -> dict[str, set[str]]:
-    """graspscan module -> the graspscan modules it imports anywhere (also inside functions)."""
-    package = ROOT / "graspscan"
+def import_graph(package: Path | None = None) -> dict[str, set[str]]:
+    """graspscan module -> the graspscan modules it imports anywhere (also inside functions).
+
+    ``package``: the package's folder (default the repository's ``graspscan/``).
+    """
+    package = ROOT / "graspscan" if package is None else package
     modules = {}
     for path in package.rglob("*.py"):
-        parts = path.relative_to(ROOT).with_suffix("").parts
+        parts = path.relative_to(package.parent).with_suffix("").parts
         name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
         modules[name] = (path, path.name == "__init__.py")
     graph = {}
