@@ -30,13 +30,13 @@ TOP_FILES = ("README.md", "mkdocs.yml", "pyproject.toml", "setup.py")
 
 #: Tools whose options a command line may show (theirs, not graspscan's).
 OTHER_TOOLS = ("pytest", "pip", "mkdocs", "git", "time", "taskset", "timeout", "python3", "venv", "bash", "pyenv",
-               "duckdb", "nice", "ulimit", "dask", "NO_MKDOCS_2_WARNING")
+               "duckdb", "nice", "ulimit", "dask", "NO_MKDOCS_2_WARNING", "mujoco.viewer")
 
 PATH = re.compile(r"(?<![\w./-])((?:graspscan|tests|examples|docs|meshes|\.ci)/[\w./*=-]*[\w/*])(::[\w\[\]-]+)?")
 PACKAGE_RELATIVE = re.compile(r"(?<![\w./-])((?:[a-z_]+/)+[a-z_]+\.py)\b")
 CONTINUED_TEST = re.compile(r"(?<![\w/.])`::(\w+)")
 MARKDOWN_FILE = re.compile(r"(?<![\w.-])([\w./-]*?)([\w-]+\.md)\b")
-DOTTED = re.compile(r"\bgraspscan(?:\.[A-Za-z_]\w*)+")
+DOTTED = re.compile(r"(?<![\w.])graspscan(?:\.[A-Za-z_]\w*)+")  # not inside a file name (box.graspscan.sim.parquet)
 OPTION = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
 #: Single back quotes in Markdown, double in reStructuredText docstrings.
 CODE_SPAN = {".md": re.compile(r"(?<!`)`([^`\n]+)`(?!`)"), ".py": re.compile(r"``([^`\n]+)``")}
@@ -295,8 +295,8 @@ def file_names() -> frozenset[str]:
     return frozenset(p.name for p in [*tops, *ROOT.iterdir()] if p.is_file())
 
 
-#: Names of other tools the pages quote in code spans.
-OTHER_NAMES = {"pybullet_data", "parquet_kv_metadata"}
+#: Names of other tools and projects the pages quote in code spans (DexGraspBench's settings: docs/simulate.md).
+OTHER_NAMES = {"pybullet_data", "parquet_kv_metadata", "simulation_metrics", "max_pene", "trans_thre", "angle_thre"}
 
 
 def dotted_names(path: Path, text: str) -> list[str]:
@@ -374,6 +374,7 @@ def option_names(path: Path, text: str) -> list[str]:
             continue  # another tool's options, in prose or on its command line
         for piece in re.split(r"\|\||&&|;|`|\|(?=\s)", line):
             owner = None  # None: prose, any graspscan option; a set: that command's; "skip": another tool's
+            in_prose = False  # the owner is a command word of prose ("the quality stage ... enumerate --quality")
             for token in piece.split():
                 token = token.strip("\"'()[],:")
                 script = re.fullmatch(r"(?:\S*/)?examples/(\w+\.py)", token)
@@ -381,8 +382,9 @@ def option_names(path: Path, text: str) -> list[str]:
                     owner = example_options(script.group(1))
                 elif token == "graspscan" or token.endswith("/graspscan"):
                     owner = known[""]
-                elif token in known and token and (owner is known[""] or owner is None):
-                    owner = known[token] | known[""]  # graspscan CMD, or `CMD --option` in prose
+                elif token in known and token and (owner is known[""] or owner is None or in_prose):
+                    in_prose = owner is None or in_prose
+                    owner = known[token] | known[""]  # graspscan CMD, or `CMD --option` in prose (its last command word)
                 elif token.split("/")[-1] in OTHER_TOOLS:
                     owner = "skip"
                 for option in OPTION.findall(token):
@@ -417,6 +419,7 @@ def test_the_checks_find_what_does_not_exist():
         "`graspscan.exact.stage.no_such_name` and `chunks.no_such_kernel`; `paper_force_test`",
         "graspscan enumerate box.stl --no-such-option; `check --robust`",
         "as design.md says, and /work/shared/notes.md",
+        "not names: box.all.graspscan.sim.parquet, the quality stage of enumerate --quality, python -m mujoco.viewer --mjcf=F",
     ])
     found = {check.__name__: check(page, text) for check in (named_paths, outside_files, dotted_names, option_names)}
     assert [p.split(": ", 1)[1] for p in found["named_paths"]] == [

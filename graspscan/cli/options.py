@@ -1,7 +1,7 @@
 """Every option shared by several commands, defined once as an ``Annotated`` alias.
 
 Options given nowhere default to ``None`` ("not given"): the library fills
-in the defaults (``run.options``), and the help says which.
+in the defaults (the run record's parts, ``record.parts``), and the help says which.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """A grasps file's ``graspscan`` metadata, and whether its contacts file is its own.
 
 The run's parameters, counts and times are JSON under ``METADATA_KEY`` in the
-grasps Parquet (design.md); ``read_run_metadata`` reads and checks them
+grasps Parquet (``docs/usage.md``, output files); ``read_run_metadata`` reads and checks them
 against their schema. The metadata records the sha256 of the contacts file's
 bytes (``CONTACTS_DIGEST_KEY``), so a grasps file read with another run's
 contacts is refused (``check_contacts_pair``, ``check_pair_beside``).
@@ -197,7 +197,7 @@ def run_metadata_problem(metadata) -> str:
 
     The schema: an object with ``version`` (string), ``mu`` (finite number
     > 0), ``n`` (integer >= 4), ``counts`` (an object of the five counts,
-    integers >= 0); the other keys design.md lists, when present, of their
+    integers >= 0); the other keys ``docs/usage.md`` lists, when present, of their
     types. Unknown keys are allowed.
     """
     if not isinstance(metadata, dict):

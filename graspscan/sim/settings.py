@@ -7,8 +7,9 @@ the fingertips, the preload, the disturbances and the verdict's thresholds
 
 - ``"graspscan"``: this project's settings (docs/simulate.md says why each);
 - ``"dexgraspbench"``: DexGraspBench's, as its repository sets them
-  (``config/task/eval.yaml`` and ``src/util/hand_util.py``,
-  ``src/task/eval_func/fc_mocap.py`` of JYChen18/DexGraspBench): timestep
+  (``DexGraspBench/config/task/eval.yaml``, ``DexGraspBench/src/util/hand_util.py``
+  and ``DexGraspBench/src/task/eval_func/fc_mocap.py``, repository
+  JYChen18/DexGraspBench): timestep
   4 ms, implicitfast, elliptic cones, impratio 10, two no-slip iterations,
   friction 0.6 with torsional 0.02 and condim 4 on every geom, the hand's
   geoms solref 0.005 1 and solimp 0.5 0.99 0.0001, the object's at MuJoCo's
@@ -154,7 +155,7 @@ def _check(s: SimSettings) -> None:
     for name, value in (("--mu", s.mu), ("--force", s.force), ("--finger-radius", s.finger_radius)):
         if value is not None:
             _positive(name, value, zero=name == "--mu")
-    _positive("--torsional-friction", s.torsional_friction, zero=True)
+    _positive("torsional_friction", s.torsional_friction, zero=True)  # a protocol's setting, no option
     if not (isinstance(s.noslip_iterations, int) and s.noslip_iterations >= 0):
         raise InvalidInputError(f"--noslip-iterations must be a whole number >= 0, got {s.noslip_iterations}")
     for name, value, size in (("--solref", s.solref, 2), ("--solimp", s.solimp, 5)):
