@@ -59,17 +59,17 @@ def slotted_block(width: float):
     return trimesh.creation.extrude_triangulation(outline, np.array(triangles), height=2.0)
 
 
-def interrupt_after(chunks: int):
-    """An ``on_chunk`` hook that raises KeyboardInterrupt (as Ctrl-C would) after ``chunks`` chunks."""
+def interrupt_after(calls: int):
+    """A progress hook (``on_chunk``, ``on_progress``) that raises KeyboardInterrupt, as Ctrl-C would, on its ``calls``-th call."""
     seen = 0
 
-    def on_chunk(counts) -> None:
+    def hook(*progress) -> None:
         nonlocal seen
         seen += 1
-        if seen == chunks:
+        if seen == calls:
             raise KeyboardInterrupt
 
-    return on_chunk
+    return hook
 
 
 def start_when_ready(command: list[str], ready: Path, timeout: float = 120.0, **popen) -> subprocess.Popen:

@@ -11,7 +11,7 @@ import pytest
 from graspscan.analysis import quality_run
 from graspscan.analysis.quality import QUALITY_COLUMNS
 from graspscan.analysis.quality_files import run_quality
-from tests.common import BOX, invoke, one_error_line
+from tests.common import BOX, interrupt_after, invoke, one_error_line
 
 
 @pytest.fixture(scope="module")
@@ -72,16 +72,9 @@ def test_one_and_two_workers_write_the_same_rows(run_file, tmp_path, monkeypatch
 def test_an_interrupt_midway_leaves_nothing_written(run_file, tmp_path, monkeypatch):
     """Ctrl-C after some blocks are written: no output, no contacts copy, no temporary file."""
     monkeypatch.setattr(quality_run, "QUALITY_BATCH", 2)
-    seen = []
-
-    def interrupt(done):
-        seen.append(done)
-        if len(seen) == 3:
-            raise KeyboardInterrupt
-
     before = set(tmp_path.iterdir())
     with pytest.raises(KeyboardInterrupt):
-        run_quality(run_file, tmp_path / "q.parquet", workers=1, on_progress=interrupt)
+        run_quality(run_file, tmp_path / "q.parquet", workers=1, on_progress=interrupt_after(3))
     assert set(tmp_path.iterdir()) == before
 
 

@@ -25,7 +25,7 @@ from graspscan.io.schema import grasp_schema
 from graspscan.run.checkpoint import SEGMENT_METADATA_KEY
 from graspscan.record import run_record
 from graspscan.run.driver import run_enumerate
-from tests.common import BOX, invoke
+from tests.common import BOX, interrupt_after, invoke
 
 COUNTS = {"grasps": 70, "rejected_force": 10, "rejected_torque": 20, "exact_checks": 40, "force_closure": 30, "undecided": 2}
 
@@ -134,15 +134,8 @@ def test_resume_trusted_a_segment_whose_counts_contradict_its_rows(tmp_path):
     settings = dict(mu=DEFAULT_MU, mesh=BOX, n=16, seed=3, chunk_size=300, workers=1)
     reference = run_enumerate(run_record(output=tmp_path / "ref.parquet", checkpoint=False, **settings)).output
     request = run_record(output=tmp_path / "out.parquet", checkpoint_interval_s=0.0, **settings)
-    seen = []
-
-    def stop_after_two(counts):
-        seen.append(1)
-        if len(seen) == 2:
-            raise KeyboardInterrupt
-
     with pytest.raises(KeyboardInterrupt):
-        run_enumerate(request, on_chunk=stop_after_two)
+        run_enumerate(request, on_chunk=interrupt_after(2))
     segments = sorted((tmp_path / ".out.parquet.checkpoint").glob("chunks-*.parquet"))
     assert segments
     for segment in segments:

@@ -26,7 +26,7 @@ from graspscan.io.metadata import CONTACTS_DIGEST_KEY
 from graspscan.io.paths import contacts_path_for
 from graspscan.record import RunRecord, run_record
 from graspscan.run.driver import run_enumerate
-from tests.common import BOX, ROOT, invoke, one_error_line, runner
+from tests.common import BOX, ROOT, interrupt_after, invoke, one_error_line, runner
 
 
 def snapshot(folder: Path) -> dict:
@@ -154,15 +154,8 @@ def test_resume_ignores_segments_another_run_renamed_into_the_checkpoint(tmp_pat
 
     def stopped_after(output: Path, seed: int, chunks: int) -> RunRecord:
         request = run_record(output=output, seed=seed, **settings)
-        seen = []
-
-        def on_chunk(counts):
-            seen.append(1)
-            if len(seen) == chunks:
-                raise KeyboardInterrupt
-
         with pytest.raises(KeyboardInterrupt):
-            run_enumerate(request, on_chunk=on_chunk)
+            run_enumerate(request, on_chunk=interrupt_after(chunks))
         return request
 
     ours = stopped_after(tmp_path / "out.parquet", seed=2, chunks=2)

@@ -17,7 +17,7 @@ from graspscan.io.schema import METADATA_KEY
 from graspscan.io.paths import checkpoint_path_for
 from graspscan.record import run_record
 from graspscan.run.driver import run_enumerate
-from tests.common import BOX, invoke
+from tests.common import BOX, interrupt_after, invoke
 
 N = 22
 HIGH, ANGLES = 20.0, (10.0, 15.0)
@@ -114,15 +114,8 @@ def test_resume_refuses_a_changed_critical_friction(tmp_path):
     out = tmp_path / "box.parquet"
     request = dict(output=out, mu=tan_deg(HIGH), mesh=BOX, n=16, seed=1, workers=1, chunk_size=200,
                    checkpoint_interval_s=0.0)
-    seen = []
-
-    def stop_after_two(counts):
-        seen.append(counts.grasps)
-        if len(seen) == 2:
-            raise KeyboardInterrupt
-
     with pytest.raises(KeyboardInterrupt):
-        run_enumerate(run_record(**request), on_chunk=stop_after_two)
+        run_enumerate(run_record(**request), on_chunk=interrupt_after(2))
     assert any(checkpoint_path_for(out).glob("chunks-*"))
     with pytest.raises(CheckpointError, match="critical_friction"):
         run_enumerate(run_record(**request, critical_friction=True, resume=True))

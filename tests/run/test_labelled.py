@@ -16,7 +16,7 @@ from graspscan.errors import CheckpointError
 from graspscan.run.label_sample import in_label_sample
 from graspscan.record import run_record
 from graspscan.run.driver import run_enumerate
-from tests.common import BOX, invoke
+from tests.common import BOX, interrupt_after, invoke
 from graspscan.codes import Verdict
 
 N = 14
@@ -97,15 +97,8 @@ def test_labelled_run_resumes_and_refuses_a_checkpoint_of_another_option(tmp_pat
                    checkpoint_interval_s=0.0)
     reference = tmp_path / "reference.parquet"
     run_enumerate(run_record(**{**request, "output": reference}, labelled=1.0))
-    seen = []
-
-    def stop_after_three(counts):
-        seen.append(counts.grasps)
-        if len(seen) == 3:
-            raise KeyboardInterrupt
-
     with pytest.raises(KeyboardInterrupt):
-        run_enumerate(run_record(**request, labelled=1.0), on_chunk=stop_after_three)
+        run_enumerate(run_record(**request, labelled=1.0), on_chunk=interrupt_after(3))
     assert not out.exists() and any(checkpoint_path_for(out).glob("chunks-*"))
     with pytest.raises(CheckpointError, match="labelled"):
         run_enumerate(run_record(**request, resume=True))
