@@ -13,7 +13,7 @@ from . import application
 from .application import app
 from .edge import CommandEdge
 from .options import AllowChangedMesh, GraspsFile, MeshOfRun, Quiet, Workers
-from .progress import quality_hooks, quality_progress
+from .progress import announce_ready, quality_hooks, quality_progress
 
 
 class Protocol(str, Enum):
@@ -153,11 +153,14 @@ def simulate(
 
 
 def _progress_hooks(progress) -> dict:
-    """``simulate_grasps``'s ``on_start`` and ``on_progress`` driving the rating commands' bar (or plain lines)."""
+    """``simulate_grasps``'s ``on_start`` and ``on_progress`` driving the rating commands' bar (or plain lines).
+
+    With the test hook's variable set, ``on_progress`` also announces the first batch back (``announce_ready``).
+    """
     if progress is None:
-        return {}
+        return announce_ready({}, "on_progress")
     hooks = quality_hooks(progress)
-    return {"on_start": hooks["on_start"], "on_progress": hooks["on_progress"]}
+    return announce_ready({"on_start": hooks["on_start"], "on_progress": hooks["on_progress"]}, "on_progress")
 
 
 def summary_line(summary) -> str:

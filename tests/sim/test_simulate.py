@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
 import sys
-import time
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -14,7 +12,7 @@ import pytest
 
 from graspscan.io.lock import lock_path_for
 from graspscan.sim.columns import SIM_COLUMNS, STATUSES
-from tests.common import BOX, MESHES, ROOT, invoke, needs_sim, one_error_line
+from tests.common import BOX, MESHES, invoke, needs_sim, one_error_line, start_when_ready
 
 pytestmark = needs_sim
 
@@ -217,14 +215,7 @@ def test_ctrl_c_stops_the_workers_and_leaves_nothing(tmp_path):
     out = tmp_path / "out" / "o.parquet"
     out.parent.mkdir()
     command = [sys.executable, "-m", "graspscan", "simulate", str(big), "--rows", "all", "-o", str(out), "--workers", "2", "-q"]
-    process = subprocess.Popen(
-        command, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        start_new_session=True,
-    )
-    deadline = time.monotonic() + 60
-    while not list(out.parent.glob(".o.parquet.*.tmp")) and time.monotonic() < deadline:
-        time.sleep(0.1)  # under way: its temporary output exists
-    assert process.poll() is None, process.communicate()
+    process = start_when_ready(command, tmp_path / "ready", start_new_session=True)  # its first batch is back
     os.killpg(process.pid, signal.SIGINT)
     _, stderr = process.communicate(timeout=30)
     assert process.returncode == 130, stderr
