@@ -25,11 +25,6 @@ class Reason(IntEnum):
     TORQUE_ABOUT_4 = 5  #: ... about contact 4
     FINGERS = 6  #: two fingertips overlap (centres p - R n closer than 2R): not tested (``filter.fingers``)
 
-    @classmethod
-    def torque_about(cls, contact: int) -> Reason:
-        """The reason of the torque test about contact ``contact`` (0 to 3)."""
-        return cls(cls.TORQUE_ABOUT_1 + contact)
-
 
 class Verdict(IntEnum):
     """The exact stage's verdict on a grasp, always with a proof but UNDECIDED."""

@@ -54,17 +54,6 @@ def check_mu(mu: float) -> float:
     return value
 
 
-def check_friction_angle(theta: float) -> float:
-    """Return the cone half angle ``theta`` (radians) as a float in (0, pi/2)."""
-    try:
-        value = float(theta)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"theta must be a number, got {theta!r}") from None
-    if not math.isfinite(value) or not 0.0 < value < math.pi / 2:
-        raise InvalidInputError(f"theta (friction cone half angle, radians) must be in (0, pi/2), got {theta!r}")
-    return value
-
-
 def friction_coefficient(mu: float | None = None, friction_angle: float | None = None) -> float:
     """mu from ``--mu`` or ``--friction-angle`` (degrees), the paper's 10 degrees when neither is given.
 

@@ -43,10 +43,6 @@ BUNDLED_OBJECTS = (
     ("torus", "smooth"),  # the curved object: true surface normals, as the paper's parametric sampling
 )
 
-#: The paper's Table 1, for the side-by-side view.
-PAPER_TIME_PER_QUERY_MS = {"filter": 0.0056, "exact": 3.6783}
-
-
 @dataclass(frozen=True)
 class BenchObject:
     name: str
