@@ -277,6 +277,9 @@ tol_surface = SurfaceTolerances()
 tol_cloud = CloudTolerances()
 tol_quality = QualityTolerances()
 
+#: The least seconds a timed round of a run's estimate counts as (a clock's resolution; it is divided by).
+TIMED_ROUND_FLOOR_S = 1e-6
+
 # --- grasp datasets (many objects in one run) ---
 
 #: An object of at most this many chunks runs whole as one task on one worker
@@ -316,6 +319,10 @@ MAX_FRICTION_NOISE = math.log(MAX_MU)
 #: degrees. A finely tessellated curve's edges stay far below it; the
 #: coplanar faces of one facet meet at 0 degrees.
 DEFAULT_EDGE_ANGLE_DEG = 20.0
+
+#: Sharp edges are cut into pieces at most this share of the object's size long (or
+#: the edge clearance, if larger) for a KD-tree of their midpoints (``surface.edges``).
+SHARP_EDGE_PIECE_SHARE = 1e-3
 
 #: ``--sampler auto`` takes the paper's facet sampler when the largest planar
 #: facet's area is at most this many times the smallest's (the bundled meshes:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pyarrow as pa
 
+from ..constants import TIMED_ROUND_FLOOR_S
 from ..contacts import Contacts
 from ..errors import InvalidInputError
 from ..io.schema import grasp_schema, record_batch
@@ -296,7 +297,7 @@ class GraspEnumeration:
             if seconds >= min_seconds or count >= budget:
                 break
             # as many as the rate says fill the round, at least twice and at most 32 times the last
-            count = min(budget, int(count * min(32.0, max(2.0, 1.2 * min_seconds / max(seconds, 1e-6)))))
+            count = min(budget, int(count * min(32.0, max(2.0, 1.2 * min_seconds / max(seconds, TIMED_ROUND_FLOOR_S)))))
         trusted = seconds >= min_seconds
         return RunEstimate(self.total, per_grasp, len(ranks), workers, time.perf_counter() - started, trusted)
 

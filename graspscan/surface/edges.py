@@ -22,14 +22,10 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
+from ..constants import SHARP_EDGE_PIECE_SHARE
 from ..errors import InvalidInputError
 
 __all__ = ["SharpEdges", "object_size", "sharp_edges"]
-
-# Sharp edges are cut into pieces at most this fraction of the object's size
-# long (or the clearance, when larger): a KD-tree over the pieces' midpoints
-# then finds every piece within reach of a point.
-_PIECE_FRACTION = 1e-3
 
 # Points per batch of KD-tree queries (bounds the neighbour lists' memory).
 _QUERY_BATCH = 1 << 14
@@ -106,7 +102,7 @@ class SharpEdges:
 
     def _pieces(self, clearance: float):
         """A KD-tree over the midpoints of the edges cut into pieces, the pieces, and half their longest length."""
-        length_limit = max(clearance, _PIECE_FRACTION * self.size)
+        length_limit = max(clearance, SHARP_EDGE_PIECE_SHARE * self.size)
         cached = self._trees.get(length_limit)
         if cached is not None:
             return cached
