@@ -39,11 +39,11 @@ from collections import deque
 from collections.abc import Iterable, Iterator
 
 from .._version import __version__
+from ..contacts import contact_id_dtype
 from ..io.files import contacts_sha256
 from ..errors import DistributedRunError, GraspscanError, MissingExtraError
 from .chunk import LOOKAHEAD_PER_WORKER, ChunkEvaluator, ChunkInputs, Task, evaluate_task
 from .chunk_result import ChunkResult
-from ..io.schema import grasp_schema
 
 #: A task that raises is run again this many times before the run fails
 #: (a lost worker does not count: the scheduler reschedules its tasks itself,
@@ -115,12 +115,11 @@ def run_dask_chunk(token: str, inputs: ChunkInputs, task: Task) -> ChunkResult:
     """A Dask task: evaluate one chunk with this worker's cached evaluator.
 
     The rows travel back with the contact ids in the output's own integer
-    type (``grasp_schema``: uint16 up to 65536 contacts), a quarter of the
-    int64 bytes on the network; the values, and so the output, are unchanged.
+    type (``contacts.contact_id_dtype``), a quarter of the int64 bytes on
+    the network; the values, and so the output, are unchanged.
     """
     result = evaluate_task(_worker_evaluator(token, inputs), task)
-    index_type = grasp_schema(len(inputs.contacts)).field("i").type.to_pandas_dtype()  # labelled rows: the same ids
-    result.combinations = result.combinations.astype(index_type)
+    result.combinations = result.combinations.astype(contact_id_dtype(len(inputs.contacts)))  # labelled rows: the same ids
     return result
 
 
