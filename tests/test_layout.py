@@ -27,6 +27,7 @@ LAYERS = {
     "graspscan._version": 0,
     "graspscan.workers": 0,
     "graspscan.grasp_arrays": 0,
+    "graspscan.fingertips": 0,
     "graspscan.compiled": 0,
     "graspscan.record": 0,
     "graspscan.io": 1,

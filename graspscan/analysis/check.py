@@ -23,6 +23,7 @@ from ..ranks import FINGERS, combinations_from_ranks, grasp_count
 from ..contacts import Contacts
 from ..io.contacts_file import read_contacts, read_contacts_metadata
 from ..errors import InvalidInputError, OutputError
+from ..fingertips import GraspFingertips, fingertip_centres, grasp_fingertips
 from ..validation import check_grasps, friction_coefficient
 from ..codes import Verdict
 
@@ -186,8 +187,6 @@ def overlapping_fingertips(points: np.ndarray, normals: np.ndarray, ids, radius:
     ids : sequence of 4 int
     radius : float
     """
-    from ..filter.fingers import fingertip_centres
-
     chosen = list(ids)
     centres = fingertip_centres(np.asarray(points)[chosen], np.asarray(normals)[chosen], radius)
     pairs = []
@@ -227,6 +226,10 @@ class CheckResult:
         With a radius: the pairs of contacts whose fingertip centres are
         closer than twice it, with that distance (``overlapping_fingertips``);
         a run with that radius skips such a grasp (``rejected_fingers``).
+    fingertips : GraspFingertips or None
+        The grasp's fingertip centres, approach directions and span
+        (``fingertips.grasp_fingertips``, K = 1; the centres are the contacts
+        without a radius).
     """
 
     ids: tuple[int, int, int, int]
@@ -238,6 +241,7 @@ class CheckResult:
     place: str = ""
     finger_radius: float | None = None
     overlapping: tuple[tuple[int, int, float], ...] = ()
+    fingertips: GraspFingertips | None = None
 
     @property
     def runs_mu(self) -> bool:
@@ -317,4 +321,5 @@ def check_grasp(
     return CheckResult(
         target.ids, friction, target.run_mu, tuple(zip(names, outcomes)), float(decided.margin[0]), int(decided.verdict[0]),
         target.place, radius, overlapping,
+        grasp_fingertips(target.contacts.points[chosen][None], target.contacts.normals[chosen][None], radius),
     )

@@ -1,8 +1,12 @@
 """Every grasp of a run with its four fingers: ``export_grasps``.
 
-One row per grasp with the four fingers' positions and inward normals:
-``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, margin`` and whatever other
-columns the file has (quality, labels), as wide Parquet, JSON Lines or npz.
+One row per grasp with the four fingers' positions, inward normals (each
+finger's approach direction) and fingertip centres, and the grasp's span:
+``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, c0_x .. c3_z, span, margin`` and
+whatever other columns the file has (quality, labels), as wide Parquet,
+JSON Lines or npz. The centres ``p - R n`` (R the run's ``finger_radius``;
+the contacts themselves when it had none) and the span (the largest
+distance between two of them) are ``fingertips.grasp_fingertips``'.
 Rows keep the file's (rank) order, or with ``by`` go best first by that
 numeric column (``io.order``: largest first, ``mu_min`` smallest first; ties
 in rank order, NaN last).
@@ -26,6 +30,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import InvalidInputError
+from ..fingertips import grasp_fingertips
 from ..io.files import write_atomically
 from ..io.lock import OutputLock
 from ..io.metadata import METADATA_KEY
@@ -46,9 +51,19 @@ EXPORT_SUFFIXES = {"wide": (".parquet",), "jsonl": (".jsonl", ".json"), "npz": (
 _AXES = "xyz"
 
 
+#: The per-finger columns' letters: the contact's position, its inward normal (the approach direction), the fingertip's centre.
+_FINGER_KINDS = "pnc"
+
+
 def export_columns() -> list[str]:
-    """The per-finger columns after i, j, k, l: p0_x .. p3_z, then n0_x .. n3_z."""
-    return [f"{kind}{f}_{axis}" for kind in "pn" for f in range(FINGERS) for axis in _AXES]
+    """The columns after i, j, k, l: p0_x .. p3_z, n0_x .. n3_z, c0_x .. c3_z, then span."""
+    return [f"{kind}{f}_{axis}" for kind in _FINGER_KINDS for f in range(FINGERS) for axis in _AXES] + ["span"]
+
+
+def _recorded_radius(metadata: dict) -> float | None:
+    """The run's fingertip radius (object units), None when it had none."""
+    radius = metadata.get("finger_radius")
+    return None if radius is None else float(radius)
 
 
 def object_name(metadata: dict, path: Path) -> str:
@@ -70,16 +85,19 @@ def object_name(metadata: dict, path: Path) -> str:
 
 
 def _wide_batch(batch: pa.RecordBatch, grasps: GraspFile, ids: np.ndarray | None = None) -> pa.RecordBatch:
-    """A batch of ``grasps`` (its contact ids ``ids``, if read) with the fingers' positions and normals after i, j, k, l."""
+    """A batch of ``grasps`` (its contact ids ``ids``, if read) with ``export_columns`` after i, j, k, l."""
     ids, contacts = (grasps.ids(batch) if ids is None else ids), grasps.contacts
+    points = contacts.points[ids]  # (K, 4, 3)
+    tips = grasp_fingertips(points, contacts.normals[ids], _recorded_radius(grasps.metadata))
     names = list("ijkl")
     arrays = [batch.column(c) for c in names]
-    for kind, values in (("p", contacts.points), ("n", contacts.normals)):
-        gathered = values[ids]  # (K, 4, 3)
+    for kind, gathered in zip(_FINGER_KINDS, (points, tips.directions, tips.centres)):
         for f in range(FINGERS):
             for a, axis in enumerate(_AXES):
                 names.append(f"{kind}{f}_{axis}")
                 arrays.append(pa.array(gathered[:, f, a]))
+    names.append("span")
+    arrays.append(pa.array(tips.span))
     for name in batch.schema.names:
         if name not in "ijkl":
             names.append(name)
@@ -118,13 +136,14 @@ def export_grasps(
     path : path-like
         A grasps Parquet with its ``.contacts.parquet`` beside it.
     fmt : {"wide", "jsonl", "npz"}
-        wide: Parquet with ``i, j, k, l, p0_x .. p3_z, n0_x .. n3_z`` and
-        the file's other columns (``margin``, quality, labels), its run
-        metadata kept. jsonl: one JSON object a line with the same keys (NaN
-        written as null), then ``object`` (the object's name,
-        ``object_name``) and ``mu``. npz: ``object`` (0-d string), ``mu`` (0-d
-        float64), ``ids (K, 4)``, ``points (K, 4, 3)``, ``normals (K, 4,
-        3)``, ``margin (K,)`` and one (K,) array per other column.
+        wide: Parquet with ``i, j, k, l`` and ``export_columns`` (positions,
+        normals, fingertip centres, span), then the file's other columns
+        (``margin``, quality, labels), its run metadata kept. jsonl: one
+        JSON object a line with the same keys (NaN written as null), then
+        ``object`` (the object's name, ``object_name``) and ``mu``. npz:
+        ``object`` (0-d string), ``mu`` (0-d float64), ``ids (K, 4)``,
+        ``points (K, 4, 3)``, ``normals (K, 4, 3)``, ``centres (K, 4, 3)``,
+        ``span (K,)``, ``margin (K,)`` and one (K,) array per other column.
     output : path-like
         The file to write (refused when it is the grasps or contacts file).
     by : str, optional
@@ -208,9 +227,10 @@ def export_grasps(
         def write(handle):
             table, ids = ordered() if column is not None else (parquet.read(), None)
             ids = grasps.ids(table) if ids is None else ids
+            tips = grasp_fingertips(contacts.points[ids], contacts.normals[ids], _recorded_radius(metadata))
             arrays = {
-                "object": np.array(called), "mu": np.array(mu, dtype=np.float64),
-                "ids": ids, "points": contacts.points[ids], "normals": contacts.normals[ids],
+                "object": np.array(called), "mu": np.array(mu, dtype=np.float64), "ids": ids,
+                "points": contacts.points[ids], "normals": tips.directions, "centres": tips.centres, "span": tips.span,
             }
             for name in table.column_names:
                 if name not in "ijkl":

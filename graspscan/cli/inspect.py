@@ -39,6 +39,7 @@ def check(
     --mu or --friction-angle overrides it, with a note.
     """
     from ..analysis.check import check_grasp
+    from ..fingertips import span_text
 
     with CommandEdge():
         result = check_grasp(file, ids or None, rank=rank, best=best, mu=mu, friction_angle=friction_angle, by=by)
@@ -61,6 +62,12 @@ def check(
         verdict += " (undecided: float64 proves neither)"
     filter_word = "passes" if result.filter_passes else "rejects"
     application.out.print(f"filter {filter_word}; exact margin {result.margin:.6g}; verdict: {verdict}", highlight=False)
+    tips = result.fingertips
+    for finger, contact in enumerate(result.ids):
+        centre, direction = (", ".join(f"{v + 0.0:.6g}" for v in vector) for vector in (tips.centres[0, finger], tips.directions[0, finger]))
+        application.out.print(f"finger {finger} (contact {contact}): centre ({centre}), approach direction ({direction})",
+                              highlight=False, markup=False)
+    application.out.print(span_text(float(tips.span[0]), result.finger_radius), highlight=False, markup=False)
     if result.overlapping:
         pairs = ", ".join(f"{a} and {b} (centres {d:.6g} apart)" for a, b, d in result.overlapping)
         application.out.print(
@@ -209,7 +216,7 @@ def show(
         raise typer.Exit(code=2)
     from ..validation import check_extension
     from ..viz.show import check_show_paths, show_run
-    from ..viz.view import describe_grasp
+    from ..viz.view import describe_grasp, describe_span
 
     with CommandEdge():
         outputs = {"scene": output, "picture": png, "summary picture": summary_png}
@@ -225,5 +232,6 @@ def show(
         )
     if result.view is not None:
         application.out.print(describe_grasp(result.view), highlight=False)
+        application.out.print(describe_span(result.view), highlight=False, markup=False)
     for path in result.written:
         application.out.print(f"wrote {path}", highlight=False, markup=False)

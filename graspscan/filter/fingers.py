@@ -19,12 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["close_pairs", "fingertip_centres"]
+from ..fingertips import fingertip_centres
 
-
-def fingertip_centres(points: np.ndarray, normals: np.ndarray, radius: float) -> np.ndarray:
-    """(n, 3) float64: the centres ``p - R n`` of fingertips of radius R resting on contacts p with inward normals n."""
-    return np.asarray(points, dtype=np.float64) - float(radius) * np.asarray(normals, dtype=np.float64)
+__all__ = ["close_pairs"]
 
 
 def close_pairs(points: np.ndarray, normals: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:

@@ -49,7 +49,6 @@ __all__ = [
     "FINGER_COLORS",
     "SPHERE_RADIUS_FRACTION",
     "contact_spheres",
-    "fingertip_centres",
     "friction_cones",
     "grasp_scene",
     "mesh_part",
@@ -140,12 +139,6 @@ def contact_spheres(points, radius: float) -> tuple[np.ndarray, np.ndarray]:
     return points[:, None] + radius * np.asarray(unit.vertices)[None], np.asarray(unit.faces, dtype=np.int64)
 
 
-def fingertip_centres(points, normals, radius: float) -> np.ndarray:
-    """(c, 3) centres of fingertip spheres of ``radius`` resting on the contacts from outside: p - R n (n inward)."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    return points - radius * np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-
-
 def mesh_part(mesh: trimesh.Trimesh, alpha: float):
     """The object as a scene part: ("mesh", vertices (v, 3), faces (f, 3), rgba 0-255)."""
     rgba = (*MESH_COLOR, round(255 * alpha))
@@ -165,7 +158,7 @@ def scene_parts(view: GraspView, mesh: trimesh.Trimesh):
         parts.append((f"cone_{finger}", cone_v[finger], cone_f, (*color, 255)))
     if view.finger_radius is not None:
         unit = trimesh.creation.icosphere(subdivisions=FINGERTIP_SUBDIVISIONS, radius=1.0)
-        centres = fingertip_centres(view.points, view.normals, view.finger_radius)
+        centres = view.fingertips.centres[0]
         for finger, color in enumerate(FINGER_COLORS):
             vertices = centres[finger] + view.finger_radius * np.asarray(unit.vertices)
             parts.append((f"fingertip_{finger}", vertices, np.asarray(unit.faces), (*color, round(255 * FINGERTIP_ALPHA))))
@@ -177,8 +170,8 @@ def grasp_scene(view: GraspView, mesh: trimesh.Trimesh, mesh_sha256: str | None 
 
     Every part is in world coordinates (identity node transforms); node and
     geometry names are ``mesh``, ``contact_0..3``, ``cone_0..3``. The scene's
-    metadata ``graspscan`` holds the ids, margin, mu, cone convention and
-    the sha256 of the object file drawn (``mesh_sha256``, None without one).
+    metadata ``graspscan`` holds the ids, margin, mu, cone convention, the
+    fingertip radius and the grasp's span (``fingertips``), and the sha256 of the object file drawn (``mesh_sha256``, None without one).
     """
     scene = trimesh.Scene()
     for name, vertices, faces, rgba in scene_parts(view, mesh):
@@ -206,6 +199,7 @@ def grasp_scene(view: GraspView, mesh: trimesh.Trimesh, mesh_sha256: str | None 
         "half_angle_deg": math.degrees(friction_half_angle(view.mu)),
         "cones": "apex at the contact, axis along -inward normal (drawn outside the object)",
         "finger_radius": view.finger_radius,
+        "span": float(view.fingertips.span[0]),
         "mesh_sha256": mesh_sha256,
     }
     return scene

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, MeshError, printable
 from ..exact import force_closure_margin
+from ..fingertips import GraspFingertips, grasp_fingertips, span_text
 from ..io.readers import GraspRun, read_grasp_run
 from ..ranks import FINGERS
 from ..surface.mesh import load_mesh
@@ -39,6 +40,7 @@ __all__ = [
     "GraspView",
     "ShownRun",
     "describe_grasp",
+    "describe_span",
     "read_shown_run",
     "run_drawable",
     "select_grasp",
@@ -176,6 +178,9 @@ class GraspView:
     finger_radius : float or None
         The run's fingertip radius (its metadata's ``finger_radius``), None
         when it had none.
+
+    ``fingertips`` are the grasp's fingertip centres, approach directions
+    and span (``fingertips.grasp_fingertips``: K = 1).
     """
 
     ids: tuple[int, int, int, int]
@@ -190,6 +195,10 @@ class GraspView:
     value: float = math.nan
 
     finger_radius: float | None = None
+
+    @property
+    def fingertips(self) -> GraspFingertips:
+        return grasp_fingertips(self.points[None], self.normals[None], self.finger_radius)
 
 
 def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
@@ -261,3 +270,8 @@ def describe_grasp(view: GraspView) -> str:
         margin = "margin not recorded" if math.isnan(view.margin) else f"margin {view.margin:.4g}"
         return f"grasp ({ids}): {margin}{shown}, best {view.best:,} of {view.total:,} by {view.by} ({_first(view.by)})"
     return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}"
+
+
+def describe_span(view: GraspView) -> str:
+    """One line: the grasp's span, between its fingertip centres (``fingertips.span_text``)."""
+    return span_text(float(view.fingertips.span[0]), view.finger_radius)

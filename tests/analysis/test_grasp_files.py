@@ -80,7 +80,7 @@ def test_export_round_trips_the_fingers_of_every_grasp(rated_run, tmp_path, fmt)
         else:
             records = [json.loads(line) for line in out.read_text().splitlines()]
             rows = {name: np.array([r[name] for r in records]) for name in records[0]}
-        assert list(rows)[:4 + 24] == list("ijkl") + export_columns()
+        assert list(rows)[:4 + len(export_columns())] == list("ijkl") + export_columns()
         got_ids = np.stack([rows[c] for c in "ijkl"], axis=1)
         points = np.stack([[rows[f"p{f}_{a}"] for a in "xyz"] for f in range(4)]).transpose(2, 0, 1)
         normals = np.stack([[rows[f"n{f}_{a}"] for a in "xyz"] for f in range(4)]).transpose(2, 0, 1)
