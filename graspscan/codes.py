@@ -14,7 +14,9 @@ class Reason(IntEnum):
 
     The force-space test (§4) runs first, then the torque-space test about
     each contact in the grasp's order (§5). With a finger radius, a grasp
-    whose fingertips would overlap is skipped before them (FINGERS).
+    whose fingertips would overlap is skipped before them (FINGERS); with a
+    largest span, then a grasp whose fingertip centres are farther apart
+    (SPAN).
     """
 
     PASSED = 0  #: every test passes: the grasp may be force closure
@@ -24,6 +26,7 @@ class Reason(IntEnum):
     TORQUE_ABOUT_3 = 4  #: ... about contact 3
     TORQUE_ABOUT_4 = 5  #: ... about contact 4
     FINGERS = 6  #: two fingertips overlap (centres p - R n closer than 2R): not tested (``filter.fingers``)
+    SPAN = 7  #: two fingertip centres are farther apart than the run's largest span: not tested (``fingertips``)
 
     @classmethod
     def torque_about(cls, contact: int) -> Reason:

@@ -4,7 +4,8 @@ A worker's chunk is a range (or an array) of ranks of the C(n, 4) grasps of n
 contacts. ``filter_chunk`` unranks each grasp (the combinatorial number
 system of ``ranks.combinations_from_ranks``; a rank one above the previous
 by the successor), skips it if two of its fingertips would overlap (the
-close pairs of ``fingers.close_pairs``), gathers its four contacts from the
+close pairs of ``fingers.close_pairs``) or if it spans more than the run's
+largest span (``span_exceeds``), gathers its four contacts from the
 (n, 3) arrays and runs the five tests (``grasp.reason_of_contacts``), then
 keeps the passing grasps and counts the rest, all in one compiled call.
 ``combinations_of_ranks`` is the unranker alone; ``filter_grasps`` takes
@@ -198,17 +199,43 @@ def fingertips_overlap(offsets, neighbours, i, j, k, l):
     )
 
 
+@inlined
+def centre_distance(centres, a, b):
+    """The distance between fingertip centres a and b, ``sqrt(dx*dx + dy*dy + dz*dz)`` in that order (as ``fingertips.span_of_centres``)."""
+    dx = centres[a, 0] - centres[b, 0]
+    dy = centres[a, 1] - centres[b, 1]
+    dz = centres[a, 2] - centres[b, 2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@inlined
+def span_exceeds(centres, i, j, k, l, max_span):
+    """Whether two of the grasp's fingertip centres (``fingertips.fingertip_centres``, (n, 3)) are farther apart than ``max_span``.
+
+    That is ``fingertips.span_of_centres`` of the grasp > ``max_span``, bit
+    for bit: the same six distances, each rounded alike.
+    """
+    return (
+        centre_distance(centres, i, j) > max_span
+        or centre_distance(centres, i, k) > max_span
+        or centre_distance(centres, i, l) > max_span
+        or centre_distance(centres, j, k) > max_span
+        or centre_distance(centres, j, l) > max_span
+        or centre_distance(centres, k, l) > max_span
+    )
+
+
 @kernel
 def survivors(reasons, ranks, start, n):
     """The grasps of a chunk that passed (``Reason.PASSED``), and the counts of the rest.
 
-    Returns (combinations (m, 4), their ranks (m,), rejected (3,): with
-    overlapping fingertips, by the force test, by the torque tests). A rank
-    range is walked by the successor; given ranks are unranked only where
-    they passed.
+    Returns (combinations (m, 4), their ranks (m,), rejected (4,): with
+    overlapping fingertips, by the force test, by the torque tests, wider
+    than the largest span). A rank range is walked by the successor; given
+    ranks are unranked only where they passed.
     """
     given = ranks.shape[0] > 0
-    rejected = np.zeros(3, dtype=np.int64)
+    rejected = np.zeros(4, dtype=np.int64)
     kept_count = 0
     for g in range(reasons.shape[0]):
         reason = reasons[g]
@@ -218,6 +245,8 @@ def survivors(reasons, ranks, start, n):
             rejected[0] += 1
         elif reason == Reason.FORCE:
             rejected[1] += 1
+        elif reason == Reason.SPAN:
+            rejected[3] += 1
         else:
             rejected[2] += 1
     combinations = np.empty((kept_count, FINGERS), dtype=np.int64)
@@ -240,7 +269,8 @@ def survivors(reasons, ranks, start, n):
 
 
 @kernel
-def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, theta, sign, parallel, coincident, test):
+def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, centres, max_span, theta, sign, parallel,
+                 coincident, test):
     """The chunk worker's filter: the reason of every grasp of a chunk, its survivors and the counts of the rest.
 
     Parameters
@@ -258,22 +288,30 @@ def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, thet
         ``fingers.close_pairs``' neighbour lists (offsets (n + 1,)): a grasp
         with a close pair is ``Reason.FINGERS`` and not tested; empty offsets:
         no finger radius.
+    centres : (n, 3) float64, or (0, 3)
+        The contacts' fingertip centres in the run's units
+        (``fingertips.fingertip_centres``): a grasp whose fingertips fit but
+        two of whose centres are farther apart than ``max_span`` is
+        ``Reason.SPAN`` and not tested; no rows: no largest span.
+    max_span : float
+        The largest span, in the centres' units (unread without centres).
     theta : float
         Friction cone half angle, radians, in (0, pi/2).
     sign, parallel, coincident : float
         ``filter_tolerances()``.
     test : bool
-        False: every grasp whose fingertips fit passes untested (a run without the filter).
+        False: every grasp whose fingertips fit, within the span, passes untested (a run without the filter).
 
     Returns
     -------
     reasons : (count,) int8
-        ``Reason`` codes: PASSED, FORCE, TORQUE_ABOUT_1 + c, FINGERS.
+        ``Reason`` codes: PASSED, FORCE, TORQUE_ABOUT_1 + c, FINGERS, SPAN.
     combinations : (m, 4) int64
         The passing grasps, rows i < j < k < l in the chunk's order.
     survivor_ranks : (m,) int64
-    rejected : (3,) int64
-        Grasps with overlapping fingertips, rejected by the force test, by the torque tests.
+    rejected : (4,) int64
+        Grasps with overlapping fingertips, rejected by the force test, by
+        the torque tests, wider than ``max_span``.
     """
     n = points.shape[0]
     if points.shape[1] != 3 or normals.shape[0] != n or normals.shape[1] != 3:
@@ -285,6 +323,9 @@ def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, thet
     fingers = offsets.shape[0] > 0
     if fingers and offsets.shape[0] != n + 1:
         raise ValueError("the close pairs' offsets must have n + 1 entries")
+    spans = centres.shape[0] > 0
+    if spans and (centres.shape[0] != n or centres.shape[1] != 3):
+        raise ValueError("the fingertip centres must have shape (n, 3)")
     unit = unit_normals(normals)
     constants = filter_constants(theta, sign, parallel, coincident)
     reasons = np.empty(count, dtype=np.int8)
@@ -296,6 +337,8 @@ def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, thet
         previous = rank
         if fingers and fingertips_overlap(offsets, neighbours, i, j, k, l):
             reasons[g] = Reason.FINGERS
+        elif spans and span_exceeds(centres, i, j, k, l, max_span):
+            reasons[g] = Reason.SPAN
         elif test:
             reasons[g] = reason_of_combination(points, unit, i, j, k, l, constants)
         else:

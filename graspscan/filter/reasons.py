@@ -35,6 +35,8 @@ __all__ = ["filter_reasons", "filter_reasons_reference", "five_test_outcomes", "
 
 _NO_RANKS = np.empty(0, dtype=np.int64)
 _NO_PAIRS = np.empty(0, dtype=np.int64)
+_NO_CENTRES = np.empty((0, 3), dtype=np.float64)  # the chunk kernel's "no largest span"
+_NO_SPAN = 0.0
 
 
 def friction_half_angle(mu: float) -> float:
@@ -117,24 +119,24 @@ def reasons_of_grasps(points, normals, theta, sign, parallel, coincident) -> np.
 def reasons_of_ranks(points, normals, start, stop, theta, sign, parallel, coincident) -> np.ndarray:
     """(stop - start,) int8 reason codes of the grasps of ranks [start, stop) (``chunks.filter_chunk``)."""
     return compiled_kernels().filter_chunk(
-        points, normals, _NO_RANKS, start, stop - start, _NO_PAIRS, _NO_PAIRS, theta, sign, parallel, coincident, True)[0]
+        points, normals, _NO_RANKS, start, stop - start, _NO_PAIRS, _NO_PAIRS, _NO_CENTRES, _NO_SPAN, theta, sign, parallel, coincident, True)[0]
 
 
 def reasons_of_rank_array(points, normals, ranks, theta, sign, parallel, coincident) -> np.ndarray:
     """(K,) int8 reason codes of the grasps of the given ranks (K,) int64, each in [0, C(n, 4))."""
     return compiled_kernels().filter_chunk(
-        points, normals, ranks, 0, len(ranks), _NO_PAIRS, _NO_PAIRS, theta, sign, parallel, coincident, True)[0]
+        points, normals, ranks, 0, len(ranks), _NO_PAIRS, _NO_PAIRS, _NO_CENTRES, _NO_SPAN, theta, sign, parallel, coincident, True)[0]
 
 
 def survivors_of_ranks(points, normals, start, stop, theta, sign, parallel, coincident):
     """The grasps of ranks [start, stop) that pass: (combinations (m, 4), ranks (m,), rejected_force, rejected_torque)."""
     _, combinations, ranks, rejected = compiled_kernels().filter_chunk(
-        points, normals, _NO_RANKS, start, stop - start, _NO_PAIRS, _NO_PAIRS, theta, sign, parallel, coincident, True)
+        points, normals, _NO_RANKS, start, stop - start, _NO_PAIRS, _NO_PAIRS, _NO_CENTRES, _NO_SPAN, theta, sign, parallel, coincident, True)
     return combinations, ranks, int(rejected[1]), int(rejected[2])
 
 
 def survivors_of_rank_array(points, normals, ranks, theta, sign, parallel, coincident):
     """``survivors_of_ranks`` over the given ranks (K,) int64: (combinations, ranks, rejected_force, rejected_torque)."""
     _, combinations, kept, rejected = compiled_kernels().filter_chunk(
-        points, normals, ranks, 0, len(ranks), _NO_PAIRS, _NO_PAIRS, theta, sign, parallel, coincident, True)
+        points, normals, ranks, 0, len(ranks), _NO_PAIRS, _NO_PAIRS, _NO_CENTRES, _NO_SPAN, theta, sign, parallel, coincident, True)
     return combinations, kept, int(rejected[1]), int(rejected[2])

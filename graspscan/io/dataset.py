@@ -34,10 +34,12 @@ from ..errors import OutputError
 __all__ = [
     "OBJECTS_NAME",
     "OBJECTS_SCHEMA",
+    "SPAN_COLUMN",
     "PART_NAME",
     "contacts_key",
     "contacts_path",
     "object_names",
+    "objects_schema",
     "objects_path",
     "part_key",
     "part_path",
@@ -88,6 +90,16 @@ OBJECTS_SCHEMA = pa.schema(
         ("parameters", pa.string()),  # JSON: everything the object's rows depend on (a resumed run compares it)
     ]
 )
+
+#: The column a dataset run with a largest span (``--max-span``) adds to its objects table, after ``rejected_fingers``.
+SPAN_COLUMN = pa.field("rejected_span", pa.int64())
+
+
+def objects_schema(with_span: bool = False) -> pa.Schema:
+    """The objects table's schema: ``OBJECTS_SCHEMA``, with ``SPAN_COLUMN`` for a dataset run with a largest span."""
+    if not with_span:
+        return OBJECTS_SCHEMA
+    return OBJECTS_SCHEMA.insert(OBJECTS_SCHEMA.get_field_index("rejected_fingers") + 1, SPAN_COLUMN)
 
 
 def safe_name(stem: str) -> str:

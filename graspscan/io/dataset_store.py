@@ -33,7 +33,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import InvalidInputError, OutputError
-from .dataset import OBJECTS_NAME, OBJECTS_SCHEMA, PART_NAME, contacts_key, part_key, part_record_problem
+from .dataset import OBJECTS_NAME, PART_NAME, SPAN_COLUMN, contacts_key, objects_schema, part_key, part_record_problem
 from .files import commit, remove_quietly, sync_folder, write_atomically
 from .schema import METADATA_KEY
 
@@ -109,15 +109,19 @@ class DatasetStore:
                 table = pq.read_table(handle)
         except (OSError, pa.ArrowException) as error:
             raise InvalidInputError(f"cannot read {where}: {' '.join(str(error).split())}") from None
-        if table.schema.names != OBJECTS_SCHEMA.names:
+        if table.schema.names not in (objects_schema(False).names, objects_schema(True).names):
             raise InvalidInputError(f"{where} is not a graspscan objects table (columns {', '.join(table.schema.names)})")
         return table.to_pylist()
 
     def write_objects(self, rows: Iterable[dict]) -> None:
-        """Rewrite ``_objects.parquet`` with ``rows`` (dicts of ``OBJECTS_SCHEMA``'s columns), whole or not at all."""
+        """Rewrite ``_objects.parquet`` with ``rows`` (dicts of ``io.dataset.objects_schema``'s columns), whole or not at all.
+
+        The table has the ``rejected_span`` column when a row records that count (a run with a largest span).
+        """
         rows = list(rows)
-        columns = {field.name: pa.array([row.get(field.name) for row in rows], type=field.type) for field in OBJECTS_SCHEMA}
-        table = pa.table(columns, schema=OBJECTS_SCHEMA)  # built by column: 10,000 rows in about 0.1 s
+        schema = objects_schema(any(row.get(SPAN_COLUMN.name) is not None for row in rows))
+        columns = {field.name: pa.array([row.get(field.name) for row in rows], type=field.type) for field in schema}
+        table = pa.table(columns, schema=schema)  # built by column: 10,000 rows in about 0.1 s
         self.files.write(OBJECTS_NAME, lambda handle: pq.write_table(table, handle))
 
     def done_files(self, name: str, row: dict) -> bool:

@@ -258,8 +258,9 @@ def counts_problem(
 ) -> str:
     """What in a run's (or a chunk's) counts contradicts itself or the ``rows`` written ('' if nothing).
 
-    The counts' identity: grasps = rejected_fingers + rejected_force +
-    rejected_torque + exact_checks (rejected_fingers 0 when absent), and exact_checks >= force_closure + undecided (and >=
+    The counts' identity: grasps = rejected_fingers + rejected_span +
+    rejected_force + rejected_torque + exact_checks (the skipped,
+    ``Counts.skipped_names``, 0 when absent), and exact_checks >= force_closure + undecided (and >=
     clarabel). The rows: one per force-closure grasp; a labelled file
     (``--all-grasps``, ``--sample-rejected FRACTION``) holds every grasp of
     the exact test and a sample of the filter's rejections, so exact_checks
@@ -279,12 +280,12 @@ def counts_problem(
         return problem
     grasps, rejected_force, rejected_torque, exact_checks, force_closure = (counts[name] for name in COUNT_NAMES)
     undecided, clarabel = counts.get("undecided", 0), counts.get("clarabel", 0)
-    rejected_fingers = counts.get("rejected_fingers", 0)
-    parts = rejected_fingers + rejected_force + rejected_torque + exact_checks
+    skipped = sum(counts.get(name, 0) for name in Counts.skipped_names())
+    parts = skipped + rejected_force + rejected_torque + exact_checks
     if parts != grasps:
         return (
-            f"counts.grasps is {grasps:,} but rejected_fingers + rejected_force + rejected_torque + exact_checks "
-            f"is {parts:,}"
+            f"counts.grasps is {grasps:,} but {' + '.join(Counts.skipped_names())} + rejected_force + rejected_torque + "
+            f"exact_checks is {parts:,}"
         )
     if force_closure + undecided > exact_checks or clarabel > exact_checks:
         return (
@@ -358,7 +359,8 @@ def run_consistency_problem(
     against the contacts; counts.grasps against C(n, 4), or B - A for a run
     of ranks [A, B); the counts' identity and the rows (``counts_problem``);
     a quality file's rows against its ``quality.selection``; grasps skipped
-    for overlapping fingertips only under a recorded finger radius.
+    for overlapping fingertips only under a recorded finger radius, and for
+    their span only under a recorded largest span.
     """
     problem = _friction_problem(metadata, contacts_metadata)
     if problem:
@@ -390,8 +392,9 @@ def run_consistency_problem(
     problem = counts_problem(counts, rows, labelled=labelled, fraction=fraction, subset=subset)
     if problem:
         return problem
-    if counts.get("rejected_fingers", 0) and metadata.get("finger_radius") is None:
-        return f"counts.rejected_fingers is {counts['rejected_fingers']:,} but the run records no finger_radius"
+    for name, option in (("rejected_fingers", "finger_radius"), ("rejected_span", "max_span")):
+        if counts.get(name, 0) and metadata.get(option) is None:
+            return f"counts.{name} is {counts[name]:,} but the run records no {option}"
     if force_closure_rows is not None:
         force_closure = counts["force_closure"]
         if force_closure_rows > force_closure or (not subset and force_closure_rows != force_closure):

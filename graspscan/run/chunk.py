@@ -3,8 +3,9 @@
 One chunk is the unit of work everywhere: ranks [a, b) of the C(n, 4)
 four-finger grasps in lexicographic order (``ranks``). A worker runs the
 compiled positive-span filter straight from the ranks (``filter.chunks.
-filter_chunk``: unrank, skip overlapping fingertips, gather the four
-contacts, the five tests, per grasp, in one pass), which hands back the
+filter_chunk``: unrank, skip overlapping fingertips and grasps wider than
+the largest span, gather the four contacts, the five tests, per grasp, in
+one pass), which hands back the
 survivors and the counts of the rest; it gathers the
 survivors' (m, 4, 3) points and normals for the exact stage (``exact``) and
 returns the force-closure rows with the chunk's counts (``chunk_result``;
@@ -31,6 +32,7 @@ from ..exact import ExactResult, ExactStage
 from ..exact.critical import critical_frictions
 from ..filter import filter_tolerances
 from ..filter.fingers import close_pairs
+from ..fingertips import fingertip_centres
 from ..record import Counts, RowOptions, WorkOptions
 from ..validation import unit_scaled
 from .chunk_result import ChunkResult, Timing, joined_results
@@ -40,6 +42,7 @@ from .label_sample import in_label_sample
 Task = tuple[int, int] | np.ndarray
 
 _NO_RANKS = np.empty(0, dtype=np.int64)  # the chunk kernel's "no ranks given" (a range), and "no close pairs"
+_NO_CENTRES = np.empty((0, 3), dtype=np.float64)  # the chunk kernel's "no largest span"
 
 #: Grasps a worker evaluates at once (``evaluate_task`` slices larger chunks):
 #: a slice whose grasps all reach the exact test holds about 2.7 kB a grasp
@@ -73,10 +76,15 @@ class ChunkEvaluator:
         fingertips that overlap (centres p - R n closer than 2R) is skipped
         and counted (``rejected_fingers``, ``filter.fingers``). None: no
         fingertips.
+    max_span : float or None
+        The largest span, in the contacts' units: a grasp whose fingertips
+        fit but two of whose fingertip centres (``fingertips``: the contacts
+        without a radius) are farther apart is skipped and counted
+        (``rejected_span``). None: any span.
     """
 
     def __init__(self, contacts: Contacts, mu: float, work: WorkOptions | None = None, rows: RowOptions | None = None,
-                 finger_radius: float | None = None):
+                 finger_radius: float | None = None, max_span: float | None = None):
         # C-contiguous and writeable float64: the compiled kernels' one
         # signature (a read-only array, e.g. unpickled on a Dask worker,
         # would be another type and compile again). The positions times a
@@ -94,6 +102,10 @@ class ChunkEvaluator:
         # the pairs of contacts whose fingertip centres p - R n are closer than 2R,
         # from the unscaled positions (R is in the contacts' units)
         self.close = None if finger_radius is None else close_pairs(contacts.points, contacts.normals, finger_radius)
+        # the fingertip centres the span is measured between, in the contacts' units (as every output computes them)
+        self.centres = _NO_CENTRES if max_span is None else np.require(
+            fingertip_centres(contacts.points, contacts.normals, finger_radius), dtype=np.float64, requirements=("C", "W"))
+        self.max_span = 0.0 if max_span is None else float(max_span)
 
     def __call__(self, start: int, stop: int) -> ChunkResult:
         """Evaluate the grasps of ranks [start, stop)."""
@@ -121,19 +133,20 @@ class ChunkEvaluator:
         """The chunk kernel (``filter.chunks.filter_chunk``) on ``ranks``, or the range of ``count`` from ``start`` when empty."""
         offsets, neighbours = (_NO_RANKS, _NO_RANKS) if self.close is None else self.close
         return compiled_kernels().filter_chunk(
-            self.points, self.normals, ranks, start, count, offsets, neighbours, self.theta, *self.tolerances, test,
+            self.points, self.normals, ranks, start, count, offsets, neighbours, self.centres, self.max_span, self.theta,
+            *self.tolerances, test,
         )
 
     def _survivors(self, ranks: np.ndarray, start: int, count: int):
-        """(combinations, ranks, rejected_force, rejected_torque, rejected_fingers) of the grasps that reach the exact stage."""
+        """(combinations, ranks, the counts of the rest) of the grasps that reach the exact stage."""
         _, combos, kept, rejected = self._filtered(ranks, start, count, self.work.use_filter)
-        return combos, kept, int(rejected[1]), int(rejected[2]), int(rejected[0])
+        fingers, force, torque, span = (int(value) for value in rejected)
+        counts = Counts(grasps=len(kept) + fingers + force + torque + span, rejected_force=force, rejected_torque=torque,
+                        rejected_fingers=fingers, rejected_span=span)
+        return combos, kept, counts
 
-    def _decided(self, first, last, started, combos, ranks, rejected_force, rejected_torque, rejected_fingers=0) -> ChunkResult:
-        """The exact stage on the (m, 4) grasps ``combos`` that reach it; ``first``..``last`` the chunk's ranks."""
-        counts = Counts(grasps=len(ranks) + rejected_force + rejected_torque + rejected_fingers)
-        counts.rejected_force, counts.rejected_torque = int(rejected_force), int(rejected_torque)
-        counts.rejected_fingers = int(rejected_fingers)
+    def _decided(self, first, last, started, combos, ranks, counts: Counts) -> ChunkResult:
+        """The exact stage on the (m, 4) grasps ``combos`` that reach it; ``first``..``last`` the chunk's ranks; ``counts`` the rest's."""
         decided, filtered = self._exact(combos, counts)
         closure = decided.verdict == Verdict.FORCE_CLOSURE
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
@@ -161,16 +174,19 @@ class ChunkEvaluator:
     def _labelled_result(self, ranks, first, last, started) -> ChunkResult:
         """A labelled chunk: the exact test's grasps and the sampled filter rejections
         (every grasp when ``labelled`` is 1), with (K,) float32 margins and int8 verdicts."""
-        # the filter's codes of every grasp, FINGERS where fingertips would overlap (never tested)
+        # the filter's codes of every grasp, FINGERS where fingertips would overlap, SPAN where they are too far apart
+        # (neither tested)
         reasons = self._filtered(ranks, 0, len(ranks), True)[0]
-        apart = reasons != Reason.FINGERS
+        apart = (reasons != Reason.FINGERS) & (reasons != Reason.SPAN)
         combos = compiled_kernels().combinations_of_ranks(ranks, self.n)
         survivors = np.flatnonzero(reasons == Reason.PASSED) if self.work.use_filter else np.flatnonzero(apart)
         counts = Counts(grasps=len(ranks))
-        counts.rejected_fingers = len(ranks) - int(np.count_nonzero(apart))
+        counts.rejected_fingers = int(np.count_nonzero(reasons == Reason.FINGERS))
+        counts.rejected_span = int(np.count_nonzero(reasons == Reason.SPAN))
         if self.work.use_filter:
             counts.rejected_force = int(np.count_nonzero(reasons == Reason.FORCE))
-            counts.rejected_torque = counts.grasps - counts.rejected_fingers - counts.rejected_force - survivors.size
+            counts.rejected_torque = (counts.grasps - counts.rejected_fingers - counts.rejected_span - counts.rejected_force
+                                      - survivors.size)
         decided, filtered = self._exact(combos[survivors], counts)
         timing = Timing(filter_s=filtered - started, exact_s=time.perf_counter() - filtered)
         all_margins = np.full(len(ranks), np.nan, dtype=np.float32)
@@ -197,14 +213,16 @@ class ChunkInputs:
     work: WorkOptions = field(default_factory=WorkOptions)
     rows: RowOptions = field(default_factory=RowOptions)
     finger_radius: float | None = None
+    max_span: float | None = None
 
     def __post_init__(self):
-        radius = self.finger_radius
-        if radius is not None and not (math.isfinite(float(radius)) and radius > 0):
-            raise InvalidInputError(f"the finger radius must be a finite number > 0, got {radius}")
+        for name in ("finger_radius", "max_span"):
+            length = getattr(self, name)
+            if length is not None and not (math.isfinite(float(length)) and length > 0):
+                raise InvalidInputError(f"the {name.replace('_', ' ')} must be a finite number > 0, got {length}")
 
     def evaluator(self) -> ChunkEvaluator:
-        return ChunkEvaluator(self.contacts, self.mu, self.work, self.rows, self.finger_radius)
+        return ChunkEvaluator(self.contacts, self.mu, self.work, self.rows, self.finger_radius, self.max_span)
 
 
 def decided_forces_of(decided, survivors: np.ndarray, count: int) -> np.ndarray:

@@ -337,7 +337,8 @@ class _DatasetRun:
                 outcome.error = str(error)
         if not outcome.done:
             self.store.remove(name)  # no rows of an earlier run stay under a failed object
-        counts = outcome.counts.as_dict() if outcome.done and outcome.counts else {}
+        # every count of a run with a largest span (its rejected_span even when 0), else the counts a file records
+        counts = outcome.counts.as_dict(every=self.parameters.get("max_span") is not None) if outcome.done and outcome.counts else {}
         row.update(
             source=str(Path(outcome.source).resolve()), kind=outcome.kind, n=self.parameters["n"], mu=self.parameters["mu"],
             seed=self.parameters["seed"], elapsed_s=round(outcome.elapsed_s, 3),

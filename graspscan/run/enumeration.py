@@ -140,6 +140,9 @@ class GraspEnumeration:
     finger_radius : float, optional
         Skip the grasps whose fingertips of this radius would overlap (the
         contacts' units).
+    max_span : float, optional
+        Skip the grasps whose fingertip centres (``fingertips``) are farther
+        apart than this (the contacts' units).
     execution : ExecutionOptions, optional
         Local workers (default all cores) or a Dask scheduler's address
         (``tcp://HOST:PORT``, needs ``pip install 'graspscan[dask]'``), and
@@ -157,6 +160,7 @@ class GraspEnumeration:
         work: WorkOptions | None = None,
         rows: RowOptions | None = None,
         finger_radius: float | None = None,
+        max_span: float | None = None,
         execution: ExecutionOptions | None = None,
         use_filter: bool | None = None,
         workers: int | None = None,
@@ -171,7 +175,7 @@ class GraspEnumeration:
             raise InvalidInputError("give work or use_filter, not both")
         self.work = work if work is not None else WorkOptions(use_filter=True if use_filter is None else use_filter)
         self.rows = RowOptions() if rows is None else rows
-        self.inputs = ChunkInputs(contacts, check_mu(mu), self.work, self.rows, finger_radius)  # mu checked before any worker starts
+        self.inputs = ChunkInputs(contacts, check_mu(mu), self.work, self.rows, finger_radius, max_span)  # checked before any worker starts
         self.contacts = contacts
         self.mu = self.inputs.mu
         self.finger_radius = finger_radius

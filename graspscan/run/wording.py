@@ -98,11 +98,15 @@ def out_of_memory_error(record: RunRecord | None) -> GraspscanError:
 
 
 def warn_if_every_grasp_skipped(counts: Counts, radius: float | None) -> None:
-    """Warn when the fingertips overlapped in every grasp: the run wrote nothing, and not for want of force closure."""
-    if counts.grasps and counts.rejected_fingers == counts.grasps:
-        warnings.warn(
-            f"every one of the {counts.grasps:,} grasps was skipped because its fingertips (radius {radius:.6g}) "
-            "would overlap: no grasp can be written; give a smaller --finger-radius",
-            GraspscanWarning,
-            stacklevel=3,
-        )
+    """Warn when every grasp was skipped (fingertips that overlap, or span too wide): the run wrote nothing, and not
+    for want of force closure."""
+    if not counts.grasps or counts.skipped != counts.grasps:
+        return
+    if counts.rejected_fingers == counts.grasps:
+        why, fix = f"its fingertips (radius {radius:.6g}) would overlap", "a smaller --finger-radius"
+    elif counts.rejected_span == counts.grasps:
+        why, fix = "its fingertips span more than --max-span", "a larger --max-span"
+    else:
+        why, fix = "its fingertips would overlap or span more than --max-span", "a larger --max-span"
+    warnings.warn(f"every one of the {counts.grasps:,} grasps was skipped because {why}: no grasp can be written; give {fix}",
+                  GraspscanWarning, stacklevel=3)

@@ -92,7 +92,7 @@ def test_verify_had_no_friction_option_and_now_checks_the_proofs_under_the_users
     "changes, words",
     [
         ({"counts__grasps": 1}, ["counts.grasps is 1 but n = 20 contacts make C(n, 4) = 4,845 grasps"]),
-        ({"counts__rejected_force": 1448}, ["counts.grasps is 4,845 but rejected_fingers + rejected_force + rejected_torque + exact_checks is 4,846"]),
+        ({"counts__rejected_force": 1448}, ["counts.grasps is 4,845 but rejected_fingers + rejected_span + rejected_force + rejected_torque + exact_checks is 4,846"]),
         ({"n": 500}, ["n is 500 but its contacts file holds 20 contacts"]),
         ({"counts__force_closure": 553}, ["counts.force_closure is 553 but the file holds 554 rows"]),
         (

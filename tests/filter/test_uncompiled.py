@@ -13,6 +13,8 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+
+from graspscan.fingertips import fingertip_centres
 import pytest
 
 import graspscan
@@ -28,6 +30,7 @@ from tests.common import MESHES
 from tests.filter.common import FAMILIES, MU, THETA, TOLERANCES, assert_same, family_grasps
 
 NO_PAIRS = np.empty(0, dtype=np.int64)
+NO_SPAN = (np.empty((0, 3)), 0.0)  # no fingertip centres: no largest span
 
 
 def in_all_orders(points, normals):
@@ -72,8 +75,8 @@ def mesh_contacts(path, n=20, seed=3):
     return np.ascontiguousarray(unit_scaled(contacts.points)), np.ascontiguousarray(contacts.normals), contacts
 
 
-def both_chunks(points, normals, ranks, start, count, pairs=(NO_PAIRS, NO_PAIRS), test=True):
-    arguments = (points, normals, ranks, start, count, *pairs, THETA, *TOLERANCES, test)
+def both_chunks(points, normals, ranks, start, count, pairs=(NO_PAIRS, NO_PAIRS), test=True, span=NO_SPAN):
+    arguments = (points, normals, ranks, start, count, *pairs, *span, THETA, *TOLERANCES, test)
     with np.errstate(all="ignore"):
         return compiled_kernels().filter_chunk(*arguments), chunks.filter_chunk(*arguments)
 
@@ -102,6 +105,11 @@ def test_source_gives_the_compiled_chunk_on_every_bundled_mesh(mesh):
     compiled, python = both_chunks(points, normals, ranks, 0, len(ranks), pairs, test=False)
     assert_same_chunk(compiled, python, f"{mesh} ranks, no filter")
     assert (compiled[0] != Reason.FINGERS).sum() == len(compiled[1])
+    centres = fingertip_centres(contacts.points, contacts.normals, radius)
+    span = (centres, 0.9 * float(np.ptp(contacts.points, axis=0).max()))
+    compiled, python = both_chunks(points, normals, ranks, 0, len(ranks), pairs, span=span)
+    assert_same_chunk(compiled, python, f"{mesh} ranks, fingertips and a largest span")
+    assert compiled[3][0] > 0 and compiled[3][3] > 0 and (compiled[0] < Reason.FINGERS).any()  # both skips, and tests
 
 
 def test_source_gives_the_compiled_combinations_and_outcomes(box40):

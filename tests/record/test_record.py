@@ -152,10 +152,10 @@ def test_the_identity_is_what_rows_depend_on_as_given():
 
 
 def test_the_counts_are_listed_once():
-    from graspscan.io.dataset import OBJECTS_SCHEMA
+    from graspscan.io.dataset import objects_schema
 
     assert COUNT_NAMES == Counts.required_names() == ("grasps", "rejected_force", "rejected_torque", "exact_checks", "force_closure")
-    assert set(Counts.names()) <= set(OBJECTS_SCHEMA.names)
+    assert set(Counts.names()) <= set(objects_schema(with_span=True).names)
     assert "counts.undecided must be" in run_metadata_problem({**record_metadata(applied(run_record(mesh=BOX), sampler="facet")),
                                                                "counts": {**Counts().as_dict(), "undecided": -1}})
 
