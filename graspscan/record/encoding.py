@@ -113,13 +113,14 @@ def record_identity(record: RunRecord) -> dict:
 
     Neither the object's path (its bytes are: the caller adds their digest)
     nor where the run runs and writes (a run killed on one machine may resume
-    on a cluster).
+    on a cluster), nor a later option not given (``parts.Recorded.later``).
     """
     identity = {"graspscan_version": __version__}
     for part, kind in _parts(record):
         for item, how in _recorded_fields(kind):
-            if how.identity is not None:
-                identity[how.identity] = _identity_value(getattr(part, item.name))
+            value = getattr(part, item.name)
+            if how.identity is not None and not (how.later and value is None):
+                identity[how.identity] = _identity_value(value)
     return identity
 
 

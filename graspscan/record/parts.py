@@ -59,6 +59,10 @@ class Recorded:
     types : the JSON types the metadata's value may have
     omit_none : the metadata leaves the key out when the value is None
     written : (the record's value, the metadata's) where they differ
+    later : an option later versions added: when it is None (not given)
+        neither the metadata nor the identity holds its key, so a run
+        without it records, and resumes under, what it did before the
+        option existed
     """
 
     key: str | None
@@ -66,14 +70,17 @@ class Recorded:
     types: tuple
     omit_none: bool = False
     written: tuple[tuple[str, str], ...] = ()
+    later: bool = False
 
 
 def recorded(default, key: str | None, *, identity: str | None = "", types: tuple, omit_none: bool = False,
-             written: dict | None = None, flag: str | None = None, option: str | None = None, factory=None):
+             written: dict | None = None, flag: str | None = None, option: str | None = None, factory=None,
+             later: bool = False):
     """A record field and how files record it (``identity`` "" is ``key``); ``flag`` is its command-line spelling
-    where it is not ``--NAME``, ``option`` its keyword for ``RunRecord.changed`` where it is not the field's name."""
-    metadata = {"recorded": Recorded(key, key if identity == "" else identity, types, omit_none,
-                                     tuple((written or {}).items()))}
+    where it is not ``--NAME``, ``option`` its keyword for ``RunRecord.changed`` where it is not the field's name;
+    ``later``: an option that is in no file or identity when not given (``Recorded.later``)."""
+    metadata = {"recorded": Recorded(key, key if identity == "" else identity, types, omit_none or later,
+                                     tuple((written or {}).items()), later)}
     metadata.update({name: value for name, value in (("flag", flag), ("option", option)) if value is not None})
     if factory is not None:
         return field(default_factory=factory, metadata=metadata)
