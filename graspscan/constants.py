@@ -322,6 +322,13 @@ ADMISSIBLE_REDRAW_ROUNDS = 400
 #: contact or no grasp.
 MAX_LENGTH_SHARE_OF_SIZE = 0.5
 
+#: A largest span (``--max-span``) of at least this many times the object's
+#: largest extent is refused: no grasp of the object spans more than its
+#: size plus two fingertip radii, and a hand's span is within a few tens of
+#: times any object it holds, so such a bound is a length in other units
+#: than the object's (a 150 mm hand on a mesh in metres given as 150).
+MAX_SPAN_TIMES_SIZE = 100.0
+
 # ---------------------------------------------------------------- critical friction (enumerate --critical-friction)
 
 #: The relative width of a grasp's proved critical-friction bracket: force

@@ -22,6 +22,7 @@ from .options import (
     ExactMethod,
     FingerRadius,
     FrictionAngle,
+    MaxSpan,
     MinPlanarity,
     Mu,
     Neighbors,
@@ -77,6 +78,7 @@ def enumerate_command(
     edge_angle: EdgeAngle = None,
     finger_radius: FingerRadius = None,
     approach_length: ApproachLength = None,
+    max_span: MaxSpan = None,
     scale: Scale = None,
     contacts: Annotated[
         Optional[Path],

@@ -48,13 +48,14 @@ def sampling_options(parameters: dict) -> dict:
     """The sampling options among a command's parameters (``locals()`` first thing in its body), by name.
 
     A command spells each sampling option once, as a parameter named as the
-    record's field (``record.SamplingOptions``); this picks them all, choices
-    as their text, for ``record.run_record`` or ``SamplingOptions.given``.
+    record's field (``record.SamplingOptions``); this picks those it has
+    (``sample`` has no ``--max-span``), choices as their text, for
+    ``record.run_record`` or ``SamplingOptions.given``.
     """
     from ..record import SamplingOptions
 
     return {name: value(parameters[name]) if isinstance(parameters[name], Enum) else parameters[name]
-            for name in SamplingOptions.option_names()}
+            for name in SamplingOptions.option_names() if name in parameters}
 
 
 Contacts = Annotated[Optional[int], typer.Option("-n", help="Number of contacts to sample [default: 100].")]
@@ -173,5 +174,14 @@ ApproachLength = Annotated[
         metavar="L",
         help=f"With --finger-radius: the fingertip moves in along the normal over L without touching the object, "
         f"{LENGTH_HELP} [default: 0, the sphere alone].",
+    ),
+]
+MaxSpan = Annotated[
+    Optional[str],
+    typer.Option(
+        "--max-span",
+        metavar="D",
+        help=f"Skip, before the filter, every grasp whose fingertip centres (the contacts without --finger-radius) "
+        f"are farther apart than D, {LENGTH_HELP}; counted as rejected_span.",
     ),
 ]

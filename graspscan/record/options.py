@@ -44,26 +44,29 @@ def default_output_path(source: Path, *, contacts_file: bool = False) -> Path:
 
 
 def _contacts_file_sampling(path: Path, sampling: dict, labelled: bool) -> SamplingOptions:
-    """The sampling part of a run that reads its contacts: only ``finger_radius``, in the contacts' units.
+    """The sampling part of a run that reads its contacts: only its fingertips' lengths, in the contacts' units.
 
     Raises
     ------
     OptionNotApplicableError
         A sampling option was given (``seed`` is a labelled run's sample seed),
-        or a fingertip radius as a share of the object's size.
+        or a fingertip length as a share of the object's size.
     """
+    lengths = ("finger_radius", "max_span")
     refused = [flag_of(SamplingOptions, name) for name in SamplingOptions.option_names()
-               if name in sampling and name != "finger_radius" and not (name == "seed" and labelled)]
+               if name in sampling and name not in lengths and not (name == "seed" and labelled)]
     if refused:
         raise OptionNotApplicableError(
             f"{', '.join(refused)} only apply to sampling on a MESH; --contacts {path} gives the contacts"
         )
-    chosen = SamplingOptions(**{**NOT_SAMPLED, "finger_radius": sampling.get("finger_radius")})
-    if chosen.finger_radius is not None and chosen.finger_radius.percent:
-        raise OptionNotApplicableError(
-            f"--finger-radius {chosen.finger_radius} is a share of the object's size; "
-            "with --contacts give it in the contacts' units"
-        )
+    chosen = SamplingOptions(**{**NOT_SAMPLED, **{name: sampling.get(name) for name in lengths}})
+    for name in lengths:
+        length = getattr(chosen, name)
+        if length is not None and length.percent:
+            raise OptionNotApplicableError(
+                f"{flag_of(SamplingOptions, name)} {length} is a share of the object's size; "
+                "with --contacts give it in the contacts' units"
+            )
     return chosen
 
 

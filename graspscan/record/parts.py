@@ -116,18 +116,20 @@ class SamplingOptions:
         A point cloud's PCA neighbourhood K (None: chosen).
     min_planarity : float or None
         A point cloud's threshold for contact candidates (None: the default).
-    edge_clearance, finger_radius, approach_length : validation.Length or None
+    edge_clearance, finger_radius, approach_length, max_span : validation.Length or None
         Lengths in object units or % of its size (text ``D`` / ``D%`` is
         parsed): no contact within ``edge_clearance`` of a sharp edge (faces
         meeting at more than ``edge_angle`` degrees; meshes only); only
         contacts a fingertip of radius ``finger_radius`` reaches moving in
         over ``approach_length``. The chunk worker skips a grasp whose
-        fingertips would overlap (``filter.fingers``).
+        fingertips would overlap (``filter.fingers``), and one whose
+        fingertip centres span more than ``max_span`` (``fingertips``).
     edge_angle : float or None
         Degrees (None: ``constants.DEFAULT_EDGE_ANGLE_DEG``).
 
     The contacts of a contacts file are not sampled: their record holds
-    None for every field but ``finger_radius`` (in the contacts' units) and,
+    None for every field but ``finger_radius`` and ``max_span`` (in the
+    contacts' units) and,
     once read, ``n``. The record a run writes holds what the sampling applied
     (``surface.objects.SamplingReport.applied``): the sampler chosen, a
     cloud's normals, K and threshold, every length in the object's units.
@@ -143,10 +145,11 @@ class SamplingOptions:
     edge_angle: float | None = recorded(None, "edge_angle_deg", types=NUMBER, omit_none=True)
     finger_radius: Length | None = recorded(None, "finger_radius", identity="finger_radius_given", types=NUMBER + NONE)
     approach_length: Length | None = recorded(None, "approach_length", types=NUMBER, omit_none=True)
+    max_span: Length | None = recorded(None, "max_span", types=NUMBER, later=True)
 
     def __post_init__(self):
-        for name in ("edge_clearance", "finger_radius", "approach_length"):
-            length = parse_length(getattr(self, name), flag_of(SamplingOptions, name), positive=name == "finger_radius")
+        for name in ("edge_clearance", "finger_radius", "approach_length", "max_span"):
+            length = parse_length(getattr(self, name), flag_of(SamplingOptions, name), positive=name in ("finger_radius", "max_span"))
             object.__setattr__(self, name, length)
         if self.approach_length is not None and self.finger_radius is None:
             raise OptionConflictError("--approach-length is the fingertip's approach: give --finger-radius too")

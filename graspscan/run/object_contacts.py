@@ -27,7 +27,7 @@ from ..io.lock import OutputLock
 from ..io.writer import check_lone_output
 from ..record import ObjectSource, with_facts
 from ..record.encoding import source_metadata
-from ..surface.extents import bounding_extents, check_length_fits
+from ..surface.extents import bounding_extents, check_length_fits, check_span_fits
 from ..surface.mesh import check_object_input, mesh_sha256
 from ..validation import check_extension
 from .wording import sampling_lines
@@ -56,6 +56,12 @@ class ObjectContacts:
         radius = self.source.sampling.finger_radius
         return None if radius is None else radius.value
 
+    @property
+    def max_span(self) -> float | None:
+        """The largest span in the contacts' units (a ``D%`` resolved), None for any span."""
+        span = self.source.sampling.max_span
+        return None if span is None else span.value
+
 
 def object_contacts(source: ObjectSource) -> ObjectContacts:
     """The contacts of ``source``: read from its contacts file (times its scale) or sampled on its object.
@@ -63,8 +69,9 @@ def object_contacts(source: ObjectSource) -> ObjectContacts:
     Raises
     ------
     InvalidInputError
-        A fingertip radius of at least half the contacts' largest extent (as
-        ``surface.objects.check_length_fits`` refuses it on an object).
+        A fingertip radius of at least half the contacts' largest extent, or
+        a largest span that keeps no grasp or is in other units (as
+        ``surface.objects`` refuses them on an object).
     """
     if source.sampled:
         return sample_contacts_on(source)
@@ -77,6 +84,9 @@ def object_contacts(source: ObjectSource) -> ObjectContacts:
     radius = source.sampling.finger_radius
     if radius is not None:
         check_length_fits("--finger-radius", radius, radius.value, extents, "contacts")
+    span = source.sampling.max_span
+    if span is not None:
+        check_span_fits(span, span.value, extents, None if radius is None else radius.value, "contacts")
     applied = replace(source, sampling=replace(source.sampling, n=len(contacts)))
     return ObjectContacts(contacts, applied, {"contacts_extents": [float(side) for side in extents]}, **digests)
 

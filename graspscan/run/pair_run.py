@@ -65,7 +65,7 @@ def write_run(
     found = object_contacts(record.source)
     enumeration = GraspEnumeration(
         found.contacts, record.mu, work=record.work, rows=record.rows, finger_radius=found.finger_radius,
-        execution=record.execution,
+        max_span=found.max_span, execution=record.execution,
     )
     try:
         return _write(record, started, hooks, found, enumeration, written_to or Path(record.output.path), keep_checkpoint)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..constants import MAX_LENGTH_SHARE_OF_SIZE
+from ..constants import MAX_LENGTH_SHARE_OF_SIZE, MAX_SPAN_TIMES_SIZE
 from ..errors import InvalidInputError
 
-__all__ = ["bounding_extents", "check_length_fits", "extents_text"]
+__all__ = ["bounding_extents", "check_length_fits", "check_span_fits", "extents_text"]
 
 
 def bounding_extents(points: np.ndarray) -> np.ndarray:
@@ -45,4 +45,34 @@ def check_length_fits(option: str, given, value: float, extents, whose: str = "o
     raise InvalidInputError(
         f"{option} {shown} is at least half the {owner} largest extent, {largest:.6g} ({box} bounding box is "
         f"{extents_text(extents)}): give it in the {owner} units, or scale the {whose} with --scale S"
+    )
+
+
+def check_span_fits(given, value: float, extents, radius: float | None, whose: str = "object") -> float:
+    """``value``, the largest span ``--max-span`` gave (``given``, as typed) in the object's units, if it can keep a grasp.
+
+    ``extents`` (3,) are the sides of the bounding box of the ``whose``;
+    ``radius`` the fingertip radius in the same units (None: none).
+
+    Raises
+    ------
+    InvalidInputError
+        ``value`` is below 2R (fingertips that do not overlap are at least 2R
+        apart, so every grasp would be skipped), or at least
+        ``MAX_SPAN_TIMES_SIZE`` times the largest side (other units), in one
+        line naming it.
+    """
+    shown = f"{given}" if f"{given}" == f"{value:g}" else f"{given} (= {value:.6g})"
+    if radius is not None and value < 2.0 * radius:
+        raise InvalidInputError(
+            f"--max-span {shown} is less than twice --finger-radius ({2.0 * radius:.6g}): fingertips that do not overlap "
+            "are at least that far apart, so every grasp would be skipped"
+        )
+    largest = float(np.max(extents))
+    if value < MAX_SPAN_TIMES_SIZE * largest:
+        return value
+    owner, box = ("contacts'", "their") if whose == "contacts" else ("object's", "its")
+    raise InvalidInputError(
+        f"--max-span {shown} is at least {MAX_SPAN_TIMES_SIZE:g} times the {owner} largest extent, {largest:.6g} ({box} "
+        f"bounding box is {extents_text(extents)}): give it in the {owner} units, or scale the {whose} with --scale S"
     )

@@ -33,7 +33,7 @@ from ..validation import Length, check_scale
 from .admissible import Admissibility, Rejections, reachable
 from .admissible import edge_clearance as edge_clearance_rule
 from .edges import object_size, sharp_edges
-from .extents import bounding_extents, check_length_fits, extents_text  # noqa: F401 - part of this module's interface
+from .extents import bounding_extents, check_length_fits, check_span_fits, extents_text  # noqa: F401 - part of this module's interface
 from .mesh import load_mesh
 from .sampling import SAMPLERS, _as_generator, _check_count, auto_sampler, sample_contacts
 
@@ -153,8 +153,8 @@ class SamplingReport:
     extents : the sides of the object's axis-aligned bounding box
     size : the object's size (largest distance between two vertices or points),
         when a length option was given
-    edge_clearance, edge_angle_deg, finger_radius, approach_length : the
-        options in the object's units, None when not given
+    edge_clearance, edge_angle_deg, finger_radius, approach_length, max_span :
+        the options in the object's units, None when not given
     rejections : the candidates each admissibility test refused
     candidates, min_planarity : a cloud's candidate points and the threshold
         that kept them
@@ -170,6 +170,7 @@ class SamplingReport:
     edge_angle_deg: float | None = None
     finger_radius: float | None = None
     approach_length: float | None = None
+    max_span: float | None = None
     rejections: Rejections = field(default_factory=Rejections)
     candidates: int | None = None
     min_planarity: float | None = None
@@ -183,6 +184,7 @@ class SamplingReport:
             sampling, sampler=self.sampler, normals=self.normals or sampling.normals, neighbors=self.neighbors,
             min_planarity=self.min_planarity, edge_clearance=length(self.edge_clearance), edge_angle=self.edge_angle_deg,
             finger_radius=length(self.finger_radius), approach_length=length(self.approach_length),
+            max_span=length(self.max_span),
         )
 
 
@@ -207,7 +209,9 @@ def sample_object(
     default ``constants.DEFAULT_EDGE_ANGLE_DEG``); ``finger_radius`` R keeps
     only contacts a fingertip sphere of radius R reaches, moving in along
     the normal over ``approach_length`` (default 0: the sphere alone)
-    without meeting the object (``reach.py``). Refused candidates are drawn
+    without meeting the object (``reach.py``); ``max_span`` is only resolved
+    and checked here (``check_span_fits``: the chunk worker skips the grasps
+    wider than it). Refused candidates are drawn
     again (``admissible.py``). ``report`` is filled in with the object's
     extents and size, the choices made and the candidates refused
     (``SamplingReport.applied``: the options as applied). ``rng``, a
@@ -243,10 +247,12 @@ def sample_object(
         report.extents = bounding_extents(obj.points)
         report.normals = "given" if obj.normals_source == "given" else "estimate"
         report.neighbors = obj.neighbors
-        if radius is not None:
+        if radius is not None or sampling.max_span is not None:
             report.size = object_size(obj.points)
+        if radius is not None:
             report.finger_radius, report.approach_length = _fingertip_lengths(radius, sampling.approach_length, report)
             rules.append(_cloud_reach(obj.points, report.finger_radius, report.approach_length))
+        _resolve_span(sampling.max_span, report)
         planarity = None if sampling.min_planarity is None else float(sampling.min_planarity)
         report.sampler = "fps" if sampler in (None, "auto") else sampler
         report.min_planarity = default_min_planarity(obj) if planarity is None else planarity
@@ -264,7 +270,7 @@ def sample_object(
         report.sampler = sampler
     rules = []
     report.extents = bounding_extents(obj.vertices)
-    if clearance is not None or radius is not None:
+    if clearance is not None or radius is not None or sampling.max_span is not None:
         report.size = object_size(obj.vertices)
     if clearance is not None:
         report.edge_angle_deg = DEFAULT_EDGE_ANGLE_DEG if sampling.edge_angle is None else float(sampling.edge_angle)
@@ -276,6 +282,7 @@ def sample_object(
     if radius is not None:
         report.finger_radius, report.approach_length = _fingertip_lengths(radius, sampling.approach_length, report)
         rules.append(_mesh_reach(obj, report.finger_radius, report.approach_length))
+    _resolve_span(sampling.max_span, report)
     return sample_contacts(
         obj, count, rng=generator, sampler=report.sampler, normals=sampling.normals or "face", admissible=rules,
         rejections=report.rejections,
@@ -288,6 +295,12 @@ def _fingertip_lengths(radius: Length, approach: Length | None, report: Sampling
     value = check_length_fits("--finger-radius", radius, radius.resolve(size), extents)
     length = 0.0 if approach is None else check_length_fits("--approach-length", approach, approach.resolve(size), extents)
     return value, length
+
+
+def _resolve_span(span: Length | None, report: SamplingReport) -> None:
+    """The largest span in the object's units (``report.max_span``), refused where it can keep no grasp or is in other units."""
+    if span is not None:
+        report.max_span = check_span_fits(span, span.resolve(report.size), report.extents, report.finger_radius)
 
 
 def _mesh_reach(mesh: trimesh.Trimesh, radius: float, length: float) -> Admissibility:
