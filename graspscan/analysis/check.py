@@ -47,9 +47,9 @@ class CheckTarget:
         records none (a text file, or contacts that ``sample`` wrote).
     place : str
         Where a grasp named by ``best`` stands ("best 0 of 1,000 by p_fc"), else ''.
-    finger_radius : float or None
-        The fingertip radius the file records (its run's, in the object's
-        units), None if it records none.
+    finger_radius, max_span : float or None
+        The fingertip radius and the largest span the file records (its
+        run's, in the object's units), None if it records none.
     """
 
     contacts: Contacts
@@ -57,6 +57,7 @@ class CheckTarget:
     run_mu: float | None
     place: str = ""
     finger_radius: float | None = None
+    max_span: float | None = None
 
 
 def _is_grasps_file(path: Path) -> bool:
@@ -128,14 +129,14 @@ def check_target(
 
         run = read_grasp_run(path, by=by)
         contacts, run_mu = run.contacts, run.mu
-        radius = _recorded_radius(run.metadata)
+        lengths = _recorded_lengths(run.metadata)
         if best is not None:
             row = run.row_at_place(best)
             from ..io.order import direction
 
             by, first = run.order_by, direction(run.order_by).split()[0]
             place = f"best {best:,} of {len(run.margins):,} by {by} (0 = {first}; {by} {run.order_value(row):.6g})"
-            return CheckTarget(contacts, tuple(int(c) for c in run.ids[row]), run_mu, place if by else "", radius)
+            return CheckTarget(contacts, tuple(int(c) for c in run.ids[row]), run_mu, place if by else "", **lengths)
     else:
         if best is not None:
             from ..io.metadata import parquet_file_problem
@@ -152,24 +153,23 @@ def check_target(
         recorded_metadata = read_contacts_metadata(path)
         recorded = recorded_metadata.get("mu")
         run_mu = float(recorded) if recorded is not None else None
-        radius = _recorded_radius(recorded_metadata)
+        lengths = _recorded_lengths(recorded_metadata)
     n = len(contacts)
     if rank is not None:
         total = grasp_count(n)
         if not 0 <= rank < total:
             raise InvalidInputError(f"rank {rank} is out of range: {n} contacts have {total:,} grasps (ranks 0..{total - 1:,})")
         chosen = combinations_from_ranks(np.array([rank]), n)[0]
-        return CheckTarget(contacts, tuple(int(c) for c in chosen), run_mu, finger_radius=radius)
+        return CheckTarget(contacts, tuple(int(c) for c in chosen), run_mu, **lengths)
     chosen = [int(c) for c in ids]
     if len(chosen) != FINGERS or len(set(chosen)) != FINGERS or min(chosen) < 0 or max(chosen) >= n:
         raise InvalidInputError(f"contact ids must be 4 distinct ids in 0..{n - 1}, got {chosen}")
-    return CheckTarget(contacts, tuple(chosen), run_mu, finger_radius=radius)
+    return CheckTarget(contacts, tuple(chosen), run_mu, **lengths)
 
 
-def _recorded_radius(metadata: dict) -> float | None:
-    """The fingertip radius a file's metadata records (object units), None if none."""
-    radius = metadata.get("finger_radius")
-    return float(radius) if radius is not None else None
+def _recorded_lengths(metadata: dict) -> dict[str, float | None]:
+    """The fingertip radius and the largest span a file's metadata records (object units), None for each it does not."""
+    return {name: None if metadata.get(name) is None else float(metadata[name]) for name in ("finger_radius", "max_span")}
 
 
 def overlapping_fingertips(points: np.ndarray, normals: np.ndarray, ids, radius: float) -> tuple[tuple[int, int, float], ...]:
@@ -230,6 +230,9 @@ class CheckResult:
         The grasp's fingertip centres, approach directions and span
         (``fingertips.grasp_fingertips``, K = 1; the centres are the contacts
         without a radius).
+    max_span : float or None
+        The run's largest span (None: any); a run with it skips the grasp
+        when its span is larger (``rejected_span``, ``too_wide``).
     """
 
     ids: tuple[int, int, int, int]
@@ -242,6 +245,12 @@ class CheckResult:
     finger_radius: float | None = None
     overlapping: tuple[tuple[int, int, float], ...] = ()
     fingertips: GraspFingertips | None = None
+    max_span: float | None = None
+
+    @property
+    def too_wide(self) -> bool:
+        """The run's largest span skips this grasp (its fingertips fit, but its span is larger)."""
+        return self.max_span is not None and not self.overlapping and bool(self.fingertips.span[0] > self.max_span)
 
     @property
     def runs_mu(self) -> bool:
@@ -322,4 +331,5 @@ def check_grasp(
         target.ids, friction, target.run_mu, tuple(zip(names, outcomes)), float(decided.margin[0]), int(decided.verdict[0]),
         target.place, radius, overlapping,
         grasp_fingertips(target.contacts.points[chosen][None], target.contacts.normals[chosen][None], radius),
+        target.max_span,
     )

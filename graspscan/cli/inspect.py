@@ -68,6 +68,9 @@ def check(
         application.out.print(f"finger {finger} (contact {contact}): centre ({centre}), approach direction ({direction})",
                               highlight=False, markup=False)
     application.out.print(span_text(float(tips.span[0]), result.finger_radius), highlight=False, markup=False)
+    if result.too_wide:
+        application.out.print(f"wider than the run's --max-span {result.max_span:.6g}: the run skips this grasp (rejected_span)",
+                              highlight=False, markup=False)
     if result.overlapping:
         pairs = ", ".join(f"{a} and {b} (centres {d:.6g} apart)" for a, b, d in result.overlapping)
         application.out.print(
