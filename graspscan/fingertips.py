@@ -9,16 +9,18 @@ open to place them. Every output that shows a grasp's fingertips (``export``,
 ``check``, ``show``) takes them from ``grasp_fingertips``, and a run's
 ``--max-span`` skips a grasp exactly when ``grasp_fingertips`` gives it a
 span above the bound (the chunk kernel's ``filter.chunks.span_exceeds``
-computes the same distances, in the same order of operations).
+computes the same squared distances, in the same order of operations, and
+compares them with ``span_limit``, which gives the same verdict).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["GraspFingertips", "fingertip_centres", "grasp_fingertips", "span_of_centres", "span_text"]
+__all__ = ["GraspFingertips", "fingertip_centres", "grasp_fingertips", "span_limit", "span_of_centres", "span_text"]
 
 
 def fingertip_centres(points, normals, radius: float | None) -> np.ndarray:
@@ -43,7 +45,8 @@ def span_of_centres(centres) -> np.ndarray:
     """(K,) float64: the largest distance between two of each grasp's four fingertip centres ``centres`` (K, 4, 3).
 
     Each distance is ``sqrt(dx*dx + dy*dy + dz*dz)``, summed in that order,
-    as the chunk kernel computes it (so both agree to the last bit).
+    as the chunk kernel sums it (``span_limit``: both say alike which grasps
+    are wider than a bound).
     """
     centres = np.asarray(centres, dtype=np.float64).reshape(-1, 4, 3)
     span = np.zeros(len(centres))
@@ -52,6 +55,21 @@ def span_of_centres(centres) -> np.ndarray:
             d = centres[:, a] - centres[:, b]
             span = np.maximum(span, np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]))
     return span
+
+
+def span_limit(max_span: float) -> float:
+    """The largest float s whose correctly rounded square root is at most ``max_span`` (a finite float > 0).
+
+    A distance ``sqrt(s)`` (``span_of_centres``) exceeds ``max_span`` exactly
+    when ``s > span_limit(max_span)``: the rounded square root is monotone,
+    so the chunk kernel compares squared distances and takes no square root.
+    """
+    limit = max_span * max_span
+    while math.sqrt(limit) > max_span:
+        limit = math.nextafter(limit, 0.0)
+    while math.sqrt(math.nextafter(limit, math.inf)) <= max_span:
+        limit = math.nextafter(limit, math.inf)
+    return limit
 
 
 @dataclass(frozen=True)

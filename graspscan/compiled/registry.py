@@ -104,7 +104,7 @@ ENTRY_POINTS: tuple[Entry, ...] = (
     Entry(
         "filter_chunk", "graspscan.filter.chunks",
         (("points", f8(2)), ("normals", f8(2)), ("ranks", i8(1)), ("start", I8), ("count", I8), ("offsets", i8(1)),
-         ("neighbours", i8(1)), ("centres", f8(2)), ("max_span", F8), *FILTER_TOLERANCES, ("test", B1)),
+         ("neighbours", i8(1)), ("centres", f8(2)), ("span_limit", F8), *FILTER_TOLERANCES, ("test", B1)),
         (Array("i1", 1), i8(2), i8(1), i8(1)),
     ),
     # The unranker: (K,) ranks to their (K, 4) combinations.

@@ -200,28 +200,44 @@ def fingertips_overlap(offsets, neighbours, i, j, k, l):
 
 
 @inlined
-def centre_distance(centres, a, b):
-    """The distance between fingertip centres a and b, ``sqrt(dx*dx + dy*dy + dz*dz)`` in that order (as ``fingertips.span_of_centres``)."""
+def centres_farther_than(centres, a, b, limit):
+    """Whether fingertip centres a and b are farther apart than the span whose ``fingertips.span_limit`` is ``limit``.
+
+    ``dx*dx + dy*dy + dz*dz`` summed in that order (as
+    ``fingertips.span_of_centres``) against ``limit``, the largest float
+    whose correctly rounded square root is at most the span: the verdict of
+    ``sqrt(...) > span`` bit for bit, without a square root.
+    """
     dx = centres[a, 0] - centres[b, 0]
     dy = centres[a, 1] - centres[b, 1]
     dz = centres[a, 2] - centres[b, 2]
-    return math.sqrt(dx * dx + dy * dy + dz * dz)
+    return dx * dx + dy * dy + dz * dz > limit
 
 
 @inlined
-def span_exceeds(centres, i, j, k, l, max_span):
-    """Whether two of the grasp's fingertip centres (``fingertips.fingertip_centres``, (n, 3)) are farther apart than ``max_span``.
+def triple_exceeds(centres, i, j, k, limit):
+    """Whether two of the fingertip centres i, j, k are farther apart than the span of ``limit``."""
+    return (
+        centres_farther_than(centres, i, j, limit)
+        or centres_farther_than(centres, i, k, limit)
+        or centres_farther_than(centres, j, k, limit)
+    )
 
-    That is ``fingertips.span_of_centres`` of the grasp > ``max_span``, bit
-    for bit: the same six distances, each rounded alike.
+
+@inlined
+def span_exceeds(centres, triple_wide, i, j, k, l, limit):
+    """Whether two of the grasp's fingertip centres (``fingertips.fingertip_centres``, (n, 3)) are farther apart than the span.
+
+    That is ``fingertips.span_of_centres`` of the grasp > the span whose
+    ``fingertips.span_limit`` is ``limit``; ``triple_wide`` is
+    ``triple_exceeds`` of i, j, k, computed once for the run of grasps that
+    share them (along a range of ranks only l changes, most of the time).
     """
     return (
-        centre_distance(centres, i, j) > max_span
-        or centre_distance(centres, i, k) > max_span
-        or centre_distance(centres, i, l) > max_span
-        or centre_distance(centres, j, k) > max_span
-        or centre_distance(centres, j, l) > max_span
-        or centre_distance(centres, k, l) > max_span
+        triple_wide
+        or centres_farther_than(centres, k, l, limit)
+        or centres_farther_than(centres, j, l, limit)
+        or centres_farther_than(centres, i, l, limit)
     )
 
 
@@ -269,7 +285,7 @@ def survivors(reasons, ranks, start, n):
 
 
 @kernel
-def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, centres, max_span, theta, sign, parallel,
+def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, centres, span_limit, theta, sign, parallel,
                  coincident, test):
     """The chunk worker's filter: the reason of every grasp of a chunk, its survivors and the counts of the rest.
 
@@ -291,10 +307,11 @@ def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, cent
     centres : (n, 3) float64, or (0, 3)
         The contacts' fingertip centres in the run's units
         (``fingertips.fingertip_centres``): a grasp whose fingertips fit but
-        two of whose centres are farther apart than ``max_span`` is
+        two of whose centres are farther apart than the largest span is
         ``Reason.SPAN`` and not tested; no rows: no largest span.
-    max_span : float
-        The largest span, in the centres' units (unread without centres).
+    span_limit : float
+        ``fingertips.span_limit`` of the largest span, in the centres' units
+        squared (unread without centres).
     theta : float
         Friction cone half angle, radians, in (0, pi/2).
     sign, parallel, coincident : float
@@ -311,7 +328,7 @@ def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, cent
     survivor_ranks : (m,) int64
     rejected : (4,) int64
         Grasps with overlapping fingertips, rejected by the force test, by
-        the torque tests, wider than ``max_span``.
+        the torque tests, wider than the largest span.
     """
     n = points.shape[0]
     if points.shape[1] != 3 or normals.shape[0] != n or normals.shape[1] != 3:
@@ -331,13 +348,16 @@ def filter_chunk(points, normals, ranks, start, count, offsets, neighbours, cent
     reasons = np.empty(count, dtype=np.int8)
     i, j, k, l = 0, 1, 2, 3
     previous = -2
+    triple, triple_wide = -1, False  # the first grasp's i, j, k are new: -1 is no contact's
     for g in range(count):
         rank = rank_at(ranks, given, start, g, total)
         i, j, k, l = combination_after(rank, previous, i, j, k, l, n)
         previous = rank
+        if spans and (i * n + j) * n + k != triple:
+            triple, triple_wide = (i * n + j) * n + k, triple_exceeds(centres, i, j, k, span_limit)
         if fingers and fingertips_overlap(offsets, neighbours, i, j, k, l):
             reasons[g] = Reason.FINGERS
-        elif spans and span_exceeds(centres, i, j, k, l, max_span):
+        elif spans and span_exceeds(centres, triple_wide, i, j, k, l, span_limit):
             reasons[g] = Reason.SPAN
         elif test:
             reasons[g] = reason_of_combination(points, unit, i, j, k, l, constants)

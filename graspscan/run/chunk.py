@@ -32,7 +32,7 @@ from ..exact import ExactResult, ExactStage
 from ..exact.critical import critical_frictions
 from ..filter import filter_tolerances
 from ..filter.fingers import close_pairs
-from ..fingertips import fingertip_centres
+from ..fingertips import fingertip_centres, span_limit
 from ..record import Counts, RowOptions, WorkOptions
 from ..validation import unit_scaled
 from .chunk_result import ChunkResult, Timing, joined_results
@@ -105,7 +105,7 @@ class ChunkEvaluator:
         # the fingertip centres the span is measured between, in the contacts' units (as every output computes them)
         self.centres = _NO_CENTRES if max_span is None else np.require(
             fingertip_centres(contacts.points, contacts.normals, finger_radius), dtype=np.float64, requirements=("C", "W"))
-        self.max_span = 0.0 if max_span is None else float(max_span)
+        self.span_limit = 0.0 if max_span is None else span_limit(float(max_span))  # the kernel's squared bound
 
     def __call__(self, start: int, stop: int) -> ChunkResult:
         """Evaluate the grasps of ranks [start, stop)."""
@@ -133,7 +133,7 @@ class ChunkEvaluator:
         """The chunk kernel (``filter.chunks.filter_chunk``) on ``ranks``, or the range of ``count`` from ``start`` when empty."""
         offsets, neighbours = (_NO_RANKS, _NO_RANKS) if self.close is None else self.close
         return compiled_kernels().filter_chunk(
-            self.points, self.normals, ranks, start, count, offsets, neighbours, self.centres, self.max_span, self.theta,
+            self.points, self.normals, ranks, start, count, offsets, neighbours, self.centres, self.span_limit, self.theta,
             *self.tolerances, test,
         )
 

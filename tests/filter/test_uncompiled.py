@@ -14,7 +14,7 @@ import itertools
 
 import numpy as np
 
-from graspscan.fingertips import fingertip_centres
+from graspscan.fingertips import fingertip_centres, span_limit
 import pytest
 
 import graspscan
@@ -106,7 +106,7 @@ def test_source_gives_the_compiled_chunk_on_every_bundled_mesh(mesh):
     assert_same_chunk(compiled, python, f"{mesh} ranks, no filter")
     assert (compiled[0] != Reason.FINGERS).sum() == len(compiled[1])
     centres = fingertip_centres(contacts.points, contacts.normals, radius)
-    span = (centres, 0.9 * float(np.ptp(contacts.points, axis=0).max()))
+    span = (centres, span_limit(0.9 * float(np.ptp(contacts.points, axis=0).max())))
     compiled, python = both_chunks(points, normals, ranks, 0, len(ranks), pairs, span=span)
     assert_same_chunk(compiled, python, f"{mesh} ranks, fingertips and a largest span")
     assert compiled[3][0] > 0 and compiled[3][3] > 0 and (compiled[0] < Reason.FINGERS).any()  # both skips, and tests
