@@ -14,6 +14,7 @@ if TYPE_CHECKING:  # for type checkers and the API docs (griffe); at run time th
     from .errors import MeshWarning
     from .exact import decide, force_closure_margin, is_force_closure, verify_certificates
     from .filter import filter_reasons, filter_reasons_reference, positive_span_filter
+    from .fingertips import GraspFingertips, grasp_fingertips
     from .io.contacts_file import read_contacts, write_contacts_parquet
     from .record import Counts, SamplingOptions
     from .run.enumeration import GraspEnumeration, enumerate_grasps
@@ -31,6 +32,8 @@ _EXPORTS = {
     "is_force_closure": "exact",
     "verify_certificates": "exact",
     "Contacts": "contacts",
+    "GraspFingertips": "fingertips",
+    "grasp_fingertips": "fingertips",
     "read_contacts": "io.contacts_file",
     "write_contacts_parquet": "io.contacts_file",
     "MeshWarning": "errors",
@@ -73,6 +76,7 @@ __all__ = [
     "Contacts",
     "Counts",
     "GraspEnumeration",
+    "GraspFingertips",
     "MeshWarning",
     "SamplingOptions",
     "decide",
@@ -80,6 +84,7 @@ __all__ = [
     "filter_reasons",
     "filter_reasons_reference",
     "force_closure_margin",
+    "grasp_fingertips",
     "is_force_closure",
     "load_mesh",
     "load_object",

@@ -147,11 +147,15 @@ def export(
         typer.Option("--by", metavar="COLUMN", help="Rows best first by this numeric column: largest first (margin, epsilon_lo, p_fc, ...), mu_min smallest first [default: rank order]."),
     ] = None,
 ) -> None:
-    """One row per grasp with its four fingers' positions and inward normals.
+    """One row per grasp with its four fingers' positions, inward normals and fingertip centres, and its span.
 
-    wide and jsonl: i, j, k, l, p0_x .. p3_z, n0_x .. n3_z, margin and the
-    file's other columns (quality, labels). npz: ids (K, 4), points (K, 4, 3),
-    normals (K, 4, 3), margin (K,) and one (K,) array per other column.
+    wide and jsonl: i, j, k, l, p0_x .. p3_z, n0_x .. n3_z (the normals: each
+    finger's approach direction), c0_x .. c3_z (the fingertip centres p - R n,
+    R the run's --finger-radius; the contacts without one), span (the largest
+    distance between two centres), margin and the file's other columns
+    (quality, labels). npz: ids (K, 4), points (K, 4, 3), normals (K, 4, 3),
+    centres (K, 4, 3), span (K,), margin (K,) and one (K,) array per other
+    column.
     Rows are in rank order, or with --by best first by that column.
     """
     from ..analysis.export import export_grasps
