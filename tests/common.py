@@ -142,3 +142,18 @@ def reachable(graph, start):
             seen.add(target)
             todo.append(target)
     return seen
+
+
+def exported_columns(path: Path, fmt: str) -> dict:
+    """An ``export`` file of format ``wide`` or ``jsonl`` read back: column name -> (K,) array, in the file's order."""
+    import json
+
+    import numpy as np
+
+    if fmt == "wide":
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path)
+        return {name: table.column(name).to_numpy() for name in table.column_names}
+    records = [json.loads(line) for line in Path(path).read_text().splitlines()]
+    return {name: np.array([r[name] for r in records]) for name in records[0]}

@@ -9,7 +9,6 @@ of the six distances between centres, computed here with ``np.linalg.norm``.
 from __future__ import annotations
 
 import itertools
-import json
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ import pytest
 
 from graspscan.fingertips import grasp_fingertips
 from graspscan.io.contacts_file import read_contacts
-from tests.common import BOX, invoke
+from tests.common import BOX, exported_columns, invoke
 
 #: The box's runs: without a fingertip radius, and with one (0.05 in the box's units).
 RADII = {"none": (), "radius": ("--finger-radius", "0.05")}
@@ -69,12 +68,7 @@ def test_export_carries_the_fingertip_centres_directions_and_span(box_run, tmp_p
         with np.load(out) as data:
             got_centres, got_directions, got_span = data["centres"], data["normals"], data["span"]
     else:
-        if fmt == "wide":
-            table = pq.read_table(out)
-            rows = {name: table.column(name).to_numpy() for name in table.column_names}
-        else:
-            records = [json.loads(line) for line in out.read_text().splitlines()]
-            rows = {name: np.array([r[name] for r in records]) for name in records[0]}
+        rows = exported_columns(out, fmt)
 
         def gathered(kind):
             return np.stack([[rows[f"{kind}{f}_{a}"] for a in "xyz"] for f in range(4)]).transpose(2, 0, 1)

@@ -12,7 +12,7 @@ import pytest
 from graspscan.io.contacts_file import read_contacts
 from graspscan.analysis.export import export_columns
 from graspscan.analysis.quality import QUALITY_COLUMNS
-from tests.common import BOX, invoke
+from tests.common import BOX, exported_columns, invoke
 
 
 @pytest.fixture(scope="module")
@@ -74,12 +74,7 @@ def test_export_round_trips_the_fingers_of_every_grasp(rated_run, tmp_path, fmt)
             assert np.array_equal(data["epsilon_lo"], grasps.column("epsilon_lo").to_numpy())
         assert points.shape == normals.shape == (len(ids), 4, 3) and margin.shape == (len(ids),)
     else:
-        if fmt == "wide":
-            table = pq.read_table(out)
-            rows = {name: table.column(name).to_numpy() for name in table.column_names}
-        else:
-            records = [json.loads(line) for line in out.read_text().splitlines()]
-            rows = {name: np.array([r[name] for r in records]) for name in records[0]}
+        rows = exported_columns(out, fmt)
         assert list(rows)[:4 + len(export_columns())] == list("ijkl") + export_columns()
         got_ids = np.stack([rows[c] for c in "ijkl"], axis=1)
         points = np.stack([[rows[f"p{f}_{a}"] for a in "xyz"] for f in range(4)]).transpose(2, 0, 1)
