@@ -141,7 +141,7 @@ def test_five_test_outcomes_name_the_first_failing_test():
         outcomes = graspscan.filter.five_test_outcomes(p, n, MU)
         assert len(outcomes) == 5 and all(isinstance(o, bool) for o in outcomes)
         assert reason == next((Reason(i + 1) for i, passes in enumerate(outcomes) if not passes), Reason.PASSED)
-    assert set(reasons.tolist()) == set(Reason) - {Reason.FINGERS}  # every outcome of the five tests (FINGERS is the worker's)
+    assert set(reasons.tolist()) == set(Reason) - {Reason.FINGERS, Reason.SPAN}  # every outcome of the five tests (FINGERS, SPAN: the worker's)
     with pytest.raises(ValueError, match="one grasp"):
         graspscan.filter.five_test_outcomes(points, normals, MU)
 

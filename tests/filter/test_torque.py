@@ -831,7 +831,7 @@ def test_reason_is_the_first_failing_test_of_the_five():
     outcomes = np.array([compiled_kernels().outcomes_of_grasp(p, n, THETA_10, *TOLERANCES) for p, n in zip(points, normals)])
     want = np.where(outcomes.all(axis=1), Reason.PASSED, np.argmin(outcomes, axis=1) + Reason.FORCE)
     np.testing.assert_array_equal(codes, want)
-    assert codes.dtype == np.int8 and set(np.unique(codes)) == set(Reason) - {Reason.FINGERS}
+    assert codes.dtype == np.int8 and set(np.unique(codes)) == set(Reason) - {Reason.FINGERS, Reason.SPAN}
 
 
 def test_verdicts_invariant_under_rigid_motion_scaling_and_order():
