@@ -22,6 +22,7 @@ from .options import (
     ExactMethod,
     FingerRadius,
     FrictionAngle,
+    MaxSpan,
     MinPlanarity,
     Mu,
     Neighbors,
@@ -77,6 +78,7 @@ def enumerate_command(
     edge_angle: EdgeAngle = None,
     finger_radius: FingerRadius = None,
     approach_length: ApproachLength = None,
+    max_span: MaxSpan = None,
     scale: Scale = None,
     contacts: Annotated[
         Optional[Path],
@@ -246,6 +248,7 @@ def print_run_summary(summary, quiet: bool) -> None:
     resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
     undecided = f" ({counts.undecided:,} undecided, not written)" if counts.undecided else ""
     fingers = f"{counts.rejected_fingers:,} with overlapping fingertips, " if counts.rejected_fingers else ""
+    fingers += f"{counts.rejected_span:,} wider than --max-span, " if counts.rejected_span else ""
     application.out.print(
         f"{plural(summary.total, 'grasp')}{resumed}: {fingers}{counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
         f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
