@@ -15,6 +15,7 @@ if TYPE_CHECKING:  # for type checkers and the API docs (griffe); at run time th
     from .errors import MeshWarning
     from .exact import decide, force_closure_margin, is_force_closure, verify_certificates
     from .filter import filter_reasons, filter_reasons_reference, positive_span_filter
+    from .fingertips import GraspFingertips, grasp_fingertips
     from .io.contacts_file import read_contacts, write_contacts_parquet
     from .record import Counts, SamplingOptions
     from .run.enumeration import GraspEnumeration, enumerate_grasps
@@ -32,6 +33,8 @@ _EXPORTS = {
     "is_force_closure": "exact",
     "verify_certificates": "exact",
     "Contacts": "contacts",
+    "GraspFingertips": "fingertips",
+    "grasp_fingertips": "fingertips",
     "read_contacts": "io.contacts_file",
     "write_contacts_parquet": "io.contacts_file",
     "MeshWarning": "errors",
@@ -74,6 +77,7 @@ __all__ = [
     "Contacts",
     "Counts",
     "GraspEnumeration",
+    "GraspFingertips",
     "MeshWarning",
     "SamplingOptions",
     "decide",
@@ -81,6 +85,7 @@ __all__ = [
     "filter_reasons",
     "filter_reasons_reference",
     "force_closure_margin",
+    "grasp_fingertips",
     "is_force_closure",
     "load_mesh",
     "load_object",
