@@ -468,6 +468,32 @@ def test_usage_gives_every_option_of_every_command_in_its_section():
     assert missing == [], missing
 
 
+def unnamed_columns(columns: list[str], text: str) -> list[str]:
+    """The columns ``text`` does not name; a run of numbered ones (``c0_x .. c3_z``) is named by its first and last."""
+    groups: dict[str, list[str]] = {}
+    for column in columns:
+        numbered = re.fullmatch(r"([a-z]+)\d_[xyz]", column)
+        groups.setdefault(numbered.group(1) if numbered else column, []).append(column)
+    named = [name for group in groups.values() for name in dict.fromkeys([group[0], group[-1]])]
+    return [name for name in named if not re.search(rf"(?<![\w-]){re.escape(name)}(?![\w-])", text)]
+
+
+def test_usage_names_every_count_and_every_export_column():
+    """The counts a run records are in usage.md's Output files, the columns export writes in its export section,
+    simulate's columns on the simulation page."""
+    from dataclasses import fields
+
+    from graspscan.analysis.export import export_columns
+    from graspscan.record import Counts
+    from graspscan.sim.columns import SIM_COLUMNS
+
+    sections = usage_sections()
+    assert unnamed_columns([field.name for field in fields(Counts)], sections["Output files"]) == []
+    assert unnamed_columns(["i", "j", "k", "l", *export_columns(), "margin"], sections["export"]) == []
+    assert unnamed_columns(list(SIM_COLUMNS), text_of(ROOT / "docs" / "simulate.md")) == []
+    assert unnamed_columns(["p0_x", "p1_x", "p3_z", "span"], "`p0_x, ..., p3_z`") == ["span"]  # the check finds one
+
+
 def test_the_overview_links_every_page_of_the_site():
     """Regression: docs/index.md did not link the reachability, ranking and datasets pages."""
     pages = re.findall(r"^\s*- [^:]+: (\S+\.md)\s*$", (ROOT / "mkdocs.yml").read_text(), flags=re.MULTILINE)
