@@ -9,6 +9,8 @@ from __future__ import annotations
 import ast
 import importlib.util
 import os
+import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -57,17 +59,32 @@ def slotted_block(width: float):
     return trimesh.creation.extrude_triangulation(outline, np.array(triangles), height=2.0)
 
 
-def interrupt_after(chunks: int):
-    """An ``on_chunk`` hook that raises KeyboardInterrupt (as Ctrl-C would) after ``chunks`` chunks."""
+def interrupt_after(calls: int):
+    """A progress hook (``on_chunk``, ``on_progress``) that raises KeyboardInterrupt, as Ctrl-C would, on its ``calls``-th call."""
     seen = 0
 
-    def on_chunk(counts) -> None:
+    def hook(*progress) -> None:
         nonlocal seen
         seen += 1
-        if seen == chunks:
+        if seen == calls:
             raise KeyboardInterrupt
 
-    return on_chunk
+    return hook
+
+
+def start_when_ready(command: list[str], ready: Path, timeout: float = 120.0, **popen) -> subprocess.Popen:
+    """Start ``command`` (text pipes) and return once its work loop runs: it created ``ready`` (``GRASPSCAN_READY_FILE``).
+
+    The command's signal handlers are then in place and its workers at work, however slowly the
+    machine started it; it is asserted still running (else its output is shown).
+    """
+    environment = {**os.environ, "PYTHONPATH": str(ROOT), "GRASPSCAN_READY_FILE": str(ready)}
+    process = subprocess.Popen(command, env=environment, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
+    deadline = time.monotonic() + timeout
+    while not ready.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert ready.exists() and process.poll() is None, process.communicate(timeout=timeout) if process.poll() is not None else "not ready"
+    return process
 
 
 def one_error_line(result, *words: str) -> str:
