@@ -14,6 +14,7 @@ if TYPE_CHECKING:  # for type checkers and the API docs (griffe); at run time th
     from .errors import MeshWarning
     from .exact import decide, force_closure_margin, is_force_closure, verify_certificates
     from .filter import filter_reasons, filter_reasons_reference, positive_span_filter
+    from .hand.run import reach_with_hand
     from .io.contacts_file import read_contacts, write_contacts_parquet
     from .run.chunk import Counts
     from .run.enumeration import GraspEnumeration, enumerate_grasps
@@ -44,6 +45,7 @@ _EXPORTS = {
     "filter_reasons": "filter",
     "filter_reasons_reference": "filter",
     "positive_span_filter": "filter",
+    "reach_with_hand": "hand.run",
 }
 
 
@@ -82,6 +84,7 @@ __all__ = [
     "mesh_sha256",
     "positive_span_filter",
     "read_contacts",
+    "reach_with_hand",
     "sample_contacts",
     "sample_object",
     "verify_certificates",

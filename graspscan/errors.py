@@ -74,6 +74,10 @@ class DistributedRunError(GraspscanError):
     """The Dask cluster could not be reached, or lost a chunk for good."""
 
 
+class HandError(GraspscanError):
+    """A hand file is missing or malformed, or names what its model does not have (``graspscan hand``)."""
+
+
 class GraspscanWarning(UserWarning):
     """Base class of every warning graspscan issues."""
 

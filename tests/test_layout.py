@@ -1,6 +1,6 @@
 """The package's shape: imports flow one way, from the command line down to the core.
 
-cli -> run -> analysis, viz -> surface, filter, exact -> io -> core. A module
+cli -> run -> analysis, viz, hand -> surface, filter, exact -> io -> core. A module
 may import its own layer and the layers below it, never one above: so each
 stage can be read, tested and replaced without the ones that use it.
 """
@@ -28,6 +28,7 @@ LAYERS = {
     "graspscan.exact": 2,
     "graspscan.analysis": 3,
     "graspscan.viz": 3,
+    "graspscan.hand": 3,  # reaching grasps with a hand (MuJoCo, the sim extra); may import physics
     "graspscan.run": 4,
     "graspscan.cli": 5,
 }
@@ -65,13 +66,32 @@ def test_an_upward_import_is_found():
     assert upward_imports(graph) == ["graspscan.io.writer -> graspscan.run.chunk"]
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "graspscan" / "cli").glob("*.py")), ids=lambda p: p.name)
-def test_the_command_line_does_no_numerics(path):
-    """cli/ parses options and prints; numpy, scipy and the solver are the library's."""
+#: The only parts of the package that may import MuJoCo (the optional ``sim`` extra).
+MUJOCO_PARTS = ("physics", "sim", "hand")
+
+
+def imported_roots(path) -> set[str]:
+    """The top-level names a module imports anywhere (also inside functions), absolute imports only."""
     imported = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             imported |= {alias.name.split(".")[0] for alias in node.names}
         elif isinstance(node, ast.ImportFrom) and not node.level:
             imported.add(node.module.split(".")[0])
-    assert not imported & {"numpy", "scipy", "clarabel", "numba", "trimesh"}
+    return imported
+
+
+def test_only_the_mujoco_parts_import_mujoco():
+    """The core and the other stages never import mujoco: it is an optional extra."""
+    package = ROOT / "graspscan"
+    importing = sorted(
+        str(path.relative_to(package)) for path in package.rglob("*.py")
+        if "mujoco" in imported_roots(path) and path.relative_to(package).parts[0] not in MUJOCO_PARTS
+    )
+    assert importing == []
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "graspscan" / "cli").glob("*.py")), ids=lambda p: p.name)
+def test_the_command_line_does_no_numerics(path):
+    """cli/ parses options and prints; numpy, scipy, the solver and MuJoCo are the library's."""
+    assert not imported_roots(path) & {"numpy", "scipy", "clarabel", "numba", "trimesh", "mujoco"}

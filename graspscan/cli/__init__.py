@@ -7,6 +7,6 @@ on import (in the order ``--help`` lists them).
 """
 
 from .application import app
-from . import enumerate, bench, sample, inspect, results  # noqa: E402,F401 - registers the commands
+from . import enumerate, bench, sample, inspect, results, hand  # noqa: E402,F401 - registers the commands
 
 __all__ = ["app"]

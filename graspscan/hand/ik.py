@@ -1,0 +1,268 @@
+"""Inverse kinematics: the root pose and the joints that put each fingertip centre on its target.
+
+Damped least squares (Levenberg-Marquardt) on MuJoCo's Jacobians. The
+residual, by finger f with target t_f and contact normal n_f:
+
+- the centre's miss (c_f - t_f) / R_f, three rows: the main term;
+- the pad's angle phi_f = angle(d_f, n_f) past ``tol_hand.aim_pad_angle_deg``,
+  times ``HAND_PAD_WEIGHT``: no pull inside that cone, so the centres are not
+  traded for a straighter pad; its Jacobian row is -a^T J_rot, a the unit
+  axis d_f x n_f / |d_f x n_f| (a turn w of the body changes phi by -a . w);
+- with ``collisions``: each geom pair (``collisions.pair_distances``) deeper
+  than ``tol_hand.aim_penetration_m``, by how much deeper, over the mean
+  fingertip radius, times ``HAND_COLLISION_WEIGHT``; its Jacobian row is the
+  separating direction times the difference of the two witness points'
+  translational Jacobians.
+
+Each step minimises |r + J x|^2 + lambda x^T D x (D the diagonal of J^T J:
+Marquardt's scaling) over the dofs that move the four fingertips (the root's
+six and the used fingers' and wrist's joints; the unused fingers stay at
+rest) as one bounded problem (``bounded_step``): every hinge and slide
+inside its limits, every coupling tendon inside its range, and no joint or
+root rotation moving more than ``HAND_STEP_ANGLE``, no translation more than
+``HAND_STEP_LENGTH`` of the hand's span. A step that lowers the cost is
+taken and lambda shrinks, the more the better the linear model predicted the
+fall; one that does not is refused and lambda grows, faster each time in a
+row (Nielsen's update, Madsen, Nielsen and Tingleff, Methods for
+Non-Linear Least Squares Problems, 2004, section 3.2).
+A run ends when it meets its aims, after ``max_iterations`` steps, when its
+cost has stalled (``HAND_STALL_STEPS``, ``HAND_STALL_FRACTION``) or lambda
+passes ``HAND_MAX_DAMPING``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constants import (
+    HAND_COLLISION_MARGIN_M, HAND_COLLISION_WEIGHT, HAND_MAX_DAMPING, HAND_PAD_WEIGHT, HAND_PATIENCE,
+    HAND_STALL_FRACTION, HAND_STALL_STEPS, HAND_STEP_ANGLE, HAND_STEP_LENGTH, tol_hand,
+)
+from .bounded_step import bounded_least_squares
+from .collisions import pair_distances
+from .kinematics import fingertip_jacobians, fingertips, set_pose
+
+__all__ = ["IKRun", "IKSolver"]
+
+#: Marquardt damping's first value, its floor, and its least factor on a taken step (Nielsen's update).
+_FIRST_DAMPING, _LEAST_DAMPING, _SHRINK = 1e-2, 1e-6, 1.0 / 3.0
+
+#: The cost of one centre missing by the acceptance tolerance, everything else on aim: a run whose
+#: cost cannot come down to it is not going to pass.
+_GOAL_COST = tol_hand.centre**2
+
+
+@dataclass
+class IKRun:
+    """One run's end: the pose, the steps it took (refused ones too), whether it met its aims."""
+
+    qpos: np.ndarray
+    iterations: int
+    aims_met: bool
+    cost: float
+
+
+class IKSolver:
+    """Damped least squares for one hand model (module docstring), reusing one ``MjData``.
+
+    Parameters
+    ----------
+    mujoco : module
+    hand_model : model.HandModel
+    span : float
+        The hand's span (``bounds.ReachBounds.span``), model units: the step bound's scale.
+    """
+
+    def __init__(self, mujoco, hand_model, span: float):
+        self.mujoco, self.hand_model = mujoco, hand_model
+        self.model, self.structure = hand_model.model, hand_model.structure
+        self.data = hand_model.new_data()
+        s = self.structure
+        self.active = s.active_dofs
+        metres = hand_model.hand.metres
+        self.radius = float(np.mean(s.radii))
+        self.aim_depth = tol_hand.aim_penetration_m / metres
+        self.margin = HAND_COLLISION_MARGIN_M / metres
+        free = np.arange(s.free_dof, s.free_dof + 6)
+        is_free = np.isin(self.active, free)
+        is_slide = np.isin(self.active, s.joint_dofs[[self._is_slide(d) for d in s.joint_dofs]]) if len(s.joint_dofs) else False
+        translation = np.isin(self.active, free[:3]) | is_slide
+        self.step_bound = np.where(translation, HAND_STEP_LENGTH * span, HAND_STEP_ANGLE)
+        self.lower = np.where(is_free, -np.inf, s.lower[self.active])
+        self.upper = np.where(is_free, np.inf, s.upper[self.active])
+        used = np.abs(s.coupling_rows[:, self.active]).sum(axis=1) > 0 if len(s.coupling_rows) else np.zeros(0, bool)
+        self.coupling = s.coupling_rows[used]
+        self.coupling_lower, self.coupling_upper = s.coupling_lower[used], s.coupling_upper[used]
+        self.pad_aim = math.radians(tol_hand.aim_pad_angle_deg)
+        self.pad_met = math.radians(tol_hand.met_pad_angle_deg)
+        self.met_depth = tol_hand.met_penetration_m / metres
+        self._joint_dof_qpos = np.full(self.model.nv, -1, dtype=np.int64)
+        self._joint_dof_qpos[s.joint_dofs] = s.joint_qpos
+
+    def _is_slide(self, dof: int) -> bool:
+        return int(self.model.jnt_type[int(self.model.dof_jntid[dof])]) == int(self.mujoco.mjtJoint.mjJNT_SLIDE)
+
+    def _by_dof(self, qpos: np.ndarray) -> np.ndarray:
+        """(nv,) the hinge and slide positions at their dofs (0 at the root's)."""
+        values = np.zeros(self.model.nv)
+        joints = self._joint_dof_qpos >= 0
+        values[joints] = qpos[self._joint_dof_qpos[joints]]
+        return values
+
+    def _evaluate(self, targets, normals, collisions: bool, pairs) -> "_State":
+        """The residual at the pose in ``self.data`` and what its Jacobian needs; whether the aims are met."""
+        s = self.structure
+        centres, pads = fingertips(s, self.data)
+        miss = (centres - targets) / s.radii[:, None]
+        angles = np.arccos(np.clip(np.einsum("fi,fi->f", pads, normals), -1.0, 1.0))
+        over = np.maximum(angles - self.pad_aim, 0.0)
+        parts = [miss.ravel(), HAND_PAD_WEIGHT * over]
+        measured = pair_distances(self.mujoco, self.model, self.data, pairs, self.margin) if collisions else None
+        deep = np.zeros(0, dtype=np.int64)
+        if measured is not None:
+            deep = np.flatnonzero(-measured.distances > self.aim_depth)
+            parts.append(HAND_COLLISION_WEIGHT * (-measured.distances[deep] - self.aim_depth) / self.radius)
+        residual = np.concatenate(parts)
+        met = bool(
+            np.all(np.linalg.norm(miss, axis=1) <= tol_hand.aim_centre) and np.all(angles <= self.pad_met)
+            and (measured is None or measured.depth <= self.met_depth)
+        )
+        return _State(residual, float(residual @ residual), met, centres, pads, over, measured, deep)
+
+    def _jacobian(self, state: "_State", normals) -> np.ndarray:
+        """(r, a) d(residual)/d(active dofs) at the pose ``state`` was evaluated at (still in ``self.data``)."""
+        mujoco, model, s = self.mujoco, self.model, self.structure
+        positional, rotational = fingertip_jacobians(mujoco, model, self.data, s, state.centres)
+        rows = [(positional / s.radii[:, None, None]).reshape(-1, model.nv)]
+        pad_rows = np.zeros((4, model.nv))
+        for f in np.flatnonzero(state.over):
+            (a1, a2, a3), (b1, b2, b3) = state.pads[f], normals[f]
+            axis = np.array((a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1))
+            length = math.sqrt(axis @ axis)
+            axis = axis / length if length > 0 else _perpendicular(state.pads[f])
+            pad_rows[f] = -HAND_PAD_WEIGHT * axis @ rotational[f]
+        rows.append(pad_rows)
+        if len(state.deep):
+            rows.append(self._collision_rows(state.measured, state.deep))
+        return np.concatenate(rows)[:, self.active]
+
+    def _collision_rows(self, measured, deep: np.ndarray) -> np.ndarray:
+        """d(depth)/dq of each deep pair, times the collision weight over the mean radius."""
+        mujoco, model, data = self.mujoco, self.model, self.data
+        out = np.zeros((len(deep), model.nv))
+        point_jacobian = np.zeros((3, model.nv))
+        for row, index in enumerate(deep):
+            a, b = (int(g) for g in measured.pairs[index])
+            segment = measured.segments[index]
+            direction = segment[3:] - segment[:3]
+            length = np.linalg.norm(direction)
+            if length == 0.0:
+                continue
+            separating = -direction / length  # overlapping: moving geom b this way lessens the depth
+            change = np.zeros(model.nv)
+            for geom, point, sign in ((b, segment[3:], 1.0), (a, segment[:3], -1.0)):
+                body = int(model.geom_bodyid[geom])
+                if body == 0:
+                    continue  # the object: static
+                mujoco.mj_jac(model, data, point_jacobian, None, point, body)
+                change += sign * (separating @ point_jacobian)
+            out[row] = -HAND_COLLISION_WEIGHT * change / self.radius  # depth falls as the distance grows
+        return out
+
+    def _step_bounds(self, qpos: np.ndarray):
+        by_dof = self._by_dof(qpos)[self.active]
+        lower = np.maximum(self.lower - by_dof, -self.step_bound)
+        upper = np.minimum(self.upper - by_dof, self.step_bound)
+        if len(self.coupling):
+            lengths = self.coupling @ self._by_dof(qpos)
+            return lower, upper, self.coupling[:, self.active], self.coupling_lower - lengths, self.coupling_upper - lengths
+        return lower, upper, None, None, None
+
+    def _moved(self, qpos: np.ndarray, step: np.ndarray) -> np.ndarray:
+        velocity = np.zeros(self.model.nv)
+        velocity[self.active] = step
+        moved = np.array(qpos)
+        self.mujoco.mj_integratePos(self.model, moved, velocity, 1.0)
+        return moved
+
+    @staticmethod
+    def _stalled(history: list, remaining: int) -> bool:
+        """Whether the cost, at its pace over the last ``HAND_STALL_STEPS`` taken steps, would not come down to
+        ``_GOAL_COST`` within ``HAND_PATIENCE`` more steps (nor within those left): a positive-residual minimum."""
+        if len(history) <= HAND_STALL_STEPS or history[-1] <= _GOAL_COST:
+            return False
+        pace = (history[-1] / history[-1 - HAND_STALL_STEPS]) ** (1.0 / HAND_STALL_STEPS)
+        if pace >= 1.0 - HAND_STALL_FRACTION:
+            return True
+        needed = math.log(_GOAL_COST / history[-1]) / math.log(pace)
+        return needed > min(HAND_PATIENCE, remaining)
+
+    def run(self, qpos, targets, normals, *, max_iterations: int, collisions: bool = False, pairs=None) -> IKRun:
+        """Damped least squares from ``qpos`` towards the targets (module docstring).
+
+        Parameters
+        ----------
+        qpos : (nq,) float
+            Inside every limit.
+        targets, normals : (4, 3) float
+            By finger: its centre's target and its contact's inward normal (model units, world frame).
+        max_iterations : int
+        collisions : bool
+            Push overlapping geom ``pairs`` ((p, 2) int) apart too.
+        """
+        mujoco, model, data = self.mujoco, self.model, self.data
+        qpos = np.array(qpos, dtype=np.float64)
+        set_pose(mujoco, model, data, qpos)
+        state = self._evaluate(targets, normals, collisions, pairs)
+        jacobian = self._jacobian(state, normals)
+        damping, growth, warm, history, iterations = _FIRST_DAMPING, 2.0, None, [state.cost], 0
+        normal, gradient = jacobian.T @ jacobian, -jacobian.T @ state.residual
+        while not state.met and iterations < max_iterations and damping <= HAND_MAX_DAMPING:
+            iterations += 1
+            h = normal + damping * np.diag(np.diag(normal) + _LEAST_DAMPING)
+            lower, upper, rows, row_lower, row_upper = self._step_bounds(qpos)
+            step, active = bounded_least_squares(h, gradient, lower, upper, rows, row_lower, row_upper, warm)
+            model_residual = state.residual + jacobian @ step
+            predicted = state.cost - float(model_residual @ model_residual)
+            trial = self._moved(qpos, step)
+            set_pose(mujoco, model, data, trial)
+            trial_state = self._evaluate(targets, normals, collisions, pairs)
+            if trial_state.cost < state.cost:
+                # Nielsen's damping update: shrink the more, the better the linear model predicted the fall
+                gain = (state.cost - trial_state.cost) / predicted if predicted > 0 else 1.0
+                damping = max(damping * max(_SHRINK, 1.0 - (2.0 * gain - 1.0) ** 3), _LEAST_DAMPING)
+                growth, warm = 2.0, active
+                qpos, state = trial, trial_state
+                jacobian = self._jacobian(state, normals)
+                normal, gradient = jacobian.T @ jacobian, -jacobian.T @ state.residual
+                history.append(state.cost)
+                if self._stalled(history, max_iterations - iterations):
+                    break
+            else:
+                damping, growth = damping * growth, growth * 2.0
+        set_pose(mujoco, model, data, qpos)
+        return IKRun(qpos, iterations, state.met, state.cost)
+
+
+@dataclass
+class _State:
+    """The residual at one pose, and the pieces its Jacobian is built from."""
+
+    residual: np.ndarray
+    cost: float
+    met: bool
+    centres: np.ndarray
+    pads: np.ndarray
+    over: np.ndarray
+    measured: object
+    deep: np.ndarray
+
+
+def _perpendicular(vector: np.ndarray) -> np.ndarray:
+    """A unit vector perpendicular to ``vector`` (a pad pointing straight away: any turn axis will do)."""
+    trial = np.eye(3)[int(np.argmin(np.abs(vector)))]
+    axis = np.cross(vector, trial)
+    return axis / np.linalg.norm(axis)
