@@ -38,7 +38,7 @@ from ..io.writer import write_pair
 from ..validation import check_extension
 from .quality import QUALITY_COLUMNS, STATUS_NAMES, grasp_qualities, torque_frame
 
-__all__ = ["QualitySummary", "check_rated_output", "chosen_rows", "default_quality_path", "run_quality", "write_rated"]
+__all__ = ["QualitySummary", "default_quality_path", "run_quality"]
 
 
 @dataclass(frozen=True)
@@ -184,7 +184,14 @@ def run_quality(
     started = time.perf_counter()
     path = Path(path)
     output = Path(output) if output is not None else default_quality_path(path, robust is not None)
-    check_rated_output(path, output, replace_input)
+    check_output_path(output)
+    inputs = [contacts_path_for(path)] + ([] if replace_input else [path])
+    check_not_an_input(output, inputs)
+    if not replace_input:
+        check_pair_names_fit(output)
+        check_not_an_input(contacts_path_for(output), [path])
+        check_not_a_contacts_file(output)
+        check_extension(output, "-o", "Parquet", (".parquet",))
     if by is not None and top is None:
         raise InvalidInputError("--by picks the --top K grasps: give --top K too")
     with OutputLock(output):  # held by enumerate --quality already: taken again
@@ -196,24 +203,6 @@ def run_quality(
             path, output, started, top=top, min_margin=min_margin, by=by, torque_origin=torque_origin, mesh=mesh,
             workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input, volume=volume,
         )
-
-
-def check_rated_output(path: Path, output: Path, replace_input: bool = False) -> None:
-    """Refuse, before any work, an output a rating command may not write: its folder missing, one of the
-    input files (unless ``replace_input``), a contacts file's name, or not a Parquet name.
-
-    Raises
-    ------
-    OutputError, InvalidInputError
-    """
-    check_output_path(output)
-    inputs = [contacts_path_for(path)] + ([] if replace_input else [path])
-    check_not_an_input(output, inputs)
-    if not replace_input:
-        check_pair_names_fit(output)
-        check_not_an_input(contacts_path_for(output), [path])
-        check_not_a_contacts_file(output)
-        check_extension(output, "-o", "Parquet", (".parquet",))
 
 
 def _rate_locked(
@@ -232,7 +221,7 @@ def _rate_locked(
     table, metadata = grasps.read(), grasps.metadata
     contacts = grasps.contacts
     ids = grasps.ids(table)
-    rows, selection = chosen_rows(table, ids, path, top, min_margin, by)
+    rows, selection = _chosen(table, ids, path, top, min_margin, by)
     origin, length, origin_from = _torque_frame_of(metadata, contacts, mesh, torque_origin)
     if on_start:
         on_start(len(rows))
@@ -257,16 +246,16 @@ def _rate_locked(
         "statuses": statuses,
         "volume": volume,
     }
-    write_rated(path, output, kept, metadata, replace_input)
+    _write(path, output, kept, metadata, replace_input)
     return QualitySummary(
         output, len(rows), tuple(float(x) for x in origin), length, widest, time.perf_counter() - started, statuses,
         by=selection["by"],
     )
 
 
-def chosen_rows(table: pa.Table, ids: np.ndarray, path: Path, top, min_margin, by) -> tuple[np.ndarray, dict]:
+def _chosen(table: pa.Table, ids: np.ndarray, path: Path, top, min_margin, by) -> tuple[np.ndarray, dict]:
     """The rows to rate (``_select``: all, the ``top`` best by ``by`` or the margin, margin >= ``min_margin``)
-    and the metadata's record of them: what every rating command (``quality``, ``hand``) chooses its rows by."""
+    and the metadata's record of them."""
     column = order_column(table.schema, by, path.name) if by is not None else None
     if "margin" in table.column_names:
         margins = table.column("margin").to_numpy().astype(np.float64)
@@ -286,7 +275,7 @@ def chosen_rows(table: pa.Table, ids: np.ndarray, path: Path, top, min_margin, b
     return rows, selection
 
 
-def write_rated(path: Path, output: Path, kept: pa.Table, metadata: dict, replace_input: bool = False) -> None:
+def _write(path: Path, output: Path, kept: pa.Table, metadata: dict, replace_input: bool = False) -> None:
     """Write ``kept`` with ``metadata`` to ``output`` (with the contacts' copy beside it unless ``replace_input``)."""
     kept = kept.replace_schema_metadata({METADATA_KEY: json.dumps(metadata, sort_keys=True)})
     if replace_input:  # enumerate --quality: the contacts beside it stay, and the digest still names them
@@ -310,7 +299,7 @@ def _rate_robust(
     table, metadata = grasps.read(), grasps.metadata
     contacts = grasps.contacts
     ids = grasps.ids(table)
-    rows, selection = chosen_rows(table, ids, path, top, min_margin, by)
+    rows, selection = _chosen(table, ids, path, top, min_margin, by)
     chosen = ids[rows]
     surface = run_surface(metadata, mesh)
     option = {key: value for key, value in robust.items() if value is not None}
@@ -342,7 +331,7 @@ def _rate_robust(
         "undecided_copies": int(columns["p_fc_undecided"].sum()),
         "interval": "95% Wilson",
     }
-    write_rated(path, output, kept, metadata, replace_input)
+    _write(path, output, kept, metadata, replace_input)
     return QualitySummary(
         output, len(rows), (math.nan,) * 3, math.nan, 0.0, time.perf_counter() - started, {},
         by=selection["by"], robust=metadata["robust"],

@@ -196,14 +196,14 @@ def enumerate_hooks(progress) -> dict:
     return {"on_start": on_start, "on_chunk": on_chunk, "on_resume": on_resume, "on_estimate": on_estimate}
 
 
-def quality_progress(command: str = "quality"):
-    """The progress of a rating command (``quality``, ``hand``): grasps rated of those chosen, ETA."""
+def quality_progress():
+    """The progress of ``quality``: grasps rated of those chosen, ETA."""
     if not stderr_is_terminal():
-        return StatusLines(command)
+        return StatusLines("quality")
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     return Progress(
-        TextColumn(f"[bold]{command}"),
+        TextColumn("[bold]quality"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
@@ -215,10 +215,10 @@ def quality_progress(command: str = "quality"):
 
 
 def quality_hooks(progress) -> dict:
-    """``run_quality`` (or ``run_hand``) callbacks that drive ``quality_progress``'s bar (or its plain lines)."""
+    """``run_quality`` callbacks that drive ``quality_progress``'s bar (or its plain lines)."""
     if isinstance(progress, StatusLines):
         return {"on_start": progress.start, "on_progress": progress.advance}
-    task = progress.add_task("rate", total=None)
+    task = progress.add_task("quality", total=None)
     return {
         "on_start": lambda total: progress.update(task, total=total),
         "on_progress": lambda done: progress.update(task, completed=done),
