@@ -60,6 +60,8 @@ is ``HULL_FAILED`` too (with both bounds finite), never ``INTERIOR``.
 
 from __future__ import annotations
 
+import multiprocessing
+import signal
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -72,7 +74,6 @@ from ..constants import (
 )
 from ..errors import InvalidInputError
 from ..validation import check_grasps, check_mu
-from .pool import BatchPool
 from .quality_hull import InnerHull, circumscribed, edge_wrenches, hull_epsilon_volume, support, wrench_maps
 
 __all__ = [
@@ -335,20 +336,28 @@ def _volumes(maps, angles, mu, slack, wanted: bool, inner: InnerHull | None) -> 
 # --------------------------------------------------------------------------
 # many grasps, in worker processes
 
-class _QualityRows:
-    """A worker's rating of batches: (K, 7) float64 rows of ``QUALITY_COLUMNS`` for (K, 4, 3) grasps."""
+_worker_args: tuple | None = None
 
-    def __init__(self, mu, origin, length, options):
-        self.args = (mu, origin, length)
-        self.options = options
 
-    def __call__(self, batch: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        points, normals = batch
-        out = np.empty((len(points), len(QUALITY_COLUMNS)))
-        for k in range(len(points)):
-            q = grasp_quality(points[k], normals[k], *self.args, **self.options)
-            out[k] = (q.epsilon_lo, q.epsilon_hi, q.width, q.volume_lo, q.volume_hi, q.edges, q.status)
-        return out
+def _init_worker(args: tuple) -> None:
+    global _worker_args
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver handles Ctrl-C and terminates the pool
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _worker_args = args
+
+
+def _rows(points: np.ndarray, normals: np.ndarray, mu, origin, length, options) -> np.ndarray:
+    """(K, 7) float64 rows of ``QUALITY_COLUMNS`` for (K, 4, 3) grasps."""
+    out = np.empty((len(points), len(QUALITY_COLUMNS)))
+    for k in range(len(points)):
+        q = grasp_quality(points[k], normals[k], mu, origin, length, **options)
+        out[k] = (q.epsilon_lo, q.epsilon_hi, q.width, q.volume_lo, q.volume_hi, q.edges, q.status)
+    return out
+
+
+def _worker_rows(batch: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    assert _worker_args is not None, "worker not initialised"
+    return _rows(*batch, *_worker_args)
 
 
 def as_columns(table: np.ndarray) -> dict[str, np.ndarray]:
@@ -359,19 +368,50 @@ def as_columns(table: np.ndarray) -> dict[str, np.ndarray]:
     return columns
 
 
-class QualityPool(BatchPool):
+class QualityPool:
     """``grasp_quality`` of batches of grasps, in this process (1 worker) or a pool of ``workers`` processes.
 
     ``rate(batches)`` yields each batch's (K, 7) rows in order, with at most
-    twice the workers' batches in flight (``pool.BatchPool``). The results
-    do not depend on the number of workers (each grasp's computation is
-    seeded by itself). Used as a context manager: leaving it (finished,
-    failed or interrupted) terminates the workers.
+    twice the workers' batches in flight, so an iterator of batches read as
+    they are needed keeps the memory bounded. The results do not depend on
+    the number of workers (each grasp's computation is seeded by itself).
+    Used as a context manager: leaving it (finished, failed or
+    interrupted) terminates the workers.
     """
 
     def __init__(self, mu: float, origin, length: float, *, workers: int = 1, **options):
-        args = (check_mu(mu), np.asarray(origin, dtype=np.float64), float(length), options)
-        super().__init__(_QualityRows, args, workers=workers)
+        if workers < 1:
+            raise InvalidInputError(f"workers must be >= 1, got {workers}")
+        self.args = (check_mu(mu), np.asarray(origin, dtype=np.float64), float(length), options)
+        self.workers = workers
+        self.pool = None
+
+    def __enter__(self) -> QualityPool:
+        if self.workers > 1:
+            methods = multiprocessing.get_all_start_methods()
+            context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+            self.pool = context.Pool(self.workers, initializer=_init_worker, initargs=(self.args,))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+
+    def rate(self, batches):
+        """Yield (K, 7) float64 rows of ``QUALITY_COLUMNS`` per (points (K, 4, 3), normals (K, 4, 3)) batch."""
+        if self.pool is None:
+            for batch in batches:
+                yield _rows(*batch, *self.args)
+            return
+        pending = []
+        for batch in batches:
+            pending.append(self.pool.apply_async(_worker_rows, (batch,)))
+            while len(pending) >= 2 * self.workers:
+                yield pending.pop(0).get()
+        while pending:
+            yield pending.pop(0).get()
 
 
 def grasp_qualities(

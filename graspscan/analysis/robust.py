@@ -28,6 +28,8 @@ whatever the order, the batches or the number of worker processes.
 from __future__ import annotations
 
 import math
+import multiprocessing
+import signal
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -39,7 +41,6 @@ from ..constants import MAX_MU, ROBUST_Z
 from ..errors import InvalidInputError
 from ..exact.each_mu import verdicts_each_mu
 from ..validation import check_grasps
-from .pool import BatchPool
 
 __all__ = [
     "ROBUST_COLUMNS",
@@ -203,14 +204,19 @@ def _robust_rows(ids, points, normals, mu, surface, noise) -> np.ndarray:
     return np.column_stack([(verdict == Verdict.FORCE_CLOSURE).sum(1), (verdict == Verdict.UNDECIDED).sum(1)])
 
 
-class _RobustRows:
-    """A worker's rating of batches (ids, points, normals): ``_robust_rows`` at the run's mu, surface and noise."""
+_worker_args: tuple | None = None
 
-    def __init__(self, mu, surface, noise):
-        self.args = (mu, surface, noise)
 
-    def __call__(self, batch: tuple) -> np.ndarray:
-        return _robust_rows(*batch, *self.args)
+def _init_worker(args: tuple) -> None:
+    global _worker_args
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver handles Ctrl-C and terminates the pool
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _worker_args = args
+
+
+def _worker_rows(batch: tuple) -> np.ndarray:
+    assert _worker_args is not None, "worker not initialised"
+    return _robust_rows(*batch, *_worker_args)
 
 
 def robust_columns(
@@ -242,13 +248,26 @@ def robust_columns(
     if workers < 1:
         raise InvalidInputError(f"workers must be >= 1, got {workers}")
     batches = [(ids[a:a + batch_size], p[a:a + batch_size], q[a:a + batch_size]) for a in range(0, len(p), batch_size)]
+    args = (float(mu), surface, noise)
     parts, done = [], 0
-    with BatchPool(_RobustRows, (float(mu), surface, noise), workers=max(1, min(workers, len(batches)))) as pool:
-        for rows in pool.rate(batches):
+    if workers == 1 or len(batches) <= 1:
+        results = (_robust_rows(*batch, *args) for batch in batches)
+        pool = None
+    else:
+        methods = multiprocessing.get_all_start_methods()
+        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        pool = context.Pool(min(workers, len(batches)), initializer=_init_worker, initargs=(args,))
+        results = pool.imap(_worker_rows, batches)
+    try:
+        for rows in results:
             parts.append(rows)
             done += len(rows)
             if on_progress:
                 on_progress(done)
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
     table = np.concatenate(parts) if parts else np.empty((0, 2), dtype=np.int64)
     closure, undecided = table[:, 0], table[:, 1]
     low, high = wilson_interval(closure, noise.samples)
