@@ -1,8 +1,10 @@
 """The package's shape: imports flow one way, from the command line down to the core.
 
-cli -> run -> analysis, viz, hand -> surface, filter, exact -> io -> core. A module
-may import its own layer and the layers below it, never one above: so each
-stage can be read, tested and replaced without the ones that use it.
+cli -> run, sim -> analysis, viz, physics, hand -> surface, filter, exact ->
+io -> core. A module may import its own layer and the layers below it, never one
+above: so each stage can be read, tested and replaced without the ones that
+use it. MuJoCo and CoACD (the ``sim`` extra) are imported only by the
+simulation's own subpackages.
 """
 
 from __future__ import annotations
@@ -28,8 +30,10 @@ LAYERS = {
     "graspscan.exact": 2,
     "graspscan.analysis": 3,
     "graspscan.viz": 3,
-    "graspscan.hand": 3,  # reaching grasps with a hand (MuJoCo, the sim extra); may import physics
+    "graspscan.physics": 3,
+    "graspscan.hand": 3,  # a hand reaching a run's grasps: MuJoCo (the sim extra), the object from physics
     "graspscan.run": 4,
+    "graspscan.sim": 4,
     "graspscan.cli": 5,
 }
 
@@ -66,12 +70,8 @@ def test_an_upward_import_is_found():
     assert upward_imports(graph) == ["graspscan.io.writer -> graspscan.run.chunk"]
 
 
-#: The only parts of the package that may import MuJoCo (the optional ``sim`` extra).
-MUJOCO_PARTS = ("physics", "sim", "hand")
-
-
-def imported_roots(path) -> set[str]:
-    """The top-level names a module imports anywhere (also inside functions), absolute imports only."""
+def imported_packages(path) -> set[str]:
+    """The top-level names of the packages a module imports anywhere (absolute imports, also inside functions)."""
     imported = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
@@ -81,17 +81,27 @@ def imported_roots(path) -> set[str]:
     return imported
 
 
-def test_only_the_mujoco_parts_import_mujoco():
-    """The core and the other stages never import mujoco: it is an optional extra."""
-    package = ROOT / "graspscan"
-    importing = sorted(
-        str(path.relative_to(package)) for path in package.rglob("*.py")
-        if "mujoco" in imported_roots(path) and path.relative_to(package).parts[0] not in MUJOCO_PARTS
-    )
-    assert importing == []
-
-
 @pytest.mark.parametrize("path", sorted((ROOT / "graspscan" / "cli").glob("*.py")), ids=lambda p: p.name)
 def test_the_command_line_does_no_numerics(path):
     """cli/ parses options and prints; numpy, scipy, the solver and MuJoCo are the library's."""
-    assert not imported_roots(path) & {"numpy", "scipy", "clarabel", "numba", "trimesh", "mujoco"}
+    assert not imported_packages(path) & {"numpy", "scipy", "clarabel", "numba", "trimesh", "mujoco"}
+
+
+#: The subpackages that may import the ``sim`` extra (MuJoCo, CoACD).
+SIMULATION_PACKAGES = ("physics", "sim", "hand")
+
+
+def test_only_the_simulation_imports_mujoco_or_coacd():
+    """The core never needs the sim extra: mujoco and coacd are imported only in physics/, sim/ and hand/."""
+    package = ROOT / "graspscan"
+    outside = [
+        str(path.relative_to(package)) for path in sorted(package.rglob("*.py"))
+        if path.relative_to(package).parts[0] not in SIMULATION_PACKAGES and imported_packages(path) & {"mujoco", "coacd"}
+    ]
+    assert outside == []
+
+
+def test_a_mujoco_import_is_found(tmp_path):
+    module = tmp_path / "module.py"
+    module.write_text("def f():\n    import mujoco.viewer\n    from coacd import run_coacd\n")
+    assert imported_packages(module) >= {"mujoco", "coacd"}
