@@ -435,8 +435,10 @@ HAND_COLLISION_MARGIN_M = 5e-3
 #: the object's (a model in millimetres called metres is 1000 times too big).
 HAND_SIZE_RATIO = 100.0
 
-#: Grasps per task of ``graspscan hand``'s worker processes.
+#: Grasps per task of ``graspscan hand``'s worker processes, and the rows read
+#: and written at a time when every row of a run is reached (its memory bound).
 HAND_BATCH = 4
+HAND_ROWS_PER_BLOCK = 1024
 
 #: The seed of the random root starts (each grasp's stream is this and its ids).
 HAND_SEED = 0

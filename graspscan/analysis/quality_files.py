@@ -38,7 +38,7 @@ from ..io.writer import write_pair
 from ..validation import check_extension
 from .quality import QUALITY_COLUMNS, STATUS_NAMES, grasp_qualities, torque_frame
 
-__all__ = ["QualitySummary", "check_rated_output", "chosen_rows", "default_quality_path", "run_quality"]
+__all__ = ["QualitySummary", "check_rated_output", "chosen_blocks", "chosen_rows", "default_quality_path", "run_quality"]
 
 
 @dataclass(frozen=True)
@@ -283,6 +283,26 @@ def chosen_rows(table: pa.Table, ids: np.ndarray, path: Path, top, min_margin, b
         "rows": int(len(rows)), "of": int(table.num_rows),
     }
     return rows, selection
+
+
+def chosen_blocks(grasps: GraspFile, path: Path, top, min_margin, by, rows_per_block: int):
+    """The rows a rating command rates, as (record batch, (b, 4) ids) blocks in file order, the metadata's
+    record of the choice, and how many rows: every row streamed a block at a time when neither ``top`` nor
+    ``min_margin`` is given, else the rows ``chosen_rows`` picks."""
+    from .quality_run import file_blocks
+
+    total = grasps.parquet.metadata.num_rows
+    if top is None and min_margin is None:
+        return file_blocks(grasps, rows_per_block), {"rows": "all", "chosen": total, "of": total}, total
+    table = grasps.read()
+    ids = grasps.ids(table)
+    rows, selection = chosen_rows(table, ids, path, top, min_margin, by)
+    taken = table.take(pa.array(rows)).combine_chunks()
+    blocks, start = [], 0
+    for batch in taken.to_batches(max_chunksize=rows_per_block):
+        blocks.append((batch, ids[rows][start : start + batch.num_rows]))
+        start += batch.num_rows
+    return blocks, selection, len(rows)
 
 
 def _write(path: Path, output: Path, kept: pa.Table, metadata: dict, replace_input: bool = False) -> None:

@@ -11,7 +11,7 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import GraspsFile, MeshOfRun, Quiet, Workers
+from .options import GraspsFile, MeshOfRun, MeshUnits, Quiet, Units, Workers
 from .progress import quality_hooks, quality_progress
 
 
@@ -28,9 +28,7 @@ def hand(
         typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, best first: largest (margin, epsilon_lo, p_fc, ...), mu_min smallest [default: margin]."),
     ] = None,
     min_margin: Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")] = None,
-    object_unit: Annotated[
-        str, typer.Option("--object-unit", metavar="UNIT", help="The object's length unit: m, cm, mm or in (the hand file gives the model's).")
-    ] = "m",
+    units: MeshUnits = Units.m,
     starts: Annotated[int, typer.Option("--starts", help="Seeded root starts per finger assignment.")] = 16,
     seed: Annotated[int, typer.Option("--seed", help="The root starts' seed.")] = 0,
     mesh: MeshOfRun = None,
@@ -60,12 +58,12 @@ def hand(
     with CommandEdge():
         check_not_both("--top", top, "--min-margin", min_margin)
         local_workers = worker_count(ExecutionOptions(workers=workers))
-    from ..hand.files import run_hand
+        from ..hand.files import run_hand
 
     progress = None if quiet else quality_progress("hand")
     with CommandEdge("workers stopped, no output written", signals=True), progress or contextlib.nullcontext():
         summary = run_hand(
-            grasps, hand_file, output, top=top, min_margin=min_margin, by=by, mesh=mesh, object_unit=object_unit,
+            grasps, hand_file, output, top=top, min_margin=min_margin, by=by, mesh=mesh, units=units.value,
             starts=starts, seed=seed, workers=local_workers, **(quality_hooks(progress) if progress else {}),
         )
     if not quiet:

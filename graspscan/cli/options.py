@@ -99,6 +99,16 @@ Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and 
 MeshOfRun = Annotated[
     Optional[Path], typer.Option("--mesh", help="The object's mesh [default: the one the run recorded].", readable=False)
 ]
+class Units(str, Enum):
+    """A mesh's length unit (``constants.LENGTH_UNITS_M``)."""
+
+    m = "m"
+    cm = "cm"
+    mm = "mm"
+
+
+#: ``--units``: the run's mesh's length unit (``simulate``, ``hand``; the models themselves are in metres).
+MeshUnits = Annotated[Units, typer.Option("--units", help="The mesh's units.")]
 GraspsFile = Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)]
 
 #: ``--by COLUMN``: the numeric column grasps are ordered by, best first (``io.order``).

@@ -12,19 +12,13 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import GraspsFile, MeshOfRun, Quiet, Workers
+from .options import GraspsFile, MeshOfRun, MeshUnits, Quiet, Units, Workers
 from .progress import quality_hooks, quality_progress
 
 
 class Protocol(str, Enum):
     graspscan = "graspscan"
     dexgraspbench = "dexgraspbench"
-
-
-class Units(str, Enum):
-    m = "m"
-    cm = "cm"
-    mm = "mm"
 
 
 class Cone(str, Enum):
@@ -62,7 +56,7 @@ def simulate(
     grip: Annotated[Optional[float], _number("The largest finger force of the preload, N [default: 10].", "--grip", "N")] = None,
     force: Annotated[Optional[float], _number("The base disturbance force, N [default: 10 m/s^2 times --mass].", "--force", "N")] = None,
     mass: Annotated[Optional[float], _number("The object's mass, kg [default: 0.1; dexgraspbench 0.03].", "--mass", "KG")] = None,
-    units: Annotated[Units, typer.Option("--units", help="The mesh's units.")] = Units.m,
+    units: MeshUnits = Units.m,
     mu: Annotated[Optional[float], _number("Friction in the simulation [default: the run's; dexgraspbench 0.6].", "--mu", "MU")] = None,
     finger_radius: Annotated[Optional[float], _number("Fingertip radius, m [default: the run's --finger-radius, else 0.008].", "--finger-radius", "M")] = None,
     finger_mass: Annotated[Optional[float], _number("Fingertip mass, kg [default: 0.02].", "--finger-mass", "KG")] = None,

@@ -1,35 +1,38 @@
-"""``graspscan hand``'s files: a run's grasps read, the chosen rows reached with a hand, written with the hand columns.
+"""``graspscan hand``'s files: a run's rows reached with a hand, written with the hand columns added.
 
-The rating commands' machinery (``analysis.quality_files``): the same output
-checks, the rows chosen the same way (all, ``--top K`` by the margin or
-``--by COLUMN``, ``--min-margin``), the output's lock held while it is
-written, the grasps and a copy of the contacts switched in together. A
-labelled run's rows that are not force closure have no proof: their
-``hand_max_grip`` is NaN. The proof of a row is its ``forces`` column when
-the run kept certificates, else the exact stage's (``exact.decide``).
+Runs like the other rating commands (``analysis.quality_files``,
+``analysis.rated_rows``): the output is checked before any work and locked
+while it is written; the rows are all of them (streamed a block at a time),
+the ``--top K`` best by the margin or ``--by COLUMN``, or those of margin
+>= ``--min-margin``, kept in the file's order; the output and a copy of the
+contacts are staged and switched in together when complete, so an
+interrupt or a failure leaves nothing. The hand is built and checked and the
+object's collision shape made once, in the driver (``run.prepare_hand``),
+and so is each row's proof (``analysis.proofs``: the ``forces`` column, or
+the exact stage), a block at a time. A dataset's part is a run like any
+other.
 """
 
 from __future__ import annotations
 
 import os
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-import pyarrow as pa
-
-from ..constants import HAND_MAX_ITERATIONS, HAND_SEED, HAND_STARTS
+from ..constants import HAND_BATCH, HAND_MAX_ITERATIONS, HAND_ROWS_PER_BLOCK, HAND_SEED, HAND_STARTS
 from ..errors import InvalidInputError
 from ..io.lock import OutputLock
 from ..io.paths import stem_of
 from ..io.readers import GraspFile
 from .handfile import read_hand_file
 from .object import load_run_object
-from .run import HAND_COLUMNS, reach_with_hand
+from .reach import STATUS_NAMES
+from .run import HandWorker, columns_of, hand_arrays, hand_metadata, prepare_hand
 
-__all__ = ["HandSummary", "default_hand_path", "hand_arrow_columns", "run_hand"]
+__all__ = ["HandSummary", "default_hand_path", "run_hand"]
 
 
 @dataclass(frozen=True)
@@ -50,31 +53,6 @@ def default_hand_path(path: Path) -> Path:
     return path.with_name(stem_of(path) + ".hand.parquet")
 
 
-def hand_arrow_columns(columns: dict) -> list[tuple[str, pa.Array]]:
-    """``HAND_COLUMNS`` as Arrow arrays: fixed-size lists for the vectors, in order."""
-    out = []
-    for name in HAND_COLUMNS:
-        values = columns[name]
-        if values.ndim == 2:
-            flat = pa.array(np.ascontiguousarray(values).reshape(-1))
-            out.append((name, pa.FixedSizeListArray.from_arrays(flat, values.shape[1])))
-        else:
-            out.append((name, pa.array(values)))
-    return out
-
-
-def _proofs(table: pa.Table, rows: np.ndarray, points: np.ndarray, normals: np.ndarray, mu: float) -> np.ndarray:
-    """(k, 12) each chosen row's proof: the file's certificates, else the exact stage's (NaN where none)."""
-    if "forces" in table.column_names:
-        forces = table.column("forces").take(pa.array(rows)).combine_chunks()
-        return np.asarray(forces.flatten().to_numpy(zero_copy_only=False), dtype=np.float64).reshape(-1, 12)
-    if not len(rows):
-        return np.zeros((0, 12))
-    from ..exact import decide
-
-    return decide(points, normals, mu, want_margin=False).forces
-
-
 def run_hand(
     path: str | os.PathLike,
     hand: str | os.PathLike,
@@ -84,13 +62,14 @@ def run_hand(
     min_margin: float | None = None,
     by: str | None = None,
     mesh: str | os.PathLike | None = None,
-    object_unit: str = "m",
+    units: str = "m",
     starts: int = HAND_STARTS,
     max_iterations: int = HAND_MAX_ITERATIONS,
     seed: int = HAND_SEED,
     workers: int = 1,
     on_start: Callable[[int], None] | None = None,
     on_progress: Callable[[int], None] | None = None,
+    rows_per_block: int = HAND_ROWS_PER_BLOCK,
 ) -> HandSummary:
     """A run's grasps reached with a hand, written as a new grasps Parquet (module docstring).
 
@@ -99,57 +78,83 @@ def run_hand(
     path : path-like
         A grasps Parquet (or a dataset's part) with its contacts beside it.
     hand : path-like
-        A hand file.
+        A hand file (``handfile``).
     output : path-like, optional
         Default ``STEM.hand.parquet`` beside ``path``; never one of the inputs.
     top, min_margin, by
-        Which rows (``analysis.quality_files.chosen_rows``).
+        Which rows (``analysis.quality_files.chosen_blocks``); all without ``top`` or ``min_margin``.
     mesh : path-like, optional
         The object's mesh instead of the one the run recorded.
-    object_unit : str
-        The object's length unit.
-    starts, max_iterations, seed, workers, on_start, on_progress
-        As ``reach_with_hand``; ``on_start(rows)`` once the rows are chosen.
+    units : str
+        The mesh's length unit (m, cm, mm).
+    starts, max_iterations, seed, workers
+        As ``run.reach_with_hand``.
+    on_start, on_progress
+        ``on_start(rows)`` once the rows are chosen, ``on_progress(done)`` after each batch.
 
     Raises
     ------
     HandError, OutputError, ContactsError, MeshError, InvalidInputError, MissingExtraError
     """
-    from ..analysis.quality_files import check_rated_output, chosen_rows, write_rated
+    from ..analysis.batch_pool import BatchPool
+    from ..analysis.proofs import row_proofs
+    from ..analysis.quality_files import check_rated_output, chosen_blocks
+    from ..analysis.rated_rows import write_rated_rows
 
     started = time.perf_counter()
     path = Path(path)
     output = Path(output) if output is not None else default_hand_path(path)
-    check_rated_output(path, output)
     if by is not None and top is None:
         raise InvalidInputError("--by picks the --top K grasps: give --top K too")
+    if workers < 1:
+        raise InvalidInputError(f"--workers must be >= 1, got {workers}")
+    check_rated_output(path, output)
     hand_file = read_hand_file(hand)
     with OutputLock(output):
         grasps = GraspFile(path)
-        table, metadata = grasps.read(), dict(grasps.metadata)
+        metadata = dict(grasps.metadata)
         contacts = grasps.contacts
-        ids = grasps.ids(table)
-        rows, selection = chosen_rows(table, ids, path, top, min_margin, by)
-        chosen = ids[rows]
-        points, normals = contacts.points[chosen], contacts.normals[chosen]
-        solid, mesh_path = load_run_object(metadata, mesh)
-        forces = _proofs(table, rows, points, normals, float(metadata["mu"]))
-        if on_start:
-            on_start(len(rows))
-        reached = reach_with_hand(
-            points, normals, hand_file, mesh=solid, object_unit=object_unit, ids=chosen, forces=forces, starts=starts,
-            max_iterations=max_iterations, seed=seed, workers=workers, on_progress=on_progress,
+        mu = float(metadata["mu"])
+        hand_object = load_run_object(metadata, mesh)
+        setup, reacher = prepare_hand(
+            hand_file, hand_object, units, contacts.points, starts=starts, max_iterations=max_iterations, seed=seed
         )
-        kept = table.drop_columns([c for c in HAND_COLUMNS if c in table.column_names]).take(pa.array(rows))
-        for name, column in hand_arrow_columns(reached.columns):
-            kept = kept.append_column(name, column)
-        metadata.pop("rows", None)
-        metadata["hand"] = {
-            **reached.metadata, "source": str(path.resolve()), "selection": selection,
-            "mesh": None if mesh_path is None else str(mesh_path),
-        }
-        write_rated(path, output, kept, metadata)
+        blocks, selection, total = chosen_blocks(grasps, path, top, min_margin, by, rows_per_block)
+        if on_start:
+            on_start(total)
+        joints = len(reacher.structure.joint_names)
+        counts: Counter = Counter()
+
+        def tasks(ids, record):
+            points, normals = contacts.points[ids], contacts.normals[ids]
+            proofs = row_proofs(record, points, normals, mu)
+            rows = [(ids[r], points[r], normals[r], proofs[r]) for r in range(len(ids))]
+            for start in range(0, len(rows), HAND_BATCH):
+                yield rows[start : start + HAND_BATCH]
+
+        def block_columns(parts):
+            answers = [answer for part in parts for answer in part]
+            counts.update(STATUS_NAMES[answer.status] for answer in answers)
+            return hand_arrays(answers, joints)
+
+        def entry() -> dict:
+            kept = {key: value for key, value in metadata.items() if key != "rows"}
+            statuses = {name: counts.get(name, 0) for name in STATUS_NAMES.values()}
+            hand_entry = {
+                **hand_metadata(setup, reacher, units, hand_object), "source": str(path.resolve()), "selection": selection,
+                "mesh": None if hand_object is None or hand_object.path is None else str(hand_object.path),
+                "mesh_sha256": None if hand_object is None else hand_object.sha256, "statuses": statuses,
+            }
+            return {**kept, "hand": hand_entry}
+
+        batches = max(1, -(-total // HAND_BATCH))
+        with BatchPool(HandWorker, (setup,), workers=min(workers, batches)) as pool:
+            written = write_rated_rows(
+                path, output, grasps.parquet.schema_arrow, columns=columns_of(joints), blocks=blocks, tasks=tasks,
+                rate=pool.rate, rows_in=len, block_columns=block_columns, metadata=entry, on_progress=on_progress,
+            )
+    statuses = {name: counts.get(name, 0) for name in STATUS_NAMES.values()}
     return HandSummary(
-        output, len(rows), reached.statuses, hand_file.path.stem, time.perf_counter() - started, by=selection["by"],
-        object_checked=solid is not None,
+        output, written, statuses, hand_file.path.stem, time.perf_counter() - started, by=selection.get("by"),
+        object_checked=hand_object is not None,
     )

@@ -7,7 +7,7 @@ A hand file is TOML::
                                  # installed package ships (never copied into a project):
     # package = "gymnasium_robotics"
     # path = "envs/assets/hand/reach.xml"
-    unit = "m"                   # the model's length unit: m, cm, mm or in
+    unit = "m"                   # the model's length unit: m, cm or mm
     root = "palm"                # the body that gets a free joint (a child of the world)
     collision_group = 4          # optional: the geom groups that are the hand's collision shape
                                  # [default: every geom with contype or conaffinity set]
@@ -45,34 +45,19 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import LENGTH_UNITS_M
 from ..errors import HandError, printable
 
-__all__ = ["FINGER_COUNT", "UNITS_M", "FingerSpec", "HandFile", "read_hand_file", "unit_factor"]
+__all__ = ["FINGER_COUNT", "FingerSpec", "HandFile", "read_hand_file"]
 
 #: A grasp has four contacts: a hand file names four fingers.
 FINGER_COUNT = 4
-
-#: Length units, in metres.
-UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 
 #: Element kinds ``[model.remove]`` may name, and MjSpec's finder of each.
 REMOVABLE = ("bodies", "geoms", "sites", "lights", "cameras")
 
 _MODEL_KEYS = {"file", "package", "path", "unit", "root", "collision_group", "remove"}
 _FINGER_KEYS = {"name", "body", "centre", "radius", "pad", "thumb"}
-
-
-def unit_factor(unit: str, what: str = "unit") -> float:
-    """Metres per ``unit`` (``UNITS_M``).
-
-    Raises
-    ------
-    HandError
-        ``unit`` is none of them.
-    """
-    if unit not in UNITS_M:
-        raise HandError(f"{what} {unit!r} is not a length unit graspscan knows ({', '.join(UNITS_M)})")
-    return UNITS_M[unit]
 
 
 @dataclass(frozen=True)
@@ -116,7 +101,7 @@ class HandFile:
     @property
     def metres(self) -> float:
         """Metres per model unit."""
-        return UNITS_M[self.unit]
+        return LENGTH_UNITS_M[self.unit]
 
     @property
     def thumb(self) -> int:
@@ -285,10 +270,10 @@ def read_hand_file(path: str | os.PathLike) -> HandFile:
         _fail(path, f"model has unknown key {unknown[0]!r} (keys: {', '.join(sorted(_MODEL_KEYS))})")
     resolved, source = _model_path(path, model)
     if "unit" not in model:
-        _fail(path, f"model.unit is missing: the model's length unit ({', '.join(UNITS_M)})")
+        _fail(path, f"model.unit is missing: the model's length unit ({', '.join(LENGTH_UNITS_M)})")
     unit = _text(path, "model.unit", model["unit"])
-    if unit not in UNITS_M:
-        _fail(path, f"model.unit {unit!r} is not a length unit graspscan knows ({', '.join(UNITS_M)})")
+    if unit not in LENGTH_UNITS_M:
+        _fail(path, f"model.unit {unit!r} is not a length unit graspscan knows ({', '.join(LENGTH_UNITS_M)})")
     if "root" not in model:
         _fail(path, "model.root is missing: the body that gets a free joint")
     return HandFile(

@@ -1,79 +1,76 @@
-"""The object a hand grasps: the run's mesh, its size, and its collision shape as convex pieces.
+"""The object a hand grasps: the run's mesh and its collision shape, or nothing for a run without a mesh.
 
-``load_run_object`` is the one place ``graspscan hand`` (and ``show``'s hand
-drawing) loads a run's mesh: the one given, or the one the run recorded;
-None for a run without a mesh (its contacts came from a file, or its object
-is a point cloud), which then has no collision shape.
-
-``object_geoms_adapter`` gives a mesh's collision shape as convex pieces in
-the mesh's frame and units: its own bodies (the connected parts of its
-surface) when every one of them is convex; any other mesh needs a convex
-decomposition, which this module does not make.
+``load_run_object`` is the one place ``graspscan hand`` loads a run's mesh
+(``physics.object_model.load_run_mesh``, which every command that puts the
+object into MuJoCo goes through); a run without one (its contacts came
+from a file, or its object is a point cloud) has no collision shape, and the
+hand's geoms are then checked against each other only. The collision shape
+is ``physics.collision``'s: the mesh's convex bodies as they are, CoACD's
+pieces for the others, cached by the mesh's sha256.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import HandError, MeshError, printable
-
-__all__ = ["load_run_object", "object_geoms_adapter", "object_size"]
+__all__ = ["HandObject", "load_run_object", "mesh_object", "object_size"]
 
 
-def load_run_object(metadata: dict, mesh=None):
-    """(mesh or None, its path or None): ``mesh`` if given, else the mesh the run's metadata records.
+@dataclass(frozen=True)
+class HandObject:
+    """The object's mesh (object units), where it came from, and its collision shape's convex pieces.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    path : Path or None
+    sha256 : str or None
+    pieces : list of (vertices (m, 3) float64, faces (f, 3) int64)
+    collision : dict
+        ``CollisionShape.describe()``, for the output's metadata.
+    """
+
+    mesh: object
+    path: Path | None
+    sha256: str | None
+    pieces: list
+    collision: dict
+
+
+def mesh_object(mesh, path: Path | None = None, sha256: str | None = None) -> HandObject:
+    """A loaded mesh with its collision shape (``physics.collision.collision_shape``).
 
     Raises
     ------
     MeshError
-        The given or recorded mesh is not there or cannot be read.
+        The mesh is not closed (the collision shape needs a volume).
     """
-    from ..surface.mesh import load_mesh
-    from ..surface.objects import object_kind
+    from ..physics.collision import collision_shape
 
-    if mesh is not None:
-        path = Path(mesh)
-    else:
-        recorded = metadata.get("mesh")
-        if not recorded or metadata.get("object") == "cloud":
-            return None, None
-        path = Path(recorded)
-        if not path.exists():
-            raise MeshError(f"the run's mesh {printable(str(path))} is not there: give --mesh PATH")
-    if object_kind(path) == "cloud":
-        return None, path
-    return load_mesh(path), path
+    shape = collision_shape(mesh, sha256)
+    return HandObject(mesh, path, sha256, list(zip(shape.vertices, shape.faces)), shape.describe())
 
 
-def object_size(mesh, points: np.ndarray) -> float:
-    """The object's bounding-box diagonal: its mesh's, else its contacts' (object units)."""
-    vertices = np.asarray(mesh.vertices) if mesh is not None else np.asarray(points).reshape(-1, 3)
-    return float(np.linalg.norm(np.ptp(vertices, axis=0)))
-
-
-def object_geoms_adapter(mesh) -> tuple[list, str]:
-    """The mesh's convex pieces (module docstring) and where they came from.
-
-    Returns
-    -------
-    pieces : list of (vertices (m, 3) float64, faces (f, 3) int64)
-    source : str
+def load_run_object(metadata: dict, mesh=None) -> HandObject | None:
+    """The run's object: ``mesh`` if given, else the mesh the run records; None when it has none.
 
     Raises
     ------
-    HandError
-        A body of the mesh is not convex.
+    MeshError
+        The given or recorded mesh is not there, not a mesh, or not closed.
     """
-    bodies = mesh.split(only_watertight=False) if len(mesh.faces) else []
-    bodies = bodies if len(bodies) else [mesh]
-    pieces = []
-    for body in bodies:
-        if not body.is_convex:
-            raise HandError(
-                "the object's collision shape needs a convex decomposition (a body of its mesh is not convex), "
-                "which this build does not make: only meshes made of convex bodies can be checked"
-            )
-        pieces.append((np.asarray(body.vertices, dtype=np.float64), np.asarray(body.faces, dtype=np.int64)))
-    return pieces, "convex bodies"
+    from ..physics.object_model import load_run_mesh
+
+    if mesh is None and (metadata.get("object") == "cloud" or not metadata.get("mesh")):
+        return None
+    run_mesh = load_run_mesh(metadata, mesh)
+    return mesh_object(run_mesh.mesh, run_mesh.path, run_mesh.sha256)
+
+
+def object_size(hand_object: HandObject | None, points: np.ndarray) -> float:
+    """The object's bounding-box diagonal: its mesh's, else its contacts' (object units)."""
+    vertices = np.asarray(hand_object.mesh.vertices) if hand_object is not None else np.asarray(points).reshape(-1, 3)
+    return float(np.linalg.norm(np.ptp(vertices, axis=0))) if len(vertices) else 0.0

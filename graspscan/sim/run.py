@@ -30,6 +30,7 @@ import numpy as np
 import pyarrow as pa
 
 from .. import constants as c
+from ..analysis.proofs import row_proofs
 from ..errors import InvalidInputError, MeshWarning, OptionConflictError
 from ..io.lock import OutputLock
 from ..io.paths import stem_of
@@ -81,46 +82,9 @@ class SimRun:
         contacts = self.grasps.contacts
         points, normals = contacts.points[ids], contacts.normals[ids]
         run_mu = float(self.metadata["mu"])
-        proofs = _proofs(record, points, normals, run_mu) if self.settings.mu >= run_mu else [None] * len(ids)
+        proofs = row_proofs(record, points, normals, run_mu) if self.settings.mu >= run_mu else [None] * len(ids)
         off = self.off_shape[ids].any(axis=1)
         return [(points[r], normals[r], proofs[r], bool(off[r])) for r in range(len(ids))]
-
-
-def _force_closure_rows(record: pa.RecordBatch) -> np.ndarray:
-    """Which rows are force closure: all of a normal run's, the labelled ones of a labelled run."""
-    from ..codes import Verdict
-
-    if "verdict" in record.schema.names:
-        return record.column("verdict").to_numpy(zero_copy_only=False) == Verdict.FORCE_CLOSURE
-    return np.ones(record.num_rows, dtype=bool)
-
-
-def _proofs(record: pa.RecordBatch, points: np.ndarray, normals: np.ndarray, mu: float) -> list:
-    """Each row's proof forces (12,), None for a row that is not force closure.
-
-    The ``forces`` column where the run has it; else the exact stage's proofs
-    at the run's friction (``exact.decide``), for the force-closure rows.
-    """
-    from ..codes import Verdict
-    from ..exact import decide
-
-    closure = _force_closure_rows(record)
-    proofs = [None] * record.num_rows
-    missing = np.flatnonzero(closure)
-    if "forces" in record.schema.names:
-        column = record.column("forces")
-        valid = np.asarray(column.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-        values = column.flatten().to_numpy(zero_copy_only=False)
-        offsets = np.cumsum(valid) - 1
-        for r in missing[valid[missing]]:
-            proofs[r] = np.asarray(values[12 * offsets[r] : 12 * offsets[r] + 12], dtype=np.float64)
-        missing = missing[~valid[missing]]
-    if len(missing):
-        result = decide(points[missing], normals[missing], mu)
-        for k, r in enumerate(missing):
-            if result.verdict[k] == Verdict.FORCE_CLOSURE:
-                proofs[r] = np.asarray(result.forces[k], dtype=np.float64)
-    return proofs
 
 
 def _finger_radius(metadata: dict, given: float | None, scale: float) -> float:
@@ -155,30 +119,6 @@ def prepare_run(path: Path, settings, mesh=None) -> SimRun:
     resolved = settings.resolved(mu=float(metadata["mu"]), finger_radius=_finger_radius(metadata, settings.finger_radius, model.scale))
     found = shape_contacts(model.pieces, model.faces, contacts.points * model.scale, contacts.normals, resolved.finger_radius)
     return SimRun(grasps, metadata, model, shape, resolved, run_mesh.path, run_mesh.sha256, found.off)
-
-
-def _blocks(run: SimRun, path: Path, top, by, rows_per_block: int):
-    """The rows to simulate, as (record batch, ids) blocks, and the metadata's record of the selection."""
-    from ..analysis.quality_files import chosen_rows
-    from ..analysis.quality_run import file_blocks
-
-    grasps = run.grasps
-    total = grasps.parquet.metadata.num_rows
-    if top is None:
-        return file_blocks(grasps, rows_per_block), {"rows": "all", "chosen": total, "of": total}, total
-    table = grasps.read()
-    ids = grasps.ids(table)
-    rows, selection = chosen_rows(table, ids, path, top, None, by)
-    taken = table.take(pa.array(rows)).combine_chunks()
-    blocks = [(batch, ids[rows][start : start + batch.num_rows]) for start, batch in _with_starts(taken.to_batches())]
-    return blocks, selection, len(rows)
-
-
-def _with_starts(batches):
-    start = 0
-    for batch in batches:
-        yield start, batch
-        start += batch.num_rows
 
 
 def simulate_grasps(
@@ -224,7 +164,7 @@ def simulate_grasps(
     InvalidInputError, OptionConflictError, OutputError, ContactsError, MeshError, MissingExtraError
     """
     from ..analysis.batch_pool import BatchPool
-    from ..analysis.quality_files import check_rated_output
+    from ..analysis.quality_files import check_rated_output, chosen_blocks
     from ..analysis.rated_rows import write_rated_rows
     from .columns import SIM_COLUMNS, block_arrays
     from .settings import sim_settings
@@ -249,7 +189,7 @@ def simulate_grasps(
     check_rated_output(path, output)
     with OutputLock(output):
         run = prepare_run(path, settings, mesh)
-        blocks, selection, total = _blocks(run, path, top, by, rows_per_block)
+        blocks, selection, total = chosen_blocks(run.grasps, path, top, None, by, rows_per_block)
         if on_start:
             on_start(total)
         counts: Counter = Counter()

@@ -13,7 +13,7 @@ from graspscan.constants import tol_hand
 from graspscan.hand.checks import check_pose
 from graspscan.hand.collisions import checked_pairs
 from graspscan.hand.kinematics import pad_points, set_pose
-from graspscan.hand.reach import BEYOND_REACH, FINGERTIP_INSIDE, REACHED, HandReacher
+from graspscan.hand.reach import BEYOND_REACH, FINGERTIP_INSIDE, REACHED, STATUS_NAMES, HandReacher
 from graspscan.hand.run import reach_with_hand
 from graspscan.hand.starts import align, grasp_rotations, rest_pose
 from tests.hand.common import random_pose, recheck
@@ -112,4 +112,4 @@ def test_a_grasp_needing_a_fingertip_inside_the_object_is_refused():
     with tempfile.TemporaryDirectory() as folder:
         hand = write_test_hand(Path(folder))
         answer = reach_with_hand(points[None], normals[None], hand, mesh=slot_object())
-    assert answer.columns["hand_status"][0] == FINGERTIP_INSIDE and answer.columns["hand_starts"][0] == 0
+    assert answer.columns["hand_status"][0] == STATUS_NAMES[FINGERTIP_INSIDE] and answer.columns["hand_starts"][0] == 0
