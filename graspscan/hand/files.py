@@ -139,6 +139,8 @@ def run_hand(
 
         def entry() -> dict:
             kept = {key: value for key, value in metadata.items() if key != "rows"}
+            if selection.get("rows") != "all":  # a subset: where every reader checks the rows against their source's
+                kept["quality"] = {**(kept.get("quality") or {}), "selection": selection}
             statuses = {name: counts.get(name, 0) for name in STATUS_NAMES.values()}
             hand_entry = {
                 **hand_metadata(setup, reacher, units, hand_object), "source": str(path.resolve()), "selection": selection,

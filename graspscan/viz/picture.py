@@ -133,6 +133,20 @@ def _cube_limits(ax, points: np.ndarray, zoom: float = 1.0) -> None:
     ax.set_box_aspect((1.0, 1.0, 1.0), zoom=zoom)
 
 
+def _near_the_object(parts: list, mesh) -> list:
+    """The parts, less the hand's geoms wholly farther than the object's size from its bounding box (a
+    forearm): the picture frames the grasp; the glTF scene keeps them all."""
+    vertices = mesh if isinstance(mesh, np.ndarray) else np.asarray(mesh.vertices)
+    low, high = vertices.min(axis=0), vertices.max(axis=0)
+    reach = scene_scale(mesh)
+
+    def near(part) -> bool:
+        outside = np.maximum(np.maximum(low - part[1], part[1] - high), 0.0)
+        return bool(np.linalg.norm(outside, axis=1).min() <= reach)
+
+    return [part for part in parts if not part[0].startswith("hand_") or near(part)]
+
+
 def _save_png(mpl, fig, path: str | os.PathLike, dpi: int) -> Path:
     mpl.Canvas(fig)
     return write_atomically(path, lambda handle: fig.savefig(handle, format="png", dpi=dpi))
@@ -152,8 +166,9 @@ def render_grasp_png(view: GraspView, mesh: trimesh.Trimesh, path: str | os.Path
     fig = mpl.Figure(figsize=(6.4, 5.2))
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.08, top=0.98)
     elevation, azimuth = choose_view(view.points, view.normals, scene_scale(mesh))
-    ax = _draw_mesh_axes(mpl, fig, 111, scene_parts(view, mesh), mesh, elevation, azimuth, zoom=1.4)
-    ax.set_title(describe_grasp(view), fontsize=10, y=0.97)
+    parts = _near_the_object(scene_parts(view, mesh), mesh)
+    ax = _draw_mesh_axes(mpl, fig, 111, parts, mesh, elevation, azimuth, zoom=1.4)
+    ax.set_title(describe_grasp(view).replace("; hand: ", "\nhand: "), fontsize=10, y=0.97)
     theta = math.degrees(friction_half_angle(view.mu))
     handles = [
         mpl.Line2D([], [], marker="o", linestyle="none", markersize=8, color=np.asarray(c) / 255.0, label=f"contact {i}")

@@ -8,7 +8,9 @@ One grasp (``view.GraspView``) becomes a ``trimesh.Scene``:
   finger (the colours of ``FINGER_COLORS``, in the order of the ids);
 - ``fingertip_0`` .. ``fingertip_3``, when the run had a finger radius R: the
   fingertip, a translucent sphere of radius R resting on the contact from
-  outside (centre p - R n, n the inward normal), in the finger's colour.
+  outside (centre p - R n, n the inward normal), in the finger's colour;
+- ``hand_GEOM`` for each drawn geom of the hand, for a file ``graspscan
+  hand`` wrote, at the row's pose (``hand.draw``).
 
 Which way the cones point: the forces a finger may apply at contact p with
 inward normal n form the cone {f : angle(f, n) <= theta}, theta = arctan(mu),
@@ -169,7 +171,7 @@ def scene_parts(view: GraspView, mesh: trimesh.Trimesh):
         for finger, color in enumerate(FINGER_COLORS):
             vertices = centres[finger] + view.finger_radius * np.asarray(unit.vertices)
             parts.append((f"fingertip_{finger}", vertices, np.asarray(unit.faces), (*color, round(255 * FINGERTIP_ALPHA))))
-    return parts
+    return parts + list(view.hand)
 
 
 def grasp_scene(view: GraspView, mesh: trimesh.Trimesh) -> trimesh.Scene:
@@ -205,6 +207,7 @@ def grasp_scene(view: GraspView, mesh: trimesh.Trimesh) -> trimesh.Scene:
         "half_angle_deg": math.degrees(friction_half_angle(view.mu)),
         "cones": "apex at the contact, axis along -inward normal (drawn outside the object)",
         "finger_radius": view.finger_radius,
+        "hand_status": view.hand_status,
     }
     return scene
 

@@ -65,7 +65,7 @@ def show_run(
     written: list[Path] = []
     view = None
     if not (summary_png is not None and scene is None and png is None and best is None and ids is None):
-        view = select_grasp(run, best=best, ids=ids)
+        view = _with_hand(run, select_grasp(run, best=best, ids=ids))
         if scene is None and png is None:
             scene = default_scene_path(run.path, view)
             check_show_paths(grasps_path, mesh, {**outputs, "scene": scene})
@@ -77,6 +77,32 @@ def show_run(
     if summary_png is not None:
         written.append(render_summary_png(run, summary_png))
     return ShowResult(view, written)
+
+
+def _with_hand(run, view: GraspView) -> GraspView:
+    """``view`` with the hand at the grasp's pose when the file is ``graspscan hand``'s and the row has one."""
+    import dataclasses
+    import math
+
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    entry = run.metadata.get("hand")
+    names = pq.read_schema(run.path).names
+    if not entry or "root_pos" not in names:
+        return view
+    table = pq.read_table(run.path, columns=["i", "j", "k", "l", "root_pos", "root_quat", "qpos", "hand_status"])
+    i, j, k, l = view.ids
+    found = table.filter(pc.and_(pc.and_(pc.equal(table["i"], i), pc.equal(table["j"], j)), pc.and_(pc.equal(table["k"], k), pc.equal(table["l"], l))))
+    if found.num_rows == 0:
+        return view
+    row = found.slice(0, 1).to_pylist()[0]
+    status = row["hand_status"]
+    if any(math.isnan(x) for x in row["root_pos"]):  # nothing was tried (a proof ruled the grasp out)
+        return dataclasses.replace(view, hand_status=status)
+    from ..hand.draw import hand_parts
+
+    return dataclasses.replace(view, hand=tuple(hand_parts(entry, row)), hand_status=status)
 
 
 def _simulated(grasps_path) -> bool:

@@ -150,6 +150,11 @@ class GraspView:
     finger_radius : float or None
         The run's fingertip radius (its metadata's ``finger_radius``), None
         when it had none.
+    hand : tuple
+        The hand at the grasp's pose (``hand.draw.hand_parts``), for a file
+        ``graspscan hand`` wrote; empty otherwise.
+    hand_status : str or None
+        The row's ``hand_status``.
     """
 
     ids: tuple[int, int, int, int]
@@ -164,6 +169,8 @@ class GraspView:
     value: float = math.nan
 
     finger_radius: float | None = None
+    hand: tuple = ()
+    hand_status: str | None = None
 
 
 def select_grasp(run: GraspRun, best: int | None = None, ids=None) -> GraspView:
@@ -240,8 +247,9 @@ def describe_grasp(view: GraspView) -> str:
     ids = ", ".join(str(c) for c in view.ids)
     if view.in_file and math.isnan(view.margin) and view.by in (None, "margin"):
         return f"grasp ({ids}): force closure (margin not recorded: --no-margin run), row {view.best:,} of {view.total:,}"
+    hand = "" if view.hand_status is None else f"; hand: {view.hand_status}"
     if view.in_file:
         shown = "" if view.by == "margin" else f", {view.by} {view.value:.4g}"
         margin = "margin not recorded" if math.isnan(view.margin) else f"margin {view.margin:.4g}"
-        return f"grasp ({ids}): {margin}{shown}, best {view.best:,} of {view.total:,} by {view.by} ({_first(view.by)})"
-    return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}"
+        return f"grasp ({ids}): {margin}{shown}, best {view.best:,} of {view.total:,} by {view.by} ({_first(view.by)}){hand}"
+    return f"grasp ({ids}): not in the file (not force closure); computed margin {view.margin:.4g}{hand}"

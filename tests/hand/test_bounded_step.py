@@ -1,0 +1,70 @@
+"""The bounded step is the QP's minimiser inside its limits, checked against Clarabel, and never leaves them."""
+
+from __future__ import annotations
+
+import clarabel
+import numpy as np
+import pytest
+from scipy import sparse
+
+from graspscan.hand.bounded_step import bounded_least_squares
+
+
+def clarabel_minimiser(h, g, lower, upper, rows, row_lower, row_upper) -> np.ndarray:
+    """The same QP solved by Clarabel (interior point, tight tolerances): an independent answer."""
+    n = len(g)
+    eye = np.eye(n)
+    c = np.vstack([eye, -eye, rows, -rows])
+    d = np.concatenate([upper, -lower, row_upper, -row_lower])
+    finite = np.isfinite(d)
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-12
+    solver = clarabel.DefaultSolver(
+        sparse.csc_matrix(np.triu(h)), -g, sparse.csc_matrix(c[finite]), d[finite], [clarabel.NonnegativeConeT(int(finite.sum()))],
+        settings,
+    )
+    return np.asarray(solver.solve().x)
+
+
+def random_problem(rng: np.random.Generator, n: int = 12, m: int = 3):
+    j = rng.normal(size=(n + 4, n))
+    h = j.T @ j + 1e-3 * np.eye(n)
+    g = 3.0 * rng.normal(size=n)
+    lower, upper = -rng.uniform(0.0, 0.5, size=n), rng.uniform(0.0, 0.5, size=n)
+    lower[rng.random(n) < 0.2] = -np.inf
+    upper[rng.random(n) < 0.2] = np.inf
+    lower[0] = 0.0  # a joint at its limit
+    rows = rng.normal(size=(m, n))
+    row_lower, row_upper = -rng.uniform(0.0, 0.3, size=m), rng.uniform(0.0, 0.3, size=m)
+    return h, g, lower, upper, rows, row_lower, row_upper
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_step_is_the_qps_minimiser_inside_every_bound(seed):
+    problem = random_problem(np.random.default_rng(seed))
+    h, g, lower, upper, rows, row_lower, row_upper = problem
+    x, _ = bounded_least_squares(*problem)
+    assert np.all(x >= lower - 1e-12) and np.all(x <= upper + 1e-12)
+    assert np.all(rows @ x >= row_lower - 1e-12) and np.all(rows @ x <= row_upper + 1e-12)
+    reference = clarabel_minimiser(*problem)
+    objective = lambda y: 0.5 * y @ h @ y - g @ y  # noqa: E731
+    assert objective(x) <= objective(reference) + 1e-9 * max(1.0, abs(objective(reference)))
+    assert np.allclose(x, reference, atol=1e-6)
+
+
+def test_an_inactive_bound_changes_nothing():
+    """With bounds far away the step is the unconstrained minimiser H^-1 g."""
+    rng = np.random.default_rng(3)
+    h, g, *_ = random_problem(rng)
+    n = len(g)
+    x, active = bounded_least_squares(h, g, np.full(n, -1e6), np.full(n, 1e6))
+    assert np.allclose(x, np.linalg.solve(h, g)) and not active.any()
+
+
+def test_a_warm_working_set_gives_the_same_step():
+    problem = random_problem(np.random.default_rng(5))
+    cold, active = bounded_least_squares(*problem)
+    h, g, lower, upper, rows, row_lower, row_upper = problem
+    warm, _ = bounded_least_squares(h, g, lower, upper, rows, row_lower, row_upper, active)
+    assert np.allclose(cold, warm, atol=1e-12)
