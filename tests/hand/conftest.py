@@ -1,10 +1,18 @@
-"""Fixtures of the hand tests: the test hand's files and its model, made once; skipped without MuJoCo."""
+"""Fixtures of the hand tests: the test hand's files and its model, made once.
+
+Without the sim extra (MuJoCo) these tests are not collected, except in CI
+(``CI=true``), which installs it and must run them (``tests.common.needs_sim``).
+"""
+
+import os
 
 import pytest
 
-pytest.importorskip("mujoco")
+from tests.common import SIM_INSTALLED
+from tests.hand.common import write_test_hand
 
-from tests.hand.common import write_test_hand  # noqa: E402
+if not SIM_INSTALLED and os.environ.get("CI") != "true":
+    collect_ignore_glob = ["test_*.py"]
 
 
 @pytest.fixture(scope="session")

@@ -67,8 +67,10 @@ def test_starts_exclude_the_true_pose(hand_model, poses):
 
 
 def test_random_poses_are_reached_and_survive_a_recheck(hand_model, poses):
-    """At least 90% of 50 random poses' contacts are reached; every answer re-checked from its pose agrees."""
-    reacher = HandReacher(hand_model)
+    """At least 90% of 50 random poses' contacts are reached; every answer re-checked from its pose agrees.
+
+    Four starts per assignment keep it quick (the long test of the Shadow hand runs sixteen)."""
+    reacher = HandReacher(hand_model, starts=4)
     joints = hand_model.structure.joint_names
     reached = 0
     for k, (_, points, normals) in enumerate(poses):
@@ -113,3 +115,11 @@ def test_a_grasp_needing_a_fingertip_inside_the_object_is_refused():
         hand = write_test_hand(Path(folder))
         answer = reach_with_hand(points[None], normals[None], hand, mesh=slot_object())
     assert answer.columns["hand_status"][0] == STATUS_NAMES[FINGERTIP_INSIDE] and answer.columns["hand_starts"][0] == 0
+
+
+def test_reach_with_hand_takes_the_positions_as_given(test_hand, hand_model, poses):
+    """The validation rescales positions by a power of two for the exact stage; the hand must get them as given."""
+    _, points, normals = poses[0]
+    answer = reach_with_hand(points[None], normals[None], test_hand, starts=2)
+    assert answer.columns["hand_ok"][0] and answer.columns["hand_error"][0] <= tol_hand.centre * 0.009
+    assert answer.metadata["statuses"]["reached"] == 1
