@@ -11,23 +11,20 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import GraspsFile, MeshOfRun, MeshUnits, Quiet, Units, Workers
+from .options import GraspsFile, MeshOfRun, MeshUnits, MinMargin, Quiet, Top, TopBy, Units, Workers
 from .progress import quality_hooks, quality_progress
 
 
 @app.command(short_help="Which finger goes where, and whether a real hand reaches a run's grasps (MuJoCo).")
 def hand(
     grasps: GraspsFile,
-    hand_file: Annotated[Path, typer.Option("--hand", metavar="HAND.toml", help="The hand file: its model, root, four fingers and their fingertips.", readable=False)],
+    hand_file: Annotated[Path, typer.Option("--hand", metavar="HAND.toml", help="The hand file (its model, root, four fingers and their fingertips), or a bundled hand's name: shadow_hand.", readable=False)],
     output: Annotated[
         Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.hand.parquet beside GRASPS].")
     ] = None,
-    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or best by --by).")] = None,
-    by: Annotated[
-        Optional[str],
-        typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, best first: largest (margin, epsilon_lo, p_fc, ...), mu_min smallest [default: margin]."),
-    ] = None,
-    min_margin: Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")] = None,
+    top: Top = None,
+    by: TopBy = None,
+    min_margin: MinMargin = None,
     units: MeshUnits = Units.m,
     starts: Annotated[int, typer.Option("--starts", help="Seeded root starts per finger assignment.")] = 16,
     seed: Annotated[int, typer.Option("--seed", help="The root starts' seed.")] = 0,

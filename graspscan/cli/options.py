@@ -120,6 +120,13 @@ By = Annotated[
     ),
 ]
 
+#: ``--top K`` and its ``--by COLUMN``: the rows a rating command (``quality``, ``simulate``, ``hand``) rates.
+Top = Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or best by --by).")]
+TopBy = Annotated[
+    Optional[str],
+    typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, best first: largest (margin, epsilon_lo, p_fc, ...), mu_min and hand_error smallest [default: margin]."),
+]
+MinMargin = Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")]
 
 LENGTH_HELP = "a length in the object's units, or D% of its size (the largest distance between two of its vertices)"
 EdgeClearance = Annotated[

@@ -11,7 +11,7 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import ExportFormat, GraspsFile, MeshOfRun, Quiet, Workers
+from .options import ExportFormat, GraspsFile, MeshOfRun, MinMargin, Quiet, Top, TopBy, Workers
 from .progress import quality_hooks, quality_progress
 
 
@@ -50,12 +50,9 @@ def quality(
     output: Annotated[
         Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.quality.parquet, with --robust STEM.robust.parquet, beside GRASPS].")
     ] = None,
-    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or best by --by).")] = None,
-    by: Annotated[
-        Optional[str],
-        typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, best first: largest (margin, epsilon_lo, p_fc, ...), mu_min smallest [default: margin]."),
-    ] = None,
-    min_margin: Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")] = None,
+    top: Top = None,
+    by: TopBy = None,
+    min_margin: MinMargin = None,
     torque_origin: Annotated[
         Optional[tuple[float, float, float]],
         typer.Option("--torque-origin", help="Torque reference point X Y Z [default: the closed mesh's centre of mass, else the contacts' centroid]."),

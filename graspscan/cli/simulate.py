@@ -12,7 +12,7 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import GraspsFile, MeshOfRun, MeshUnits, Quiet, Units, Workers
+from .options import GraspsFile, MeshOfRun, MeshUnits, Quiet, Top, TopBy, Units, Workers
 from .progress import quality_hooks, quality_progress
 
 
@@ -46,11 +46,8 @@ def _number(help_text: str, name: str, metavar: str = "X"):
 def simulate(
     grasps: GraspsFile,
     output: Annotated[Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.sim.parquet beside GRASPS].")] = None,
-    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or best by --by).")] = None,
-    by: Annotated[
-        Optional[str],
-        typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, best first: largest (margin, epsilon_lo, p_fc, ...), mu_min smallest [default: margin]."),
-    ] = None,
+    top: Top = None,
+    by: TopBy = None,
     rows: Annotated[Optional[str], typer.Option("--rows", metavar="all", help="Every row of the file (instead of --top K).")] = None,
     protocol: Annotated[Protocol, typer.Option("--protocol", help="graspscan (the settings below) or dexgraspbench (DexGraspBench's, as its repository sets them).")] = Protocol.graspscan,
     grip: Annotated[Optional[float], _number("The largest finger force of the preload, N [default: 10].", "--grip", "N")] = None,

@@ -29,6 +29,9 @@ A hand file is TOML::
     pad = [-1, 0, 0]             # the pad's outward direction in that body's frame
     thumb = true
 
+A hand file that ships with graspscan (``BUNDLED``: ``shadow_hand``, the
+Shadow hand of gymnasium-robotics) is named by its name alone.
+
 ``read_hand_file`` checks everything a file can be checked for without the
 model (``model.build_hand_model`` checks the rest against it) and raises
 ``HandError`` with one line naming the file and the key.
@@ -48,7 +51,10 @@ import numpy as np
 from ..constants import LENGTH_UNITS_M
 from ..errors import HandError, printable
 
-__all__ = ["FINGER_COUNT", "FingerSpec", "HandFile", "read_hand_file"]
+__all__ = ["BUNDLED", "FINGER_COUNT", "FingerSpec", "HandFile", "bundled_hands", "hand_file_path", "read_hand_file"]
+
+#: The hand files that ship with graspscan (package data), by name.
+BUNDLED = Path(__file__).resolve().parent / "hands"
 
 #: A grasp has four contacts: a hand file names four fingers.
 FINGER_COUNT = 4
@@ -238,8 +244,35 @@ def _groups(path: Path, groups) -> tuple[int, ...] | None:
     return tuple(sorted(set(listed)))
 
 
+def bundled_hands() -> list[str]:
+    """The names of the hand files that ship with graspscan."""
+    return sorted(path.stem for path in BUNDLED.glob("*.toml"))
+
+
+def hand_file_path(name: str | os.PathLike) -> Path:
+    """``name`` as a path: the file, or the bundled hand file of that name (``shadow_hand``).
+
+    Raises
+    ------
+    HandError
+        Neither a file nor a bundled hand.
+    """
+    path = Path(name)
+    if path.is_file():
+        return path
+    bundled = BUNDLED / f"{path.name.removesuffix('.toml')}.toml"
+    if path.parent == Path(".") and bundled.is_file():
+        return bundled
+    raise HandError(f"hand file {printable(str(path))} is not there (bundled hands: {', '.join(bundled_hands())})")
+
+
 def read_hand_file(path: str | os.PathLike) -> HandFile:
     """Read and check a hand file (module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+        A hand file, or the name of a bundled one (``hand_file_path``).
 
     Raises
     ------
@@ -248,11 +281,9 @@ def read_hand_file(path: str | os.PathLike) -> HandFile:
         the wrong kind; not four fingers, not one thumb; the model file is
         not there; an unknown unit.
     """
-    path = Path(path)
+    path = hand_file_path(path)
     try:
         text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise HandError(f"hand file {printable(str(path))} is not there") from None
     except (OSError, UnicodeDecodeError) as error:
         raise HandError(f"hand file {printable(str(path))} cannot be read: {printable(str(error))}") from None
     try:

@@ -5,7 +5,8 @@ order rows here: ``order_column`` names the column (the margin by default;
 any other numeric column the file has with ``--by``) and refuses one the file
 does not have, listing those it has; ``best_first`` sorts by it, best first:
 largest first, but smallest first for the columns where less is better
-(``SMALLEST_FIRST``: ``mu_min``, the friction a grasp needs); ties in row
+(``SMALLEST_FIRST``: ``mu_min``, the friction a grasp needs, and a hand's
+misses); ties in row
 order, NaN (a value never computed) last.
 """
 
@@ -23,8 +24,9 @@ __all__ = ["DEFAULT_ORDER", "SMALLEST_FIRST", "best_first", "direction", "numeri
 DEFAULT_ORDER = "margin"
 
 #: Columns whose best value is the smallest: ``mu_min``, the least friction
-#: coefficient at which the grasp is force closure.
-SMALLEST_FIRST = frozenset({"mu_min"})
+#: coefficient at which the grasp is force closure, and how far a hand's pose
+#: is from its contacts (``hand_error``, ``hand_pad_angle``, ``hand_penetration``).
+SMALLEST_FIRST = frozenset({"mu_min", "hand_error", "hand_pad_angle", "hand_penetration"})
 
 
 def numeric_columns(schema: pa.Schema) -> list[str]:

@@ -81,7 +81,7 @@ def test_a_top_grasp_by_epsilon_of_a_hand_sized_box_is_reached(tmp_path):
     run, rated, out = tmp_path / "box.parquet", tmp_path / "box.quality.parquet", tmp_path / "box.hand.parquet"
     assert invoke("enumerate", tmp_path / "box.stl", "-n", 24, "-o", run, "-q").exit_code == 0
     assert invoke("quality", run, "-o", rated, "-q").exit_code == 0
-    result = invoke("hand", rated, "--hand", SHADOW, "--top", 20, "--by", "epsilon_lo", "-o", out)
+    result = invoke("hand", rated, "--hand", "shadow_hand", "--top", 20, "--by", "epsilon_lo", "-o", out)  # the bundled file
     assert result.exit_code == 0, result.output
     table = pq.read_table(out).to_pylist()
     from graspscan.io.metadata import read_run_metadata
