@@ -17,6 +17,7 @@ nav:
   - Point clouds: point-clouds.md
   - Contacts a finger can use: reachability.md
   - Ranking grasps: ranking.md
+  - A real hand: hand.md
   - Datasets: datasets.md
   - Big jobs: big-jobs.md
   - Promises: promises.md
