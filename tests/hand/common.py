@@ -77,36 +77,16 @@ def test_hand_xml(scale: float = 1.0) -> str:
     return re.sub(r'\b(pos|size|fromto)="([^"]*)"', scaled, xml)
 
 
-FINGER_TABLES = """
-[[fingers]]
-name = "index"
-body = "f0_distal"
-centre = [0, 0, 0.022]
-radius = 0.009
-pad = [0, -1, 0]
+def _finger_table(name: str, body: str, pad: str, thumb: bool = False) -> str:
+    """One [[fingers]] table of the test hand: the sphere at its distal capsule's cap."""
+    return (f'\n[[fingers]]\nname = "{name}"\nbody = "{body}"\ncentre = [0, 0, {LINKS[2]}]\nradius = {RADIUS}\n'
+            f"pad = {pad}\n" + ("thumb = true\n" if thumb else ""))
 
-[[fingers]]
-name = "middle"
-body = "f1_distal"
-centre = [0, 0, 0.022]
-radius = 0.009
-pad = [0, -1, 0]
 
-[[fingers]]
-name = "ring"
-body = "f2_distal"
-centre = [0, 0, 0.022]
-radius = 0.009
-pad = [0, -1, 0]
-
-[[fingers]]
-name = "thumb"
-body = "thumb_distal"
-centre = [0, 0, 0.022]
-radius = 0.009
-pad = [0, 1, 0]
-thumb = true
-"""
+FINGER_TABLES = "".join(
+    [_finger_table(name, f"f{k}_distal", "[0, -1, 0]") for k, name in enumerate(("index", "middle", "ring"))]
+    + [_finger_table("thumb", "thumb_distal", "[0, 1, 0]", thumb=True)]
+)
 
 REST = """
 [rest]
