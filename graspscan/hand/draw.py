@@ -76,9 +76,10 @@ def hand_parts(entry: dict, row: dict) -> list[tuple]:
         The recorded hand file is gone or no longer has the joints the row names.
     """
     from .handfile import read_hand_file
-    from .model import build_hand_model, require_mujoco
+    from ..physics.mujoco_import import mujoco_module
+    from .model import build_hand_model
 
-    mujoco = require_mujoco()
+    mujoco = mujoco_module()
     path = Path(entry["file"])
     if not path.is_file():
         raise HandError(f"the run's hand file {printable(str(path))} is not there: the hand cannot be drawn")

@@ -9,7 +9,8 @@ would sit inside the object), compiles it and reads off its structure
 (``structure.HandStructure``). Every problem is one ``HandError`` line naming
 the hand file.
 
-MuJoCo is imported here (the optional ``graspscan[sim]`` extra), never by
+MuJoCo (the optional ``graspscan[sim]`` extra) is imported when a model is built
+(``physics.mujoco_import``: one line when it is missing), never by
 the core.
 """
 
@@ -19,32 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import HandError, MissingExtraError, printable
+from ..errors import HandError, printable
 from .handfile import HandFile
 from .structure import HandStructure, hand_structure
 
-__all__ = ["SIM_INSTALL", "HandModel", "build_hand_model", "require_mujoco"]
-
-SIM_INSTALL = "pip install 'graspscan[sim]'"
+__all__ = ["HandModel", "build_hand_model"]
 
 #: The geom group of what graspscan adds to a model (the object's pieces, the
 #: probes): MuJoCo's viewer hides it by default, and so does ``show``.
 ADDED_GROUP = 5
-
-
-def require_mujoco():
-    """The ``mujoco`` module, or one clear error naming the extra.
-
-    Raises
-    ------
-    MissingExtraError
-        MuJoCo is not installed.
-    """
-    try:
-        import mujoco
-    except ImportError:
-        raise MissingExtraError(f"graspscan hand needs MuJoCo: {SIM_INSTALL}") from None
-    return mujoco
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,7 +152,9 @@ def build_hand_model(hand: HandFile, pieces=None, scale: float = 1.0) -> HandMod
     MissingExtraError
         MuJoCo is not installed.
     """
-    mujoco = require_mujoco()
+    from ..physics.mujoco_import import mujoco_module
+
+    mujoco = mujoco_module()
     spec = _load_spec(mujoco, hand)
     _remove_elements(hand, spec)
     _free_root(mujoco, hand, spec)

@@ -118,3 +118,31 @@ def test_show_draws_the_hand_on_a_grasp_it_reaches(cli, hand, tmp_path):
     drawn = trimesh.load(scene)
     assert sum(name.startswith("hand_") for name in drawn.geometry) == 13  # the palm and twelve links
     assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.subprocess
+def test_ctrl_c_stops_the_workers_and_leaves_nothing(run, hand, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.common import ROOT
+
+    out = tmp_path / "out" / "o.parquet"
+    out.parent.mkdir()
+    command = [sys.executable, "-m", "graspscan", "hand", str(run), "--hand", str(hand), "-o", str(out), "--workers", "2", "-q"]
+    process = subprocess.Popen(  # every row at 16 starts: far longer than the wait
+        command, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 60
+    while not list(out.parent.glob(".o.parquet.*.tmp")) and time.monotonic() < deadline:
+        time.sleep(0.1)  # under way: its temporary output exists
+    assert process.poll() is None, process.communicate()
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 130, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    assert list(out.parent.iterdir()) == []
