@@ -19,6 +19,8 @@ from . import application
 __all__ = [
     "PLAIN_INTERVAL_S",
     "StatusLines",
+    "dataset_hooks",
+    "dataset_progress",
     "enumerate_hooks",
     "enumerate_progress",
     "quality_hooks",
@@ -136,17 +138,17 @@ class StatusLines:
         self.line(f"{parts[0]}; {', '.join(t for t in timing if t)}")
 
 
-def enumerate_progress():
-    """The progress of ``enumerate`` and ``bench``: grasps done, force closure found, rate, ETA."""
+def _grasps_progress(title: str, counted: str, detail: str):
+    """A bar of grasps on a terminal (``title``, the bar, ``counted``, ``detail``, rate, elapsed, ETA), else plain lines."""
     if not stderr_is_terminal():
         return StatusLines("grasps")
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     return Progress(
-        TextColumn("[bold]grasps"),
+        TextColumn(f"[bold]{title}"),
         BarColumn(),
-        TextColumn("{task.completed:,.0f}/{task.total:,.0f}"),
-        TextColumn("force closure [green]{task.fields[found]:,}"),
+        TextColumn(counted),
+        TextColumn(detail),
         TextColumn("{task.fields[rate]}"),
         TimeElapsedColumn(),
         TextColumn("ETA"),
@@ -154,6 +156,11 @@ def enumerate_progress():
         console=application.err.console,
         transient=True,
     )
+
+
+def enumerate_progress():
+    """The progress of ``enumerate`` and ``bench``: grasps done, force closure found, rate, ETA."""
+    return _grasps_progress("grasps", "{task.completed:,.0f}/{task.total:,.0f}", "force closure [green]{task.fields[found]:,}")
 
 
 def _plain_enumerate_hooks(lines: StatusLines) -> dict:
@@ -194,6 +201,43 @@ def enumerate_hooks(progress) -> dict:
         progress.console.print(estimate.describe(), highlight=False, markup=False)
 
     return {"on_start": on_start, "on_chunk": on_chunk, "on_resume": on_resume, "on_estimate": on_estimate}
+
+
+def dataset_progress():
+    """The progress of a dataset run: every object's grasps, the objects done, rate, ETA."""
+    return _grasps_progress("dataset", "grasps {task.completed:,.0f}/{task.total:,.0f}", "objects {task.fields[objects]}")
+
+
+def dataset_hooks(progress) -> dict:
+    """``run_dataset`` callbacks that drive ``dataset_progress``'s bar (or its plain lines).
+
+    The first progress comes right after the start: the grasps of the
+    objects done before (skipped), counted but not in the rate.
+    """
+    state = {"objects": 0, "total": 0, "task": None, "before": None}
+
+    def ended_of(ended: int) -> str:
+        return f"{ended:,}/{state['objects']:,}"
+
+    def on_start(grasps: int, count: int) -> None:
+        state.update(objects=count, total=grasps)
+        if isinstance(progress, StatusLines):
+            progress.start(grasps)
+
+    def on_progress(done: int, ended: int) -> None:
+        first = state["before"] is None
+        if first:
+            state["before"] = done
+        if isinstance(progress, StatusLines):
+            (progress.resume if first else progress.advance)(done, f"objects {ended_of(ended)}")
+        elif first:
+            state["task"] = progress.add_task("dataset", total=state["total"], completed=done, objects=ended_of(ended), rate="")
+        else:
+            elapsed = progress.tasks[state["task"]].elapsed or 0.0
+            rate = f"{(done - state['before']) / elapsed:,.0f}/s" if elapsed > 0 else ""
+            progress.update(state["task"], completed=done, objects=ended_of(ended), rate=rate)
+
+    return {"on_start": on_start, "on_progress": on_progress}
 
 
 def quality_progress(what: str = "quality"):

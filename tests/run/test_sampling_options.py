@@ -11,19 +11,7 @@ from graspscan.io.readers import GraspFile
 from graspscan.run.checkpoint import checkpoint_path_for
 from graspscan.run.request import EnumerateRequest, run_enumerate
 from graspscan.run.sampling_notes import sampling_notes
-from tests.common import BOX, invoke
-
-
-def interrupt_after(chunks: int):
-    seen = 0
-
-    def on_chunk(counts) -> None:
-        nonlocal seen
-        seen += 1
-        if seen == chunks:
-            raise KeyboardInterrupt
-
-    return on_chunk
+from tests.common import BOX, interrupt_after, invoke
 
 
 def request(out, **changes) -> EnumerateRequest:
@@ -42,17 +30,21 @@ def test_the_metadata_records_the_sampler_used_the_lengths_and_the_rejected_cand
     rejected = metadata["rejected_candidates"]
     assert rejected["edge"] > 0 and rejected["reach"] == 0
     assert lines == [
+        f"object: 2 x 1.4 x 1 (its bounding box, in the file's units); size {size:.6g} (the largest distance between two of "
+        "its points: what D% lengths are of)",
         "sampler: facet (largest facet 2x the smallest)",
         f"{rejected['edge']:,} candidate{'s' if rejected['edge'] > 1 else ''} rejected: {rejected['edge']:,} near an edge",
     ]
 
 
-def test_a_plain_run_records_no_length_and_says_only_the_sampler(tmp_path):
+def test_a_plain_run_records_no_length_and_says_only_the_objects_bounding_box(tmp_path):
     out = tmp_path / "box.parquet"
     lines = []
     run_enumerate(request(out, sampler="facet"), on_sampled=lines.extend)
     metadata = GraspFile(out).metadata
-    assert lines == [] and metadata["sampler"] == "facet"
+    assert lines == ["object: 2 x 1.4 x 1 (its bounding box, in the file's units)"]
+    assert metadata["sampler"] == "facet" and metadata["object_extents"] == pytest.approx([2, 1.4, 1])
+    assert "object_size" not in metadata  # what D% lengths are of: found only for them
     assert not {"edge_clearance", "rejected_candidates", "facet_area_spread"} & set(metadata)
     assert metadata.get("finger_radius") is None
 
