@@ -40,22 +40,33 @@ class HandObject:
     collision: dict
 
 
-def mesh_object(mesh, path: Path | None = None, sha256: str | None = None) -> HandObject:
-    """A loaded mesh with its collision shape (``physics.collision.collision_shape``).
+def mesh_object(mesh, path: Path | None = None, sha256: str | None = None, scale: float | None = None) -> HandObject:
+    """A loaded mesh, times ``scale``, with its collision shape (``physics.collision.collision_shape``).
+
+    The shape is made (or found in the cache, by the file's sha256) for the
+    mesh as its file holds it, then scaled: a run's ``--scale`` puts its
+    contacts in the scaled units.
 
     Raises
     ------
     MeshError
         The mesh is not closed (the collision shape needs a volume).
+    InvalidInputError
+        A bad scale.
     """
     from ..physics.collision import collision_shape
+    from ..surface.objects import scaled
 
     shape = collision_shape(mesh, sha256)
-    return HandObject(mesh, path, sha256, list(zip(shape.vertices, shape.faces)), shape.describe())
+    factor = 1.0 if scale is None else float(scale)
+    pieces = list(zip(shape.scaled(factor), shape.faces))
+    collision = {**shape.describe(), "scale": factor}
+    return HandObject(scaled(mesh, scale), path, sha256, pieces, collision)
 
 
 def load_run_object(metadata: dict, mesh=None) -> HandObject | None:
-    """The run's object: ``mesh`` if given, else the mesh the run records; None when it has none.
+    """The run's object: ``mesh`` if given, else the mesh the run records, times the run's ``--scale``; None when
+    it has none.
 
     Raises
     ------
@@ -67,7 +78,7 @@ def load_run_object(metadata: dict, mesh=None) -> HandObject | None:
     if mesh is None and (metadata.get("object") == "cloud" or not metadata.get("mesh")):
         return None
     run_mesh = load_run_mesh(metadata, mesh)
-    return mesh_object(run_mesh.mesh, run_mesh.path, run_mesh.sha256)
+    return mesh_object(run_mesh.mesh, run_mesh.path, run_mesh.sha256, metadata.get("scale"))
 
 
 def object_size(hand_object: HandObject | None, points: np.ndarray) -> float:

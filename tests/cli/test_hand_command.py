@@ -146,3 +146,18 @@ def test_ctrl_c_stops_the_workers_and_leaves_nothing(run, hand, tmp_path):
     assert process.returncode == 130, stderr
     assert "interrupted" in stderr and "Traceback" not in stderr
     assert list(out.parent.iterdir()) == []
+
+
+def test_a_scaled_run_is_reached_on_its_scaled_object(hand, tmp_path):
+    """enumerate --scale 0.025 puts the box's contacts in a 5 x 3.5 x 2.5 cm box: so must the collision shape be
+    (the unscaled 2 m box would hold every fingertip)."""
+    from tests.common import BOX
+
+    run = tmp_path / "box.parquet"
+    assert invoke("enumerate", BOX, "-n", 10, "--scale", 0.025, "-o", run, "--workers", 1, "-q").exit_code == 0
+    out = tmp_path / "box.hand.parquet"
+    assert invoke("hand", run, "--hand", hand, "--top", 2, "--starts", 1, "-o", out, "-q").exit_code == 0
+    table, metadata = read(out)
+    assert table.num_rows == 2
+    assert "fingertip inside the object" not in table.column("hand_status").to_pylist()
+    assert metadata["hand"]["collision"]["scale"] == 0.025

@@ -123,3 +123,29 @@ def test_reach_with_hand_takes_the_positions_as_given(test_hand, hand_model, pos
     answer = reach_with_hand(points[None], normals[None], test_hand, starts=2)
     assert answer.columns["hand_ok"][0] and answer.columns["hand_error"][0] <= tol_hand.centre * 0.009
     assert answer.metadata["statuses"]["reached"] == 1
+
+
+def test_overlaps_are_measured_whatever_the_collision_flags(tmp_path, hand_model):
+    """The same hand with contype 1, conaffinity 0 on every geom (so MuJoCo's own pipeline would report no
+    hand-hand contact, as the Shadow hand's): the same depths, and some poses overlap by more than 1 mm."""
+    from graspscan.hand.handfile import read_hand_file
+    from graspscan.hand.model import build_hand_model
+    from tests.hand.common import test_hand_xml, write_test_hand
+
+    hand = write_test_hand(tmp_path)
+    xml = test_hand_xml().replace('<compiler angle="radian"/>', '<compiler angle="radian"/>\n  <default><geom contype="1" conaffinity="0"/></default>')
+    (tmp_path / "test_hand.xml").write_text(xml)
+    silent = build_hand_model(read_hand_file(hand))
+    assert not silent.model.geom_conaffinity.any()
+    rng = np.random.default_rng(11)
+    depths = []
+    for _ in range(20):
+        qpos = random_pose(hand_model, rng, mujoco)
+        centres = np.zeros((4, 3))
+        measured = [
+            check_pose(mujoco, model, model.new_data(), qpos, centres, np.eye(3)[[0, 0, 0, 0]], checked_pairs(model)).depth
+            for model in (hand_model, silent)
+        ]
+        assert measured[0] == measured[1]
+        depths.append(measured[0])
+    assert max(depths) > tol_hand.penetration_m
