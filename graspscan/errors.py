@@ -78,6 +78,10 @@ class HandError(GraspscanError):
     """A hand file is missing or malformed, or names what its model does not have (``graspscan hand``)."""
 
 
+class KernelsUnavailableError(GraspscanError, ImportError):
+    """The compiled kernels are missing or older than their sources: the package must be built again."""
+
+
 class GraspscanWarning(UserWarning):
     """Base class of every warning graspscan issues."""
 

@@ -51,7 +51,9 @@ def executors(monkeypatch) -> list[Recording]:
 
 @pytest.mark.subprocess
 @pytest.mark.parametrize(("workers", "kind"), [(2, ProcessPoolExecutor), (1, InProcessExecutor)])
-def test_the_estimates_sample_runs_on_the_runs_own_executor_which_then_runs_the_chunks(tmp_path, executors, workers, kind):
+def test_the_estimates_sample_runs_on_the_runs_own_executor_which_then_runs_the_chunks(tmp_path, executors, workers, kind,
+                                                                                      monkeypatch):
+    monkeypatch.setattr(enumeration, "ONE_PROCESS_SECONDS", 0.0)  # this small run on the pool all the same
     estimates = []
     request = EnumerateRequest(output=tmp_path / "box.parquet", mu=DEFAULT_MU, mesh_path=BOX, n=20, chunk_size=500, workers=workers)
     summary = run_enumerate(request, on_estimate=estimates.append)
