@@ -6,7 +6,8 @@ Needs the sim extra and gymnasium-robotics. The objects, in metres: the bundled 
 8 x 6 x 5 cm, and from /work/shared/meshes-external/ (``--external FOLDER``; pybullet_data's
 meshes) the duck's convex decomposition and ``random_004`` scaled to 8 cm along their longest
 side, and the WSG 50 gripper body as it is (14.6 cm). For each: ``graspscan enumerate`` (n
-contacts) and ``graspscan quality`` (epsilon of every force-closure grasp), then the sets of rows:
+contacts that a fingertip of the Shadow thumb's radius reaches, ``--finger-radius 0.0092``: a
+concave object has places no fingertip fits) and ``graspscan quality`` (epsilon of every force-closure grasp), then the sets of rows:
 ``sample``, a seeded sample of ``--top`` of all the force-closure grasps (``reach_with_hand`` on
 them); ``epsilon_lo`` and ``margin``, ``graspscan hand --hand shadow_hand --top 100 --by COLUMN``.
 Each set's result is kept in ``FOLDER/results/`` (a rerun skips what is there), and the Markdown
@@ -86,6 +87,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--starts", type=int, default=16)
     parser.add_argument("-n", type=int, default=30)
+    parser.add_argument("--finger-radius", default="0.0092", help="enumerate's --finger-radius: contacts a fingertip this size reaches [default: the Shadow thumb's, 9.2 mm].")
     parser.add_argument("--top", type=int, default=100)
     parser.add_argument("--sets", default=",".join(SETS), help=f"Which sets of rows, of {', '.join(SETS)}.")
     parser.add_argument("--workers", type=int, default=1)
@@ -102,7 +104,7 @@ def main() -> None:
         mesh, run, rated = folder / f"{stem}.stl", folder / f"{stem}.parquet", folder / f"{stem}.quality.parquet"
         if not rated.exists():
             scaled_copy(source, mesh, **scale)
-            graspscan("enumerate", mesh, "-n", arguments.n, "-o", run, "--workers", arguments.workers, "-q")
+            graspscan("enumerate", mesh, "-n", arguments.n, "--finger-radius", arguments.finger_radius, "-o", run, "--workers", arguments.workers, "-q")
             graspscan("quality", run, "-o", rated, "--workers", arguments.workers, "-q")
         for chosen in arguments.sets.split(","):
             result = results / f"{stem}.{chosen}.{arguments.starts}.json"
