@@ -87,11 +87,14 @@ def _wide_batch(batch: pa.RecordBatch, grasps: GraspFile, ids: np.ndarray | None
 
 
 def _npz_array(column: pa.ChunkedArray) -> np.ndarray:
-    """A column as a numpy array: (K,) for scalars, (K, size) for a fixed-size list (``forces``: (K, 12) float64).
+    """A column as a numpy array: (K,) for scalars, (K, size) for a fixed-size list (``forces``: (K, 12) float64),
+    a fixed-width unicode array for text (``hand_status``; a null is "").
 
     Never an object array, which ``np.load`` reads only with ``allow_pickle``.
     """
     column = column.combine_chunks()
+    if pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
+        return np.array(["" if item is None else item for item in column.to_pylist()], dtype=str)
     if pa.types.is_fixed_size_list(column.type):
         size = column.type.list_size
         if column.null_count:

@@ -161,3 +161,12 @@ def test_a_scaled_run_is_reached_on_its_scaled_object(hand, tmp_path):
     assert table.num_rows == 2
     assert "fingertip inside the object" not in table.column("hand_status").to_pylist()
     assert metadata["hand"]["collision"]["scale"] == 0.025
+
+
+def test_export_writes_the_hand_columns_an_npz_reads_without_pickle(run, hand, tmp_path):
+    out, npz = tmp_path / "box.hand.parquet", tmp_path / "box.npz"
+    assert invoke("hand", run, "--hand", hand, "--top", 2, "--starts", 1, "-o", out, "-q").exit_code == 0
+    assert invoke("export", out, "--format", "npz", "-o", npz).exit_code == 0
+    with np.load(npz, allow_pickle=False) as arrays:  # hand_status is text: a unicode array, not objects
+        assert arrays["qpos"].shape == (2, 12) and arrays["finger_of"].shape == (2, 4)
+        assert list(arrays["hand_status"]) == pq.read_table(out).column("hand_status").to_pylist()
