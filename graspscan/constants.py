@@ -414,6 +414,12 @@ HAND_MAX_ITERATIONS = 200
 HAND_STALL_STEPS = 6
 HAND_STALL_FRACTION = 1e-3
 HAND_PATIENCE = 30
+
+#: Marquardt's damping (times the diagonal of J^T J): its first value and its
+#: floor, which keeps a step's problem strictly convex where J^T J is singular
+#: (more joints than the targets pin down).
+HAND_FIRST_DAMPING = 1e-2
+HAND_LEAST_DAMPING = 1e-6
 HAND_MAX_DAMPING = 1e6
 
 #: One step moves no joint by more than HAND_STEP_ANGLE radians, the root by no

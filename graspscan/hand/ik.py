@@ -38,8 +38,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import (
-    HAND_COLLISION_MARGIN_M, HAND_COLLISION_WEIGHT, HAND_MAX_DAMPING, HAND_PAD_WEIGHT, HAND_PATIENCE,
-    HAND_STALL_FRACTION, HAND_STALL_STEPS, HAND_STEP_ANGLE, HAND_STEP_LENGTH, tol_hand,
+    HAND_COLLISION_MARGIN_M, HAND_COLLISION_WEIGHT, HAND_FIRST_DAMPING, HAND_LEAST_DAMPING, HAND_MAX_DAMPING,
+    HAND_PAD_WEIGHT, HAND_PATIENCE, HAND_STALL_FRACTION, HAND_STALL_STEPS, HAND_STEP_ANGLE, HAND_STEP_LENGTH,
+    tol_hand,
 )
 from .bounded_step import bounded_least_squares
 from .collisions import pair_distances
@@ -47,8 +48,8 @@ from .kinematics import fingertip_jacobians, fingertips, set_pose
 
 __all__ = ["IKRun", "IKSolver"]
 
-#: Marquardt damping's first value, its floor, and its least factor on a taken step (Nielsen's update).
-_FIRST_DAMPING, _LEAST_DAMPING, _SHRINK = 1e-2, 1e-6, 1.0 / 3.0
+#: The least factor of Nielsen's update on a taken step.
+_SHRINK = 1.0 / 3.0
 
 #: The cost of one centre missing by the acceptance tolerance, everything else on aim: a run whose
 #: cost cannot come down to it is not going to pass.
@@ -218,11 +219,11 @@ class IKSolver:
         set_pose(mujoco, model, data, qpos)
         state = self._evaluate(targets, normals, collisions, pairs)
         jacobian = self._jacobian(state, normals)
-        damping, growth, warm, history, iterations = _FIRST_DAMPING, 2.0, None, [state.cost], 0
+        damping, growth, warm, history, iterations = HAND_FIRST_DAMPING, 2.0, None, [state.cost], 0
         normal, gradient = jacobian.T @ jacobian, -jacobian.T @ state.residual
         while not state.met and iterations < max_iterations and damping <= HAND_MAX_DAMPING:
             iterations += 1
-            h = normal + damping * np.diag(np.diag(normal) + _LEAST_DAMPING)
+            h = normal + damping * np.diag(np.diag(normal) + HAND_LEAST_DAMPING)
             lower, upper, rows, row_lower, row_upper = self._step_bounds(qpos)
             step, active = bounded_least_squares(h, gradient, lower, upper, rows, row_lower, row_upper, warm)
             model_residual = state.residual + jacobian @ step
@@ -233,7 +234,7 @@ class IKSolver:
             if trial_state.cost < state.cost:
                 # Nielsen's damping update: shrink the more, the better the linear model predicted the fall
                 gain = (state.cost - trial_state.cost) / predicted if predicted > 0 else 1.0
-                damping = max(damping * max(_SHRINK, 1.0 - (2.0 * gain - 1.0) ** 3), _LEAST_DAMPING)
+                damping = max(damping * max(_SHRINK, 1.0 - (2.0 * gain - 1.0) ** 3), HAND_LEAST_DAMPING)
                 growth, warm = 2.0, active
                 qpos, state = trial, trial_state
                 jacobian = self._jacobian(state, normals)
