@@ -18,6 +18,7 @@ nav:
   - Contacts a finger can use: reachability.md
   - Ranking grasps: ranking.md
   - A real hand: hand.md
+  - Does it hold?: simulate.md
   - Datasets: datasets.md
   - Big jobs: big-jobs.md
   - Promises: promises.md

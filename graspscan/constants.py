@@ -131,6 +131,13 @@ class ExactTolerances:
     #: wrong verdicts.
     rank: float = 1e-6
 
+    #: A margin read back from a file is the float32 of t_lo/mu, rounded to
+    #: nearest (2^-24 relative): ``verify`` accepts it when it is at most
+    #: this much (relative) above what the row's proof re-checked gives
+    #: (the proof's bound, re-derived in numpy, may round differently by
+    #: ~1e-15). A forged margin differs by far more.
+    margin_record: float = 2.0**-22
+
     #: A force-closure margin is written as t_lo/mu once the proved bracket
     #: t_lo <= t* <= t_hi is at most this times mu wide (the float32 margin's
     #: resolution near 1); a wider bracket sends the grasp to the next solver.
@@ -172,6 +179,12 @@ class SurfaceTolerances:
 
     #: A contact normal is unit length iff | |n| - 1 | is at most this.
     unit_normal: float = 1e-9
+
+    #: A closed shell whose volume is at most this times the cube of its
+    #: bounding-box diagonal encloses nothing: a surface of zero thickness
+    #: (a sheet with both sides), whose inside is not defined. A plate 1e-3 as
+    #: thick as it is wide has about 3e-4; rounding leaves ~1e-16.
+    zero_thickness: float = 1e-9
 
     #: Two adjacent mesh faces lie in one planar facet when the far vertex of
     #: each is within this times the mesh's bounding-box diagonal of the other's
@@ -332,6 +345,16 @@ ROBUST_NORMAL_NOISE_DEG = 5.0
 ROBUST_FRICTION_NOISE = 0.1
 ROBUST_SEED = 0
 ROBUST_Z = 1.959963984540054
+#: ``quality --robust`` makes and decides a grasp's copies at most this many
+#: at a time (a block holds ~0.1 KB of numbers a copy: memory is a few blocks
+#: whatever S), and times this many before it starts, for its estimate.
+ROBUST_BLOCK_COPIES = 4096
+ROBUST_TIMED_COPIES = 256
+#: The largest noise ``--robust`` takes (the position noise: below ``MAX_LENGTH_SHARE_OF_SIZE`` of the object's
+#: size, as a fingertip's radius): a tilt of standard deviation 180 degrees already turns a normal anywhere, and a
+#: friction spread of ln(MAX_MU) already sends a copy's mu past MAX_MU, or towards 0, at one standard deviation.
+MAX_NORMAL_NOISE_DEG = 180.0
+MAX_FRICTION_NOISE = math.log(MAX_MU)
 
 # --------------------------------------------------------------------------
 # contacts a finger can use: edge clearance, the automatic sampler, redraws

@@ -46,6 +46,10 @@ class MeshError(GraspscanError):
     """A mesh file is missing, unreadable, empty, non-finite or unusable."""
 
 
+class MeshChangedError(MeshError):
+    """The mesh a command would use is not the one the run recorded (another file, or the file changed since)."""
+
+
 class ContactsError(GraspscanError):
     """A contacts file is missing, unreadable or malformed."""
 
@@ -100,3 +104,7 @@ class CloudWarning(GraspscanWarning):
 
 class CheckpointWarning(GraspscanWarning):
     """A run replaced the checkpoint of an earlier, unfinished run."""
+
+
+class SimulationWarning(GraspscanWarning):
+    """A simulation runs, but a setting does not fit the run (its fingertips larger than those the run kept contacts for)."""

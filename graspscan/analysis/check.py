@@ -62,10 +62,25 @@ def _is_grasps_file(path: Path) -> bool:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    from ..io.metadata import parquet_file_problem
+
+    if parquet_file_problem(path):  # never opened when it is no regular file (a fifo would block)
+        return False
     try:
         return _GRASP_COLUMNS <= set(pq.read_schema(path).names)
     except (OSError, pa.ArrowException):
         return False  # a text file, or no Parquet: read_contacts says what is wrong
+
+
+def _is_contacts_parquet(path: Path) -> bool:
+    """Whether a Parquet file has a contacts table's columns (``io.contacts_file``)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return {"x", "y", "z", "nx", "ny", "nz"} <= set(pq.read_schema(path).names)
+    except (OSError, pa.ArrowException):
+        return False
 
 
 def check_target(
@@ -109,26 +124,26 @@ def check_target(
         raise InvalidInputError("--by orders the grasps for --best K: give --best K too")
     if _is_grasps_file(path):
         from ..io.readers import read_grasp_run
-        from ..viz.view import select_grasp
 
         run = read_grasp_run(path, by=by)
         contacts, run_mu = run.contacts, run.mu
         radius = _recorded_radius(run.metadata)
         if best is not None:
-            view = select_grasp(run, best=best)
+            row = run.row_at_place(best)
             from ..io.order import direction
 
-            first = direction(view.by).split()[0]
-            place = f"best {view.best:,} of {view.total:,} by {view.by} (0 = {first}; {view.by} {view.value:.6g})"
-            return CheckTarget(contacts, view.ids, run_mu, place if view.by else "", radius)
+            by, first = run.order_by, direction(run.order_by).split()[0]
+            place = f"best {best:,} of {len(run.margins):,} by {by} (0 = {first}; {by} {run.order_value(row):.6g})"
+            return CheckTarget(contacts, tuple(int(c) for c in run.ids[row]), run_mu, place if by else "", radius)
     else:
         if best is not None:
             from ..io.metadata import parquet_file_problem
 
-            problem = parquet_file_problem(path)  # no such file, a folder, empty, cut short: say that
+            problem = parquet_file_problem(path)  # no such file, a folder, empty, not Parquet, cut short: say that
             if problem:
                 raise OutputError(f"{problem}; --best needs a grasps file (margins) written by graspscan enumerate")
-            raise InvalidInputError(f"--best needs a grasps file (margins), not the contacts file {path}")
+            what = "the contacts file" if _is_contacts_parquet(path) else "the Parquet file (no columns i, j, k, l)"
+            raise InvalidInputError(f"--best needs a grasps file (margins) written by graspscan enumerate, not {what} {path}")
         from ..io.metadata import check_pair_beside
 
         check_pair_beside(path)  # a run's contacts file must still be its grasps file's

@@ -11,8 +11,8 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import GraspsFile, MeshOfRun, MeshUnits, MinMargin, Quiet, Top, TopBy, Units, Workers
-from .progress import quality_hooks, quality_progress
+from .options import AllowChangedMesh, GraspsFile, MeshOfRun, MeshUnits, MinMargin, Quiet, Top, TopBy, Units, Workers
+from .progress import bar_hooks, quality_progress
 
 
 @app.command(short_help="Which finger goes where, and whether a real hand reaches a run's grasps (MuJoCo).")
@@ -29,6 +29,7 @@ def hand(
     starts: Annotated[int, typer.Option("--starts", help="Seeded root starts per finger assignment.")] = 16,
     seed: Annotated[int, typer.Option("--seed", help="The root starts' seed.")] = 0,
     mesh: MeshOfRun = None,
+    allow_changed_mesh: AllowChangedMesh = False,
     workers: Workers = None,
     quiet: Quiet = False,
 ) -> None:
@@ -49,7 +50,7 @@ def hand(
     file, with a copy of the contacts beside it. Needs graspscan[sim].
     """
     from ..run.enumeration import worker_count
-    from ..run.options import ExecutionOptions
+    from ..record import ExecutionOptions
     from ..validation import check_not_both
 
     with CommandEdge():
@@ -60,8 +61,9 @@ def hand(
     progress = None if quiet else quality_progress("hand")
     with CommandEdge("workers stopped, no output written", signals=True), progress or contextlib.nullcontext():
         summary = run_hand(
-            grasps, hand_file, output, top=top, min_margin=min_margin, by=by, mesh=mesh, units=units.value,
-            starts=starts, seed=seed, workers=local_workers, **(quality_hooks(progress) if progress else {}),
+            grasps, hand_file, output, top=top, min_margin=min_margin, by=by, mesh=mesh,
+            allow_changed_mesh=allow_changed_mesh, units=units.value, starts=starts, seed=seed, workers=local_workers,
+            **bar_hooks(progress),
         )
     if not quiet:
         chosen = f" (the top by {summary.by})" if summary.by else ""

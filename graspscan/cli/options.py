@@ -44,6 +44,19 @@ def value(choice: Enum | None) -> str | None:
     return None if choice is None else choice.value
 
 
+def sampling_options(parameters: dict) -> dict:
+    """The sampling options among a command's parameters (``locals()`` first thing in its body), by name.
+
+    A command spells each sampling option once, as a parameter named as the
+    record's field (``record.SamplingOptions``); this picks them all, choices
+    as their text, for ``record.run_record`` or ``SamplingOptions.given``.
+    """
+    from ..record import SamplingOptions
+
+    return {name: value(parameters[name]) if isinstance(parameters[name], Enum) else parameters[name]
+            for name in SamplingOptions.option_names()}
+
+
 Contacts = Annotated[Optional[int], typer.Option("-n", help="Number of contacts to sample [default: 100].")]
 Seed = Annotated[Optional[int], typer.Option("--seed", help="Random seed for contact sampling [default: 0].")]
 Mu = Annotated[Optional[float], typer.Option("--mu", help="Coulomb friction coefficient (> 0).")]
@@ -108,6 +121,8 @@ Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and 
 MeshOfRun = Annotated[
     Optional[Path], typer.Option("--mesh", help="The object's mesh [default: the one the run recorded].", readable=False)
 ]
+
+
 class Units(str, Enum):
     """A mesh's length unit (``constants.LENGTH_UNITS_M``)."""
 
@@ -118,6 +133,17 @@ class Units(str, Enum):
 
 #: ``--units``: the run's mesh's length unit (``simulate``, ``hand``; the models themselves are in metres).
 MeshUnits = Annotated[Units, typer.Option("--units", help="The mesh's units.")]
+
+#: ``--allow-changed-mesh``: every command that uses the object's geometry refuses a mesh whose sha256 is not the run's
+#: without it (``surface.recorded.check_mesh_matches``).
+AllowChangedMesh = Annotated[
+    bool,
+    typer.Option(
+        "--allow-changed-mesh",
+        help="Use the mesh even when its sha256 is not the one the run recorded (another file, or changed since) "
+        "[default: refused].",
+    ),
+]
 GraspsFile = Annotated[Path, typer.Argument(help="A grasps Parquet written by graspscan enumerate.", readable=False)]
 
 #: ``--by COLUMN``: the numeric column grasps are ordered by, best first (``io.order``).

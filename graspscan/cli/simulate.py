@@ -12,8 +12,8 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import GraspsFile, MeshOfRun, MeshUnits, Quiet, Top, TopBy, Units, Workers
-from .progress import quality_hooks, quality_progress
+from .options import AllowChangedMesh, GraspsFile, MeshOfRun, MeshUnits, Quiet, Top, TopBy, Units, Workers
+from .progress import bar_hooks, quality_progress
 
 
 class Protocol(str, Enum):
@@ -82,6 +82,7 @@ def simulate(
         Optional[int], typer.Option("--dump-xml", metavar="ROW", help="Only write row ROW's scene as MJCF with keyframes (STEM.sim.rowROW.xml), for python -m mujoco.viewer.")
     ] = None,
     mesh: MeshOfRun = None,
+    allow_changed_mesh: AllowChangedMesh = False,
     workers: Workers = None,
     quiet: Quiet = False,
 ) -> None:
@@ -107,7 +108,7 @@ def simulate(
     install graspscan[sim]). The same bytes for any --workers.
     """
     from ..run.enumeration import worker_count
-    from ..run.options import ExecutionOptions
+    from ..record import ExecutionOptions
 
     options = {
         "grip": grip, "force": force, "mass": mass, "units": units.value, "mu": mu, "finger_radius": finger_radius,
@@ -124,7 +125,7 @@ def simulate(
         with CommandEdge():
             written = dump_row_xml(
                 grasps, dump_xml, default_xml_path(output or default_sim_path(grasps), dump_xml), mesh=mesh,
-                protocol=protocol.value, **options,
+                protocol=protocol.value, allow_changed_mesh=allow_changed_mesh, **options,
             )
         application.out.print(f"wrote {written} (python -m mujoco.viewer --mjcf={written})", highlight=False, markup=False)
         return
@@ -136,22 +137,7 @@ def simulate(
     with CommandEdge("workers stopped, no output written", signals=True), progress or contextlib.nullcontext():
         summary = simulate_grasps(
             grasps, output, top=top, by=by, rows=rows, mesh=mesh, workers=local_workers, protocol=protocol.value,
-            **(quality_hooks(progress) if progress else {}), **options,
+            allow_changed_mesh=allow_changed_mesh, **bar_hooks(progress), **options,
         )
     if not quiet:
         application.out.print(summary_line(summary), highlight=False, markup=False)
-
-
-def summary_line(summary) -> str:
-    """``simulated 40 grasps (the top by margin) in 3.1 s: 31 held (mean max load 6.2), 7 failed (most at -z), ...``."""
-    chosen = f" (the top by {summary.by})" if summary.by else ""
-    verdicts = summary.held + summary.failed
-    line = f"simulated {summary.rows:,} grasps{chosen} in {summary.elapsed_s:.1f} s: {summary.held:,} held"
-    if verdicts:
-        line += f" (mean max load {summary.mean_max_load:.2f})"
-    line += f", {summary.failed:,} failed" + (f" (most at {summary.worst})" if summary.worst else "")
-    others = {status: count for status, count in summary.statuses.items() if status != "ok"}
-    if others:
-        detail = ", ".join(f"{count:,} {status}" for status, count in sorted(others.items(), key=lambda item: -item[1]))
-        line += f", {sum(others.values()):,} without a verdict ({detail})"
-    return f"{line}\nwrote {summary.output}"

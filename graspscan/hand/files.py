@@ -24,7 +24,6 @@ from pathlib import Path
 
 from ..constants import HAND_BATCH, HAND_MAX_ITERATIONS, HAND_ROWS_PER_BLOCK, HAND_SEED, HAND_STARTS
 from ..errors import InvalidInputError
-from ..io.lock import OutputLock
 from ..io.paths import stem_of
 from ..io.readers import GraspFile
 from .handfile import read_hand_file
@@ -62,6 +61,7 @@ def run_hand(
     min_margin: float | None = None,
     by: str | None = None,
     mesh: str | os.PathLike | None = None,
+    allow_changed_mesh: bool = False,
     units: str = "m",
     starts: int = HAND_STARTS,
     max_iterations: int = HAND_MAX_ITERATIONS,
@@ -85,6 +85,8 @@ def run_hand(
         Which rows (``analysis.quality_files.chosen_blocks``); all without ``top`` or ``min_margin``.
     mesh : path-like, optional
         The object's mesh instead of the one the run recorded.
+    allow_changed_mesh : bool
+        Go on with a mesh whose sha256 is not the run's (``surface.recorded.check_mesh_matches``).
     units : str
         The mesh's length unit (m, cm, mm).
     starts, max_iterations, seed, workers
@@ -94,11 +96,11 @@ def run_hand(
 
     Raises
     ------
-    HandError, OutputError, ContactsError, MeshError, InvalidInputError, MissingExtraError
+    HandError, OutputError, ContactsError, MeshError, MeshChangedError, InvalidInputError, MissingExtraError
     """
     from ..analysis.batch_pool import BatchPool
     from ..analysis.proofs import row_proofs
-    from ..analysis.quality_files import check_rated_output, chosen_blocks
+    from ..analysis.quality_files import chosen_blocks, rated_output
     from ..analysis.rated_rows import write_rated_rows
 
     started = time.perf_counter()
@@ -108,14 +110,13 @@ def run_hand(
         raise InvalidInputError("--by picks the --top K grasps: give --top K too")
     if workers < 1:
         raise InvalidInputError(f"--workers must be >= 1, got {workers}")
-    check_rated_output(path, output)
-    hand_file = read_hand_file(hand)
-    with OutputLock(output):
+    with rated_output(path, output):
+        hand_file = read_hand_file(hand)
         grasps = GraspFile(path)
         metadata = dict(grasps.metadata)
         contacts = grasps.contacts
         mu = float(metadata["mu"])
-        hand_object = load_run_object(metadata, mesh)
+        hand_object = load_run_object(metadata, mesh, allow_changed_mesh)
         setup, reacher = prepare_hand(
             hand_file, hand_object, units, contacts.points, starts=starts, max_iterations=max_iterations, seed=seed
         )

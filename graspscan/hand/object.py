@@ -40,31 +40,28 @@ class HandObject:
     collision: dict
 
 
-def mesh_object(mesh, path: Path | None = None, sha256: str | None = None, scale: float | None = None) -> HandObject:
-    """A loaded mesh, times ``scale``, with its collision shape (``physics.collision.collision_shape``).
+def mesh_object(mesh, path: Path | None = None, sha256: str | None = None, scale: float = 1.0) -> HandObject:
+    """A loaded mesh with its collision shape (``physics.collision.collision_shape``).
 
-    The shape is made (or found in the cache, by the file's sha256) for the
-    mesh as its file holds it, then scaled: a run's ``--scale`` puts its
-    contacts in the scaled units.
+    ``mesh`` is already in the contacts' units: a run's mesh times its
+    ``--scale`` (``physics.object_model.load_run_mesh``); ``scale`` says what
+    the file's coordinates were multiplied by, so the shape cached for the
+    file's sha256 is the one for this scale.
 
     Raises
     ------
     MeshError
         The mesh is not closed (the collision shape needs a volume).
-    InvalidInputError
-        A bad scale.
     """
     from ..physics.collision import collision_shape
-    from ..surface.objects import scaled
 
-    shape = collision_shape(mesh, sha256)
-    factor = 1.0 if scale is None else float(scale)
-    pieces = list(zip(shape.scaled(factor), shape.faces))
-    collision = {**shape.describe(), "scale": factor}
-    return HandObject(scaled(mesh, scale), path, sha256, pieces, collision)
+    shape = collision_shape(mesh, sha256, scale=float(scale))
+    pieces = list(zip(shape.scaled(1.0), shape.faces))
+    collision = {**shape.describe(), "scale": float(scale)}
+    return HandObject(mesh, path, sha256, pieces, collision)
 
 
-def load_run_object(metadata: dict, mesh=None) -> HandObject | None:
+def load_run_object(metadata: dict, mesh=None, allow_changed_mesh: bool = False) -> HandObject | None:
     """The run's object: ``mesh`` if given, else the mesh the run records, times the run's ``--scale``; None when
     it has none.
 
@@ -72,13 +69,15 @@ def load_run_object(metadata: dict, mesh=None) -> HandObject | None:
     ------
     MeshError
         The given or recorded mesh is not there, not a mesh, or not closed.
+    MeshChangedError
+        The mesh's sha256 is not the run's and ``allow_changed_mesh`` is False.
     """
     from ..physics.object_model import load_run_mesh
 
     if mesh is None and (metadata.get("object") == "cloud" or not metadata.get("mesh")):
         return None
-    run_mesh = load_run_mesh(metadata, mesh)
-    return mesh_object(run_mesh.mesh, run_mesh.path, run_mesh.sha256, metadata.get("scale"))
+    run_mesh = load_run_mesh(metadata, mesh, allow_changed_mesh)
+    return mesh_object(run_mesh.mesh, run_mesh.path, run_mesh.sha256, run_mesh.scale)
 
 
 def object_size(hand_object: HandObject | None, points: np.ndarray) -> float:

@@ -159,12 +159,12 @@ def prepare_hand(hand, hand_object, units: str, points, *, starts: int, max_iter
 
 def hand_metadata(setup: HandSetup, reacher, units: str, hand_object) -> dict:
     """The output's ``hand`` entry, less what only the end knows (the statuses)."""
-    from ..io.files import sha256_of_file
+    from ..io.files import file_sha256
 
     hand, structure, scale = setup.hand, reacher.structure, setup.scale
     return {
         "file": str(hand.path),
-        "sha256": sha256_of_file(hand.path),
+        "sha256": file_sha256(hand.path, HandError, "hand file"),
         "model": str(hand.model),
         "model_source": hand.source,
         "unit": hand.unit,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import stat
 import sys
 import uuid
 from collections.abc import Callable, Iterator
@@ -19,17 +20,21 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
-from ..errors import OutputError
+from ..errors import ContactsError, OutputError
 
 __all__ = [
     "NAME_MAX",
     "check_name_fits",
+    "input_file_problem",
+    "is_regular_file",
+    "kind_of_file",
     "commit",
+    "contacts_sha256",
+    "file_sha256",
     "hidden_name",
     "new_temporary",
     "remove_quietly",
     "replace_file",
-    "sha256_of_file",
     "stage_file",
     "sync_file",
     "sync_folder",
@@ -83,10 +88,111 @@ def check_name_fits(path: str | os.PathLike, what: str = "", hint: str = "give a
         )
 
 
-def sha256_of_file(path: str | os.PathLike) -> str:
-    """SHA-256 hex digest of a file's bytes (raises OSError if it cannot be read)."""
-    with open(path, "rb") as handle:
-        return hashlib.file_digest(handle, "sha256").hexdigest()
+def kind_of_file(mode: int) -> str:
+    """What a file of ``mode`` is, for a message: "a symbolic link", "a fifo", "a folder"..."""
+    if stat.S_ISLNK(mode):
+        return "a symbolic link"
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a fifo"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    return "not a regular file"
+
+
+def _long_part(path: Path) -> str:
+    """'' when every part of ``path`` fits in ``NAME_MAX`` bytes, else what is too long."""
+    for index, part in enumerate(path.parts):
+        length = len(os.fsencode(part))
+        if length > NAME_MAX:
+            which = "its name" if index == len(path.parts) - 1 else "a folder name on its path"
+            return f"{which} is {length:,} bytes, and a file name is at most {NAME_MAX} bytes"
+    return ""
+
+
+def input_file_problem(path: str | os.PathLike, what: str = "file", *, empty_ok: bool = False) -> str:
+    """Why ``path`` cannot be read as ``what``, in one phrase ('' when it is a regular file).
+
+    Decided from the name and ``os.stat`` alone: the file is never opened,
+    so a fifo or a device is refused instead of blocking the reader or
+    feeding it for ever. A name past ``NAME_MAX`` bytes, no such file, a
+    folder, not a regular file, unreadable, or empty (unless ``empty_ok``).
+    """
+    path = Path(path)
+    too_long = _long_part(path)
+    if too_long:
+        return f"cannot read {what} {path}: {too_long}"
+    try:
+        found = os.stat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return f"no such {what}: {path}"
+    except OSError as error:
+        return f"cannot read {what} {path}: {error.strerror or error}"
+    if stat.S_ISDIR(found.st_mode):
+        return f"{path} is a folder, not a {what}"
+    if not stat.S_ISREG(found.st_mode):
+        return f"{path} is not a regular file: it is {kind_of_file(found.st_mode)}, not a {what}"
+    if not os.access(path, os.R_OK):
+        return f"cannot read {what} {path}: Permission denied"
+    if found.st_size == 0 and not empty_ok:
+        return f"{what} {path} is empty"
+    return ""
+
+
+def is_regular_file(path: str | os.PathLike) -> bool:
+    """Whether ``path`` names a regular file (never raises: a name too long, a loop, a fifo are False)."""
+    try:
+        return not _long_part(Path(path)) and stat.S_ISREG(os.stat(path).st_mode)
+    except (OSError, ValueError):
+        return False
+
+
+def file_sha256(path: str | os.PathLike, error: type[Exception] = ContactsError, what: str = "") -> str:
+    """SHA-256 hex digest of a file's bytes: the one way graspscan hashes a file.
+
+    Parameters
+    ----------
+    path : path-like
+    error : exception class
+        What a file that cannot be read raises. ``OSError`` passes the
+        system's own error on, for a file graspscan is writing (its writer
+        cleans up and says what failed). Any other class (the default
+        ``ContactsError`` for a contacts file, ``MeshError`` for an object
+        file, ``OutputError`` for an output) raises one line, and a name that
+        is no readable regular file (a fifo, a folder, a device) is refused
+        without being opened (``input_file_problem``): a fifo never blocks
+        the hash.
+    what : str
+        The file's kind in that line (``"mesh file"``; empty: none).
+
+    Raises
+    ------
+    error
+        The file cannot be read: ``cannot read WHAT PATH: why``, or
+        ``input_file_problem``'s phrase.
+    """
+    if error is not OSError:
+        problem = input_file_problem(path, what or "file", empty_ok=True)
+        if problem:
+            raise error(problem)
+    try:
+        with open(path, "rb") as handle:
+            return hashlib.file_digest(handle, "sha256").hexdigest()
+    except OSError as failure:
+        if error is OSError:
+            raise
+        raise error(f"cannot read {what + ' ' if what else ''}{path}: {failure.strerror or failure}") from None
+
+
+def contacts_sha256(contacts) -> str:
+    """SHA-256 of a ``Contacts``' points and normals (little-endian float64): equal contacts, equal digest."""
+    digest = hashlib.sha256()
+    for array in (contacts.points, contacts.normals):
+        digest.update(array.astype("<f8", copy=False).tobytes())
+    return digest.hexdigest()
 
 
 def new_temporary(path: Path, folder: Path | None = None) -> Path:
@@ -183,9 +289,9 @@ def _check_target(path: Path) -> None:
         raise OutputError(f"cannot write {path}: it names a folder, not a file")
     check_name_fits(path, hint="give a shorter name")
     directory = path.parent
-    if not directory.is_dir():
+    if not os.path.isdir(directory):
         raise OutputError(f"cannot write {path}: directory {directory} does not exist")
-    if path.exists() and not path.is_file():
+    if os.path.exists(path) and not os.path.isfile(path):
         # os.replace would swap a device, fifo or folder for our file
         raise OutputError(f"cannot write {path}: it exists and is not a regular file")
 

@@ -26,8 +26,9 @@ import pyarrow.parquet as pq
 from ..constants import RECORDED_FRICTION_RTOL
 from ..errors import GraspscanError, OutputError, printable
 from ..ranks import grasp_count
+from ..record import RECORDED_TYPES, Counts
 from ..validation import friction_angle_deg
-from .files import sha256_of_file
+from .files import file_sha256, input_file_problem
 from .keyvalue import metadata_disagreement
 from .paths import contacts_path_for, grasps_path_for
 from .schema import METADATA_KEY
@@ -78,15 +79,12 @@ def parquet_file_problem(path: str | os.PathLike) -> str:
     (no ``PAR1`` at its end).
     """
     path = Path(path)
-    if not path.exists():
-        return f"no such file: {path}"
-    if path.is_dir():
-        if (path / _OBJECTS_TABLE).is_file():
-            return (f"{path} is a dataset folder, not a file: give one object's part, "
-                    f"{path}/object=NAME/part-00000.parquet")
-        return f"{path} is a folder, not a file"
-    if not path.is_file():
-        return f"{path} is not a regular file"
+    if os.path.isdir(path) and os.path.isfile(path / _OBJECTS_TABLE):
+        return (f"{path} is a dataset folder, not a file: give one object's part, "
+                f"{path}/object=NAME/part-00000.parquet")
+    problem = input_file_problem(path, "file", empty_ok=True)
+    if problem:
+        return problem
     try:
         with open(path, "rb") as handle:
             head = handle.read(len(_PARQUET_MAGIC))
@@ -154,51 +152,29 @@ def _grasps_beside(contacts_path: Path) -> str:
     return f" (give its grasps file {grasps_path})" if grasps_path is not None and grasps_path.is_file() else ""
 
 
-COUNT_NAMES = ("grasps", "rejected_force", "rejected_torque", "exact_checks", "force_closure")
+#: The counts every grasps file records (``record.Counts``; the later ones are 0 when a file lacks them).
+COUNT_NAMES = Counts.required_names()
+_LATER_COUNTS = tuple(name for name in Counts.names() if name not in COUNT_NAMES)
 
 # The schema of the ``graspscan`` metadata: key -> (allowed types, required).
 # Keys not listed (added by later versions) are allowed and shown as text.
 _TEXT, _NUMBER, _INTEGER, _NONE = (str,), (int, float), (int,), (type(None),)
-_METADATA_SCHEMA = {
-    "version": (_TEXT, True),
-    "mu": (_NUMBER, True),
-    "n": (_INTEGER, True),
-    "counts": ((dict,), True),
-    "mesh": (_TEXT + _NONE, False),
+# the run's record (``record.RECORDED_TYPES``: its parameters, as the run applied them), then what the run found:
+# its version and times, digests, how the contacts were sampled (the automatic sampler's reason, lengths in the
+# object's units, the candidates each admissibility test refused)
+_METADATA_SCHEMA = {"version": (_TEXT, True), "mu": (RECORDED_TYPES["mu"], True), "n": (RECORDED_TYPES["n"], True),
+                    "counts": ((dict,), True)}
+_METADATA_SCHEMA.update({key: (types, False) for key, types in RECORDED_TYPES.items() if key not in _METADATA_SCHEMA})
+_METADATA_SCHEMA.update({
     "mesh_sha256": (_TEXT + _NONE, False),
-    "contacts_file": (_TEXT + _NONE, False),
-    "friction_angle_deg": (_NUMBER, False),
-    "seed": (_INTEGER + _NONE, False),
-    "sampler": (_TEXT + _NONE, False),
-    "normals": (_TEXT + _NONE, False),
-    "filter": ((bool,), False),
     "elapsed_s": (_NUMBER, False),
     "resumed_grasps": (_INTEGER, False),
-    "margin": ((bool,), False),
-    "certificates": ((bool,), False),
-    "exact": (_TEXT, False),
-    "ranks": ((list,) + _NONE, False),
-    "labelled": (_NUMBER + _NONE, False),
-    "label_seed": (_INTEGER + _NONE, False),
     "object": (_TEXT, False),
-    "critical_friction": ((bool,), False),
-    "critical_friction_width": (_NUMBER, False),
-    "critical_friction_floor": (_NUMBER, False),
     CONTACTS_DIGEST_KEY: (_TEXT, False),
-    "finger_radius": (_NUMBER + _NONE, False),
-    "scale": (_NUMBER, False),  # --scale: the object's coordinates were multiplied by it before anything else
-}
-
-# how the contacts were sampled: the automatic sampler's reason, lengths in the
-# object's units, the candidates each admissibility test refused
-_METADATA_SCHEMA.update({
     "facet_area_spread": (_NUMBER, False),
     "object_size": (_NUMBER, False),
     "object_extents": ((list,), False),  # the sides of the object's bounding box
     "contacts_extents": ((list,), False),  # a contacts file's
-    "edge_clearance": (_NUMBER, False),
-    "edge_angle_deg": (_NUMBER, False),
-    "approach_length": (_NUMBER, False),
     "rejected_candidates": ((dict,), False),
     "cloud_candidates": (_INTEGER + _NONE, False),
 })
@@ -234,6 +210,8 @@ def run_metadata_problem(metadata) -> str:
         if not _is_a(metadata[key], types):
             expected = " or ".join(dict.fromkeys(_type_name(t()) for t in types))
             return f"{key!r} must be {expected}, got {_type_name(metadata[key])}"
+        if _too_large(metadata[key]):
+            return f"{key!r} must be an integer of 64 bits, got {_digits(metadata[key])}"
     mu = metadata["mu"]
     if not (math.isfinite(mu) and mu > 0):
         return f"'mu' must be a finite number > 0, got {mu!r}"
@@ -242,8 +220,22 @@ def run_metadata_problem(metadata) -> str:
     return _count_types_problem(metadata["counts"])
 
 
+#: The largest integer a file's metadata may hold: counts, n and seeds are 64-bit (C(n, 4) fits below it).
+_LARGEST_INTEGER = 2**63 - 1
+
+
+def _too_large(value) -> bool:
+    """An integer beyond 64 bits (a forged count of 400 digits, say)."""
+    return _is_a(value, _INTEGER) and abs(value) > _LARGEST_INTEGER
+
+
+def _digits(value: int) -> str:
+    """A huge integer as a message names it: by its length, never in full."""
+    return f"a number of {len(str(abs(value))):,} digits"
+
+
 def _count_types_problem(counts) -> str:
-    """What is wrong with the types of a run's counts ('' if each is an integer >= 0)."""
+    """What is wrong with the types of a run's counts ('' if each is an integer in 0 .. 2**63 - 1)."""
     if not isinstance(counts, Mapping):
         return f"counts must be an object, got {_type_name(counts)}"
     for name in COUNT_NAMES:
@@ -251,10 +243,13 @@ def _count_types_problem(counts) -> str:
         if not _is_a(value, _INTEGER) or value < 0:
             shown = "missing" if name not in counts else f"{_type_name(value)}"
             return f"counts.{name} must be an integer >= 0, got {shown}"
-    for name in ("undecided", "clarabel", "rejected_fingers"):  # counts added in later versions (0 when absent)
+    for name in _LATER_COUNTS:  # counts added in later versions (0 when absent)
         value = counts.get(name, 0)
         if not _is_a(value, _INTEGER) or value < 0:
             return f"counts.{name} must be an integer >= 0, got {_type_name(value)}"
+    for name, value in counts.items():
+        if _too_large(value):
+            return f"counts.{printable(str(name))[:40]} must be an integer of 64 bits, got {_digits(value)}"
     return ""
 
 
@@ -462,7 +457,7 @@ def check_contacts_pair(grasps_path: str | os.PathLike, metadata: Mapping | None
     if recorded is None or not contacts_path.exists():
         return contacts_path  # an older file, or no contacts: the reader says what it needs
     try:
-        actual = sha256_of_file(contacts_path)
+        actual = file_sha256(contacts_path, OSError)
     except OSError as error:
         raise OutputError(f"cannot read {contacts_path}: {error.strerror or error}") from None
     if actual != recorded:

@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 
 from ..errors import OutputError, OutputInUseError
 from .contacts_file import CONTACT_COLUMNS
-from .files import check_name_fits
+from .files import check_name_fits, hidden_name
 
 __all__ = [
     "CONTACTS_SUFFIX",
@@ -29,6 +29,7 @@ __all__ = [
     "check_output_path",
     "check_outputs_are_not_inputs",
     "check_pair_names_fit",
+    "checkpoint_path_for",
     "contacts_path_for",
     "grasps_path_for",
     "same_file",
@@ -57,6 +58,11 @@ def _is_dataset_part(path: Path) -> bool:
     """``ROOT/object=NAME/part-00000.parquet`` (a committed part: staged parts keep the single-file rule)."""
     return (bool(_PART.fullmatch(path.name)) and path.parent.name.startswith("object=")
             and path.parent.parent.name != _STAGING_FOLDER)
+
+
+def checkpoint_path_for(output: str | os.PathLike) -> Path:
+    """``out/box.parquet`` -> ``out/.box.parquet.checkpoint`` (a folder; a long name is cut short, ``files.hidden_name``)."""
+    return hidden_name(output, ".checkpoint")
 
 
 def contacts_path_for(grasps_path: str | os.PathLike) -> Path:
@@ -100,11 +106,11 @@ def check_output_path(path: str | os.PathLike) -> Path:
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     check_name_fits(path)
-    if path.is_dir():
+    if os.path.isdir(path):
         raise OutputError(f"output path {path} is a directory")
-    if not folder.is_dir():
+    if not os.path.isdir(folder):  # a folder name too long is no folder either
         raise OutputError(f"cannot write {path}: folder {folder} does not exist")
-    if path.exists() and not path.is_file():
+    if os.path.exists(path) and not os.path.isfile(path):
         # os.replace at the end would swap a device or fifo for the grasps file
         raise OutputError(f"cannot write {path}: it exists and is not a regular file")
     if _in_a_partition(path):
@@ -119,7 +125,7 @@ def check_output_path(path: str | os.PathLike) -> Path:
 def _in_a_partition(path: Path) -> bool:
     """Whether ``path`` lies in a dataset's ``ROOT/object=NAME/`` (a folder whose parent holds ``_objects.parquet``)."""
     folder = path.parent
-    return folder.name.startswith("object=") and (folder.parent / "_objects.parquet").is_file()
+    return folder.name.startswith("object=") and os.path.isfile(folder.parent / "_objects.parquet")
 
 
 def check_pair_names_fit(grasps_path: str | os.PathLike) -> None:

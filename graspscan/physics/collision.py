@@ -2,7 +2,7 @@
 
 MuJoCo collides with the convex hull of each mesh geom, so a non-convex
 object needs several. ``collision_shape`` makes them from the mesh's closed
-bodies (``surface.mesh.closed_shell_labels``):
+bodies (``surface.topology.closed_shell_labels``):
 
 - a body whose volume is at least ``CONVEX_VOLUME_SHARE`` of its hull's is
   convex: it collides as its own hull (a file that is a union of convex
@@ -105,7 +105,7 @@ def body_meshes(mesh) -> list:
     """
     import trimesh
 
-    from ..surface.mesh import closed_shell_labels
+    from ..surface.topology import closed_shell_labels
 
     faces = np.asarray(mesh.faces, dtype=np.int64)
     labels = closed_shell_labels(faces)
@@ -163,6 +163,7 @@ def collision_shape(
     threshold: float = COACD_THRESHOLD,
     seed: int = COACD_SEED,
     cache: bool = True,
+    scale: float = 1.0,
 ) -> CollisionShape:
     """The object's collision shape (module docstring): one convex piece per convex body, CoACD's for the others.
 
@@ -178,6 +179,9 @@ def collision_shape(
         CoACD's concavity threshold (in (0, 1]) and seed.
     cache : bool
         Read and write the cache (``collision_cache_folder``).
+    scale : float
+        What the file's coordinates were multiplied by to give ``mesh`` (a
+        run's ``--scale``): part of the cache key, with ``sha256``.
 
     Raises
     ------
@@ -211,6 +215,8 @@ def collision_shape(
         "sha256": sha256, "method": "coacd", "coacd": package_version("coacd"), "threshold": float(threshold),
         "seed": int(seed), "options": _COACD_OPTIONS, "format": _CACHE_FORMAT,
     }
+    if scale != 1.0:
+        key["scale"] = float(scale)
     cached = _read_cache(key) if cache else None
     if cached is not None:
         return _from_bodies(bodies, convex, cached, key)

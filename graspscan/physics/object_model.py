@@ -218,17 +218,21 @@ def add_object_body(spec, model: ObjectModel, contact: GeomContact, *, name: str
 
 @dataclass(frozen=True)
 class RunMesh:
-    """A run's mesh: its path, the loaded mesh and the file's sha256."""
+    """A run's mesh: its path, the loaded mesh (scaled by the run's ``--scale``), the file's sha256, that scale."""
 
     path: Path
     mesh: object
     sha256: str
+    scale: float = 1.0
 
 
-def load_run_mesh(metadata: dict, mesh: str | os.PathLike | None = None) -> RunMesh:
-    """The mesh of a run: ``mesh`` when given, else the one its metadata records.
+def load_run_mesh(metadata: dict, mesh: str | os.PathLike | None = None, allow_changed_mesh: bool = False) -> RunMesh:
+    """The mesh of a run: ``mesh`` when given, else the one its metadata records, scaled by the run's ``--scale``
+    (its contacts are in the scaled units).
 
-    The one place the commands that simulate a run load its object.
+    The one place the commands that simulate a run load its object: the file
+    is checked to be the run's by its sha256 (``surface.recorded.check_mesh_matches``)
+    unless ``allow_changed_mesh``; ``RunMesh.sha256`` is the digest of the file used.
 
     Raises
     ------
@@ -236,9 +240,13 @@ def load_run_mesh(metadata: dict, mesh: str | os.PathLike | None = None) -> RunM
         The run's object is a point cloud, or it records no mesh (contacts
         from a file) and none is given, or the recorded mesh is not there,
         or the file is not a mesh.
+    MeshChangedError
+        The file's sha256 is not the run's (one line naming ``--allow-changed-mesh``).
     """
-    from ..surface.mesh import load_mesh, mesh_sha256
-    from ..surface.objects import object_kind
+    from ..surface.mesh import load_mesh
+    from ..surface.recorded import check_mesh_matches
+    from ..surface.objects import object_kind, scaled
+    from ..validation import check_scale
 
     if mesh is not None:
         path = Path(mesh)
@@ -253,4 +261,6 @@ def load_run_mesh(metadata: dict, mesh: str | os.PathLike | None = None) -> RunM
             raise MeshError(f"the run's mesh {printable(str(recorded))} is not there: give --mesh PATH")
     if object_kind(path) == "cloud":
         raise MeshError(f"{printable(str(path))} is a point cloud: simulation needs a closed mesh")
-    return RunMesh(path, load_mesh(path), mesh_sha256(path))
+    digest = check_mesh_matches(metadata, path, allow_changed_mesh)
+    factor = check_scale(metadata.get("scale"))
+    return RunMesh(path, scaled(load_mesh(path), factor), digest, factor)

@@ -9,7 +9,7 @@ While ``graspscan enumerate -o box.parquet`` runs, the hidden folder
   filter, margin, certificates, exact method, chunk size, grasp count and
   ranks, labelled rows, the finger radius and the edge and fingertip options,
   critical friction, the sha256 of the mesh or contacts file, a sha256 of the
-  contacts themselves, the graspscan version: ``request.checkpoint_parameters``).
+  contacts themselves, the graspscan version: ``pair_run.run_identity``).
   A run resumes only under the same parameters;
 - segments ``chunks-RUNID-FIRST-STOP.parquet``: the rows of chunks
   FIRST..STOP-1, one row group per non-empty chunk, their
@@ -35,7 +35,6 @@ never interrupted. The folder is removed once the output is in place.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -50,11 +49,10 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..contacts import Contacts
-from ..errors import CheckpointError, CheckpointWarning, ContactsError, InvalidInputError, OutputError
-from ..io.files import commit, hidden_name, new_temporary, replace_file, sha256_of_file, sync_file, write_failure
+from ..errors import CheckpointError, CheckpointWarning, InvalidInputError, OutputError
+from ..io.files import commit, new_temporary, replace_file, sync_file, write_failure
 from ..io.metadata import counts_problem
-from .chunk import Counts
+from ..record import Counts
 
 #: Seconds of finished chunks gathered into one segment file: at most about
 #: this much finished work is lost when a run is killed outright (SIGKILL,
@@ -76,27 +74,6 @@ CHECKPOINT_FORMAT = 3
 MANIFEST_NAME = "manifest.json"
 SEGMENT_METADATA_KEY = "graspscan_checkpoint"
 _SEGMENT_NAME = re.compile(r"chunks-([0-9a-f]{32})-(\d+)-(\d+)\.parquet")
-
-
-def checkpoint_path_for(output: str | os.PathLike) -> Path:
-    """``out/box.parquet`` -> ``out/.box.parquet.checkpoint`` (a folder; a long name is cut short, ``hidden_name``)."""
-    return hidden_name(output, ".checkpoint")
-
-
-def contacts_sha256(contacts: Contacts) -> str:
-    """SHA-256 of the contacts' points and normals (little-endian float64): equal contacts, equal digest."""
-    digest = hashlib.sha256()
-    for array in (contacts.points, contacts.normals):
-        digest.update(array.astype("<f8", copy=False).tobytes())
-    return digest.hexdigest()
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    """SHA-256 hex digest of an input file's bytes."""
-    try:
-        return sha256_of_file(path)
-    except OSError as error:
-        raise ContactsError(f"cannot read {path}: {error.strerror or error}") from None
 
 
 @dataclass(frozen=True)
@@ -148,7 +125,7 @@ class Checkpoint:
         Parameters
         ----------
         folder : path-like
-            The checkpoint folder (``checkpoint_path_for(output)``).
+            The checkpoint folder (``io.paths.checkpoint_path_for(output)``).
         parameters : dict
             JSON-able values that decide the run's rows and counts.
         schema : pyarrow.Schema
@@ -358,7 +335,10 @@ def _finished_segments(folder: Path, schema: pa.Schema, run_id: str) -> list[Seg
     """Run ``run_id``'s readable segments covering chunks 0, 1, ... without a gap; any others are deleted.
 
     A segment of another run (renamed into this folder by a run that lost
-    its own checkpoint) is deleted whatever its chunks.
+    its own checkpoint) is deleted whatever its chunks. A gap or a damaged
+    (cut short, unreadable) segment ends the usable ones: it and every one
+    after it are deleted, with a ``CheckpointWarning`` saying how many
+    chunks are computed again.
     """
     named = []
     for path in folder.iterdir():
@@ -373,8 +353,17 @@ def _finished_segments(folder: Path, schema: pa.Schema, run_id: str) -> list[Seg
         follows = first == (segments[-1].stop if segments else 0)
         segment = _read_segment(path, schema, first, stop, run_id) if follows else None
         if segment is None:  # a gap or damage: nothing from here on can be trusted
-            for _, _, unusable in named[len(segments):]:
+            dropped = named[len(segments):]
+            for _, _, unusable in dropped:
                 unusable.unlink(missing_ok=True)
+            restart = segments[-1].stop if segments else 0
+            what = "is damaged or cut short" if follows else f"does not start at chunk {restart:,}, where the finished ones end"
+            warnings.warn(
+                f"checkpoint segment {path.name} (chunks {first:,} to {stop - 1:,}) {what}: it and "
+                f"{len(dropped) - 1:,} segment(s) after it are dropped; the chunks from {restart:,} on are computed again",
+                CheckpointWarning,
+                stacklevel=4,
+            )
             break
         segments.append(segment)
     return segments

@@ -31,8 +31,8 @@ import pyarrow as pa
 
 from .. import constants as c
 from ..analysis.proofs import row_proofs
-from ..errors import InvalidInputError, MeshWarning, OptionConflictError
-from ..io.lock import OutputLock
+from ..constants import tol_surface
+from ..errors import InvalidInputError, OptionConflictError, SimulationWarning
 from ..io.paths import stem_of
 from ..io.readers import GraspFile
 
@@ -92,17 +92,17 @@ def _finger_radius(metadata: dict, given: float | None, scale: float) -> float:
     recorded = metadata.get("finger_radius")
     run_radius = None if recorded is None else float(recorded) * scale
     radius = given if given is not None else (run_radius if run_radius else c.SIM_FINGER_RADIUS_M)
-    if run_radius is not None and run_radius < radius * (1 - c.RECORDED_FRICTION_RTOL):
+    if run_radius is not None and run_radius < radius * (1 - tol_surface.reach_touch):
         warnings.warn(
             f"the run kept contacts a fingertip of radius {1000 * run_radius:.4g} mm reaches; the simulation's fingertips "
             f"are {1000 * radius:.4g} mm: some contacts may be out of their reach",
-            MeshWarning,
+            SimulationWarning,
             stacklevel=3,
         )
     return radius
 
 
-def prepare_run(path: Path, settings, mesh=None) -> SimRun:
+def prepare_run(path: Path, settings, mesh=None, allow_changed_mesh: bool = False) -> SimRun:
     """Open the run, load its mesh, build its collision shape and model, resolve the settings (module docstring)."""
     from ..physics.collision import collision_shape
     from ..physics.distance import shape_contacts
@@ -111,9 +111,10 @@ def prepare_run(path: Path, settings, mesh=None) -> SimRun:
     grasps = GraspFile(path)
     metadata = dict(grasps.metadata)
     contacts = grasps.contacts
-    run_mesh = load_run_mesh(metadata, mesh)
+    run_mesh = load_run_mesh(metadata, mesh, allow_changed_mesh)
     shape = collision_shape(
-        run_mesh.mesh, run_mesh.sha256, method=settings.collision, threshold=settings.coacd_threshold, seed=settings.coacd_seed
+        run_mesh.mesh, run_mesh.sha256, method=settings.collision, threshold=settings.coacd_threshold,
+        seed=settings.coacd_seed, scale=run_mesh.scale,
     )
     model = object_model(run_mesh.mesh, shape, units=settings.units, mass=settings.mass)
     resolved = settings.resolved(mu=float(metadata["mu"]), finger_radius=_finger_radius(metadata, settings.finger_radius, model.scale))
@@ -134,6 +135,7 @@ def simulate_grasps(
     on_start: Callable[[int], None] | None = None,
     on_progress: Callable[[int], None] | None = None,
     rows_per_block: int = c.SIM_ROWS_PER_BLOCK,
+    allow_changed_mesh: bool = False,
     **options,
 ) -> SimSummary:
     """Simulate a run's grasps in MuJoCo and write them with the ``sim_*`` columns (module docstring).
@@ -150,6 +152,8 @@ def simulate_grasps(
         Every row instead.
     mesh : path-like, optional
         The object's mesh instead of the one the run recorded.
+    allow_changed_mesh : bool
+        Go on with a mesh whose sha256 is not the run's (``surface.recorded.check_mesh_matches``).
     workers : int
         Worker processes.
     protocol : {"graspscan", "dexgraspbench"}
@@ -164,7 +168,7 @@ def simulate_grasps(
     InvalidInputError, OptionConflictError, OutputError, ContactsError, MeshError, MissingExtraError
     """
     from ..analysis.batch_pool import BatchPool
-    from ..analysis.quality_files import check_rated_output, chosen_blocks
+    from ..analysis.quality_files import chosen_blocks, rated_output
     from ..analysis.rated_rows import write_rated_rows
     from .columns import SIM_COLUMNS, block_arrays
     from .settings import sim_settings
@@ -186,9 +190,8 @@ def simulate_grasps(
     if workers < 1:
         raise InvalidInputError(f"--workers must be >= 1, got {workers}")
     settings = sim_settings(protocol, **options)
-    check_rated_output(path, output)
-    with OutputLock(output):
-        run = prepare_run(path, settings, mesh)
+    with rated_output(path, output):
+        run = prepare_run(path, settings, mesh, allow_changed_mesh)
         blocks, selection, total = chosen_blocks(run.grasps, path, top, None, by, rows_per_block)
         if on_start:
             on_start(total)

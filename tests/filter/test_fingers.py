@@ -20,7 +20,6 @@ import pytest
 from graspscan.constants import DEFAULT_MU
 from graspscan.filter.fingers import close_pairs
 from graspscan.run.chunk import ChunkEvaluator
-from graspscan.run.options import ExactOptions
 from graspscan.surface.mesh import load_mesh
 from graspscan.surface.sampling import sample_contacts
 from tests.common import L_PRISM, invoke, slotted_block
@@ -66,10 +65,11 @@ def test_a_pinch_across_a_plate_thinner_than_two_radii_keeps_its_force_closure_r
     assert check.exit_code == 0 and "overlap" not in check.output
 
 
+@pytest.mark.filterwarnings("always::graspscan.errors.GraspscanWarning")  # shown by the CLI, as outside the tests
 def test_fingertips_that_meet_in_a_concave_corner_are_skipped_and_check_names_them(tmp_path):
     """Contacts 0 and 1 are 28.3 mm apart, but their fingertips' centres only 11.3 mm."""
     assert run_contacts(tmp_path, CORNER)["rows"] == 1
-    cornered = run_contacts(tmp_path, CORNER, RADIUS)
+    cornered = run_contacts(tmp_path, CORNER, RADIUS)  # its one grasp skipped: the CLI warns so
     assert cornered["rows"] == 0 and cornered["counts"]["rejected_fingers"] == 1
     check = invoke("check", cornered["out"], 0, 1, 2, 3)
     assert check.exit_code == 0, check.output
@@ -106,7 +106,7 @@ def test_a_radius_removes_exactly_the_grasps_whose_fingertip_centres_are_closer_
     points, normals = contacts.points, contacts.normals
     total = 10626  # C(24, 4)
     without = ChunkEvaluator(contacts, DEFAULT_MU)(0, total)
-    radius_run = ChunkEvaluator(contacts, DEFAULT_MU, exact=ExactOptions(finger_radius=radius))(0, total)
+    radius_run = ChunkEvaluator(contacts, DEFAULT_MU, finger_radius=radius)(0, total)
     rows = [tuple(map(int, row)) for row in without.combinations.tolist()]
     expected = [row for row in rows if not centres_too_close(points, normals, row, radius)]
     assert [tuple(map(int, row)) for row in radius_run.combinations.tolist()] == expected

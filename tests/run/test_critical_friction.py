@@ -14,8 +14,9 @@ from graspscan.analysis import verify
 from graspscan.constants import CRITICAL_FRICTION_WIDTH
 from graspscan.errors import CheckpointError, OptionConflictError
 from graspscan.io.schema import METADATA_KEY
-from graspscan.run.checkpoint import checkpoint_path_for
-from graspscan.run.request import EnumerateRequest, run_enumerate
+from graspscan.io.paths import checkpoint_path_for
+from graspscan.record import run_record
+from graspscan.run.driver import run_enumerate
 from tests.common import BOX, invoke
 
 N = 22
@@ -34,13 +35,13 @@ def ids_of(table) -> set[tuple[int, ...]]:
 def runs(tmp_path_factory):
     """The critical-friction run at 20 degrees and direct runs at 10 and 15 degrees, same contacts."""
     folder = tmp_path_factory.mktemp("critical")
-    common = dict(mesh_path=BOX, n=N, seed=2, workers=1, checkpoint=False)
+    common = dict(mesh=BOX, n=N, seed=2, workers=1, checkpoint=False)
     high = folder / "high.parquet"
-    run_enumerate(EnumerateRequest(output=high, mu=tan_deg(HIGH), critical_friction=True, **common))
+    run_enumerate(run_record(output=high, mu=tan_deg(HIGH), critical_friction=True, **common))
     direct = {}
     for angle in ANGLES:
         direct[angle] = folder / f"direct{angle:g}.parquet"
-        run_enumerate(EnumerateRequest(output=direct[angle], mu=tan_deg(angle), **common))
+        run_enumerate(run_record(output=direct[angle], mu=tan_deg(angle), **common))
     return high, direct
 
 
@@ -76,7 +77,8 @@ def test_rows_are_the_force_closure_grasps_at_the_runs_mu_with_mu_min_at_most_it
 
 def test_verify_re_proves_a_seeded_sample_of_brackets_and_catches_a_lowered_mu_min(runs, tmp_path, monkeypatch):
     high, _ = runs
-    monkeypatch.setattr(verify, "VERIFY_CRITICAL_ROWS", 40)
+    monkeypatch.setattr(verify, "VERIFY_CRITICAL_ALL_ROWS", 40)
+    monkeypatch.setattr(verify, "VERIFY_CRITICAL_SAMPLE", 40)
     report = verify.verify_file(high)
     assert report.ok and report.critical_rows == 40 and report.critical_of == pq.read_metadata(high).num_rows
     table = pq.read_table(high)
@@ -103,14 +105,14 @@ def test_cli_writes_mu_min_and_verify_says_so(tmp_path):
 
 def test_critical_friction_with_labelled_rows_is_refused(tmp_path):
     with pytest.raises(OptionConflictError, match="critical-friction"):
-        EnumerateRequest(output=tmp_path / "a.parquet", mu=0.2, mesh_path=BOX, labelled=1.0, critical_friction=True)
+        run_record(output=tmp_path / "a.parquet", mu=0.2, mesh=BOX, labelled=1.0, critical_friction=True)
     result = invoke("enumerate", BOX, "-n", 8, "--all-grasps", "--critical-friction", "-o", tmp_path / "b.parquet")
     assert result.exit_code == 2, result.output
 
 
 def test_resume_refuses_a_changed_critical_friction(tmp_path):
     out = tmp_path / "box.parquet"
-    request = dict(output=out, mu=tan_deg(HIGH), mesh_path=BOX, n=16, seed=1, workers=1, chunk_size=200,
+    request = dict(output=out, mu=tan_deg(HIGH), mesh=BOX, n=16, seed=1, workers=1, chunk_size=200,
                    checkpoint_interval_s=0.0)
     seen = []
 
@@ -120,17 +122,18 @@ def test_resume_refuses_a_changed_critical_friction(tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_enumerate(EnumerateRequest(**request), on_chunk=stop_after_two)
+        run_enumerate(run_record(**request), on_chunk=stop_after_two)
     assert any(checkpoint_path_for(out).glob("chunks-*"))
     with pytest.raises(CheckpointError, match="critical_friction"):
-        run_enumerate(EnumerateRequest(**request, critical_friction=True, resume=True))
+        run_enumerate(run_record(**request, critical_friction=True, resume=True))
 
 
 @pytest.mark.long
 def test_verify_all_rows_re_proves_every_bracket_and_catches_a_row_outside_the_sample(runs, tmp_path, monkeypatch):
     """A lowered mu_min on one row the seeded sample leaves out passes the sample, not --all-rows."""
     high, _ = runs
-    monkeypatch.setattr(verify, "VERIFY_CRITICAL_ROWS", 40)
+    monkeypatch.setattr(verify, "VERIFY_CRITICAL_ALL_ROWS", 40)
+    monkeypatch.setattr(verify, "VERIFY_CRITICAL_SAMPLE", 40)
     total = pq.read_metadata(high).num_rows
     sampled = set(np.random.default_rng(0).choice(total, 40, replace=False).tolist())
     table = pq.read_table(high)
@@ -141,7 +144,7 @@ def test_verify_all_rows_re_proves_every_bracket_and_catches_a_row_outside_the_s
     lowered = table.set_column(table.schema.get_field_index("mu_min"), "mu_min", pa.array(mu_min, pa.float32()))
     pq.write_table(lowered.replace_schema_metadata(pq.read_metadata(high).metadata), forged)
     (tmp_path / "high.contacts.parquet").write_bytes(high.with_name("high.contacts.parquet").read_bytes())
-    assert verify.verify_file(forged).ok
+    assert verify.verify_file(forged, seed=0).ok
     result = invoke("verify", forged, "--all-rows")
     assert result.exit_code == 1 and f"row {row} " in result.output and "not proved force closure" in result.output
     assert f"1 of {total:,} checks failed" in result.output

@@ -19,15 +19,15 @@ BOX_POINTS = np.array([[0.1, 0.0, 0.0], [-0.1, 0.0, 0.0], [0.0, 0.07, 0.0], [0.0
 BOX_NORMALS = np.array([[-1.0, 0, 0], [1.0, 0, 0], [0, -1.0, 0], [0, 1.0, 0]])  # inward
 
 
-def box_model(mass: float = 0.1):
-    """The box as a simulated object, metres."""
-    mesh = clean_mesh(trimesh.creation.box(extents=2 * HALF))
+def box_model(mass: float = 0.1, scale: float = 1.0):
+    """The box (``scale`` times its size) as a simulated object, metres."""
+    mesh = clean_mesh(trimesh.creation.box(extents=2 * HALF * scale))
     return object_model(mesh, collision_shape(mesh), units="m", mass=mass)
 
 
-def scene_of(model, mu: float = 0.5, **options) -> Scene:
+def scene_of(model, mu: float = 0.5, finger_radius: float = 0.008, **options) -> Scene:
     """A scene at the default settings (``options`` changed) with friction ``mu``, fingertips of 8 mm."""
-    settings = sim_settings(**options).resolved(mu=mu, finger_radius=0.008)
+    settings = sim_settings(**options).resolved(mu=mu, finger_radius=finger_radius)
     return Scene(model, settings)
 
 

@@ -117,3 +117,42 @@ def test_every_contact_has_the_runs_friction_and_the_pinned_contact_parameters(b
     assert contacts.solref[:count] == pytest.approx(np.tile([0.005, 1.0], (count, 1)))
     assert contacts.solimp[:count, :3] == pytest.approx(np.tile([0.95, 0.99, 0.0005], (count, 1)))
     assert contacts.dim[:count].tolist() == [3] * count
+
+
+def test_the_squeeze_does_not_strike_the_object():
+    """Regression: the set-points were stepped to the preload's, so each fingertip hit the object and sank 1.9 mm
+    for a moment (at 10 N); they now ramp over 50 ms, and the deepest penetration is the squeeze's own."""
+    model = box_model(scale=10.0)  # the bundled box's size, 2 x 1.4 x 1 m
+    points = np.array([[1.0, 0.3, 0.0], [-1.0, 0.3, 0.0], [0.3, 0.7, 0.0], [0.3, -0.7, 0.0]])
+    preload = preload_of(points, BOX_NORMALS, 0.5, GRIP)  # the least-residual forces, with tangential parts
+    scene = scene_of(model)
+    squeezed = squeeze(scene, points, BOX_NORMALS, preload.world, scene.settings)
+    assert squeezed.status == "" and squeezed.penetration < 0.0004
+
+
+def test_a_fingertip_that_also_touches_another_face_is_a_moved_contact():
+    """Regression: only each fingertip's strongest contact was checked, so a fingertip resting in the L prism's
+    inner corner, on the row's face and on the other inner face at once, passed for the row's one-contact grasp."""
+    from graspscan.physics.collision import collision_shape
+    from graspscan.physics.object_model import object_model
+    from graspscan.sim.squeeze import _check_contacts
+    from graspscan.surface.mesh import load_mesh
+    from tests.common import MESHES
+
+    mesh = load_mesh(MESHES / "l_prism.stl")
+    model = object_model(mesh, collision_shape(mesh), units="cm")  # the corner at (-2, -2) mm, its notch 12 mm deep
+    radius, sink = 0.004, 1e-4
+    corner = np.array([-0.002, -0.002, 0.0])
+    points = np.array([corner + [0, radius, 0], [-0.01, 0.005, 0], [0.005, -0.01, 0], [-0.01, -0.008, 0]])
+    normals = np.array([[-1.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [1.0, 0, 0]])  # inward
+    scene = scene_of(model, finger_radius=radius)
+    centres = points - (radius - sink) * normals
+    centres[0] = corner + [radius - 1.5 * sink, radius - 0.5 * sink, 0]  # pressed into the row's face, and lightly the other
+    scene.start(centres, centres)
+    assert _check_contacts(scene, points, normals, scene.settings) == "contact moved"
+    fingers, _, _ = scene.touches()
+    assert np.count_nonzero(fingers == 0) == 2  # the row's face and the other inner face
+    centres[0] = points[0] - (radius - sink) * normals[0] + [0, 0.002, 0]  # 2 mm up the face: the row's face alone
+    points[0] = points[0] + [0, 0.002, 0]
+    scene.start(centres, centres)
+    assert _check_contacts(scene, points, normals, scene.settings) == ""

@@ -40,6 +40,7 @@ def test_the_top_rows_get_the_sim_columns_and_a_summary(run, tmp_path):
     result = invoke("simulate", run, "--top", 3, "-o", out, "--workers", 1)
     assert result.exit_code == 0, result.output
     assert "simulated 3 grasps (the top by margin)" in result.output and f"wrote {out}" in result.output
+    assert "simulate 3/3 (100.0%)" in result.output and "\r" not in result.output  # plain progress lines off a terminal
     table, metadata = simulated(out)
     assert table.num_rows == 3 and list(table.column_names[-len(SIM_COLUMNS):]) == list(SIM_COLUMNS)
     assert all(table.schema.field(name).type == kind for name, kind in SIM_COLUMNS.items())
@@ -212,7 +213,7 @@ def test_an_interrupt_leaves_nothing(run, tmp_path, monkeypatch):
 @pytest.mark.subprocess
 def test_ctrl_c_stops_the_workers_and_leaves_nothing(tmp_path):
     big = tmp_path / "big.parquet"
-    assert invoke("enumerate", BOX, "-n", 20, "-o", big, "--workers", 1, "-q").exit_code == 0  # far longer to simulate than the wait
+    assert invoke("enumerate", BOX, "-n", 20, "--certificates", "-o", big, "--workers", 1, "-q").exit_code == 0  # far longer to simulate than the wait
     out = tmp_path / "out" / "o.parquet"
     out.parent.mkdir()
     command = [sys.executable, "-m", "graspscan", "simulate", str(big), "--rows", "all", "-o", str(out), "--workers", "2", "-q"]
@@ -270,3 +271,43 @@ def test_rows_whose_fingertips_would_overlap_get_a_status(run, tmp_path):
     expected = [fingertips_overlap(points[row], normals[row], 0.3) for row in ids]
     statuses = table.column("sim_status").to_pylist()
     assert any(expected) and [s == "fingertips overlap" for s in statuses] == expected
+
+
+@pytest.mark.filterwarnings("always::graspscan.errors.SimulationWarning")  # shown by the CLI, as outside the tests
+def test_fingertips_larger_than_the_runs_are_warned_of(tmp_path):
+    path = tmp_path / "reach.parquet"
+    assert invoke("enumerate", BOX, "-n", 10, "--finger-radius", 0.01, "-o", path, "--workers", 1, "-q").exit_code == 0
+    quiet = invoke("simulate", path, "--top", 1, "-o", tmp_path / "same.parquet", "--workers", 1)  # the run's 10 mm
+    assert quiet.exit_code == 0 and "warning" not in quiet.output
+    _, metadata = simulated(tmp_path / "same.parquet")
+    assert metadata["simulate"]["settings"]["finger_radius"] == pytest.approx(0.01)
+    result = invoke("simulate", path, "--top", 1, "--finger-radius", 0.02, "-o", tmp_path / "big.parquet", "--workers", 1)
+    assert result.exit_code == 0
+    assert "warning: the run kept contacts a fingertip of radius 10 mm reaches; the simulation's fingertips are 20 mm" in result.output
+
+
+def test_a_scaled_run_simulates_its_scaled_mesh(tmp_path):
+    """Regression: a run of ``enumerate --scale 0.1`` has its contacts on the box of 20 cm; the mesh it records is
+    the 2 m file, and simulated unscaled every contact was off the collision shape."""
+    path = tmp_path / "small.parquet"
+    assert invoke("enumerate", BOX, "-n", 10, "--scale", 0.1, "--certificates", "-o", path, "--workers", 1, "-q").exit_code == 0
+    out = tmp_path / "small.sim.parquet"
+    assert invoke("simulate", path, "--rows", "all", "-o", out, "--workers", 1, "-q").exit_code == 0
+    table, metadata = simulated(out)
+    assert metadata["simulate"]["object"]["size_m"] == pytest.approx(0.1 * np.sqrt(4 + 1.96 + 1))
+    assert "contact off the collision shape" not in set(table.column("sim_status").to_pylist())
+
+
+@pytest.mark.filterwarnings("always::graspscan.errors.MeshWarning")  # shown by the CLI, as outside the tests
+def test_a_mesh_other_than_the_runs_is_refused_unless_allowed(run, tmp_path):
+    other = tmp_path / "other.stl"
+    other.write_bytes((MESHES / "triangular_prism.stl").read_bytes())
+    out = tmp_path / "o.parquet"
+    one_error_line(invoke("simulate", run, "--top", 1, "--mesh", other, "-o", out, "--workers", 1), "--allow-changed-mesh")
+    assert not out.exists()
+    result = invoke("simulate", run, "--top", 1, "--mesh", other, "--allow-changed-mesh", "-o", out, "--workers", 1, "-q")
+    assert result.exit_code == 0 and "not the mesh the run used" in result.output
+    _, metadata = simulated(out)
+    from graspscan.surface.mesh import mesh_sha256
+
+    assert metadata["simulate"]["mesh_sha256"] == mesh_sha256(other)

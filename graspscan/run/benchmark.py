@@ -1,6 +1,6 @@
 """``graspscan bench`` as a whole: its options checked, every object benched, the report written.
 
-``bench`` holds the experiment (one object's unfiltered and filtered
+``paper_table`` holds the experiment (one object's unfiltered and filtered
 pipelines on the same grasps, the table); this module turns a command's
 options into a ``BenchRequest`` and runs it over the objects.
 """
@@ -9,15 +9,18 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InvalidInputError, OptionConflictError, OutputError
-from ..validation import check_mu, check_not_both, friction_angle_deg
-from .bench import DEFAULT_BENCH_GRASPS, ObjectResult, bench_object, bench_report, bundled_objects, markdown_table, object_for_path
-from .chunk import Counts
+from ..errors import InvalidInputError, OptionConflictError
+from ..io.files import write_atomically
+from ..io.paths import check_outputs_are_not_inputs
+from ..io.writer import check_lone_output
+from ..surface.mesh import check_object_input
+from ..validation import check_not_both, friction_angle_deg
+from .paper_table import DEFAULT_BENCH_GRASPS, ObjectResult, bench_object, bench_report, bundled_objects, markdown_table, object_for_path
+from ..record import Counts, ExecutionOptions, Friction, SamplingOptions, WorkOptions
 from .enumeration import worker_count
-from .options import ExactOptions, ExecutionOptions, SamplingOptions
 
 #: ``--normals`` of bench: the bundled objects' own choice (smooth for the torus), or one for every mesh.
 BENCH_NORMALS = ("auto", "face", "smooth")
@@ -58,28 +61,22 @@ class BenchRequest:
     exact_method: str = "auto"
     json_path: Path | None = None
     markdown_path: Path | None = None
+    # the record's parts these options make, each checked once, here
+    friction: Friction = field(init=False, repr=False)
+    sampling: SamplingOptions = field(init=False, repr=False)
+    execution: ExecutionOptions = field(init=False, repr=False)
+    work: WorkOptions = field(init=False, repr=False)
 
     def __post_init__(self):
         check_not_both("--grasps", self.grasps, "--full", self.full)
         if self.normals not in BENCH_NORMALS:
             raise OptionConflictError("--normals must be auto, face or smooth")
-        check_mu(self.mu)
-        self.sampling.for_grasps()
+        object.__setattr__(self, "friction", Friction(self.mu))
+        object.__setattr__(self, "sampling", SamplingOptions.given(n=self.n, seed=self.seed).for_grasps())
         if self.grasps is not None and self.grasps < 1:
             raise InvalidInputError(f"--grasps must be >= 1, got {self.grasps}")
-        self.execution, self.exact  # noqa: B018 - each checks its values
-
-    @property
-    def sampling(self) -> SamplingOptions:
-        return SamplingOptions.given(n=self.n, seed=self.seed)
-
-    @property
-    def execution(self) -> ExecutionOptions:
-        return ExecutionOptions(workers=self.workers)
-
-    @property
-    def exact(self) -> ExactOptions:
-        return ExactOptions(margin=self.margin, method=self.exact_method)
+        object.__setattr__(self, "execution", ExecutionOptions(workers=self.workers))
+        object.__setattr__(self, "work", WorkOptions(margin=self.margin, exact_method=self.exact_method))
 
     @property
     def sample(self) -> int | None:
@@ -115,15 +112,17 @@ def run_bench(
     Raises
     ------
     OutputError
-        A JSON or Markdown file cannot be written.
+        A JSON or Markdown file cannot be written: refused before any object
+        is benched (``io.writer.check_lone_output``).
     """
+    check_bench_paths(request)
     objects = [object_for_path(p, request.normals) for p in request.meshes] if request.meshes else bundled_objects()
     sampling, workers = request.sampling, worker_count(request.execution)
     results = [
         bench_object(
             item, n=sampling.n, mu=request.mu, seed=sampling.seed, grasps=request.sample, workers=workers,
             on_start=(lambda label, total: on_start(total)) if on_start else None, on_chunk=on_chunk,
-            exact=request.exact,
+            work=request.work,
         )
         for item in objects
     ]
@@ -140,8 +139,26 @@ def run_bench(
     return BenchRun(request, report, results, workers)
 
 
+def check_bench_paths(request: BenchRequest) -> None:
+    """Refuse, before any work, a mesh that is no readable file, then a JSON or Markdown path no file may be
+    written to (or both the same file).
+
+    Raises
+    ------
+    MeshError
+        A mesh is missing, a folder, a fifo... (said first).
+    OutputError
+        One line naming the path.
+    """
+    for mesh in request.meshes:
+        check_object_input(mesh)
+    inputs = {f"mesh {index + 1}": path for index, path in enumerate(request.meshes)}
+    outputs = {"JSON file": request.json_path, "Markdown file": request.markdown_path}
+    for what, path in outputs.items():
+        if path is not None:
+            check_lone_output(path, inputs, what)
+    check_outputs_are_not_inputs(outputs, {})
+
+
 def _write_text(path: Path, text: str) -> None:
-    try:
-        path.write_text(text)
-    except OSError as error:
-        raise OutputError(f"cannot write {path}: {error.strerror}") from None
+    write_atomically(path, lambda handle: handle.write(text.encode()))
