@@ -141,3 +141,18 @@ def simulate(
         )
     if not quiet:
         application.out.print(summary_line(summary), highlight=False, markup=False)
+
+
+def summary_line(summary) -> str:
+    """``simulated 40 grasps (the top by margin) in 3.1 s: 31 held (mean max load 6.2), 7 failed (most at -z), ...``."""
+    chosen = f" (the top by {summary.by})" if summary.by else ""
+    verdicts = summary.held + summary.failed
+    line = f"simulated {summary.rows:,} grasps{chosen} in {summary.elapsed_s:.1f} s: {summary.held:,} held"
+    if verdicts:
+        line += f" (mean max load {summary.mean_max_load:.2f})"
+    line += f", {summary.failed:,} failed" + (f" (most at {summary.worst})" if summary.worst else "")
+    others = {status: count for status, count in summary.statuses.items() if status != "ok"}
+    if others:
+        detail = ", ".join(f"{count:,} {status}" for status, count in sorted(others.items(), key=lambda item: -item[1]))
+        line += f", {sum(others.values()):,} without a verdict ({detail})"
+    return f"{line}\nwrote {summary.output}"

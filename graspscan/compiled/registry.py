@@ -145,6 +145,13 @@ ENTRY_POINTS: tuple[Entry, ...] = (
         (("triangles", f8(3)), ("centroids", f8(2)), ("radii", f8(1)), ("centres", f8(2)), ("moved", f8(3)),
          ("starts", i8(1)), ("candidates", i8(1)), ("on", f8(3, True)), ("faces", i8(2, True))),
     ),
+    # A hand's inverse-kinematics step: the bounded least-squares problem's active-set method.
+    Entry(
+        "active_set_step", "graspscan.hand.step_kernels",
+        (("h", f8(2)), ("g", f8(1)), ("c", f8(2)), ("d", f8(1)), ("working", Array("b1", 1, True)), ("x", f8(1, True)),
+         ("tolerance", F8)),
+        I8,
+    ),
 )
 
 #: The files the compiled module is made of (relative to the folder that holds the package).
@@ -164,6 +171,7 @@ SOURCES = (
     "graspscan/exact/kernels.py",
     "graspscan/exact/critical_kernels.py",
     "graspscan/surface/closest.py",
+    "graspscan/hand/step_kernels.py",
 )
 
 

@@ -17,24 +17,38 @@ negative, until every multiplier is non-negative (the KKT conditions: the
 minimiser). So a step never leaves the limits and nothing is clamped after
 it. The working set of the previous step is a good first guess for the next
 (``active``): its constraints that still hold with equality start active.
+The method itself is the compiled kernel ``step_kernels.active_set_step``.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
+from ..compiled.loader import compiled_kernels
 from ..constants import tol_hand
 
 __all__ = ["bounded_least_squares"]
 
 
+@lru_cache(maxsize=8)
+def _signed_identity(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n, n) the identity and its negative, made once per size (read only)."""
+    eye = np.eye(n)
+    eye.flags.writeable = False
+    negative = -eye
+    negative.flags.writeable = False
+    return eye, negative
+
+
 def _constraints(lower, upper, rows, row_lower, row_upper) -> tuple[np.ndarray, np.ndarray]:
     """Every finite bound as a row of C x <= d: +-e_j for the bounds, +-A_i for the rows."""
     n = len(lower)
-    eye = np.eye(n)
+    eye, negative = _signed_identity(n)
     pieces, rhs = [], []
     finite_up, finite_low = np.isfinite(upper), np.isfinite(lower)
-    pieces += [eye[finite_up], -eye[finite_low]]
+    pieces += [eye[finite_up], negative[finite_low]]
     rhs += [upper[finite_up], -lower[finite_low]]
     if rows is not None and len(rows):
         up, low = np.isfinite(row_upper), np.isfinite(row_lower)
@@ -76,51 +90,11 @@ def bounded_least_squares(h, g, lower, upper, rows=None, row_lower=None, row_upp
         row_lower = np.minimum(np.asarray(row_lower, dtype=np.float64), 0.0)
         row_upper = np.maximum(np.asarray(row_upper, dtype=np.float64), 0.0)
     c, d = _constraints(lower, upper, rows, row_lower, row_upper)
-    # with H^-1 once, a working set's problem is a small system in its multipliers:
-    # p = x* - x - Z_w mu, (C_w Z_w) mu = C_w (x* - x), x* = H^-1 g, Z = H^-1 C^T
-    inverse = np.linalg.inv(h)
-    unconstrained = inverse @ g
-    z = inverse @ c.T
-    s = c @ z
-    x = np.zeros(n)
-    cx = np.zeros(len(d))  # C x, kept up to date step by step
-    row_size = np.abs(c).sum(axis=1)
     working = np.zeros(len(d), dtype=bool) if active is None or len(active) != len(d) else active & (d <= tol_hand.active_set)
-    scale = max(1.0, float(np.abs(g).max(initial=0.0)))
-    size = max(1.0, float(np.abs(unconstrained).max(initial=0.0)))
-    at_minimum = False  # x minimises the problem on the working set (after a full step)
-    for _ in range(4 * (len(d) + n) + 8):
-        w = np.flatnonzero(working)
-        towards = unconstrained - x
-        if len(w):
-            try:
-                multipliers = np.linalg.solve(s[w][:, w], c[w] @ towards)
-            except np.linalg.LinAlgError:  # a guessed working set with dependent rows: start it afresh
-                working[:] = False
-                at_minimum = False
-                continue
-            p = towards - z[:, w] @ multipliers
-        else:
-            p, multipliers = towards, None
-        largest = float(np.abs(p).max(initial=0.0))
-        if at_minimum or largest <= tol_hand.active_set * size:
-            if multipliers is None or multipliers.min() >= -tol_hand.active_set * scale:
-                return x, working
-            working[w[int(np.argmin(multipliers))]] = False
-            at_minimum = False
-            continue
-        rates = c @ p
-        blocking = (rates > tol_hand.active_set * row_size * largest) & ~working
-        step, hit = 1.0, -1
-        if blocking.any():
-            candidates = np.flatnonzero(blocking)
-            ratios = np.maximum(d[candidates] - cx[candidates], 0.0) / rates[candidates]
-            first = int(np.argmin(ratios))
-            if ratios[first] < 1.0:
-                step, hit = float(ratios[first]), int(candidates[first])
-        x = x + step * p
-        cx = cx + step * rates
-        if hit >= 0:
-            working[hit] = True
-        at_minimum = hit < 0
+    x = np.empty(n)
+    steps = compiled_kernels().active_set_step(
+        np.ascontiguousarray(h), np.ascontiguousarray(g), c, d, working, x, tol_hand.active_set
+    )
+    if steps < 0:
+        raise np.linalg.LinAlgError("the step's matrix is not positive definite")
     return x, working

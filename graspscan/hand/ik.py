@@ -102,6 +102,12 @@ class IKSolver:
         self.met_depth = tol_hand.met_penetration_m / metres
         self._joint_dof_qpos = np.full(self.model.nv, -1, dtype=np.int64)
         self._joint_dof_qpos[s.joint_dofs] = s.joint_qpos
+        self._joint_dofs = np.flatnonzero(self._joint_dof_qpos >= 0)
+        self._joint_qpos = self._joint_dof_qpos[self._joint_dofs]
+        self._active_coupling = self.coupling[:, self.active] if len(self.coupling) else None
+        self._inverse_radii = (1.0 / s.radii)[:, None, None]
+        self._positional = np.zeros((4, 3, self.model.nv))
+        self._rotational = np.zeros((4, 3, self.model.nv))
 
     def _is_slide(self, dof: int) -> bool:
         return int(self.model.jnt_type[int(self.model.dof_jntid[dof])]) == int(self.mujoco.mjtJoint.mjJNT_SLIDE)
@@ -109,8 +115,7 @@ class IKSolver:
     def _by_dof(self, qpos: np.ndarray) -> np.ndarray:
         """(nv,) the hinge and slide positions at their dofs (0 at the root's)."""
         values = np.zeros(self.model.nv)
-        joints = self._joint_dof_qpos >= 0
-        values[joints] = qpos[self._joint_dof_qpos[joints]]
+        values[self._joint_dofs] = qpos[self._joint_qpos]
         return values
 
     def _evaluate(self, targets, normals, collisions: bool, pairs) -> "_State":
@@ -136,8 +141,10 @@ class IKSolver:
     def _jacobian(self, state: "_State", normals) -> np.ndarray:
         """(r, a) d(residual)/d(active dofs) at the pose ``state`` was evaluated at (still in ``self.data``)."""
         mujoco, model, s = self.mujoco, self.model, self.structure
-        positional, rotational = fingertip_jacobians(mujoco, model, self.data, s, state.centres)
-        rows = [(positional / s.radii[:, None, None]).reshape(-1, model.nv)]
+        positional, rotational = fingertip_jacobians(
+            mujoco, model, self.data, s, state.centres, self._positional, self._rotational
+        )
+        rows = [(positional * self._inverse_radii).reshape(-1, model.nv)]
         pad_rows = np.zeros((4, model.nv))
         for f in np.flatnonzero(state.over):
             (a1, a2, a3), (b1, b2, b3) = state.pads[f], normals[f]
@@ -174,12 +181,13 @@ class IKSolver:
         return out
 
     def _step_bounds(self, qpos: np.ndarray):
-        by_dof = self._by_dof(qpos)[self.active]
-        lower = np.maximum(self.lower - by_dof, -self.step_bound)
-        upper = np.minimum(self.upper - by_dof, self.step_bound)
+        by_dof = self._by_dof(qpos)
+        active = by_dof[self.active]
+        lower = np.maximum(self.lower - active, -self.step_bound)
+        upper = np.minimum(self.upper - active, self.step_bound)
         if len(self.coupling):
-            lengths = self.coupling @ self._by_dof(qpos)
-            return lower, upper, self.coupling[:, self.active], self.coupling_lower - lengths, self.coupling_upper - lengths
+            lengths = self.coupling @ by_dof
+            return lower, upper, self._active_coupling, self.coupling_lower - lengths, self.coupling_upper - lengths
         return lower, upper, None, None, None
 
     def _moved(self, qpos: np.ndarray, step: np.ndarray) -> np.ndarray:

@@ -63,21 +63,28 @@ def pad_points(structure, data) -> tuple[np.ndarray, np.ndarray]:
     return centres + structure.radii[:, None] * pads, pads
 
 
-def fingertip_jacobians(mujoco, model, data, structure, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def fingertip_jacobians(
+    mujoco, model, data, structure, centres: np.ndarray, positional: np.ndarray | None = None,
+    rotational: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """The translational Jacobian at each fingertip centre and the rotational one of its body.
 
     Parameters
     ----------
     centres : (4, 3) float
         The centres in world coordinates (``fingertips``).
+    positional, rotational : (4, 3, nv) float64, optional
+        Where to write them (a caller's buffers, reused step after step); default new arrays.
 
     Returns
     -------
     positional : (4, 3, nv) float64
     rotational : (4, 3, nv) float64
     """
-    positional = np.zeros((len(centres), 3, model.nv))
-    rotational = np.zeros((len(centres), 3, model.nv))
+    if positional is None:
+        positional = np.zeros((len(centres), 3, model.nv))
+    if rotational is None:
+        rotational = np.zeros((len(centres), 3, model.nv))
     for f, body in enumerate(structure.finger_bodies):
         mujoco.mj_jac(model, data, positional[f], rotational[f], centres[f], int(body))
     return positional, rotational

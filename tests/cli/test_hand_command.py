@@ -77,6 +77,22 @@ def test_the_output_may_not_be_an_input(cli, run, hand):
     one_error_line(cli("hand", run, "--hand", hand, "--top", 1, "-o", run), "input")
 
 
+@pytest.mark.filterwarnings("always::graspscan.errors.MeshWarning")  # shown by the CLI, as outside the tests
+def test_a_mesh_other_than_the_runs_is_refused_unless_allowed(run, hand, tmp_path):
+    """The hand loads the run's object where every command does (``physics.object_model.load_run_mesh``), so a
+    mesh whose sha256 is not the run's is refused, and taken with ``--allow-changed-mesh``, its digest recorded."""
+    other = tmp_path / "other.stl"
+    trimesh.creation.box((0.05, 0.03, 0.031)).export(other)
+    out = tmp_path / "o.parquet"
+    one_error_line(invoke("hand", run, "--hand", hand, "--top", 1, "--starts", 1, "--mesh", other, "-o", out), "--allow-changed-mesh")
+    assert not out.exists()
+    result = invoke("hand", run, "--hand", hand, "--top", 1, "--starts", 1, "--mesh", other, "--allow-changed-mesh", "-o", out, "-q")
+    assert result.exit_code == 0 and "not the mesh the run used" in result.output
+    from graspscan.surface.mesh import mesh_sha256
+
+    assert read(out)[1]["hand"]["mesh_sha256"] == mesh_sha256(other)
+
+
 def test_a_dataset_part_is_reached_like_a_file(run, hand, tmp_path):
     folder = tmp_path / "meshes"
     folder.mkdir()

@@ -68,3 +68,26 @@ def test_a_warm_working_set_gives_the_same_step():
     h, g, lower, upper, rows, row_lower, row_upper = problem
     warm, _ = bounded_least_squares(h, g, lower, upper, rows, row_lower, row_upper, active)
     assert np.allclose(cold, warm, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_compiled_step_is_its_python_source(seed):
+    """The compiled active-set kernel and its readable source give the same step and working set, cold and warm."""
+    from graspscan.compiled.loader import compiled_kernels
+    from graspscan.constants import tol_hand
+    from graspscan.hand.bounded_step import _constraints
+    from graspscan.hand.step_kernels import active_set_step
+
+    h, g, lower, upper, rows, row_lower, row_upper = random_problem(np.random.default_rng(seed), n=25, m=4)
+    c, d = _constraints(lower, upper, rows, row_lower, row_upper)
+    guess = np.zeros(len(d), dtype=bool)
+    for _ in range(2):  # cold, then warm from the working set found
+        answers = []
+        for step in (active_set_step, compiled_kernels().active_set_step):
+            working, x = guess & (d <= tol_hand.active_set), np.empty(len(g))
+            steps = step(h, g, c, d, working, x, tol_hand.active_set)
+            answers.append((steps, working, x))
+        (steps, working, x), (compiled_steps, compiled_working, compiled_x) = answers
+        assert steps == compiled_steps > 0 and np.array_equal(working, compiled_working)
+        assert np.allclose(x, compiled_x, rtol=0, atol=1e-13)
+        guess = working
