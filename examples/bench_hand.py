@@ -1,6 +1,6 @@
 """Time per grasp of ``graspscan.reach_with_hand`` on the Shadow hand, one core, pruning included.
 
-    python examples/bench_hand.py [--starts 16] [--top 100] [-n 30]
+    python examples/bench_hand.py [--starts 16] [--top 100] [-n 30] [--against 64]
 
 Needs the sim extra and gymnasium-robotics. On the bundled box scaled to 8 x 6 x 5 cm (metres):
 enumerate n contacts, rate every force-closure grasp's epsilon, then reach the top grasps by
@@ -9,6 +9,8 @@ epsilon with the bundled Shadow hand file in this process (one worker), timing e
 the model is built once, before the clock starts).
 Prints the mean and median seconds per grasp, for the grasps reached and the others, and the
 machine's load average before and after (a figure is a quiet machine's only when both are low).
+``--against S``: the same grasps again at S starts, and how many points of the reached share the
+extra starts add (counts: load-independent).
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=16)
     parser.add_argument("--top", type=int, default=100)
     parser.add_argument("-n", type=int, default=30)
+    parser.add_argument("--against", type=int, default=None, help="Also reach the grasps at this many starts.")
     arguments = parser.parse_args()
     from graspscan.cli import app
     from typer.testing import CliRunner
@@ -53,17 +56,12 @@ def main() -> None:
         ids = grasps.ids(table)[np.sort(order)]
         points, normals = grasps.contacts.points[ids], grasps.contacts.normals[ids]
         from graspscan.hand.object import mesh_object
-        from graspscan.hand.run import prepare_hand
 
         shape = mesh_object(graspscan.load_mesh(folder / "box.stl"))
-        _, reacher = prepare_hand("shadow_hand", shape, "m", points, starts=arguments.starts, max_iterations=200, seed=0)
         proofs = graspscan.decide(points, normals, float(grasps.metadata["mu"])).forces
-        seconds, reached = [], []
-        for k in range(len(ids)):
-            started = time.perf_counter()
-            answer = reacher.reach(ids[k], points[k], normals[k], proofs[k])
-            seconds.append(time.perf_counter() - started)
-            reached.append(answer.ok)
+        seconds, reached = timed(shape, points, normals, ids, proofs, arguments.starts)
+        if arguments.against is not None:
+            _, more = timed(shape, points, normals, ids, proofs, arguments.against)
     load_after = os.getloadavg()
     hit = [s for s, r in zip(seconds, reached) if r]
     miss = [s for s, r in zip(seconds, reached) if not r]
@@ -72,7 +70,24 @@ def main() -> None:
     for label, values in (("all", seconds), ("reached", hit), ("not reached", miss)):
         if values:
             print(f"  {label:12s} mean {statistics.mean(values):.3f} s, median {statistics.median(values):.3f} s per grasp ({len(values)})")
+    if arguments.against is not None:
+        gain = 100.0 * (sum(more) - sum(reached)) / len(reached)
+        print(f"{arguments.against} starts: {sum(more)} reached, {gain:+.1f} points of the share over {arguments.starts} starts")
     print(f"load average before {load_before[0]:.2f}, after {load_after[0]:.2f}")
+
+
+def timed(shape, points, normals, ids, proofs, starts: int) -> tuple[list, list]:
+    """Each grasp reached alone at ``starts`` starts: its seconds and whether it was reached."""
+    from graspscan.hand.run import prepare_hand
+
+    _, reacher = prepare_hand("shadow_hand", shape, "m", points, starts=starts, max_iterations=200, seed=0)
+    seconds, reached = [], []
+    for k in range(len(ids)):
+        started = time.perf_counter()
+        answer = reacher.reach(ids[k], points[k], normals[k], proofs[k])
+        seconds.append(time.perf_counter() - started)
+        reached.append(answer.ok)
+    return seconds, reached
 
 
 if __name__ == "__main__":

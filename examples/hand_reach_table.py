@@ -1,10 +1,10 @@
 """The share of force-closure grasps the Shadow hand reaches, per object: a sample of all, the top 100 by epsilon and by margin.
 
-    python examples/hand_reach_table.py [--starts 16] [-n 30] [--sets sample,epsilon_lo,margin] [--only box] [--workers 1]
+    python examples/hand_reach_table.py --external MESHES [--starts 16] [-n 30] [--sets sample,epsilon_lo,margin] [--only box] [--workers 1]
 
 Needs the sim extra and gymnasium-robotics. The objects, in metres: the bundled box scaled to
-8 x 6 x 5 cm, and from /work/shared/meshes-external/ (``--external FOLDER``; pybullet_data's
-meshes) the duck's convex decomposition and ``random_004`` scaled to 8 cm along their longest
+8 x 6 x 5 cm, and from ``--external FOLDER`` (pybullet_data's meshes; without it, the box
+alone) the duck's convex decomposition and ``random_004`` scaled to 8 cm along their longest
 side, and the WSG 50 gripper body as it is (14.6 cm). For each: ``graspscan enumerate`` (n
 contacts that a fingertip of the Shadow thumb's radius reaches, ``--finger-radius 0.0092``: a
 concave object has places no fingertip fits) and ``graspscan quality`` (epsilon of every force-closure grasp), then the sets of rows:
@@ -34,10 +34,12 @@ BOX = ROOT / "graspscan" / "meshes" / "box.stl"
 SETS = ("sample", "epsilon_lo", "margin")
 
 
-def objects(external: Path) -> list[tuple[str, Path, dict]]:
+def objects(external: Path | None) -> list[tuple[str, Path, dict]]:
     """(name, source mesh, how it is scaled: ``scaled_copy``'s extents or longest side, in metres; none: as is)."""
-    return [
-        ("box 8 x 6 x 5 cm", BOX, {"extents": (0.08, 0.06, 0.05)}),
+    box = [("box 8 x 6 x 5 cm", BOX, {"extents": (0.08, 0.06, 0.05)})]
+    if external is None:
+        return box
+    return box + [
         ("duck_vhacd, 8 cm", external / "duck_vhacd.obj", {"longest": 0.08}),
         ("random_004, 8 cm", external / "random_004.obj", {"longest": 0.08}),
         ("wsg50_110, as is (14.6 cm)", external / "wsg50_110.stl", {}),
@@ -92,7 +94,7 @@ def main() -> None:
     parser.add_argument("--sets", default=",".join(SETS), help=f"Which sets of rows, of {', '.join(SETS)}.")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--folder", type=Path, default=Path("hand_table"))
-    parser.add_argument("--external", type=Path, default=Path("/work/shared/meshes-external"))
+    parser.add_argument("--external", type=Path, default=None, help="The folder of the external meshes [default: the box alone].")
     parser.add_argument("--only", default="", help="Only the objects whose name holds this text (box, duck, ...).")
     arguments = parser.parse_args()
     folder, results = arguments.folder, arguments.folder / "results"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import textwrap
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -133,6 +134,10 @@ def _cube_limits(ax, points: np.ndarray, zoom: float = 1.0) -> None:
     ax.set_box_aspect((1.0, 1.0, 1.0), zoom=zoom)
 
 
+#: A grasp picture's title lines wrap at this many characters (what its width holds at 10 points).
+_TITLE_WIDTH = 80
+
+
 def _near_the_object(parts: list, mesh) -> list:
     """The parts, less the hand's geoms wholly farther than the object's size from its bounding box (a
     forearm): the picture frames the grasp; the glTF scene keeps them all."""
@@ -172,7 +177,8 @@ def render_grasp_png(
     elevation, azimuth = choose_view(view.points, view.normals, scene_scale(mesh))
     parts = _near_the_object(scene_parts(view, mesh), mesh)
     ax = _draw_mesh_axes(mpl, fig, 111, parts, mesh, elevation, azimuth, zoom=1.4)
-    ax.set_title(describe_grasp(view).replace("; hand: ", "\nhand: "), fontsize=10, y=0.97)
+    lines = describe_grasp(view).replace("; hand: ", "\nhand: ").split("\n")
+    ax.set_title("\n".join(textwrap.fill(line, _TITLE_WIDTH) for line in lines), fontsize=10, y=0.97)
     theta = math.degrees(friction_half_angle(view.mu))
     handles = [
         mpl.Line2D([], [], marker="o", linestyle="none", markersize=8, color=np.asarray(c) / 255.0, label=f"contact {i}")
