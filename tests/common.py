@@ -142,3 +142,28 @@ def reachable(graph, start):
             seen.add(target)
             todo.append(target)
     return seen
+
+
+def interrupted_command_leaves_nothing(arguments: list, out: Path) -> None:
+    """Run ``python -m graspscan ARGUMENTS`` (writing ``out``, alone in its folder) in a process group of its own,
+    Ctrl-C it once its temporary output exists, and check it stops with exit 130, says so without a traceback,
+    and leaves its folder empty."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    command = [sys.executable, "-m", "graspscan", *map(str, arguments)]
+    process = subprocess.Popen(
+        command, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 60
+    while not list(out.parent.glob(f".{out.name}.*.tmp")) and time.monotonic() < deadline:
+        time.sleep(0.1)  # under way: its temporary output exists
+    assert process.poll() is None, process.communicate()
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 130, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    assert list(out.parent.iterdir()) == []

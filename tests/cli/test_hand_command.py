@@ -7,7 +7,7 @@ import pyarrow.parquet as pq
 import pytest
 import trimesh
 
-from tests.common import invoke, needs_sim, one_error_line
+from tests.common import interrupted_command_leaves_nothing, invoke, needs_sim, one_error_line
 from tests.hand.common import write_test_hand
 
 pytestmark = needs_sim
@@ -138,30 +138,10 @@ def test_show_draws_the_hand_on_a_grasp_it_reaches(cli, hand, tmp_path):
 
 @pytest.mark.subprocess
 def test_ctrl_c_stops_the_workers_and_leaves_nothing(run, hand, tmp_path):
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    from tests.common import ROOT
-
     out = tmp_path / "out" / "o.parquet"
     out.parent.mkdir()
-    command = [sys.executable, "-m", "graspscan", "hand", str(run), "--hand", str(hand), "-o", str(out), "--workers", "2", "-q"]
-    process = subprocess.Popen(  # every row at 16 starts: far longer than the wait
-        command, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        start_new_session=True,
-    )
-    deadline = time.monotonic() + 60
-    while not list(out.parent.glob(".o.parquet.*.tmp")) and time.monotonic() < deadline:
-        time.sleep(0.1)  # under way: its temporary output exists
-    assert process.poll() is None, process.communicate()
-    os.killpg(process.pid, signal.SIGINT)
-    _, stderr = process.communicate(timeout=30)
-    assert process.returncode == 130, stderr
-    assert "interrupted" in stderr and "Traceback" not in stderr
-    assert list(out.parent.iterdir()) == []
+    # every row at 16 starts: far longer than the wait
+    interrupted_command_leaves_nothing(["hand", run, "--hand", hand, "-o", out, "--workers", 2, "-q"], out)
 
 
 def test_a_scaled_run_is_reached_on_its_scaled_object(hand, tmp_path):

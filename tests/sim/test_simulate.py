@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
 import sys
-import time
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -14,7 +10,7 @@ import pytest
 
 from graspscan.io.lock import lock_path_for
 from graspscan.sim.columns import SIM_COLUMNS, STATUSES
-from tests.common import BOX, MESHES, ROOT, invoke, needs_sim, one_error_line
+from tests.common import BOX, MESHES, interrupted_command_leaves_nothing, invoke, needs_sim, one_error_line
 
 pytestmark = needs_sim
 
@@ -216,20 +212,7 @@ def test_ctrl_c_stops_the_workers_and_leaves_nothing(tmp_path):
     assert invoke("enumerate", BOX, "-n", 20, "--certificates", "-o", big, "--workers", 1, "-q").exit_code == 0  # far longer to simulate than the wait
     out = tmp_path / "out" / "o.parquet"
     out.parent.mkdir()
-    command = [sys.executable, "-m", "graspscan", "simulate", str(big), "--rows", "all", "-o", str(out), "--workers", "2", "-q"]
-    process = subprocess.Popen(
-        command, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        start_new_session=True,
-    )
-    deadline = time.monotonic() + 60
-    while not list(out.parent.glob(".o.parquet.*.tmp")) and time.monotonic() < deadline:
-        time.sleep(0.1)  # under way: its temporary output exists
-    assert process.poll() is None, process.communicate()
-    os.killpg(process.pid, signal.SIGINT)
-    _, stderr = process.communicate(timeout=30)
-    assert process.returncode == 130, stderr
-    assert "interrupted" in stderr and "Traceback" not in stderr
-    assert list(out.parent.iterdir()) == []
+    interrupted_command_leaves_nothing(["simulate", big, "--rows", "all", "-o", out, "--workers", 2, "-q"], out)
 
 
 def test_a_dataset_part_is_simulated_like_a_file(tmp_path):
