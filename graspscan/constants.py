@@ -317,6 +317,11 @@ class HandTolerances:
     #: does not block it.
     active_set: float = 1e-12
 
+    #: The active-set method's working set has dependent rows when a pivot of
+    #: its multipliers' system, squared, is at most this times that system's
+    #: largest diagonal entry (rounding level): the set is then started afresh.
+    dependent_rows: float = 1e-13
+
 
 tol_filter = FilterTolerances()
 tol_exact = ExactTolerances()

@@ -149,7 +149,7 @@ ENTRY_POINTS: tuple[Entry, ...] = (
     Entry(
         "active_set_step", "graspscan.hand.step_kernels",
         (("h", f8(2)), ("g", f8(1)), ("c", f8(2)), ("d", f8(1)), ("working", Array("b1", 1, True)), ("x", f8(1, True)),
-         ("tolerance", F8)),
+         ("tolerance", F8), ("dependent", F8)),
         I8,
     ),
 )

@@ -93,7 +93,7 @@ def bounded_least_squares(h, g, lower, upper, rows=None, row_lower=None, row_upp
     working = np.zeros(len(d), dtype=bool) if active is None or len(active) != len(d) else active & (d <= tol_hand.active_set)
     x = np.empty(n)
     steps = compiled_kernels().active_set_step(
-        np.ascontiguousarray(h), np.ascontiguousarray(g), c, d, working, x, tol_hand.active_set
+        np.ascontiguousarray(h), np.ascontiguousarray(g), c, d, working, x, tol_hand.active_set, tol_hand.dependent_rows
     )
     if steps < 0:
         raise np.linalg.LinAlgError("the step's matrix is not positive definite")

@@ -23,10 +23,6 @@ from ..compiled.marks import inlined, kernel
 
 __all__ = ["active_set_step"]
 
-#: A pivot of S_ww at most this times its largest diagonal entry: the working set's rows are dependent.
-_DEPENDENT = 1e-13
-
-
 @inlined
 def _cholesky(a, n, low) -> bool:
     """The lower Cholesky factor of a's leading n x n block into low; False at a pivot <= 0."""
@@ -62,7 +58,7 @@ def _cholesky_solve(low, n, b, x) -> None:
 
 
 @kernel
-def active_set_step(h, g, c, d, working, x, tolerance) -> int:
+def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
     """The minimiser of 1/2 x^T h x - g^T x subject to c x <= d, from x = 0 (feasible: d >= 0).
 
     Parameters
@@ -79,6 +75,9 @@ def active_set_step(h, g, c, d, working, x, tolerance) -> int:
         Out: the minimiser (inside every row, up to its rounding).
     tolerance : float
         ``tol_hand.active_set``: a zero step, a non-negative multiplier, a blocking rate.
+    dependent : float
+        ``tol_hand.dependent_rows``: a pivot of S_ww, squared, at most this times its largest diagonal entry
+        means the working set's rows are dependent.
 
     Returns
     -------
@@ -143,7 +142,7 @@ def active_set_step(h, g, c, d, working, x, tolerance) -> int:
             dependent = not _cholesky(sub, m, sub_low)
             if not dependent:
                 for a in range(m):
-                    if sub_low[a, a] * sub_low[a, a] <= _DEPENDENT * largest_diagonal:
+                    if sub_low[a, a] * sub_low[a, a] <= dependent * largest_diagonal:
                         dependent = True
             if dependent:  # a guessed working set with dependent rows: start it afresh
                 for j in range(k):

@@ -85,7 +85,7 @@ def test_the_compiled_step_is_its_python_source(seed):
         answers = []
         for step in (active_set_step, compiled_kernels().active_set_step):
             working, x = guess & (d <= tol_hand.active_set), np.empty(len(g))
-            steps = step(h, g, c, d, working, x, tol_hand.active_set)
+            steps = step(h, g, c, d, working, x, tol_hand.active_set, tol_hand.dependent_rows)
             answers.append((steps, working, x))
         (steps, working, x), (compiled_steps, compiled_working, compiled_x) = answers
         assert steps == compiled_steps > 0 and np.array_equal(working, compiled_working)
