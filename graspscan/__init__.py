@@ -16,6 +16,7 @@ if TYPE_CHECKING:  # for type checkers and the API docs (griffe); at run time th
     from .exact import decide, force_closure_margin, is_force_closure, verify_certificates
     from .filter import filter_reasons, filter_reasons_reference, positive_span_filter
     from .fingertips import GraspFingertips, grasp_fingertips
+    from .hand.run import reach_with_hand
     from .io.contacts_file import read_contacts, write_contacts_parquet
     from .record import Counts, SamplingOptions
     from .run.enumeration import GraspEnumeration, enumerate_grasps
@@ -50,6 +51,7 @@ _EXPORTS = {
     "filter_reasons": "filter",
     "filter_reasons_reference": "filter",
     "positive_span_filter": "filter",
+    "reach_with_hand": "hand.run",
     "simulate_grasps": "sim.run",
 }
 
@@ -92,6 +94,7 @@ __all__ = [
     "mesh_sha256",
     "positive_span_filter",
     "read_contacts",
+    "reach_with_hand",
     "sample_contacts",
     "sample_object",
     "simulate_grasps",

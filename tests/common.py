@@ -10,6 +10,7 @@ import ast
 import importlib.util
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -174,3 +175,18 @@ def exported_columns(path: Path, fmt: str) -> dict:
         return {name: table.column(name).to_numpy() for name in table.column_names}
     records = [json.loads(line) for line in Path(path).read_text().splitlines()]
     return {name: np.array([r[name] for r in records]) for name in records[0]}
+
+
+def interrupted_command_leaves_nothing(arguments: list, out: Path) -> None:
+    """Run ``python -m graspscan ARGUMENTS`` (writing ``out``, alone in its folder) in a process group of its own,
+    Ctrl-C it once its first batch is back (``start_when_ready``), and check it stops with exit 130, says so
+    without a traceback, and leaves its folder empty."""
+    import signal
+
+    command = [sys.executable, "-m", "graspscan", *map(str, arguments)]
+    process = start_when_ready(command, out.parent.parent / f"{out.name}.ready", start_new_session=True)
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 130, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    assert list(out.parent.iterdir()) == []

@@ -295,8 +295,10 @@ def file_names() -> frozenset[str]:
     return frozenset(p.name for p in [*tops, *ROOT.iterdir()] if p.is_file())
 
 
-#: Names of other tools and projects the pages quote in code spans (DexGraspBench's settings: docs/simulate.md).
-OTHER_NAMES = {"pybullet_data", "parquet_kv_metadata", "simulation_metrics", "max_pene", "trans_thre", "angle_thre"}
+#: Names of other tools and projects the pages quote in code spans (DexGraspBench's settings: docs/simulate.md;
+#: the Shadow hand model's collision geoms: docs/hand.md).
+OTHER_NAMES = {"pybullet_data", "parquet_kv_metadata", "simulation_metrics", "max_pene", "trans_thre", "angle_thre",
+               "C_ffdistal", "C_thdistal"}
 
 
 def dotted_names(path: Path, text: str) -> list[str]:

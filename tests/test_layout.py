@@ -1,7 +1,7 @@
 """The package's shape: imports flow one way, from the command line down to the core.
 
-cli -> run, sim -> analysis, viz, physics -> surface, filter, exact -> io ->
-core. A module may import its own layer and the layers below it, never one
+cli -> run, sim -> analysis, viz, physics, hand -> surface, filter, exact ->
+io -> core. A module may import its own layer and the layers below it, never one
 above: so each stage can be read, tested and replaced without the ones that
 use it. MuJoCo and CoACD (the ``sim`` extra) are imported only by the
 simulation's own subpackages.
@@ -37,6 +37,7 @@ LAYERS = {
     "graspscan.analysis": 3,
     "graspscan.viz": 3,
     "graspscan.physics": 3,
+    "graspscan.hand": 3,  # a hand reaching a run's grasps: MuJoCo (the sim extra), the object from physics
     "graspscan.run": 4,
     "graspscan.sim": 4,
     "graspscan.cli": 5,
@@ -155,8 +156,8 @@ def imported_packages(path) -> set[str]:
 
 @pytest.mark.parametrize("path", sorted((ROOT / "graspscan" / "cli").glob("*.py")), ids=lambda p: p.name)
 def test_the_command_line_does_no_numerics(path):
-    """cli/ parses options and prints; numpy, scipy and the solver are the library's."""
-    assert not imported_packages(path) & {"numpy", "scipy", "clarabel", "numba", "trimesh"}
+    """cli/ parses options and prints; numpy, scipy, the solver and MuJoCo are the library's."""
+    assert not imported_packages(path) & {"numpy", "scipy", "clarabel", "numba", "trimesh", "mujoco"}
 
 
 #: The subpackages that may import the ``sim`` extra (MuJoCo, CoACD).

@@ -122,6 +122,19 @@ Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and 
 MeshOfRun = Annotated[
     Optional[Path], typer.Option("--mesh", help="The object's mesh [default: the one the run recorded].", readable=False)
 ]
+
+
+class Units(str, Enum):
+    """A mesh's length unit (``constants.LENGTH_UNITS_M``)."""
+
+    m = "m"
+    cm = "cm"
+    mm = "mm"
+
+
+#: ``--units``: the run's mesh's length unit (``simulate``, ``hand``; the models themselves are in metres).
+MeshUnits = Annotated[Units, typer.Option("--units", help="The mesh's units.")]
+
 #: ``--allow-changed-mesh``: every command that uses the object's geometry refuses a mesh whose sha256 is not the run's
 #: without it (``surface.recorded.check_mesh_matches``).
 AllowChangedMesh = Annotated[
@@ -143,6 +156,13 @@ By = Annotated[
     ),
 ]
 
+#: ``--top K`` and its ``--by COLUMN``: the rows a rating command (``quality``, ``simulate``, ``hand``) rates.
+Top = Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or best by --by).")]
+TopBy = Annotated[
+    Optional[str],
+    typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, best first: largest (margin, epsilon_lo, p_fc, ...), mu_min and hand_error smallest [default: margin]."),
+]
+MinMargin = Annotated[Optional[float], typer.Option("--min-margin", help="Only the grasps with margin >= X.")]
 
 LENGTH_HELP = "a length in the object's units, or D% of its size (the largest distance between two of its vertices)"
 EdgeClearance = Annotated[

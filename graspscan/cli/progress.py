@@ -315,3 +315,13 @@ def quality_hooks(progress, workers: int = 1) -> dict:
             copies_estimate(copies, seconds, workers), highlight=False, markup=False
         ),
     }
+
+
+def bar_hooks(progress) -> dict:
+    """The ``on_start`` and ``on_progress`` of ``quality_hooks``, for the rating commands that have no estimate line
+    (``simulate``, ``hand``); none without a bar. With the test hook's variable set, ``on_progress`` also
+    announces the first batch back (``announce_ready``)."""
+    if progress is None:
+        return announce_ready({}, "on_progress")
+    hooks = quality_hooks(progress)
+    return announce_ready({"on_start": hooks["on_start"], "on_progress": hooks["on_progress"]}, "on_progress")

@@ -12,19 +12,13 @@ import typer
 from . import application
 from .application import app
 from .edge import CommandEdge
-from .options import AllowChangedMesh, GraspsFile, MeshOfRun, Quiet, Workers
-from .progress import announce_ready, quality_hooks, quality_progress
+from .options import AllowChangedMesh, GraspsFile, MeshOfRun, MeshUnits, Quiet, Top, TopBy, Units, Workers
+from .progress import bar_hooks, quality_progress
 
 
 class Protocol(str, Enum):
     graspscan = "graspscan"
     dexgraspbench = "dexgraspbench"
-
-
-class Units(str, Enum):
-    m = "m"
-    cm = "cm"
-    mm = "mm"
 
 
 class Cone(str, Enum):
@@ -52,17 +46,14 @@ def _number(help_text: str, name: str, metavar: str = "X"):
 def simulate(
     grasps: GraspsFile,
     output: Annotated[Optional[Path], typer.Option("-o", "--output", help="The new grasps Parquet [default: STEM.sim.parquet beside GRASPS].")] = None,
-    top: Annotated[Optional[int], typer.Option("--top", help="Only the K grasps of largest margin (or best by --by).")] = None,
-    by: Annotated[
-        Optional[str],
-        typer.Option("--by", metavar="COLUMN", help="--top K by this numeric column, best first: largest (margin, epsilon_lo, p_fc, ...), mu_min smallest [default: margin]."),
-    ] = None,
+    top: Top = None,
+    by: TopBy = None,
     rows: Annotated[Optional[str], typer.Option("--rows", metavar="all", help="Every row of the file (instead of --top K).")] = None,
     protocol: Annotated[Protocol, typer.Option("--protocol", help="graspscan (the settings below) or dexgraspbench (DexGraspBench's, as its repository sets them).")] = Protocol.graspscan,
     grip: Annotated[Optional[float], _number("The largest finger force of the preload, N [default: 10].", "--grip", "N")] = None,
     force: Annotated[Optional[float], _number("The base disturbance force, N [default: 10 m/s^2 times --mass].", "--force", "N")] = None,
     mass: Annotated[Optional[float], _number("The object's mass, kg [default: 0.1; dexgraspbench 0.03].", "--mass", "KG")] = None,
-    units: Annotated[Units, typer.Option("--units", help="The mesh's units.")] = Units.m,
+    units: MeshUnits = Units.m,
     mu: Annotated[Optional[float], _number("Friction in the simulation [default: the run's; dexgraspbench 0.6].", "--mu", "MU")] = None,
     finger_radius: Annotated[Optional[float], _number("Fingertip radius, m [default: the run's --finger-radius, else 0.008].", "--finger-radius", "M")] = None,
     finger_mass: Annotated[Optional[float], _number("Fingertip mass, kg [default: 0.02].", "--finger-mass", "KG")] = None,
@@ -146,21 +137,10 @@ def simulate(
     with CommandEdge("workers stopped, no output written", signals=True), progress or contextlib.nullcontext():
         summary = simulate_grasps(
             grasps, output, top=top, by=by, rows=rows, mesh=mesh, workers=local_workers, protocol=protocol.value,
-            allow_changed_mesh=allow_changed_mesh, **_progress_hooks(progress), **options,
+            allow_changed_mesh=allow_changed_mesh, **bar_hooks(progress), **options,
         )
     if not quiet:
         application.out.print(summary_line(summary), highlight=False, markup=False)
-
-
-def _progress_hooks(progress) -> dict:
-    """``simulate_grasps``'s ``on_start`` and ``on_progress`` driving the rating commands' bar (or plain lines).
-
-    With the test hook's variable set, ``on_progress`` also announces the first batch back (``announce_ready``).
-    """
-    if progress is None:
-        return announce_ready({}, "on_progress")
-    hooks = quality_hooks(progress)
-    return announce_ready({"on_start": hooks["on_start"], "on_progress": hooks["on_progress"]}, "on_progress")
 
 
 def summary_line(summary) -> str:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import textwrap
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -133,6 +134,24 @@ def _cube_limits(ax, points: np.ndarray, zoom: float = 1.0) -> None:
     ax.set_box_aspect((1.0, 1.0, 1.0), zoom=zoom)
 
 
+#: A grasp picture's title lines wrap at this many characters (what its width holds at 10 points).
+_TITLE_WIDTH = 80
+
+
+def _near_the_object(parts: list, mesh) -> list:
+    """The parts, less the hand's geoms wholly farther than the object's size from its bounding box (a
+    forearm): the picture frames the grasp; the glTF scene keeps them all."""
+    vertices = mesh if isinstance(mesh, np.ndarray) else np.asarray(mesh.vertices)
+    low, high = vertices.min(axis=0), vertices.max(axis=0)
+    reach = scene_scale(mesh)
+
+    def near(part) -> bool:
+        outside = np.maximum(np.maximum(low - part[1], part[1] - high), 0.0)
+        return bool(np.linalg.norm(outside, axis=1).min() <= reach)
+
+    return [part for part in parts if not part[0].startswith("hand_") or near(part)]
+
+
 def _save_png(mpl, fig, path: str | os.PathLike, dpi: int, mesh_sha256: str | None = None) -> Path:
     """Write the figure as PNG, atomically; ``mesh_sha256`` (the object drawn) goes in a text chunk."""
     mpl.Canvas(fig)
@@ -156,8 +175,10 @@ def render_grasp_png(
     fig = mpl.Figure(figsize=(6.4, 5.2))
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.08, top=0.98)
     elevation, azimuth = choose_view(view.points, view.normals, scene_scale(mesh))
-    ax = _draw_mesh_axes(mpl, fig, 111, scene_parts(view, mesh), mesh, elevation, azimuth, zoom=1.4)
-    ax.set_title(describe_grasp(view), fontsize=10, y=0.97)
+    parts = _near_the_object(scene_parts(view, mesh), mesh)
+    ax = _draw_mesh_axes(mpl, fig, 111, parts, mesh, elevation, azimuth, zoom=1.4)
+    lines = describe_grasp(view).replace("; hand: ", "\nhand: ").split("\n")
+    ax.set_title("\n".join(textwrap.fill(line, _TITLE_WIDTH) for line in lines), fontsize=10, y=0.97)
     theta = math.degrees(friction_half_angle(view.mu))
     handles = [
         mpl.Line2D([], [], marker="o", linestyle="none", markersize=8, color=np.asarray(c) / 255.0, label=f"contact {i}")
