@@ -147,7 +147,7 @@ def check_target(
                 raise OutputError(f"{problem}; --best needs a grasps file (margins) written by graspscan enumerate")
             what = "the contacts file" if _is_contacts_parquet(path) else "the Parquet file (no columns i, j, k, l)"
             raise InvalidInputError(f"--best needs a grasps file (margins) written by graspscan enumerate, not {what} {path}")
-        from ..io.metadata import check_pair_beside
+        from ..io.pair import check_pair_beside
 
         check_pair_beside(path)  # a run's contacts file must still be its grasps file's
         contacts = read_contacts(path)

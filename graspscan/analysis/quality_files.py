@@ -29,7 +29,8 @@ import pyarrow.parquet as pq
 from ..errors import InvalidInputError, MeshError, OutputError, printable
 from ..io.files import write_atomically
 from ..io.lock import OutputLock, pair_locks
-from ..io.metadata import METADATA_KEY, check_contacts_pair, parquet_file_problem
+from ..io.metadata import METADATA_KEY, parquet_file_problem
+from ..io.pair import check_contacts_pair
 from ..io.paths import (
     check_not_a_contacts_file, check_not_an_input, check_output_path, check_pair_names_fit, contacts_path_for, stem_of,
 )

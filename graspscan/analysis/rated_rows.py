@@ -25,7 +25,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..io.files import write_atomically
-from ..io.metadata import METADATA_KEY, check_contacts_pair
+from ..io.metadata import METADATA_KEY
+from ..io.pair import check_contacts_pair
 from ..io.writer import write_pair
 
 __all__ = ["output_schema", "write_rated_rows"]

@@ -4,7 +4,7 @@ Every command that reads a run (``show``, ``check``, ``info``, ``verify``,
 ``quality``, ``export``) opens it here. ``GraspFile`` checks the file's
 metadata (``metadata.read_run_metadata``), its columns' types against the
 schema (``grasp_columns_problem``), that the contacts file beside it is the
-run's own (``metadata.check_contacts_pair``), every row (``rows_problem``:
+run's own (``pair.check_contacts_pair``), every row (``rows_problem``:
 contact ids in range and increasing, rank order, each grasp once, margins a
 proved lower bound in (1e-6, 1]) and that the metadata, the rows and the
 contacts agree (``metadata.check_run_consistency``) before anything else
@@ -31,7 +31,8 @@ from ..contacts import Contacts
 from ..errors import InvalidInputError, OutputError
 from ..ranks import FINGERS
 from .contacts_file import read_contacts
-from .metadata import check_contacts_pair, check_run_consistency, contacts_evidence, read_run_metadata
+from .metadata import check_run_consistency, read_run_metadata
+from .pair import check_contacts_pair, contacts_evidence
 from .order import best_first, order_column
 from .paths import contacts_path_for
 from .schema import FORCES_TYPE, ID_COLUMNS, grasp_schema
