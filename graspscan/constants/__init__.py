@@ -2,10 +2,13 @@
 
 Tolerances are grouped by domain, one frozen object each: ``tol_filter``
 (the positive-span filter), ``tol_exact`` (the exact stage and its proofs),
-``tol_surface`` (meshes and contacts), ``tol_cloud`` (point clouds) and
-``tol_quality`` (Ferrari-Canny quality). Every comparison against a small
-number in the package goes through one of them; no other module writes a
-literal like ``1e-9``.
+``tol_surface`` (meshes and contacts), ``tol_cloud`` (point clouds),
+``tol_quality`` (Ferrari-Canny quality) and ``tol_hand`` (a hand on a grasp).
+Every comparison against a small number in the package goes through one of
+them; no other module writes a literal like ``1e-9``. The MuJoCo commands'
+settings live beside the core's, in ``constants.hand`` (``graspscan hand``) and
+``constants.physics`` (the object's MuJoCo model and ``graspscan simulate``),
+and are named here too, so every constant is ``graspscan.constants.NAME``.
 """
 
 from __future__ import annotations
@@ -271,80 +274,11 @@ class QualityTolerances:
     same_edge_angle: float = 1e-9
 
 
-@dataclass(frozen=True)
-class HandTolerances:
-    """A hand's fingertips on a grasp's contacts (``graspscan hand``, ``hand/``).
-
-    Lengths marked "of R" are fractions of the finger's own fingertip radius;
-    lengths in metres are converted to the model's units by the hand file's
-    ``unit``.
-    """
-
-    #: A grasp is reached only when every fingertip centre is within this
-    #: times its finger's radius R of its target p - R n.
-    centre: float = 0.1
-
-    #: ... each pad's outward direction within this many degrees of the
-    #: contact's inward normal n (the direction the fingertip pushes) ...
-    pad_angle_deg: float = 45.0
-
-    #: ... and no hand collision geom sinks deeper than this (metres) into the
-    #: object's collision shape or into a non-adjacent hand geom
-    #: (``mj_geomDistance``), in the grasp pose and in the pre-grasp pose.
-    penetration_m: float = 1e-3
-
-    #: The pre-grasp pose: every fingertip centre moved this far (metres) out
-    #: along -n from its grasp target.
-    pregrasp_m: float = 0.02
-
-    #: Inverse kinematics aims tighter than the acceptance test, so that the
-    #: re-check from the stored pose passes by a margin: centres within this
-    #: times R ...
-    aim_centre: float = 0.01
-
-    #: ... and pad directions within this many degrees of n (no pull on a pad
-    #: inside it: the pad term of the least squares is zero there) ...
-    aim_pad_angle_deg: float = 30.0
-
-    #: ... and the collision term pushes geoms apart until they are at most this
-    #: deep (metres) in each other: touching is allowed, the tolerance is not spent.
-    aim_penetration_m: float = 2e-4
-
-    #: A run has met its aims once its pads are within this many degrees and
-    #: its overlaps within this depth (metres): the pad and collision terms
-    #: approach the edges of their dead zones from outside and never quite
-    #: reach them, so the run stops a little past them, still well inside the
-    #: acceptance test.
-    met_pad_angle_deg: float = 35.0
-    met_penetration_m: float = 5e-4
-
-    #: Joint and tendon limits hold to this (radians, or model units for slide
-    #: joints and tendon lengths): every step stays inside them exactly, and
-    #: this covers the rounding of q + dq.
-    limit: float = 1e-9
-
-    #: ``hand_max_grip``: a joint this close to a limit (radians, or model
-    #: units) sits on it, and the limit may bear load.
-    limit_active: float = 1e-6
-
-    #: The bounded step's active-set method: a step shorter than this (in the
-    #: problem's scaled variables) is zero, a multiplier above -this is
-    #: non-negative, a constraint row whose change along the step is below this
-    #: does not block it.
-    active_set: float = 1e-12
-
-    #: The active-set method's working set has dependent rows when a pivot of
-    #: its multipliers' system, squared, is at most this times that system's
-    #: largest diagonal entry (rounding level): the set is then started afresh.
-    dependent_rows: float = 1e-13
-
-
 tol_filter = FilterTolerances()
 tol_exact = ExactTolerances()
 tol_surface = SurfaceTolerances()
 tol_cloud = CloudTolerances()
 tol_quality = QualityTolerances()
-tol_hand = HandTolerances()
 
 #: The least seconds a timed round of a run's estimate counts as (a clock's resolution; it is divided by).
 TIMED_ROUND_FLOOR_S = 1e-6
@@ -456,173 +390,72 @@ ROW_GROUP_BYTES = 64 * 2**20
 # once, so that a kill never leaves a row describing a part it is not.
 OBJECTS_TABLE_INTERVAL_S = 2.0
 
-# ---------------------------------------------------------------- hands (graspscan hand)
-
-#: Inverse kinematics from this many seeded root poses per finger assignment,
-#: each run for at most HAND_MAX_ITERATIONS damped least-squares steps (the
-#: grasp pose and its pre-grasp pose together).
-HAND_STARTS = 16
-HAND_MAX_ITERATIONS = 200
-
-#: A start stops early, at a local minimum or against a limit, once its cost
-#: falls by less than HAND_STALL_FRACTION per step over its last HAND_STALL_STEPS
-#: taken steps, or falls so slowly that at that pace it would not come down to
-#: the cost of one centre missing by its tolerance within HAND_PATIENCE more
-#: steps, or its damping has grown past HAND_MAX_DAMPING.
-HAND_STALL_STEPS = 6
-HAND_STALL_FRACTION = 1e-3
-HAND_PATIENCE = 30
-
-#: Marquardt's damping (times the diagonal of J^T J): its first value and its
-#: floor, which keeps a step's problem strictly convex where J^T J is singular
-#: (more joints than the targets pin down).
-HAND_FIRST_DAMPING = 1e-2
-HAND_LEAST_DAMPING = 1e-6
-HAND_MAX_DAMPING = 1e6
-
-#: One step moves no joint by more than HAND_STEP_ANGLE radians, the root by no
-#: more than HAND_STEP_ANGLE radians of rotation, and no slide joint or root
-#: translation by more than HAND_STEP_LENGTH times the hand's size: inside the
-#: region where the linearised kinematics hold.
-HAND_STEP_ANGLE = 1.0
-HAND_STEP_LENGTH = 0.5
-
-#: The weight of a pad's angle past ``tol_hand.aim_pad_angle_deg`` (per radian)
-#: and of a collision depth past ``tol_hand.aim_penetration_m`` (per fingertip
-#: radius), against a centre miss of one fingertip radius.
-HAND_PAD_WEIGHT = 0.5
-HAND_COLLISION_WEIGHT = 4.0
-
-#: Geom pairs closer than this (metres) enter the collision term of a step.
-HAND_COLLISION_MARGIN_M = 5e-3
-
-#: A hand more than this many times the object's size, or less than its
-#: inverse, is refused: a unit mismatch between the hand file's ``unit`` and
-#: the object's (a model in millimetres called metres is 1000 times too big).
-HAND_SIZE_RATIO = 100.0
-
-#: Grasps per task of ``graspscan hand``'s worker processes, and the rows read
-#: and written at a time when every row of a run is reached (its memory bound).
-HAND_BATCH = 4
-HAND_ROWS_PER_BLOCK = 1024
-
-#: The seed of the random root starts (each grasp's stream is this and its ids).
-HAND_SEED = 0
-
-# ---------------------------------------------------------------- physics (graspscan simulate, the object's MuJoCo model)
-
-#: The mesh units ``--units`` names, in metres, and the object sizes (its
-#: largest vertex-vertex distance, in metres) accepted: an object outside
-#: them was most likely given in other units.
-LENGTH_UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
-MIN_OBJECT_SIZE_M = 0.005
-MAX_OBJECT_SIZE_M = 5.0
-
-#: A closed body of the mesh is convex, and collides as its own hull, when its
-#: volume is at least this share of its convex hull's (a box cut from STL
-#: floats reads 1 to 1e-7; the bundled L prism 0.78).
-CONVEX_VOLUME_SHARE = 0.99
-
-#: CoACD (the decomposition of a non-convex body into convex pieces, the
-#: choice of DexGraspBench): its concavity threshold (its own default) and
-#: seed. A piece whose hull holds less than COLLISION_MIN_PIECE_VOLUME of the
-#: object's volume is a sliver of the cut and is dropped.
-COACD_THRESHOLD = 0.05
-COACD_SEED = 0
-COLLISION_MIN_PIECE_VOLUME = 1e-9
-
-#: A mesh of overlapping bodies has the mass properties of their union
-#: (not the sum of the bodies'), integrated at the centres of the cells of a
-#: grid with this many cells along the bounding box's longest side.
-UNION_MASS_GRID_CELLS = 128
-
-#: A contact whose point lies farther than max(OFF_SHAPE_DISTANCE_M,
-#: OFF_SHAPE_DISTANCE_RADII times the fingertip radius) from the collision
-#: surface, or where that surface's normal is more than OFF_SHAPE_ANGLE_DEG from
-#: the contact's, is off the collision shape: a simulated fingertip there
-#: would touch something else (a hull filling a concavity, a coarse piece).
-OFF_SHAPE_DISTANCE_M = 2e-4
-OFF_SHAPE_DISTANCE_RADII = 0.05
-OFF_SHAPE_ANGLE_DEG = 5.0
-
-#: A point within this times the collision shape's size of a piece's surface
-#: is on it: its normal is the face's (the direction to the closest point is
-#: rounding there).
-ON_SHAPE_RELATIVE = 1e-9
-
-# ---------------------------------------------------------------- graspscan simulate: the pinned physics and the test
-
-#: MuJoCo's settings for a simulation whose contacts mean something (docs/simulate.md says why each):
-#: elliptic cones with impratio 10 and two no-slip iterations (no creep under a
-#: force friction can hold), the implicitfast integrator at 2 ms, gravity off
-#: (the disturbances stand for it), and on both the object's and the fingertips'
-#: geoms condim 3 (sliding friction only), solref 0.005 1 (stiff, critically
-#: damped contacts, at least twice the timestep or MuJoCo raises it silently)
-#: and solimp 0.95 0.99 0.0005 (a fingertip sinks about 0.3 mm at 10 N).
-SIM_TIMESTEP_S = 0.002
-SIM_IMPRATIO = 10.0
-SIM_NOSLIP_ITERATIONS = 2
-SIM_CONE = "elliptic"
-SIM_INTEGRATOR = "implicitfast"
-SIM_CONDIM = 3
-SIM_SOLREF = (0.005, 1.0)
-SIM_SOLIMP = (0.95, 0.99, 0.0005, 0.5, 2.0)
-
-#: The fingertips: spheres of SIM_FINGER_RADIUS_M (when the run records none)
-#: and SIM_FINGER_MASS_KG, each on three slide joints position-controlled at
-#: SIM_STIFFNESS_N_PER_M, critically damped for the fingertip's mass; every row
-#: preloaded to a largest finger force of SIM_GRIP_N. The object: SIM_MASS_KG.
-SIM_FINGER_RADIUS_M = 0.008
-SIM_FINGER_MASS_KG = 0.02
-SIM_STIFFNESS_N_PER_M = 800.0
-SIM_GRIP_N = 10.0
-SIM_MASS_KG = 0.1
-
-#: The disturbances: forces of SIM_FORCE_PER_KG times the object's mass (so
-#: 1 g, standing for gravity in any direction) and torques of that force times
-#: half the object's size, each for SIM_DURATION_S; a grasp holds when the
-#: object shifts less than SIM_MAX_SHIFT_M and turns less than SIM_MAX_TURN_DEG
-#: under every one. SIM_LOADS are the multiples sim_max_load grades. A grip more
-#: than SIM_MAX_GRIP_RATIO times the force is refused unless asked for (such a
-#: squeeze crushes rather than holds, and its contacts sink).
-SIM_FORCE_PER_KG = 10.0
-SIM_DURATION_S = 1.0
-SIM_MAX_SHIFT_M = 0.02
-SIM_MAX_TURN_DEG = 15.0
-SIM_LOADS = (1, 2, 4, 8, 16)
-SIM_MAX_GRIP_RATIO = 50.0
-
-#: Still: the object (and each fingertip) below SIM_STILL_SPEED_M_S and
-#: SIM_STILL_TURN_DEG_S for SIM_STILL_WINDOW_S. The squeeze ramps the
-#: set-points over SIM_SQUEEZE_RAMP_S (a step would throw the fingertips at
-#: the object: 1.9 mm deep at 10 N for a moment), then lasts until still,
-#: at most SIM_SQUEEZE_MAX_S; the object moving more than SIM_SQUEEZE_MOVED_M
-#: meanwhile is status "squeeze moved object". A disturbance window ends early
-#: once still again, or once past a threshold.
-SIM_SQUEEZE_RAMP_S = 0.05  # the set-points move from tangent to the preload's over this: no impact
-SIM_STILL_SPEED_M_S = 0.001
-SIM_STILL_TURN_DEG_S = 1.0
-SIM_STILL_WINDOW_S = 0.05
-SIM_SQUEEZE_MAX_S = 0.3
-SIM_SQUEEZE_MOVED_M = 0.002
-
-#: After the squeeze each contact must lie within SIM_CONTACT_MOVED_RADII
-#: fingertip radii of the row's contact and SIM_CONTACT_TURNED_DEG of its
-#: normal ("contact moved"); the read-back contact forces must match the
-#: preload within SIM_FORCE_MATCH of the grip, the set-points corrected at
-#: most SIM_SETPOINT_ROUNDS times ("preload not reached"); a preload whose
-#: residual |G f| exceeds SIM_PRELOAD_RESIDUAL of the grip is "no equilibrium
-#: preload"; penetration beyond min(SIM_PENETRATION_M, SIM_PENETRATION_RADII R)
-#: is "penetration too deep".
-SIM_CONTACT_MOVED_RADII = 0.25
-SIM_CONTACT_TURNED_DEG = 5.0
-SIM_FORCE_MATCH = 0.05
-SIM_SETPOINT_ROUNDS = 6
-SIM_PRELOAD_RESIDUAL = 0.01
-SIM_PENETRATION_M = 0.0005
-SIM_PENETRATION_RADII = 0.1
-
-#: Rows a worker of ``simulate`` takes at a time, and the rows a whole-run
-#: ``simulate --rows all`` reads and writes at a time.
-SIM_BATCH = 8
-SIM_ROWS_PER_BLOCK = 1024
+from .hand import (
+    HandTolerances,
+    tol_hand,
+    HAND_STARTS,
+    HAND_MAX_ITERATIONS,
+    HAND_STALL_STEPS,
+    HAND_STALL_FRACTION,
+    HAND_PATIENCE,
+    HAND_FIRST_DAMPING,
+    HAND_LEAST_DAMPING,
+    HAND_MAX_DAMPING,
+    HAND_STEP_ANGLE,
+    HAND_STEP_LENGTH,
+    HAND_PAD_WEIGHT,
+    HAND_COLLISION_WEIGHT,
+    HAND_COLLISION_MARGIN_M,
+    HAND_SIZE_RATIO,
+    HAND_BATCH,
+    HAND_ROWS_PER_BLOCK,
+    HAND_SEED,
+)  # noqa: E402  (the MuJoCo commands' settings, named here too)
+from .physics import (
+    LENGTH_UNITS_M,
+    MIN_OBJECT_SIZE_M,
+    MAX_OBJECT_SIZE_M,
+    CONVEX_VOLUME_SHARE,
+    COACD_THRESHOLD,
+    COACD_SEED,
+    COLLISION_MIN_PIECE_VOLUME,
+    UNION_MASS_GRID_CELLS,
+    OFF_SHAPE_DISTANCE_M,
+    OFF_SHAPE_DISTANCE_RADII,
+    OFF_SHAPE_ANGLE_DEG,
+    ON_SHAPE_RELATIVE,
+    SIM_TIMESTEP_S,
+    SIM_IMPRATIO,
+    SIM_NOSLIP_ITERATIONS,
+    SIM_CONE,
+    SIM_INTEGRATOR,
+    SIM_CONDIM,
+    SIM_SOLREF,
+    SIM_SOLIMP,
+    SIM_FINGER_RADIUS_M,
+    SIM_FINGER_MASS_KG,
+    SIM_STIFFNESS_N_PER_M,
+    SIM_GRIP_N,
+    SIM_MASS_KG,
+    SIM_FORCE_PER_KG,
+    SIM_DURATION_S,
+    SIM_MAX_SHIFT_M,
+    SIM_MAX_TURN_DEG,
+    SIM_LOADS,
+    SIM_MAX_GRIP_RATIO,
+    SIM_SQUEEZE_RAMP_S,
+    SIM_STILL_SPEED_M_S,
+    SIM_STILL_TURN_DEG_S,
+    SIM_STILL_WINDOW_S,
+    SIM_SQUEEZE_MAX_S,
+    SIM_SQUEEZE_MOVED_M,
+    SIM_CONTACT_MOVED_RADII,
+    SIM_CONTACT_TURNED_DEG,
+    SIM_FORCE_MATCH,
+    SIM_SETPOINT_ROUNDS,
+    SIM_PRELOAD_RESIDUAL,
+    SIM_PENETRATION_M,
+    SIM_PENETRATION_RADII,
+    SIM_BATCH,
+    SIM_ROWS_PER_BLOCK,
+)  # noqa: E402
