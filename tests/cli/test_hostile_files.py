@@ -27,7 +27,10 @@ from pathlib import Path
 
 import pytest
 
-from tests.common import BOX, invoke, one_error_line
+from tests.common import BOX, invoke, needs_sim, one_error_line
+
+#: The commands that need the sim extra (MuJoCo): skipped without it, as their own tests are.
+NEEDS_SIM = {"simulate", "hand"}
 
 #: Each command of the CLI, with its file arguments. ``skip`` names (argument, hostile kind) pairs that are
 #: not hostile for that argument, with the reason.
@@ -48,6 +51,8 @@ COMMANDS = {
     "quality --robust": ("quality {in:grasps} --top 1 --robust 8 --mesh {in:mesh} -o {out:robust.parquet}", {}),
     "export": ("export {in:grasps} -o {out:wide.parquet}", {}),
     "bench": ("bench {in:mesh} -n 6 --grasps 10 --workers 1 --json {out:bench.json} --markdown {out:bench.md}", {}),
+    "simulate": ("simulate {in:grasps} --top 1 --mesh {in:mesh} --workers 1 -o {out:sim.parquet}", {}),
+    "hand": ("hand {in:grasps} --hand {in:hand} --top 1 --starts 1 --mesh {in:mesh} --workers 1 -o {out:hand.parquet}", {}),
 }
 
 INPUT_KINDS = ("long", "fifo", "folder", "missing", "empty")
@@ -78,9 +83,14 @@ def _cases() -> list[Case]:
     return cases
 
 
+def _with_sim_mark(commands):
+    """Each command, marked ``needs_sim`` if it needs MuJoCo."""
+    return [pytest.param(command, marks=needs_sim) if command in NEEDS_SIM else command for command in commands]
+
+
 @pytest.fixture(scope="module")
 def valid_files(tmp_path_factory) -> dict[str, Path]:
-    """A mesh, a sampled contacts file and a run's grasps file (with certificates), made once for the module."""
+    """A mesh, a sampled contacts file, a run's grasps file (with certificates) and a hand file, made once for the module."""
     folder = tmp_path_factory.mktemp("valid")
     mesh = folder / "box.stl"
     shutil.copy(BOX, mesh)
@@ -88,12 +98,14 @@ def valid_files(tmp_path_factory) -> dict[str, Path]:
     assert invoke("sample", mesh, "-n", 8, "-o", contacts).exit_code == 0
     result = invoke("enumerate", mesh, "-n", 10, "-o", grasps, "--certificates", "--workers", 1, "-q")
     assert result.exit_code == 0, result.output
-    return {"mesh": mesh, "contacts": contacts, "grasps": grasps}
+    from tests.hand.common import write_test_hand
+
+    return {"mesh": mesh, "contacts": contacts, "grasps": grasps, "hand": write_test_hand(folder / "hand")}
 
 
 def _hostile(folder: Path, role: str, name: str, kind: str) -> Path:
     """The hostile path of ``kind`` for a file argument called ``name`` (its extension kept)."""
-    suffix = Path(name).suffix or {"mesh": ".stl", "contacts": ".parquet", "grasps": ".parquet"}.get(name, "")
+    suffix = Path(name).suffix or {"mesh": ".stl", "contacts": ".parquet", "grasps": ".parquet", "hand": ".toml"}.get(name, "")
     if kind == "long":
         return folder / ("a" * 300 + suffix)
     if kind == "fifo":
@@ -149,7 +161,8 @@ def _unblock_fifo_later(path: Path) -> threading.Timer:
     return timer
 
 
-@pytest.mark.parametrize("case", _cases(), ids=lambda case: case.id)
+@pytest.mark.parametrize("case", [pytest.param(case, id=case.id, marks=[needs_sim] if case.command in NEEDS_SIM else [])
+                                  for case in _cases()])
 def test_every_file_argument_of_every_command_refuses_hostile_paths_in_one_line(case, valid_files, tmp_path):
     template, _ = COMMANDS[case.command]
     role, name = _slots(template)[case.slot]
@@ -167,7 +180,7 @@ def test_every_file_argument_of_every_command_refuses_hostile_paths_in_one_line(
         assert path.exists()  # an input is never replaced or removed
 
 
-@pytest.mark.parametrize("command", list(COMMANDS))
+@pytest.mark.parametrize("command", _with_sim_mark(COMMANDS))
 def test_every_command_with_a_full_standard_output_says_so_in_one_line(command, valid_files, tmp_path, monkeypatch, capsys):
     """Results written to a full disk (``> /dev/full``): one ``error:`` line (the last), exit 1, no traceback."""
     from graspscan.cli import application, main
