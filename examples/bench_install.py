@@ -173,7 +173,11 @@ def main() -> None:
             subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
             python = str(venv / "bin" / "python")
             subprocess.run([python, "-m", "pip", "install", "--quiet", "-e", f"{clone}[test]"], check=True)
-            found["suite_s"] = wall([python, "-m", "pytest", "-q", "-p", "no:cacheprovider"], cwd=clone)
+            started = time.perf_counter()  # a failing test is a figure too: its summary line is kept, not lost
+            done = subprocess.run([python, "-m", "pytest", "-q", "-p", "no:cacheprovider"], cwd=clone, capture_output=True, text=True)
+            found["suite_s"] = time.perf_counter() - started
+            found["suite_summary"] = (done.stdout.strip().splitlines() or [""])[-1]
+            found["suite_passed"] = done.returncode == 0
     finally:
         shutil.rmtree(work, ignore_errors=True)
     found["load_after"] = os.getloadavg()

@@ -34,6 +34,15 @@ needs_sim = pytest.mark.skipif(
     not SIM_INSTALLED and os.environ.get("CI") != "true", reason="needs the sim extra: pip install graspscan[sim]"
 )
 
+#: Whether the ``viz`` extra (matplotlib) is installed, or CI (which installs it) runs the tests.
+VIZ_INSTALLED = importlib.util.find_spec("matplotlib") is not None or os.environ.get("CI") == "true"
+
+#: Tests that draw pictures (matplotlib, the ``viz`` extra): skipped without it, except in CI, which installs it.
+needs_viz = pytest.mark.skipif(
+    not VIZ_INSTALLED,
+    reason="pictures need the viz extra: pip install 'graspscan[viz]'",
+)
+
 
 def invoke(*args, **kwargs):
     """Run ``graspscan *args`` in-process (arguments turned to text); exceptions other than exits propagate."""

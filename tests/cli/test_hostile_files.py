@@ -27,10 +27,10 @@ from pathlib import Path
 
 import pytest
 
-from tests.common import BOX, invoke, needs_sim, one_error_line
+from tests.common import BOX, invoke, needs_sim, needs_viz, one_error_line
 
-#: The commands that need the sim extra (MuJoCo): skipped without it, as their own tests are.
-NEEDS_SIM = {"simulate", "hand"}
+#: The commands that need an extra (MuJoCo for sim, matplotlib for pictures): skipped without it, as their own tests are.
+NEEDS_EXTRA = {"simulate": needs_sim, "hand": needs_sim, "show --png": needs_viz}
 
 #: Each command of the CLI, with its file arguments. ``skip`` names (argument, hostile kind) pairs that are
 #: not hostile for that argument, with the reason.
@@ -83,9 +83,9 @@ def _cases() -> list[Case]:
     return cases
 
 
-def _with_sim_mark(commands):
-    """Each command, marked ``needs_sim`` if it needs MuJoCo."""
-    return [pytest.param(command, marks=needs_sim) if command in NEEDS_SIM else command for command in commands]
+def _marks(command: str) -> list:
+    """The skip mark of the extra ``command`` needs, if any."""
+    return [NEEDS_EXTRA[command]] if command in NEEDS_EXTRA else []
 
 
 @pytest.fixture(scope="module")
@@ -161,8 +161,7 @@ def _unblock_fifo_later(path: Path) -> threading.Timer:
     return timer
 
 
-@pytest.mark.parametrize("case", [pytest.param(case, id=case.id, marks=[needs_sim] if case.command in NEEDS_SIM else [])
-                                  for case in _cases()])
+@pytest.mark.parametrize("case", [pytest.param(case, id=case.id, marks=_marks(case.command)) for case in _cases()])
 def test_every_file_argument_of_every_command_refuses_hostile_paths_in_one_line(case, valid_files, tmp_path):
     template, _ = COMMANDS[case.command]
     role, name = _slots(template)[case.slot]
@@ -180,7 +179,7 @@ def test_every_file_argument_of_every_command_refuses_hostile_paths_in_one_line(
         assert path.exists()  # an input is never replaced or removed
 
 
-@pytest.mark.parametrize("command", _with_sim_mark(COMMANDS))
+@pytest.mark.parametrize("command", [pytest.param(command, marks=_marks(command)) for command in COMMANDS])
 def test_every_command_with_a_full_standard_output_says_so_in_one_line(command, valid_files, tmp_path, monkeypatch, capsys):
     """Results written to a full disk (``> /dev/full``): one ``error:`` line (the last), exit 1, no traceback."""
     from graspscan.cli import application, main

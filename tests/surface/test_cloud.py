@@ -22,7 +22,7 @@ from graspscan.surface.cloud.sampling import farthest_points, sample_cloud_conta
 from graspscan.constants import DEFAULT_MU
 from graspscan.errors import CloudError, InvalidInputError
 from graspscan.surface.objects import CloudWarning, load_object, object_kind, sample_object
-from tests.common import MESHES, runner
+from tests.common import MESHES, VIZ_INSTALLED, runner
 
 BUNDLED = ("box", "triangular_prism", "l_prism", "star_prism", "stepped_cross", "torus")
 
@@ -357,14 +357,14 @@ def test_enumerate_cloud_ply_without_normals(tmp_path, n, grasps):
     assert "point" in contacts.column_names and "face" not in contacts.column_names
     ids = contacts.column("point").to_numpy()
     np.testing.assert_allclose(np.column_stack([contacts.column(c).to_numpy() for c in "xyz"]), points[ids])
-    # show without a mesh: the cloud's points in the scene
+    # show without a mesh: the cloud's points in the scene (and its pictures, with the viz extra)
     scene = tmp_path / "cloud.glb"
     picture, summary = tmp_path / "grasp.png", tmp_path / "summary.png"
-    shown = runner.invoke(
-        app, ["show", str(out), "-o", str(scene), "--png", str(picture), "--summary-png", str(summary)], catch_exceptions=False
-    )
+    pictures = ["--png", str(picture), "--summary-png", str(summary)] if VIZ_INSTALLED else []
+    shown = runner.invoke(app, ["show", str(out), "-o", str(scene), *pictures], catch_exceptions=False)
     assert shown.exit_code == 0, shown.output
-    assert picture.read_bytes().startswith(b"\x89PNG") and summary.read_bytes().startswith(b"\x89PNG")
+    if VIZ_INSTALLED:
+        assert picture.read_bytes().startswith(b"\x89PNG") and summary.read_bytes().startswith(b"\x89PNG")
     loaded = trimesh.load(scene)
     assert "points" in loaded.geometry and len(loaded.geometry["points"].vertices) == 4000
     assert "mesh" not in loaded.geometry
