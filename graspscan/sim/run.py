@@ -228,6 +228,8 @@ def simulate_grasps(
                 "verdicts": len(loads),
             }
             kept = {key: value for key, value in run.metadata.items() if key != "rows"}
+            if selection.get("rows") != "all":  # a subset: where every reader checks the rows against their source's
+                kept["quality"] = {**(kept.get("quality") or {}), "selection": selection}
             return {**kept, "simulate": entry}
 
         batches = max(1, math.ceil(total / c.SIM_BATCH))

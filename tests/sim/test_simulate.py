@@ -50,6 +50,19 @@ def test_the_top_rows_get_the_sim_columns_and_a_summary(run, tmp_path):
     assert (tmp_path / "box.sim.contacts.parquet").read_bytes() == (run.parent / "box.contacts.parquet").read_bytes()
 
 
+def test_the_top_rows_of_a_run_or_of_a_quality_file_are_a_file_every_reader_takes(run, tmp_path):
+    """Regression: ``simulate --top K`` kept the run's counts (or a quality file's selection) beside K rows, so
+    ``info``, ``show``, ``export`` and every other reader refused its output as contradicting itself."""
+    rated = tmp_path / "box.quality.parquet"
+    assert invoke("quality", run, "--top", 5, "-o", rated, "--workers", 1, "-q").exit_code == 0
+    for source in (run, rated):
+        out = tmp_path / f"{source.stem}.sim.parquet"
+        assert invoke("simulate", source, "--top", 2, "-o", out, "--workers", 1, "-q").exit_code == 0
+        result = invoke("info", out)
+        assert result.exit_code == 0, result.output
+        assert invoke("export", out, "-o", tmp_path / f"{source.stem}.wide.parquet").exit_code == 0
+
+
 def test_force_closure_rows_are_squeezed_with_their_proofs(run, tmp_path):
     out = tmp_path / "all.parquet"
     assert invoke("simulate", run, "--rows", "all", "-o", out, "--workers", 1, "-q").exit_code == 0
