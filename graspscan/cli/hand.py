@@ -12,7 +12,7 @@ from . import application
 from .application import app
 from .edge import CommandEdge
 from .options import AllowChangedMesh, GraspsFile, MeshOfRun, MeshUnits, MinMargin, Quiet, Top, TopBy, Units, Workers
-from .progress import bar_hooks, quality_progress
+from .progress import quality_progress, rating_hooks
 
 
 @app.command(short_help="Which finger goes where, and whether a real hand reaches a run's grasps (MuJoCo).")
@@ -63,7 +63,7 @@ def hand(
         summary = run_hand(
             grasps, hand_file, output, top=top, min_margin=min_margin, by=by, mesh=mesh,
             allow_changed_mesh=allow_changed_mesh, units=units.value, starts=starts, seed=seed, workers=local_workers,
-            **bar_hooks(progress),
+            **rating_hooks(progress, estimate=False),
         )
     if not quiet:
         chosen = f" (the top by {summary.by})" if summary.by else ""

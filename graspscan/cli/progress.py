@@ -34,6 +34,7 @@ __all__ = [
     "enumerate_progress",
     "quality_hooks",
     "quality_progress",
+    "rating_hooks",
     "status_line",
     "stderr_is_terminal",
 ]
@@ -207,11 +208,11 @@ def _plain_enumerate_hooks(lines: StatusLines) -> dict:
 
 def enumerate_hooks(progress) -> dict:
     """``run_enumerate`` callbacks that drive ``enumerate_progress``'s bar (or its plain lines)."""
-    return announce_ready(_plain_enumerate_hooks(progress) if isinstance(progress, StatusLines) else _bar_hooks(progress),
+    return announce_ready(_plain_enumerate_hooks(progress) if isinstance(progress, StatusLines) else _enumerate_bar_hooks(progress),
                           "on_chunk")
 
 
-def _bar_hooks(progress) -> dict:
+def _enumerate_bar_hooks(progress) -> dict:
     """``enumerate_hooks`` of a rich progress bar."""
     task = None
 
@@ -317,11 +318,11 @@ def quality_hooks(progress, workers: int = 1) -> dict:
     }
 
 
-def bar_hooks(progress) -> dict:
-    """The ``on_start`` and ``on_progress`` of ``quality_hooks``, for the rating commands that have no estimate line
-    (``simulate``, ``hand``); none without a bar. With the test hook's variable set, ``on_progress`` also
-    announces the first batch back (``announce_ready``)."""
-    if progress is None:
-        return announce_ready({}, "on_progress")
-    hooks = quality_hooks(progress)
-    return announce_ready({"on_start": hooks["on_start"], "on_progress": hooks["on_progress"]}, "on_progress")
+def rating_hooks(progress, workers: int = 1, *, estimate: bool = True) -> dict:
+    """The rating commands' callbacks: ``quality_hooks`` (none without a bar or lines), without ``on_estimate``
+    for the commands that have no estimate line (``simulate``, ``hand``: ``estimate=False``). With the test
+    hook's variable set, ``on_progress`` also announces the first batch back (``announce_ready``)."""
+    hooks = {} if progress is None else quality_hooks(progress, workers)
+    if not estimate:
+        hooks.pop("on_estimate", None)
+    return announce_ready(hooks, "on_progress")

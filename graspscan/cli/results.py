@@ -12,7 +12,7 @@ from . import application
 from .application import app
 from .edge import CommandEdge
 from .options import AllowChangedMesh, ExportFormat, GraspsFile, MeshOfRun, MinMargin, Quiet, Top, TopBy, Workers
-from .progress import announce_ready, quality_hooks, quality_progress
+from .progress import quality_progress, rating_hooks
 
 
 def rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: str, **options) -> None:
@@ -21,7 +21,7 @@ def rate_grasps(path: Path, output: Optional[Path], quiet: bool, interrupted: st
 
     progress = None if quiet else quality_progress()
     with CommandEdge(interrupted, signals=True), progress or contextlib.nullcontext():
-        hooks = announce_ready(quality_hooks(progress, options["workers"]) if progress else {}, "on_progress")
+        hooks = rating_hooks(progress, options["workers"])
         summary = run_quality(path, output, **hooks, **options)
     print_quality_summary(summary, quiet)
 

@@ -13,7 +13,7 @@ from . import application
 from .application import app
 from .edge import CommandEdge
 from .options import AllowChangedMesh, GraspsFile, MeshOfRun, MeshUnits, Quiet, Top, TopBy, Units, Workers
-from .progress import bar_hooks, quality_progress
+from .progress import quality_progress, rating_hooks
 
 
 class Protocol(str, Enum):
@@ -137,7 +137,7 @@ def simulate(
     with CommandEdge("workers stopped, no output written", signals=True), progress or contextlib.nullcontext():
         summary = simulate_grasps(
             grasps, output, top=top, by=by, rows=rows, mesh=mesh, workers=local_workers, protocol=protocol.value,
-            allow_changed_mesh=allow_changed_mesh, **bar_hooks(progress), **options,
+            allow_changed_mesh=allow_changed_mesh, **rating_hooks(progress, estimate=False), **options,
         )
     if not quiet:
         application.out.print(summary_line(summary), highlight=False, markup=False)
