@@ -41,7 +41,7 @@ from ..validation import check_extension
 from .quality import QUALITY_COLUMNS, STATUS_NAMES, grasp_qualities, torque_frame
 
 __all__ = [
-    "QualitySummary", "check_rated_output", "chosen_blocks", "chosen_rows", "default_quality_path", "rated_output",
+    "QualitySummary", "check_rated_output", "chosen_blocks", "chosen_metadata", "chosen_rows", "default_quality_path", "rated_output",
     "run_quality",
 ]
 
@@ -341,6 +341,18 @@ def chosen_rows(table: pa.Table, ids: np.ndarray, path: Path, top, min_margin, b
         "rows": int(len(rows)), "of": int(table.num_rows),
     }
     return rows, selection
+
+
+def chosen_metadata(metadata: dict, selection: dict) -> dict:
+    """The source's metadata as a rating command's output carries it, for the rows ``chosen_blocks`` chose.
+
+    Without the source's row count (the writer counts the output's); for a subset of the rows, the
+    choice in ``quality.selection``, where every reader checks a file's rows against its source's.
+    """
+    kept = {key: value for key, value in metadata.items() if key != "rows"}
+    if selection.get("rows") != "all":
+        kept["quality"] = {**(kept.get("quality") or {}), "selection": selection}
+    return kept
 
 
 def chosen_blocks(grasps: GraspFile, path: Path, top, min_margin, by, rows_per_block: int):

@@ -100,7 +100,7 @@ def run_hand(
     """
     from ..analysis.batch_pool import BatchPool
     from ..analysis.proofs import row_proofs
-    from ..analysis.quality_files import chosen_blocks, rated_output
+    from ..analysis.quality_files import chosen_blocks, chosen_metadata, rated_output
     from ..analysis.rated_rows import write_rated_rows
 
     started = time.perf_counter()
@@ -139,9 +139,7 @@ def run_hand(
             return hand_arrays(answers, joints)
 
         def entry() -> dict:
-            kept = {key: value for key, value in metadata.items() if key != "rows"}
-            if selection.get("rows") != "all":  # a subset: where every reader checks the rows against their source's
-                kept["quality"] = {**(kept.get("quality") or {}), "selection": selection}
+            kept = chosen_metadata(metadata, selection)
             statuses = {name: counts.get(name, 0) for name in STATUS_NAMES.values()}
             hand_entry = {
                 **hand_metadata(setup, reacher, units, hand_object), "source": str(path.resolve()), "selection": selection,

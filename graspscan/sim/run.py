@@ -168,7 +168,7 @@ def simulate_grasps(
     InvalidInputError, OptionConflictError, OutputError, ContactsError, MeshError, MissingExtraError
     """
     from ..analysis.batch_pool import BatchPool
-    from ..analysis.quality_files import chosen_blocks, rated_output
+    from ..analysis.quality_files import chosen_blocks, chosen_metadata, rated_output
     from ..analysis.rated_rows import write_rated_rows
     from .columns import SIM_COLUMNS, block_arrays
     from .settings import sim_settings
@@ -227,10 +227,7 @@ def simulate_grasps(
                 "held": int(sum(1 for x in loads if x > 0)),
                 "verdicts": len(loads),
             }
-            kept = {key: value for key, value in run.metadata.items() if key != "rows"}
-            if selection.get("rows") != "all":  # a subset: where every reader checks the rows against their source's
-                kept["quality"] = {**(kept.get("quality") or {}), "selection": selection}
-            return {**kept, "simulate": entry}
+            return {**chosen_metadata(run.metadata, selection), "simulate": entry}
 
         batches = max(1, math.ceil(total / c.SIM_BATCH))
         with BatchPool(make_row_worker, (run.model, run.settings), workers=min(workers, batches)) as pool:
