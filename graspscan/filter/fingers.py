@@ -24,8 +24,9 @@ from ..fingertips import fingertip_centres
 __all__ = ["close_pairs"]
 
 
-def close_pairs(points: np.ndarray, normals: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """The pairs of contacts whose fingertips of radius ``radius`` overlap, as neighbour lists.
+def close_pairs(points: np.ndarray, normals: np.ndarray, radius: float | None,
+                closest: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs of contacts whose fingertips of radius ``radius`` overlap (or are closer than ``closest``), as neighbour lists.
 
     Parameters
     ----------
@@ -33,24 +34,28 @@ def close_pairs(points: np.ndarray, normals: np.ndarray, radius: float) -> tuple
         Contact positions, in the units of ``radius``.
     normals : (n, 3) float
         Their unit inward normals.
-    radius : float
-        The fingertip radius R > 0.
+    radius : float or None
+        The fingertip radius R > 0 (None: the centres are the contacts).
+    closest : float, optional
+        The least distance two fingertip centres may be apart, > 0
+        (default 2R: the fingertips touch and fit).
 
     Returns
     -------
     offsets : (n + 1,) int64
     neighbours : (E,) int64
         Contact a's neighbours b > a (fingertip centres ``p - R n`` closer
-        than 2R, strictly) are ``neighbours[offsets[a]:offsets[a + 1]]``,
+        than ``closest``, strictly) are ``neighbours[offsets[a]:offsets[a + 1]]``,
         ascending.
     """
     from scipy.spatial import cKDTree  # scipy only for runs with a finger radius
 
+    closest = 2.0 * radius if closest is None else float(closest)
     centres = fingertip_centres(points, normals, radius)
-    pairs = cKDTree(centres).query_pairs(2.0 * radius, output_type="ndarray").astype(np.int64).reshape(-1, 2)
+    pairs = cKDTree(centres).query_pairs(closest, output_type="ndarray").astype(np.int64).reshape(-1, 2)
     pairs = np.sort(pairs, axis=1)
-    # query_pairs keeps distances <= 2R; fingertips exactly 2R apart touch and fit
-    pairs = pairs[np.linalg.norm(centres[pairs[:, 0]] - centres[pairs[:, 1]], axis=1) < 2.0 * radius]
+    # query_pairs keeps distances <= closest; fingertips exactly 2R apart touch and fit
+    pairs = pairs[np.linalg.norm(centres[pairs[:, 0]] - centres[pairs[:, 1]], axis=1) < closest]
     pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
     offsets = np.zeros(len(centres) + 1, dtype=np.int64)
     np.cumsum(np.bincount(pairs[:, 0], minlength=len(centres)), out=offsets[1:])

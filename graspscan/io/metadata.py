@@ -26,7 +26,8 @@ import pyarrow.parquet as pq
 from ..constants import RECORDED_FRICTION_RTOL
 from ..errors import OutputError, printable
 from ..ranks import grasp_count
-from ..record import RECORDED_TYPES, Counts
+from ..record import RECORDED_TYPES, Counts, SamplingOptions
+from ..record.lengths import counted_options
 from ..validation import friction_angle_deg
 from .files import input_file_problem
 from .keyvalue import metadata_disagreement
@@ -389,9 +390,9 @@ def run_consistency_problem(
     problem = counts_problem(counts, rows, labelled=labelled, fraction=fraction, subset=subset)
     if problem:
         return problem
-    for name, option in (("rejected_fingers", "finger_radius"), ("rejected_span", "max_span")):
-        if counts.get(name, 0) and metadata.get(option) is None:
-            return f"counts.{name} is {counts[name]:,} but the run records no {option}"
+    for name, options in counted_options(SamplingOptions).items():  # the options that skip the grasps it counts
+        if counts.get(name, 0) and all(metadata.get(option) is None for option in options):
+            return f"counts.{name} is {counts[name]:,} but the run records no {' or '.join(options)}"
     if force_closure_rows is not None:
         force_closure = counts["force_closure"]
         if force_closure_rows > force_closure or (not subset and force_closure_rows != force_closure):

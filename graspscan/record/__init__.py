@@ -4,7 +4,8 @@
 ``SamplingOptions``, ``Friction``, ``WorkOptions``, ``RowOptions``,
 ``ExecutionOptions``, ``OutputOptions``), ``options`` makes a record from a
 command's options or a library's arguments (``run_record``,
-``common_record``), ``encoding`` writes it into a file's metadata and reads
+``common_record``), ``lengths`` resolves and checks every length option
+against the object and gives the chunk worker its limits, ``encoding`` writes it into a file's metadata and reads
 it back, and gives what identifies a run (``record_identity``); ``counts``
 holds ``Counts``. Everything else reads a run's parameters from here.
 """

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import OptionConflictError, OptionNotApplicableError
+from .lengths import length_fields
 from .parts import NOT_SAMPLED, OPTIONS, PARTS, Friction, ObjectSource, RunRecord, SamplingOptions, flag_of
 
 __all__ = ["common_record", "default_output_path", "run_record"]
@@ -52,7 +53,7 @@ def _contacts_file_sampling(path: Path, sampling: dict, labelled: bool) -> Sampl
         A sampling option was given (``seed`` is a labelled run's sample seed),
         or a fingertip length as a share of the object's size.
     """
-    lengths = ("finger_radius", "max_span")
+    lengths = [name for name, rule in length_fields(SamplingOptions).items() if rule.contacts_file]
     refused = [flag_of(SamplingOptions, name) for name in SamplingOptions.option_names()
                if name in sampling and name not in lengths and not (name == "seed" and labelled)]
     if refused:
@@ -91,7 +92,8 @@ def run_record(**options) -> RunRecord:
     ``contacts`` (read them) supplies the contacts (with both, the file's are
     used and the mesh is recorded). The sampling options are refused beside
     a contacts file, except ``seed`` for a labelled run (it also draws the
-    sample of rejected grasps) and ``finger_radius`` in the contacts' units.
+    sample of rejected grasps) and the fingertips' lengths in the contacts'
+    units (``lengths.LengthRule.contacts_file``).
     ``output`` None is ``default_output_path``. ``mu`` or ``friction_angle``
     (degrees; neither: the paper's 10 degrees).
 

@@ -29,7 +29,10 @@ from pathlib import Path
 from ..constants import CRITICAL_FRICTION_FLOOR, CRITICAL_FRICTION_WIDTH, DEFAULT_MU
 from ..errors import InvalidInputError, OptionConflictError
 from ..ranks import FINGERS
-from ..validation import Length, check_mu, check_not_both, check_scale, friction_angle_deg, parse_length
+from ..constants import MAX_SPAN_TIMES_SIZE
+from ..validation import Length, check_mu, check_not_both, check_scale, friction_angle_deg
+from .fields import BOOLEAN, INTEGER, LIST, NONE, NUMBER, TEXT, Recorded, flag_of, recorded, unrecorded  # noqa: F401 - this module's interface
+from .lengths import FingertipLimits, LengthRule, fingertip_limits, parse_lengths
 
 #: The exact stage's methods (``exact.decide``): the compiled one with Clarabel for what it leaves, or Clarabel alone.
 EXACT_METHODS = ("auto", "clarabel")
@@ -46,58 +49,6 @@ DEFAULT_SEED = 0
 
 #: Normals of a mesh's contacts unless told otherwise (a cloud: its file's when it has them, else estimated).
 DEFAULT_NORMALS = "face"
-
-TEXT, NUMBER, INTEGER, BOOLEAN, LIST, NONE = (str,), (int, float), (int,), (bool,), (list,), (type(None),)
-
-
-@dataclass(frozen=True)
-class Recorded:
-    """How a file records one field of the record.
-
-    key : the field's key in a grasps file's metadata (None: not recorded there)
-    identity : its key in the run's identity (None: no part of it)
-    types : the JSON types the metadata's value may have
-    omit_none : the metadata leaves the key out when the value is None
-    written : (the record's value, the metadata's) where they differ
-    later : an option later versions added: when it is None (not given)
-        neither the metadata nor the identity holds its key, so a run
-        without it records, and resumes under, what it did before the
-        option existed
-    """
-
-    key: str | None
-    identity: str | None
-    types: tuple
-    omit_none: bool = False
-    written: tuple[tuple[str, str], ...] = ()
-    later: bool = False
-
-
-def recorded(default, key: str | None, *, identity: str | None = "", types: tuple, omit_none: bool = False,
-             written: dict | None = None, flag: str | None = None, option: str | None = None, factory=None,
-             later: bool = False):
-    """A record field and how files record it (``identity`` "" is ``key``); ``flag`` is its command-line spelling
-    where it is not ``--NAME``, ``option`` its keyword for ``RunRecord.changed`` where it is not the field's name;
-    ``later``: an option that is in no file or identity when not given (``Recorded.later``)."""
-    metadata = {"recorded": Recorded(key, key if identity == "" else identity, types, omit_none or later,
-                                     tuple((written or {}).items()), later)}
-    metadata.update({name: value for name, value in (("flag", flag), ("option", option)) if value is not None})
-    if factory is not None:
-        return field(default_factory=factory, metadata=metadata)
-    return field(default=default, metadata=metadata)
-
-
-def unrecorded(default, *, flag: str | None = None, option: str | None = None):
-    """A field no file records (where the run runs, where it writes)."""
-    metadata = {name: value for name, value in (("flag", flag), ("option", option)) if value is not None}
-    return field(default=default, metadata=metadata)
-
-
-def flag_of(part, name: str) -> str:
-    """The command line's spelling of a field: ``--edge-clearance``, ``-n``."""
-    found = {f.name: f for f in fields(part)}[name]
-    return found.metadata.get("flag", "--" + name.replace("_", "-"))
-
 
 @dataclass(frozen=True)
 class SamplingOptions:
@@ -118,7 +69,9 @@ class SamplingOptions:
         A point cloud's threshold for contact candidates (None: the default).
     edge_clearance, finger_radius, approach_length, max_span : validation.Length or None
         Lengths in object units or % of its size (text ``D`` / ``D%`` is
-        parsed): no contact within ``edge_clearance`` of a sharp edge (faces
+        parsed; each field's ``lengths.LengthRule`` says how it is checked
+        against the object and what the chunk worker skips by it,
+        ``fingertip_limits``): no contact within ``edge_clearance`` of a sharp edge (faces
         meeting at more than ``edge_angle`` degrees; meshes only); only
         contacts a fingertip of radius ``finger_radius`` reaches moving in
         over ``approach_length``. The chunk worker skips a grasp whose
@@ -128,9 +81,9 @@ class SamplingOptions:
         Degrees (None: ``constants.DEFAULT_EDGE_ANGLE_DEG``).
 
     The contacts of a contacts file are not sampled: their record holds
-    None for every field but ``finger_radius`` and ``max_span`` (in the
-    contacts' units) and,
-    once read, ``n``. The record a run writes holds what the sampling applied
+    None for every field but the lengths that apply to them
+    (``LengthRule.contacts_file``, in the contacts' units) and, once read,
+    ``n``. The record a run writes holds what the sampling applied
     (``surface.objects.SamplingReport.applied``): the sampler chosen, a
     cloud's normals, K and threshold, every length in the object's units.
     """
@@ -141,18 +94,27 @@ class SamplingOptions:
     normals: str | None = recorded(DEFAULT_NORMALS, "normals", types=TEXT + NONE, written={"estimate": "estimated"})
     neighbors: int | None = recorded(None, "neighbors", types=INTEGER + NONE, omit_none=True)
     min_planarity: float | None = recorded(None, "min_planarity", types=NUMBER + NONE, omit_none=True)
-    edge_clearance: Length | None = recorded(None, "edge_clearance", types=NUMBER, omit_none=True)
+    edge_clearance: Length | None = recorded(None, "edge_clearance", types=NUMBER, omit_none=True, length=LengthRule())
     edge_angle: float | None = recorded(None, "edge_angle_deg", types=NUMBER, omit_none=True)
-    finger_radius: Length | None = recorded(None, "finger_radius", identity="finger_radius_given", types=NUMBER + NONE)
-    approach_length: Length | None = recorded(None, "approach_length", types=NUMBER, omit_none=True)
-    max_span: Length | None = recorded(None, "max_span", types=NUMBER, later=True)
+    finger_radius: Length | None = recorded(
+        None, "finger_radius", identity="finger_radius_given", types=NUMBER + NONE,
+        length=LengthRule(positive=True, contacts_file=True, fingertips=(("radius", 1.0), ("closest", 2.0)),
+                          counted="rejected_fingers"),
+    )
+    approach_length: Length | None = recorded(
+        None, "approach_length", types=NUMBER, omit_none=True,
+        length=LengthRule(needs="finger_radius", needs_reason="is the fingertip's approach", absent=0.0),
+    )
+    max_span: Length | None = recorded(
+        None, "max_span", types=NUMBER, later=True,
+        length=LengthRule(positive=True, contacts_file=True, below_extent=MAX_SPAN_TIMES_SIZE, least_radii=2.0,
+                          least_reason="fingertips that do not overlap are at least that far apart, "
+                          "so every grasp would be skipped",
+                          fingertips=(("widest", 1.0),), counted="rejected_span"),
+    )
 
     def __post_init__(self):
-        for name in ("edge_clearance", "finger_radius", "approach_length", "max_span"):
-            length = parse_length(getattr(self, name), flag_of(SamplingOptions, name), positive=name in ("finger_radius", "max_span"))
-            object.__setattr__(self, name, length)
-        if self.approach_length is not None and self.finger_radius is None:
-            raise OptionConflictError("--approach-length is the fingertip's approach: give --finger-radius too")
+        parse_lengths(self)
         if self.edge_angle is not None and self.edge_clearance is None:
             raise OptionConflictError("--edge-angle says which edges --edge-clearance keeps contacts from: give both")
 
@@ -167,6 +129,10 @@ class SamplingOptions:
         """The sampling options' names, as a command's parameters and ``given`` spell them."""
         return tuple(f.name for f in fields(cls))
 
+    def fingertip_limits(self) -> FingertipLimits:
+        """What the chunk worker skips grasps by, from these (applied: resolved) lengths (``lengths.fingertip_limits``)."""
+        return fingertip_limits(self)
+
     def for_grasps(self) -> SamplingOptions:
         """These options, refused unless they sample enough contacts for a four-finger grasp."""
         if self.n is not None and self.n < FINGERS:
@@ -176,6 +142,11 @@ class SamplingOptions:
 
 #: A contacts file's sampling: nothing sampled (``n`` is the file's once read).
 NOT_SAMPLED = {name: None for name in SamplingOptions.option_names()}
+
+
+def fingertip_limits_of(**lengths) -> FingertipLimits:
+    """The chunk worker's limits of a library caller's lengths (``SamplingOptions`` field names, floats in the contacts' units)."""
+    return SamplingOptions(**{**NOT_SAMPLED, **lengths}).fingertip_limits()
 
 
 @dataclass(frozen=True)

@@ -27,13 +27,13 @@ import numpy as np
 from ..codes import Reason, Verdict
 from ..compiled.loader import compiled_kernels
 from ..contacts import Contacts
-from ..errors import InvalidInputError
 from ..exact import ExactResult, ExactStage
 from ..exact.critical import critical_frictions
 from ..filter import filter_tolerances
 from ..filter.fingers import close_pairs
 from ..fingertips import fingertip_centres, span_limit
 from ..record import Counts, RowOptions, WorkOptions
+from ..record.lengths import FingertipLimits
 from ..validation import unit_scaled
 from .chunk_result import ChunkResult, Timing, joined_results
 from .label_sample import in_label_sample
@@ -71,20 +71,18 @@ class ChunkEvaluator:
     rows : RowOptions, optional
         Which rows come back: the force-closure ones, or labelled ones
         (``labelled``, ``label_seed``).
-    finger_radius : float or None
-        The fingertip radius R, in the contacts' units: a grasp with two
-        fingertips that overlap (centres p - R n closer than 2R) is skipped
-        and counted (``rejected_fingers``, ``filter.fingers``). None: no
-        fingertips.
-    max_span : float or None
-        The largest span, in the contacts' units: a grasp whose fingertips
-        fit but two of whose fingertip centres (``fingertips``: the contacts
-        without a radius) are farther apart is skipped and counted
-        (``rejected_span``). None: any span.
+    fingertips : record.lengths.FingertipLimits, optional
+        In the contacts' units, from the run's record: the fingertip centres
+        (p - R n for fingertips of radius R, else the contacts); a grasp two
+        of whose centres are closer than ``closest`` (2R: fingertips that
+        overlap) is skipped and counted (``rejected_fingers``,
+        ``filter.fingers``), and one whose centres fit but two of which are
+        farther apart than ``widest`` (``fingertips``) is skipped and
+        counted (``rejected_span``). Default: no limits.
     """
 
     def __init__(self, contacts: Contacts, mu: float, work: WorkOptions | None = None, rows: RowOptions | None = None,
-                 finger_radius: float | None = None, max_span: float | None = None):
+                 fingertips: FingertipLimits | None = None):
         # C-contiguous and writeable float64: the compiled kernels' one
         # signature (a read-only array, e.g. unpickled on a Dask worker,
         # would be another type and compile again). The positions times a
@@ -99,13 +97,14 @@ class ChunkEvaluator:
         self.rows = RowOptions() if rows is None else rows
         self.labelled = self.rows.labelled
         self.stage = ExactStage(mu, want_margin=self.work.margin, method=self.work.exact_method)
-        # the pairs of contacts whose fingertip centres p - R n are closer than 2R,
-        # from the unscaled positions (R is in the contacts' units)
-        self.close = None if finger_radius is None else close_pairs(contacts.points, contacts.normals, finger_radius)
+        tips = FingertipLimits() if fingertips is None else fingertips
+        # the pairs of contacts whose fingertip centres are closer than the closest,
+        # from the unscaled positions (the limits are in the contacts' units)
+        self.close = None if tips.closest is None else close_pairs(contacts.points, contacts.normals, tips.radius, tips.closest)
         # the fingertip centres the span is measured between, in the contacts' units (as every output computes them)
-        self.centres = _NO_CENTRES if max_span is None else np.require(
-            fingertip_centres(contacts.points, contacts.normals, finger_radius), dtype=np.float64, requirements=("C", "W"))
-        self.span_limit = 0.0 if max_span is None else span_limit(float(max_span))  # the kernel's squared bound
+        self.centres = _NO_CENTRES if tips.widest is None else np.require(
+            fingertip_centres(contacts.points, contacts.normals, tips.radius), dtype=np.float64, requirements=("C", "W"))
+        self.span_limit = 0.0 if tips.widest is None else span_limit(float(tips.widest))  # the kernel's squared bound
 
     def __call__(self, start: int, stop: int) -> ChunkResult:
         """Evaluate the grasps of ranks [start, stop)."""
@@ -212,17 +211,10 @@ class ChunkInputs:
     mu: float
     work: WorkOptions = field(default_factory=WorkOptions)
     rows: RowOptions = field(default_factory=RowOptions)
-    finger_radius: float | None = None
-    max_span: float | None = None
-
-    def __post_init__(self):
-        for name in ("finger_radius", "max_span"):
-            length = getattr(self, name)
-            if length is not None and not (math.isfinite(float(length)) and length > 0):
-                raise InvalidInputError(f"the {name.replace('_', ' ')} must be a finite number > 0, got {length}")
+    fingertips: FingertipLimits = field(default_factory=FingertipLimits)
 
     def evaluator(self) -> ChunkEvaluator:
-        return ChunkEvaluator(self.contacts, self.mu, self.work, self.rows, self.finger_radius, self.max_span)
+        return ChunkEvaluator(self.contacts, self.mu, self.work, self.rows, self.fingertips)
 
 
 def decided_forces_of(decided, survivors: np.ndarray, count: int) -> np.ndarray:

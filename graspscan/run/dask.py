@@ -94,8 +94,7 @@ def check_scheduler_address(address: str) -> str:
 
 def inputs_token(inputs: ChunkInputs) -> str:
     """A name for a run's chunk inputs: equal inputs give equal tokens on every machine."""
-    described = f"{contacts_sha256(inputs.contacts)} {float(inputs.mu).hex()} {inputs.work!r} {inputs.rows!r} {inputs.finger_radius!r}"
-    described += f" {inputs.max_span!r}" if inputs.max_span is not None else ""  # a run without one: the token it had
+    described = f"{contacts_sha256(inputs.contacts)} {float(inputs.mu).hex()} {inputs.work!r} {inputs.rows!r} {inputs.fingertips!r}"
     return hashlib.sha256(described.encode()).hexdigest()
 
 

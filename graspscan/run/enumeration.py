@@ -24,6 +24,8 @@ from ..errors import InvalidInputError
 from ..io.schema import grasp_schema, record_batch
 from ..ranks import FINGERS, ChunkPlan, check_rank_space
 from ..record import Counts, ExecutionOptions, RowOptions, WorkOptions
+from ..record.lengths import FingertipLimits
+from ..record.parts import fingertip_limits_of
 from ..validation import check_mu
 from .chunk import ChunkInputs, Task
 from .chunk_result import ChunkResult, Timing
@@ -138,12 +140,13 @@ class GraspEnumeration:
         Labelled rows (``labelled``: every grasp the exact test decided and a
         seeded fraction of the filter's rejections, with ``reason`` and
         ``verdict``), and the ranks when ``ranks`` is not given.
-    finger_radius : float, optional
-        Skip the grasps whose fingertips of this radius would overlap (the
-        contacts' units).
-    max_span : float, optional
-        Skip the grasps whose fingertip centres (``fingertips``) are farther
-        apart than this (the contacts' units).
+    fingertips : record.lengths.FingertipLimits, optional
+        What the chunk worker skips grasps by, in the contacts' units: a
+        run's ``SamplingOptions.fingertip_limits()``.
+    finger_radius, max_span : float, optional
+        Shorthands for ``fingertips`` (not with it): skip the grasps whose
+        fingertips of this radius would overlap, and those whose fingertip
+        centres (``fingertips``) are farther apart than the span.
     execution : ExecutionOptions, optional
         Local workers (default all cores) or a Dask scheduler's address
         (``tcp://HOST:PORT``, needs ``pip install 'graspscan[dask]'``), and
@@ -160,6 +163,7 @@ class GraspEnumeration:
         ranks=None,
         work: WorkOptions | None = None,
         rows: RowOptions | None = None,
+        fingertips: FingertipLimits | None = None,
         finger_radius: float | None = None,
         max_span: float | None = None,
         execution: ExecutionOptions | None = None,
@@ -176,10 +180,14 @@ class GraspEnumeration:
             raise InvalidInputError("give work or use_filter, not both")
         self.work = work if work is not None else WorkOptions(use_filter=True if use_filter is None else use_filter)
         self.rows = RowOptions() if rows is None else rows
-        self.inputs = ChunkInputs(contacts, check_mu(mu), self.work, self.rows, finger_radius, max_span)  # checked before any worker starts
+        lengths = {name: value for name, value in (("finger_radius", finger_radius), ("max_span", max_span)) if value is not None}
+        if fingertips is not None and lengths:
+            raise InvalidInputError(f"give fingertips or {', '.join(lengths)}, not both")
+        fingertips = fingertips if fingertips is not None else fingertip_limits_of(**lengths)
+        self.inputs = ChunkInputs(contacts, check_mu(mu), self.work, self.rows, fingertips)  # checked before any worker starts
         self.contacts = contacts
         self.mu = self.inputs.mu
-        self.finger_radius = finger_radius
+        self.fingertips = fingertips
         self.execution = execution_options(execution, workers=workers, chunk_size=chunk_size, scheduler=scheduler)
         self.workers = worker_count(self.execution)
         self.chunk_size = self.execution.chunk_size

@@ -27,7 +27,7 @@ from ..io.lock import OutputLock
 from ..io.writer import check_lone_output
 from ..record import ObjectSource, with_facts
 from ..record.encoding import source_metadata
-from ..surface.extents import bounding_extents, check_length_fits, check_span_fits
+from ..record.lengths import bounding_extents, resolve_lengths
 from ..surface.mesh import check_object_input, mesh_sha256
 from ..validation import check_extension
 from .wording import sampling_lines
@@ -56,12 +56,6 @@ class ObjectContacts:
         radius = self.source.sampling.finger_radius
         return None if radius is None else radius.value
 
-    @property
-    def max_span(self) -> float | None:
-        """The largest span in the contacts' units (a ``D%`` resolved), None for any span."""
-        span = self.source.sampling.max_span
-        return None if span is None else span.value
-
 
 def object_contacts(source: ObjectSource) -> ObjectContacts:
     """The contacts of ``source``: read from its contacts file (times its scale) or sampled on its object.
@@ -69,9 +63,8 @@ def object_contacts(source: ObjectSource) -> ObjectContacts:
     Raises
     ------
     InvalidInputError
-        A fingertip radius of at least half the contacts' largest extent, or
-        a largest span that keeps no grasp or is in other units (as
-        ``surface.objects`` refuses them on an object).
+        A length the contacts refuse (``record.lengths.resolve_lengths``, as
+        an object refuses it).
     """
     if source.sampled:
         return sample_contacts_on(source)
@@ -81,12 +74,7 @@ def object_contacts(source: ObjectSource) -> ObjectContacts:
     scale = source.scale
     contacts = read if scale == 1.0 else Contacts(read.points * scale, read.normals, read.faces, read.point_ids)
     extents = bounding_extents(contacts.points)
-    radius = source.sampling.finger_radius
-    if radius is not None:
-        check_length_fits("--finger-radius", radius, radius.value, extents, "contacts")
-    span = source.sampling.max_span
-    if span is not None:
-        check_span_fits(span, span.value, extents, None if radius is None else radius.value, "contacts")
+    resolve_lengths(source.sampling, extents, whose="contacts")  # given in the contacts' units: only checked
     applied = replace(source, sampling=replace(source.sampling, n=len(contacts)))
     return ObjectContacts(contacts, applied, {"contacts_extents": [float(side) for side in extents]}, **digests)
 
@@ -130,7 +118,7 @@ def _report_facts(report) -> dict:
         facts["facet_area_spread"] = round(float(report.facet_spread), 6)
     if report.size is not None:
         facts["object_size"] = float(report.size)
-    if report.edge_clearance is not None or report.finger_radius is not None:
+    if "edge_clearance" in report.lengths or "finger_radius" in report.lengths:  # the lengths the sampling tests
         facts["rejected_candidates"] = {key: int(count) for key, count in report.rejections.counts.items()}
     return facts
 

@@ -4,8 +4,9 @@
 enumeration, refuses a run too large to start unconfirmed, continues from
 the checkpoint (``--resume``) or starts one, writes every chunk's rows as
 they come and, at the end, the metadata: the record as the run applied it
-(``record.record_metadata``) and what the run found. The fingertip radius the
-chunk workers skip with is the applied record's, in the object's units.
+(``record.record_metadata``) and what the run found. The chunk workers skip
+grasps by the applied record's lengths, in the object's units
+(``SamplingOptions.fingertip_limits``).
 """
 
 from __future__ import annotations
@@ -64,8 +65,8 @@ def write_run(
     """
     found = object_contacts(record.source)
     enumeration = GraspEnumeration(
-        found.contacts, record.mu, work=record.work, rows=record.rows, finger_radius=found.finger_radius,
-        max_span=found.max_span, execution=record.execution,
+        found.contacts, record.mu, work=record.work, rows=record.rows,
+        fingertips=found.source.sampling.fingertip_limits(), execution=record.execution,
     )
     try:
         return _write(record, started, hooks, found, enumeration, written_to or Path(record.output.path), keep_checkpoint)

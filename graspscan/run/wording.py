@@ -62,7 +62,7 @@ def sampling_lines(source: ObjectSource, facts: dict) -> list[str]:
 
 def _size_line(scale: float, facts: dict) -> str:
     """``object: 2 x 1.4 x 1 (its bounding box, in the file's units)``, or ''."""
-    from ..surface.extents import extents_text
+    from ..record.lengths import extents_text
 
     units = "the file's units" if scale == 1.0 else f"the file's units times --scale {scale:g}"
     if facts.get("contacts_extents") is not None:

@@ -5,9 +5,10 @@
 table of points) becomes an ``OrientedCloud`` with inward normals and
 planarity; anything else goes to ``mesh.load_mesh``. Either is first
 multiplied by the run's ``--scale`` (``scaled``), before anything else looks
-at it. ``sample_object`` picks the contacts on either, and refuses a length
-option of at least half the object's largest extent (``check_length_fits``):
-such a length is almost always in other units than the object's.
+at it. ``sample_object`` picks the contacts on either, with the record's
+lengths resolved and checked against the object (``record.lengths``: one
+of at least half the object's largest extent is almost always in other
+units than the object's).
 """
 
 from __future__ import annotations
@@ -29,16 +30,16 @@ from ..contacts import Contacts
 from ..io.files import is_regular_file
 from ..errors import CloudWarning, InvalidInputError, OptionNotApplicableError
 from ..record import SamplingOptions
+from ..record.lengths import bounding_extents, extents_text, length_fields, resolve_lengths  # noqa: F401 - part of this module's interface
 from ..validation import Length, check_scale
 from .admissible import Admissibility, Rejections, reachable
 from .admissible import edge_clearance as edge_clearance_rule
 from .edges import object_size, sharp_edges
-from .extents import bounding_extents, check_length_fits, check_span_fits, extents_text  # noqa: F401 - part of this module's interface
 from .mesh import load_mesh
 from .sampling import SAMPLERS, _as_generator, _check_count, auto_sampler, sample_contacts
 
 __all__ = [
-    "CloudWarning", "CLOUD_NORMAL_MODES", "SamplingReport", "bounding_extents", "check_length_fits", "extents_text", "is_cloud", "load_object", "object_kind", "sample_object", "scaled",
+    "CloudWarning", "CLOUD_NORMAL_MODES", "SamplingReport", "bounding_extents", "extents_text", "is_cloud", "load_object", "object_kind", "sample_object", "scaled",
 ]
 
 #: How a cloud's normals are obtained: "auto" (the file's when it has them,
@@ -153,8 +154,8 @@ class SamplingReport:
     extents : the sides of the object's axis-aligned bounding box
     size : the object's size (largest distance between two vertices or points),
         when a length option was given
-    edge_clearance, edge_angle_deg, finger_radius, approach_length, max_span :
-        the options in the object's units, None when not given
+    lengths : the length options in the object's units (``record.lengths.resolve_lengths``), by name: those given
+    edge_angle_deg : the edge clearance's angle, when an edge clearance was given
     rejections : the candidates each admissibility test refused
     candidates, min_planarity : a cloud's candidate points and the threshold
         that kept them
@@ -166,11 +167,8 @@ class SamplingReport:
     facet_spread: float | None = None
     extents: np.ndarray | None = None
     size: float | None = None
-    edge_clearance: float | None = None
+    lengths: dict[str, float] = field(default_factory=dict)
     edge_angle_deg: float | None = None
-    finger_radius: float | None = None
-    approach_length: float | None = None
-    max_span: float | None = None
     rejections: Rejections = field(default_factory=Rejections)
     candidates: int | None = None
     min_planarity: float | None = None
@@ -179,12 +177,11 @@ class SamplingReport:
 
     def applied(self, sampling: SamplingOptions) -> SamplingOptions:
         """``sampling`` as it was applied: the sampler chosen, a cloud's normals, K and threshold, lengths in the object's units."""
-        length = lambda value: None if value is None else Length(float(value))  # noqa: E731
+        lengths = {name: None if name not in self.lengths else Length(float(self.lengths[name]))
+                   for name in length_fields(SamplingOptions)}
         return dataclasses.replace(
             sampling, sampler=self.sampler, normals=self.normals or sampling.normals, neighbors=self.neighbors,
-            min_planarity=self.min_planarity, edge_clearance=length(self.edge_clearance), edge_angle=self.edge_angle_deg,
-            finger_radius=length(self.finger_radius), approach_length=length(self.approach_length),
-            max_span=length(self.max_span),
+            min_planarity=self.min_planarity, edge_angle=self.edge_angle_deg, **lengths,
         )
 
 
@@ -209,10 +206,10 @@ def sample_object(
     default ``constants.DEFAULT_EDGE_ANGLE_DEG``); ``finger_radius`` R keeps
     only contacts a fingertip sphere of radius R reaches, moving in along
     the normal over ``approach_length`` (default 0: the sphere alone)
-    without meeting the object (``reach.py``); ``max_span`` is only resolved
-    and checked here (``check_span_fits``: the chunk worker skips the grasps
-    wider than it). Refused candidates are drawn
-    again (``admissible.py``). ``report`` is filled in with the object's
+    without meeting the object (``reach.py``). Every length is resolved and
+    checked here (``record.lengths.resolve_lengths``), those the sampling
+    does not use for the chunk worker (``SamplingOptions.fingertip_limits``).
+    Refused candidates are drawn again (``admissible.py``). ``report`` is filled in with the object's
     extents and size, the choices made and the candidates refused
     (``SamplingReport.applied``: the options as applied). ``rng``, a
     generator, is drawn from instead of one seeded with ``sampling.seed``
@@ -222,8 +219,7 @@ def sample_object(
     ------
     InvalidInputError
         A sampler or option that does not fit the object, or a bad n or
-        length, or a length of at least half the object's largest extent
-        (``check_length_fits``).
+        length, or a length the object refuses (``resolve_lengths``).
     OptionNotApplicableError
         ``edge_clearance`` or ``edge_angle`` on a point cloud.
     CloudError
@@ -232,7 +228,7 @@ def sample_object(
     count = _check_count(sampling.n)
     generator = _as_generator(sampling.seed if rng is None else rng)
     report = report if report is not None else SamplingReport()
-    sampler, clearance, radius = sampling.sampler, sampling.edge_clearance, sampling.finger_radius
+    sampler, clearance = sampling.sampler, sampling.edge_clearance
     if is_cloud(obj):
         if sampler in SAMPLERS:
             raise InvalidInputError(
@@ -243,16 +239,12 @@ def sample_object(
             raise OptionNotApplicableError(
                 f"{option} is for meshes; on a point cloud --min-planarity keeps contacts off edges and corners"
             )
-        rules = []
-        report.extents = bounding_extents(obj.points)
         report.normals = "given" if obj.normals_source == "given" else "estimate"
         report.neighbors = obj.neighbors
-        if radius is not None or sampling.max_span is not None:
-            report.size = object_size(obj.points)
-        if radius is not None:
-            report.finger_radius, report.approach_length = _fingertip_lengths(radius, sampling.approach_length, report)
-            rules.append(_cloud_reach(obj.points, report.finger_radius, report.approach_length))
-        _resolve_span(sampling.max_span, report)
+        lengths = _resolved(obj.points, sampling, report)
+        rules = []
+        if "finger_radius" in lengths:
+            rules.append(_cloud_reach(obj.points, lengths["finger_radius"], lengths["approach_length"]))
         planarity = None if sampling.min_planarity is None else float(sampling.min_planarity)
         report.sampler = "fps" if sampler in (None, "auto") else sampler
         report.min_planarity = default_min_planarity(obj) if planarity is None else planarity
@@ -268,39 +260,28 @@ def sample_object(
         report.sampler, report.facet_spread = auto_sampler(obj)
     else:
         report.sampler = sampler
+    lengths = _resolved(obj.vertices, sampling, report)
     rules = []
-    report.extents = bounding_extents(obj.vertices)
-    if clearance is not None or radius is not None or sampling.max_span is not None:
-        report.size = object_size(obj.vertices)
     if clearance is not None:
         report.edge_angle_deg = DEFAULT_EDGE_ANGLE_DEG if sampling.edge_angle is None else float(sampling.edge_angle)
-        resolved = clearance.resolve(report.size)
-        report.edge_clearance = check_length_fits("--edge-clearance", clearance, resolved, report.extents)
         edges = sharp_edges(obj, report.edge_angle_deg, report.size)
-        if report.edge_clearance > 0.0:
-            rules.append(edge_clearance_rule(edges, report.edge_clearance))
-    if radius is not None:
-        report.finger_radius, report.approach_length = _fingertip_lengths(radius, sampling.approach_length, report)
-        rules.append(_mesh_reach(obj, report.finger_radius, report.approach_length))
-    _resolve_span(sampling.max_span, report)
+        if lengths["edge_clearance"] > 0.0:
+            rules.append(edge_clearance_rule(edges, lengths["edge_clearance"]))
+    if "finger_radius" in lengths:
+        rules.append(_mesh_reach(obj, lengths["finger_radius"], lengths["approach_length"]))
     return sample_contacts(
         obj, count, rng=generator, sampler=report.sampler, normals=sampling.normals or "face", admissible=rules,
         rejections=report.rejections,
     )
 
 
-def _fingertip_lengths(radius: Length, approach: Length | None, report: SamplingReport) -> tuple[float, float]:
-    """The fingertip radius and approach length in the object's units, each refused at half its largest extent or more."""
-    size, extents = report.size, report.extents
-    value = check_length_fits("--finger-radius", radius, radius.resolve(size), extents)
-    length = 0.0 if approach is None else check_length_fits("--approach-length", approach, approach.resolve(size), extents)
-    return value, length
-
-
-def _resolve_span(span: Length | None, report: SamplingReport) -> None:
-    """The largest span in the object's units (``report.max_span``), refused where it can keep no grasp or is in other units."""
-    if span is not None:
-        report.max_span = check_span_fits(span, span.resolve(report.size), report.extents, report.finger_radius)
+def _resolved(points: np.ndarray, sampling: SamplingOptions, report: SamplingReport) -> dict[str, float]:
+    """The object's extents, its size when a length is given, and every length in its units (``report``), checked."""
+    report.extents = bounding_extents(points)
+    if any(getattr(sampling, name) is not None for name in length_fields(sampling)):
+        report.size = object_size(points)
+    report.lengths = resolve_lengths(sampling, report.extents, report.size)
+    return report.lengths
 
 
 def _mesh_reach(mesh: trimesh.Trimesh, radius: float, length: float) -> Admissibility:

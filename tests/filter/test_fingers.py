@@ -19,6 +19,7 @@ import pytest
 
 from graspscan.constants import DEFAULT_MU
 from graspscan.filter.fingers import close_pairs
+from graspscan.record.parts import fingertip_limits_of
 from graspscan.run.chunk import ChunkEvaluator
 from graspscan.surface.mesh import load_mesh
 from graspscan.surface.sampling import sample_contacts
@@ -106,7 +107,7 @@ def test_a_radius_removes_exactly_the_grasps_whose_fingertip_centres_are_closer_
     points, normals = contacts.points, contacts.normals
     total = 10626  # C(24, 4)
     without = ChunkEvaluator(contacts, DEFAULT_MU)(0, total)
-    radius_run = ChunkEvaluator(contacts, DEFAULT_MU, finger_radius=radius)(0, total)
+    radius_run = ChunkEvaluator(contacts, DEFAULT_MU, fingertips=fingertip_limits_of(finger_radius=radius))(0, total)
     rows = [tuple(map(int, row)) for row in without.combinations.tolist()]
     expected = [row for row in rows if not centres_too_close(points, normals, row, radius)]
     assert [tuple(map(int, row)) for row in radius_run.combinations.tolist()] == expected

@@ -23,12 +23,15 @@ from graspscan.io.metadata import counts_problem
 from graspscan.run.chunk import ChunkEvaluator, ChunkInputs, evaluate_task
 from graspscan.io.paths import checkpoint_path_for
 from graspscan.record import RowOptions, WorkOptions, run_record
+from graspscan.record.lengths import FingertipLimits
+from graspscan.record.parts import fingertip_limits_of
 from graspscan.run.driver import run_enumerate
 from graspscan.surface.mesh import load_mesh
 from graspscan.surface.sampling import sample_contacts
 from tests.common import BOX, interrupt_after
 
 RADIUS = 0.4  # on the 2 x 1.4 x 1 box: 10 of the 16 contacts' 120 pairs have fingertip centres closer than 2R
+TIPS = fingertip_limits_of(finger_radius=RADIUS)  # what a run of that radius gives its chunk workers
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +71,7 @@ def test_close_pairs_are_the_pairs_of_centres_closer_than_twice_the_radius(conta
 def test_no_written_grasp_has_overlapping_fingertips(contacts, use_filter):
     total = 1820  # C(16, 4)
     close = too_close(contacts, RADIUS)
-    evaluator = ChunkEvaluator(contacts, DEFAULT_MU, WorkOptions(use_filter=use_filter), finger_radius=RADIUS)
+    evaluator = ChunkEvaluator(contacts, DEFAULT_MU, WorkOptions(use_filter=use_filter), fingertips=TIPS)
     result = evaluate_task(evaluator, (0, total))
     c = centres(contacts, RADIUS)
     for grasp in result.combinations:
@@ -84,7 +87,7 @@ def test_no_written_grasp_has_overlapping_fingertips(contacts, use_filter):
 def test_the_radius_only_removes_grasps(contacts):
     """Without R the same run writes the grasps with R plus force-closure ones with overlapping fingertips."""
     close = too_close(contacts, RADIUS)
-    with_radius = ChunkEvaluator(contacts, DEFAULT_MU, finger_radius=RADIUS)(0, 1820)
+    with_radius = ChunkEvaluator(contacts, DEFAULT_MU, fingertips=TIPS)(0, 1820)
     without = ChunkEvaluator(contacts, DEFAULT_MU)(0, 1820)
     ranks = {tuple(map(int, row)): rank for rank, row in enumerate(itertools.combinations(range(16), 4))}
     kept = [row for row in map(tuple, without.combinations.tolist()) if not close[ranks[row]]]
@@ -95,14 +98,14 @@ def test_the_radius_only_removes_grasps(contacts):
 def test_a_rank_array_chunk_skips_them_too(contacts):
     close = too_close(contacts, RADIUS)
     ranks = np.arange(3, 1820, 7, dtype=np.int64)
-    result = ChunkEvaluator(contacts, DEFAULT_MU, finger_radius=RADIUS).evaluate(ranks)
+    result = ChunkEvaluator(contacts, DEFAULT_MU, fingertips=TIPS).evaluate(ranks)
     assert result.counts.rejected_fingers == int(close[ranks].sum())
     assert counts_identity_holds(result.counts) and result.counts.grasps == len(ranks)
 
 
 def test_a_labelled_run_labels_them_and_never_tests_them(contacts):
     close = too_close(contacts, RADIUS)
-    evaluator = ChunkEvaluator(contacts, DEFAULT_MU, rows=RowOptions(labelled=1.0), finger_radius=RADIUS)
+    evaluator = ChunkEvaluator(contacts, DEFAULT_MU, rows=RowOptions(labelled=1.0), fingertips=TIPS)
     result = evaluator.evaluate(np.arange(1820, dtype=np.int64))
     fingers = result.reasons == Reason.FINGERS
     assert np.array_equal(fingers, close)
@@ -116,8 +119,8 @@ def test_a_labelled_run_labels_them_and_never_tests_them(contacts):
 
 def test_a_bad_radius_is_refused(contacts):
     for radius in (0.0, -1.0, float("nan"), float("inf")):
-        with pytest.raises(InvalidInputError, match="finger radius"):
-            ChunkInputs(contacts, DEFAULT_MU, finger_radius=radius)
+        with pytest.raises(InvalidInputError, match="radius"):
+            ChunkInputs(contacts, DEFAULT_MU, fingertips=FingertipLimits(radius=radius))
 
 
 def test_a_run_records_the_radius_and_resumes_only_under_it(tmp_path):
@@ -140,7 +143,8 @@ def test_a_run_records_the_radius_and_resumes_only_under_it(tmp_path):
 
 def test_a_labelled_run_without_the_filter_sends_every_other_grasp_to_the_exact_test(contacts):
     close = too_close(contacts, RADIUS)
-    evaluator = ChunkEvaluator(contacts, DEFAULT_MU, WorkOptions(use_filter=False), RowOptions(labelled=1.0), RADIUS)
+    evaluator = ChunkEvaluator(contacts, DEFAULT_MU, WorkOptions(use_filter=False), RowOptions(labelled=1.0),
+                               TIPS)
     result = evaluator.evaluate(np.arange(1820, dtype=np.int64))
     assert np.array_equal(result.reasons == Reason.FINGERS, close)
     assert np.array_equal(result.verdicts == Verdict.NOT_COMPUTED, close)

@@ -44,14 +44,14 @@ def test_no_contact_within_the_clearance_of_a_box_edge_and_every_face_still_samp
     assert box_edge_distance(contacts.points).min() >= clearance
     sides = {tuple(normal) for normal in np.round(contacts.normals).tolist()}  # the six faces' inward normals
     assert len(sides) == 6
-    assert report.rejections.counts["edge"] > 0 and report.edge_clearance == clearance
+    assert report.rejections.counts["edge"] > 0 and report.lengths["edge_clearance"] == clearance
 
 
 def test_a_percentage_is_of_the_largest_distance_between_two_vertices(box):
     report = SamplingReport()
     sample_object(box, SamplingOptions(n=20, seed=0, edge_clearance="5%"), report=report)
     assert report.size == pytest.approx(np.linalg.norm(EXTENTS))
-    assert report.edge_clearance == pytest.approx(0.05 * np.linalg.norm(EXTENTS))
+    assert report.lengths["edge_clearance"] == pytest.approx(0.05 * np.linalg.norm(EXTENTS))
 
 
 def test_a_surface_with_no_admissible_area_is_one_clear_error(box):

@@ -55,7 +55,7 @@ def test_a_slot_narrower_than_the_fingertip_gets_no_contact(sampler):
     report = SamplingReport()
     contacts = sample_object(block, SamplingOptions(n=200, seed=0, sampler=sampler, finger_radius=RADIUS), report=report)
     assert len(contacts) == 200 and not in_slot(contacts.points, 0.6).any()
-    assert report.rejections.counts["reach"] > 0 and report.finger_radius == RADIUS
+    assert report.rejections.counts["reach"] > 0 and report.lengths["finger_radius"] == RADIUS
 
 
 def test_the_floor_of_a_slot_wider_than_the_fingertip_is_reachable_in_its_middle():
