@@ -247,8 +247,7 @@ def print_run_summary(summary, quiet: bool) -> None:
     counts = summary.counts
     resumed = f", {summary.resumed:,} of them from the checkpoint" if summary.resumed else ""
     undecided = f" ({counts.undecided:,} undecided, not written)" if counts.undecided else ""
-    fingers = f"{counts.rejected_fingers:,} with overlapping fingertips, " if counts.rejected_fingers else ""
-    fingers += f"{counts.rejected_span:,} wider than --max-span, " if counts.rejected_span else ""
+    fingers = "".join(f"{words}, " for words in summary.skipped)
     application.out.print(
         f"{plural(summary.total, 'grasp')}{resumed}: {fingers}{counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
         f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "

@@ -57,7 +57,10 @@ class LengthRule:
         "closest" (two fingertip centres closer than times this length) or
         "widest" (farther apart than times this length); none: the sampling
         alone uses it
-    counted : the count of the grasps it skips (``record.Counts``)
+    counted : the count of the grasps it skips (``record.Counts``), and
+        how a run says so: ``skipped`` in its summary line (``1,405 with
+        overlapping fingertips``), ``because`` when it skipped every grasp
+        (``{value}`` the length), ``relax`` the way out
     """
 
     positive: bool = False
@@ -70,6 +73,9 @@ class LengthRule:
     absent: float | None = None
     fingertips: tuple[tuple[str, float], ...] = ()
     counted: str | None = None
+    skipped: str = ""
+    because: str = ""
+    relax: str = ""
 
 
 def length_fields(part) -> dict[str, LengthRule]:
@@ -204,6 +210,23 @@ def fingertip_limits(part) -> FingertipLimits:
         closest=max(found["closest"], default=None),
         widest=min(found["widest"], default=None),
     )
+
+
+def skipping_lengths(part, counts) -> dict[str, list[tuple[LengthRule, float]]]:
+    """count name -> (rule, value) of the given lengths of ``part`` (resolved) that skip the grasps it counts,
+    for each such count of ``counts`` (``record.Counts``) that is not 0."""
+    found: dict[str, list[tuple[LengthRule, float]]] = {}
+    for name, rule in length_fields(part).items():
+        length = getattr(part, name)
+        if rule.counted is not None and length is not None and getattr(counts, rule.counted):
+            found.setdefault(rule.counted, []).append((rule, float(length.value)))
+    return found
+
+
+def skipped_text(part, counts) -> tuple[str, ...]:
+    """``1,405 with overlapping fingertips``, ``12 wider than --max-span``: the grasps skipped, in the words of the lengths that skipped them."""
+    return tuple(f"{getattr(counts, count):,} {' or '.join(rule.skipped for rule, _ in given)}"
+                 for count, given in skipping_lengths(part, counts).items())
 
 
 def counted_options(part) -> dict[str, tuple[str, ...]]:

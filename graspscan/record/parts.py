@@ -99,7 +99,8 @@ class SamplingOptions:
     finger_radius: Length | None = recorded(
         None, "finger_radius", identity="finger_radius_given", types=NUMBER + NONE,
         length=LengthRule(positive=True, contacts_file=True, fingertips=(("radius", 1.0), ("closest", 2.0)),
-                          counted="rejected_fingers"),
+                          counted="rejected_fingers", skipped="with overlapping fingertips",
+                          because="its fingertips (radius {value:.6g}) would overlap", relax="a smaller --finger-radius"),
     )
     approach_length: Length | None = recorded(
         None, "approach_length", types=NUMBER, omit_none=True,
@@ -110,7 +111,8 @@ class SamplingOptions:
         length=LengthRule(positive=True, contacts_file=True, below_extent=MAX_SPAN_TIMES_SIZE, least_radii=2.0,
                           least_reason="fingertips that do not overlap are at least that far apart, "
                           "so every grasp would be skipped",
-                          fingertips=(("widest", 1.0),), counted="rejected_span"),
+                          fingertips=(("widest", 1.0),), counted="rejected_span", skipped="wider than --max-span",
+                          because="its fingertips span more than --max-span", relax="a larger --max-span"),
     )
 
     def __post_init__(self):

@@ -21,6 +21,7 @@ from ..io.paths import checkpoint_path_for, contacts_path_for
 from ..io.schema import record_batch
 from ..io.writer import GraspFileWriter
 from ..record import Counts, RunRecord, record_identity, record_metadata, with_facts
+from ..record.lengths import skipped_text
 from .checkpoint import Checkpoint
 from .checks import LARGE_RUN_GRASPS, check_run_size
 from .enumeration import GraspEnumeration
@@ -35,7 +36,8 @@ class RunSummary:
     """A finished run; ``resumed`` grasps came from a checkpoint, not from this run's workers.
 
     ``rated`` is the quality phase's summary (``analysis.quality_files.QualitySummary``)
-    of ``enumerate --quality``, None otherwise.
+    of ``enumerate --quality``, None otherwise; ``skipped`` the grasps skipped before the filter, in
+    words (``record.lengths.skipped_text``).
     """
 
     output: Path
@@ -45,6 +47,7 @@ class RunSummary:
     elapsed_s: float
     resumed: int = 0
     rated: object | None = None
+    skipped: tuple[str, ...] = ()
 
     @property
     def grasps_per_second(self) -> float:
@@ -146,8 +149,10 @@ def _write(record, started, hooks, found: ObjectContacts, enumeration: GraspEnum
         writer.finish(run_metadata(record, found, enumeration, elapsed, resumed), found.contacts)
     if checkpoint and not keep_checkpoint:
         checkpoint.remove()
-    warn_if_every_grasp_skipped(enumeration.counts, found.finger_radius)
-    return RunSummary(written_to, contacts_path_for(written_to), enumeration.total, enumeration.counts, elapsed, resumed)
+    sampling = found.source.sampling
+    warn_if_every_grasp_skipped(enumeration.counts, sampling)
+    return RunSummary(written_to, contacts_path_for(written_to), enumeration.total, enumeration.counts, elapsed, resumed,
+                      skipped=skipped_text(sampling, enumeration.counts))
 
 
 def run_metadata(record: RunRecord, found: ObjectContacts, enumeration: GraspEnumeration, elapsed_s: float,

@@ -22,7 +22,8 @@ from pathlib import Path
 
 from ..errors import CheckpointError, GraspscanError, GraspscanWarning, OutputInUseError
 from ..io.paths import checkpoint_path_for
-from ..record import Counts, ObjectSource, RunRecord
+from ..record import Counts, ObjectSource, RunRecord, SamplingOptions
+from ..record.lengths import extents_text, skipping_lengths
 from ..surface.admissible import Rejections
 
 __all__ = ["out_of_memory_error", "resume_hint", "sampling_lines", "warn_if_every_grasp_skipped"]
@@ -62,8 +63,6 @@ def sampling_lines(source: ObjectSource, facts: dict) -> list[str]:
 
 def _size_line(scale: float, facts: dict) -> str:
     """``object: 2 x 1.4 x 1 (its bounding box, in the file's units)``, or ''."""
-    from ..record.lengths import extents_text
-
     units = "the file's units" if scale == 1.0 else f"the file's units times --scale {scale:g}"
     if facts.get("contacts_extents") is not None:
         return f"contacts: {extents_text(facts['contacts_extents'])} (their bounding box, in {units})"
@@ -97,16 +96,13 @@ def out_of_memory_error(record: RunRecord | None) -> GraspscanError:
     return GraspscanError(f"out of memory{size}; nothing was written")
 
 
-def warn_if_every_grasp_skipped(counts: Counts, radius: float | None) -> None:
-    """Warn when every grasp was skipped (fingertips that overlap, or span too wide): the run wrote nothing, and not
-    for want of force closure."""
+def warn_if_every_grasp_skipped(counts: Counts, sampling: SamplingOptions) -> None:
+    """Warn when every grasp was skipped (by the applied ``sampling``'s lengths: fingertips that overlap, a span too
+    wide...): the run wrote nothing, and not for want of force closure."""
     if not counts.grasps or counts.skipped != counts.grasps:
         return
-    if counts.rejected_fingers == counts.grasps:
-        why, fix = f"its fingertips (radius {radius:.6g}) would overlap", "a smaller --finger-radius"
-    elif counts.rejected_span == counts.grasps:
-        why, fix = "its fingertips span more than --max-span", "a larger --max-span"
-    else:
-        why, fix = "its fingertips would overlap or span more than --max-span", "a larger --max-span"
+    skipping = [pair for given in skipping_lengths(sampling, counts).values() for pair in given]
+    why = " or ".join(rule.because.format(value=value) for rule, value in skipping)
+    fix = " or ".join(rule.relax for rule, _ in skipping)
     warnings.warn(f"every one of the {counts.grasps:,} grasps was skipped because {why}: no grasp can be written; give {fix}",
                   GraspscanWarning, stacklevel=3)
