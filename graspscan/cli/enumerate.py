@@ -79,6 +79,12 @@ def enumerate_command(
     finger_radius: FingerRadius = None,
     approach_length: ApproachLength = None,
     max_span: MaxSpan = None,
+    min_spacing: Annotated[Optional[str], typer.Option(
+        "--min-spacing", metavar="D",
+        help="Skip, before the filter, every grasp two of whose fingertip centres (the contacts without --finger-radius) "
+        "are closer than D: a hand whose fingers cannot come that close together; a length in the object's units, "
+        "or D% of its size; counted as rejected_fingers.",
+    )] = None,
     scale: Scale = None,
     contacts: Annotated[
         Optional[Path],

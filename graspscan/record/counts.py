@@ -24,7 +24,8 @@ class Counts:
     rejected_torque + exact_checks (``skipped`` is the first two), and
     exact_checks >= force_closure + undecided.
     ``rejected_fingers``: grasps with two fingertips that overlap (centres
-    p - R n closer than 2R, ``SamplingOptions.finger_radius``), never tested.
+    p - R n closer than 2R, ``SamplingOptions.finger_radius``) or are closer
+    than the run's least spacing (``SamplingOptions.min_spacing``), never tested.
     ``rejected_span``: grasps whose fingertips fit but span more than the
     run's largest span (``SamplingOptions.max_span``), never tested.
     ``undecided``: grasps the exact stage could prove neither force closure
@@ -39,7 +40,7 @@ class Counts:
     force_closure: int = 0
     undecided: int = _later("grasps the exact stage left undecided")
     clarabel: int = _later("exact checks that went to Clarabel (--exact auto: those the compiled stage left)")
-    rejected_fingers: int = _later("grasps skipped because two of their fingertips would overlap (filter.fingers)")
+    rejected_fingers: int = _later("grasps skipped because two of their fingertips would overlap, or are closer than --min-spacing (filter.fingers)")
     rejected_span: int = _later("grasps skipped because their fingertips span more than --max-span (fingertips)", sparse=True)
 
     def add(self, other: Counts) -> None:

@@ -67,7 +67,7 @@ class SamplingOptions:
         A point cloud's PCA neighbourhood K (None: chosen).
     min_planarity : float or None
         A point cloud's threshold for contact candidates (None: the default).
-    edge_clearance, finger_radius, approach_length, max_span : validation.Length or None
+    edge_clearance, finger_radius, approach_length, max_span, min_spacing : validation.Length or None
         Lengths in object units or % of its size (text ``D`` / ``D%`` is
         parsed; each field's ``lengths.LengthRule`` says how it is checked
         against the object and what the chunk worker skips by it,
@@ -75,8 +75,10 @@ class SamplingOptions:
         meeting at more than ``edge_angle`` degrees; meshes only); only
         contacts a fingertip of radius ``finger_radius`` reaches moving in
         over ``approach_length``. The chunk worker skips a grasp whose
-        fingertips would overlap (``filter.fingers``), and one whose
-        fingertip centres span more than ``max_span`` (``fingertips``).
+        fingertips would overlap (``filter.fingers``), one whose fingertip
+        centres span more than ``max_span`` (``fingertips``), and one two of
+        whose fingertip centres are closer than ``min_spacing`` (a hand
+        whose fingers cannot come that close together).
     edge_angle : float or None
         Degrees (None: ``constants.DEFAULT_EDGE_ANGLE_DEG``).
 
@@ -113,6 +115,15 @@ class SamplingOptions:
                           "so every grasp would be skipped",
                           fingertips=(("widest", 1.0),), counted="rejected_span", skipped="wider than --max-span",
                           because="its fingertips span more than --max-span", relax="a larger --max-span"),
+    )
+    min_spacing: Length | None = recorded(
+        None, "min_spacing", types=NUMBER, later=True,
+        length=LengthRule(positive=True, contacts_file=True, least_radii=2.0,
+                          least_reason="fingertips closer than that overlap, and are skipped without it",
+                          fingertips=(("closest", 1.0),), counted="rejected_fingers",
+                          skipped="with fingertips closer than --min-spacing",
+                          because="two of its fingertips are closer than --min-spacing ({value:.6g})",
+                          relax="a smaller --min-spacing"),
     )
 
     def __post_init__(self):
