@@ -32,7 +32,7 @@ from ..io.lock import OutputLock, pair_locks
 from ..io.metadata import METADATA_KEY, parquet_file_problem
 from ..io.pair import check_contacts_pair
 from ..io.paths import (
-    check_not_a_contacts_file, check_not_an_input, check_output_path, check_pair_names_fit, contacts_path_for, stem_of,
+    PairPaths, check_not_a_contacts_file, check_not_an_input, check_output_path, check_pair_names_fit, contacts_path_for, stem_of,
 )
 from ..io.order import best_first, order_column
 from ..io.readers import GraspFile
@@ -41,8 +41,8 @@ from ..validation import check_extension
 from .quality import QUALITY_COLUMNS, STATUS_NAMES, grasp_qualities, torque_frame
 
 __all__ = [
-    "QualitySummary", "check_rated_output", "chosen_blocks", "chosen_metadata", "chosen_rows", "default_quality_path", "rated_output",
-    "run_quality",
+    "QualitySummary", "check_rated_output", "chosen_blocks", "chosen_metadata", "chosen_rows", "default_quality_path", "rate_in_place",
+    "rated_output", "run_quality",
 ]
 
 
@@ -219,9 +219,10 @@ def run_quality(
     if by is not None and top is None:
         raise InvalidInputError("--by picks the --top K grasps: give --top K too")
     named = str(Path(source if source is not None else path).resolve())
-    with OutputLock(output) if replace_input else pair_locks(output):  # every file it replaces
+    pair = PairPaths.of(output)
+    with OutputLock(output) if replace_input else pair_locks(pair):  # every file it replaces
         if not replace_input:
-            check_pair_replaceable(output)
+            check_pair_replaceable(pair)
         if robust is not None:
             return _rate_robust(
                 path, output, started, top, min_margin, by, robust, mesh, workers, on_start, on_progress, replace_input,
@@ -232,6 +233,21 @@ def run_quality(
             workers=workers, on_start=on_start, on_progress=on_progress, replace_input=replace_input, volume=volume,
             allow_changed_mesh=allow_changed_mesh, source=named,
         )
+
+
+def rate_in_place(path: Path, source: Path, workers: int = 1, on_start=None, on_progress=None) -> QualitySummary:
+    """``enumerate --quality``'s rating: every row of the run's staged pair ``path``, rated in place.
+
+    The run checked and locked its output (``run.driver``) and ``path`` is
+    its own staged name, so nothing here checks or locks it again;
+    ``source`` is the output the pair goes to (its ``quality.source``).
+    """
+    import time
+
+    return _rate_every_row(
+        path, path, time.perf_counter(), torque_origin=None, mesh=None, workers=workers, on_start=on_start,
+        on_progress=on_progress, replace_input=True, volume=False, source=str(Path(source).resolve()),
+    )
 
 
 @contextmanager
@@ -249,8 +265,9 @@ def rated_output(path: Path, output: Path):
     if problem:
         raise OutputError(problem)
     check_rated_output(path, output)
-    with pair_locks(output):
-        check_pair_replaceable(output)
+    pair = PairPaths.of(output)
+    with pair_locks(pair):
+        check_pair_replaceable(pair)
         yield
 
 

@@ -23,20 +23,15 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from ..errors import OutputError, OutputInUseError
-from .files import hidden_name, kind_of_file
-from .paths import contacts_path_for
+from .files import kind_of_file
+from .paths import PairPaths, lock_path_for
 
-__all__ = ["OutputLock", "lock_path_for", "pair_locks", "pair_lock_paths"]
+__all__ = ["OutputLock", "lock_path_for", "pair_locks"]  # lock_path_for: ``paths``', where every output is named
 
 #: The locks this process holds: lock file -> [descriptor, how many ``OutputLock`` hold it].
 _HELD: dict[Path, list[int]] = {}
 
 _OPEN_FLAGS = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
-
-
-def lock_path_for(output: str | os.PathLike) -> Path:
-    """``out/box.parquet`` -> ``out/.box.parquet.lock`` (beside the resolved output; a long name is cut short)."""
-    return hidden_name(Path(output).resolve(), ".lock")
 
 
 class OutputLock:
@@ -58,9 +53,9 @@ class OutputLock:
         path is not a lock file (a symbolic or hard link, a fifo, a folder).
     """
 
-    def __init__(self, output: str | os.PathLike):
+    def __init__(self, output: str | os.PathLike, lock_path: str | os.PathLike | None = None):
         self.output = Path(output)
-        self.path = lock_path_for(output)
+        self.path = lock_path_for(output) if lock_path is None else Path(lock_path)  # a run's: its ``PairPaths``'
         self.descriptor: int | None = None
 
     def acquire(self) -> OutputLock:
@@ -157,14 +152,10 @@ def _read_pid(descriptor: int) -> str:
     return text if text.isdigit() else "unknown"
 
 
-def pair_lock_paths(grasps_path: str | os.PathLike) -> tuple[Path, Path]:
-    """The lock files of a pair: the grasps file's and its contacts file's (``lock_path_for`` of each)."""
-    return lock_path_for(grasps_path), lock_path_for(contacts_path_for(grasps_path))
-
-
 @contextlib.contextmanager
-def pair_locks(grasps_path: str | os.PathLike) -> Iterator[None]:
-    """Both files of a pair locked, the grasps file first, then its contacts file (released in reverse).
+def pair_locks(pair: PairPaths) -> Iterator[None]:
+    """Both files of a pair (``paths.PairPaths``) locked, the grasps file first, then its contacts file (released in
+    reverse).
 
     A command that writes a pair replaces both files, so it takes both
     locks: ``sample``, which writes a contacts file alone, is then refused
@@ -176,5 +167,5 @@ def pair_locks(grasps_path: str | os.PathLike) -> Iterator[None]:
     OutputError
         As ``OutputLock`` (the first lock is released if the second fails).
     """
-    with OutputLock(grasps_path), OutputLock(contacts_path_for(grasps_path)):
+    with OutputLock(pair.grasps, pair.grasps_lock), OutputLock(pair.contacts, pair.contacts_lock):
         yield

@@ -3,9 +3,12 @@
 ``box.parquet``'s contacts go to ``box.contacts.parquet`` beside it
 (``contacts_path_for``); a dataset's part ``ROOT/object=NAME/part-00000.parquet``
 has its contacts at ``ROOT/_contacts/object=NAME/contacts.parquet``
-(``grasps_path_for`` goes back). Two paths name one file when they resolve alike or
-share an inode (``same_file``); an output is refused when it is an input, or
-a folder (a checkpoint) holding one.
+(``grasps_path_for`` goes back); its checkpoint folder and lock files are
+hidden names beside it. ``PairPaths`` names all of a run's outputs once, and
+``check_run_outputs`` checks them once, before any work, for the steps after
+it to use. Two paths name one file when they resolve alike or share an inode
+(``same_file``); an output is refused when it is an input, or a folder (a
+checkpoint) holding one.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import os
 import re
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import pyarrow as pa
@@ -20,18 +24,22 @@ import pyarrow.parquet as pq
 
 from ..errors import OutputError, OutputInUseError
 from .contacts_file import CONTACT_COLUMNS
+from ..validation import check_extension
 from .files import check_name_fits, hidden_name
 
 __all__ = [
     "CONTACTS_SUFFIX",
+    "PairPaths",
     "check_not_a_contacts_file",
     "check_not_an_input",
     "check_output_path",
     "check_outputs_are_not_inputs",
     "check_pair_names_fit",
+    "check_run_outputs",
     "checkpoint_path_for",
     "contacts_path_for",
     "grasps_path_for",
+    "lock_path_for",
     "same_file",
     "stem_of",
 ]
@@ -63,6 +71,11 @@ def _is_dataset_part(path: Path) -> bool:
 def checkpoint_path_for(output: str | os.PathLike) -> Path:
     """``out/box.parquet`` -> ``out/.box.parquet.checkpoint`` (a folder; a long name is cut short, ``files.hidden_name``)."""
     return hidden_name(output, ".checkpoint")
+
+
+def lock_path_for(output: str | os.PathLike) -> Path:
+    """``out/box.parquet`` -> ``out/.box.parquet.lock`` (beside the resolved output; a long name is cut short)."""
+    return hidden_name(Path(output).resolve(), ".lock")
 
 
 def contacts_path_for(grasps_path: str | os.PathLike) -> Path:
@@ -226,3 +239,52 @@ def check_not_a_contacts_file(path: str | os.PathLike) -> None:
             f"refusing to write grasps over {path}: it is a contacts file (graspscan sample or a run's "
             ".contacts.parquet); choose another output path"
         )
+
+
+@dataclass(frozen=True)
+class PairPaths:
+    """A run's outputs, each named once: its grasps file, its contacts file, its checkpoint folder, the pair's lock files."""
+
+    grasps: Path
+    contacts: Path
+    checkpoint: Path
+    grasps_lock: Path
+    contacts_lock: Path
+
+    @classmethod
+    def of(cls, grasps_path: str | os.PathLike) -> PairPaths:
+        """The outputs of a run writing ``grasps_path`` (``contacts_path_for``, ``checkpoint_path_for``, ``lock_path_for``)."""
+        grasps = Path(grasps_path)
+        contacts = contacts_path_for(grasps)
+        return cls(grasps, contacts, checkpoint_path_for(grasps), lock_path_for(grasps), lock_path_for(contacts))
+
+
+def check_run_outputs(output: str | os.PathLike, inputs: Mapping[str, object], *, checkpoint: bool = True) -> PairPaths:
+    """The outputs of a run writing ``output``, refused before any work where they would destroy an input or be misread.
+
+    ``inputs``: what each input is called in the messages -> its path (None
+    skipped); ``checkpoint``: the run keeps a checkpoint folder.
+
+    Raises
+    ------
+    OutputError
+        ``output`` cannot be written (``check_output_path``), its name or its
+        contacts file's is longer than a file name may be, an output is (or,
+        a folder, holds) an input, two outputs are one file, or ``output``
+        is a contacts file; one line naming them.
+    InvalidInputError
+        ``output``'s name does not end in .parquet.
+    """
+    paths = PairPaths.of(check_output_path(output))
+    check_name_fits(paths.contacts, "contacts file")
+    outputs = {
+        "grasps file": paths.grasps,
+        "contacts output": paths.contacts,
+        "checkpoint": paths.checkpoint if checkpoint else None,
+        "lock file": paths.grasps_lock,
+        "contacts lock file": paths.contacts_lock,
+    }
+    check_outputs_are_not_inputs(outputs, inputs)
+    check_not_a_contacts_file(paths.grasps)
+    check_extension(paths.grasps, "-o", "Parquet", (".parquet",))
+    return paths

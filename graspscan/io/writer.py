@@ -32,7 +32,7 @@ from .files import (
     Write, file_sha256, hidden_name, is_regular_file, new_temporary, remove_quietly, stage_file, sync_file, sync_folder, write_failure,
 )
 from .metadata import CONTACTS_DIGEST_KEY, CONTACTS_METADATA_KEYS
-from .paths import check_output_path, check_outputs_are_not_inputs, contacts_path_for, grasps_path_for
+from .paths import PairPaths, check_output_path, check_outputs_are_not_inputs, contacts_path_for, grasps_path_for
 from .schema import ID_COLUMNS
 
 __all__ = [
@@ -141,6 +141,9 @@ class GraspFileWriter:
         folder, so a killed run leaves nothing beside the output).
     group_rows : int, optional
         Rows per row group; default ``row_group_rows(schema)``.
+    contacts_path : path-like, optional
+        The contacts file ``finish`` writes beside it; default
+        ``paths.contacts_path_for(path)`` (a run passes its ``PairPaths``').
     """
 
     def __init__(
@@ -149,8 +152,10 @@ class GraspFileWriter:
         schema: pa.Schema,
         temporary_folder: str | os.PathLike | None = None,
         group_rows: int | None = None,
+        contacts_path: str | os.PathLike | None = None,
     ):
         self.path = check_output_path(path)
+        self.contacts_path = contacts_path_for(self.path) if contacts_path is None else Path(contacts_path)
         self.schema = schema
         try:
             self.temporary = new_temporary(self.path, temporary_folder)
@@ -194,11 +199,11 @@ class GraspFileWriter:
         the grasps file's metadata can name their digest; then the two files
         replace the old pair (``switch_pair``): a failure leaves the old pair.
         """
-        contacts_path = contacts_path_for(self.path)
+        self.flush()
+        contacts_path = self.contacts_path
         parameters = {key: metadata[key] for key in CONTACTS_METADATA_KEYS if key in metadata}
         staged = stage_contacts_parquet(contacts, contacts_path, metadata=parameters)
         try:
-            self.flush()
             metadata = {**metadata, CONTACTS_DIGEST_KEY: file_sha256(staged, OSError)}
             self.writer.add_key_value_metadata(footer_entries(self.schema, json.dumps(metadata, sort_keys=True)))
             self.writer.close()
@@ -296,8 +301,9 @@ def switch_pair(new_contacts: Path, contacts_path: Path, new_grasps: Path, grasp
     sync_folder(grasps_path.parent)
 
 
-def check_pair_replaceable(grasps_path: str | os.PathLike) -> None:
-    """Refuse to write a pair over a contacts file that is not the one paired with the grasps file it replaces.
+def check_pair_replaceable(pair: PairPaths) -> None:
+    """Refuse to write a pair (``paths.PairPaths``) over a contacts file that is not the one paired with the grasps
+    file it replaces.
 
     ``X.parquet``'s contacts go to ``X.contacts.parquet``; a file already
     there is replaced only when ``X.parquet`` beside it is a grasps file
@@ -313,8 +319,7 @@ def check_pair_replaceable(grasps_path: str | os.PathLike) -> None:
     OutputInUseError
         One line naming the contacts file and why it is not the pair's.
     """
-    grasps_path = Path(grasps_path)
-    contacts_path = contacts_path_for(grasps_path)
+    grasps_path, contacts_path = pair.grasps, pair.contacts
     if not os.path.lexists(contacts_path):
         return
     if not is_regular_file(contacts_path):

@@ -223,12 +223,6 @@ def skipping_lengths(part, counts) -> dict[str, list[tuple[LengthRule, float]]]:
     return found
 
 
-def skipped_text(part, counts) -> tuple[str, ...]:
-    """``1,405 with overlapping fingertips``, ``12 wider than --max-span``: the grasps skipped, in the words of the lengths that skipped them."""
-    return tuple(f"{getattr(counts, count):,} {' or '.join(rule.skipped for rule, _ in given)}"
-                 for count, given in skipping_lengths(part, counts).items())
-
-
 def counted_options(part) -> dict[str, tuple[str, ...]]:
     """count name -> the metadata keys of the options that skip the grasps it counts (``Counts.skipped_names``)."""
     counted: dict[str, tuple[str, ...]] = {}

@@ -303,7 +303,7 @@ class ExecutionOptions:
     chunk_size : int
         Grasps per chunk (None given: ``DEFAULT_CHUNK_SIZE``).
     confirm_large : bool
-        Start a run of more than ``run.checks.LARGE_RUN_GRASPS`` grasps (``--yes``).
+        Start a run of more than ``run.pair_run.LARGE_RUN_GRASPS`` grasps (``--yes``).
     """
 
     workers: int | None = unrecorded(None)

@@ -1,9 +1,11 @@
 """The one way through a run of one object: its record in, its pair of files out.
 
-``run_enumerate(record)`` checks the run's paths once, makes the compiled
-kernels ready once (before any pool starts), takes the pair's locks once and
-writes the run (``pair_run.write_run``), or, for ``enumerate --quality``,
-the run and its rating switched in together (``rated.write_rated_run``).
+``run_enumerate(record)`` checks the run's paths once (``check_run_paths``:
+its inputs, and its outputs named once, ``io.paths.PairPaths``, for every
+step after it), makes the compiled kernels ready once (before any pool
+starts), takes the pair's locks once and writes the run
+(``pair_run.write_run``), or, for ``enumerate --quality``, the run and its
+rating switched in together (``rated.write_rated_run``).
 The command line builds the record (``record.run_record``), calls this,
 prints and maps errors; planners and scripts get the same behaviour.
 """
@@ -12,17 +14,18 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 from ..compiled.loader import compiled_kernels
+from ..io.contacts_file import check_contacts_input
 from ..io.lock import pair_locks
+from ..io.paths import PairPaths, check_run_outputs
 from ..io.writer import check_pair_replaceable
 from ..record import Counts, RunRecord
-from .checks import check_run_paths
+from ..surface.mesh import check_object_input
 from .enumeration import RunEstimate
 from .pair_run import RunSummary, write_run
 
-__all__ = ["RunSummary", "run_enumerate"]
+__all__ = ["RunSummary", "check_run_paths", "run_enumerate"]
 
 
 def run_enumerate(
@@ -60,26 +63,52 @@ def run_enumerate(
         ``record.output.resume`` and the checkpoint is of a run with other
         parameters.
     InvalidInputError
-        More than ``checks.LARGE_RUN_GRASPS`` grasps without
+        More than ``pair_run.LARGE_RUN_GRASPS`` grasps without
         ``record.execution.confirm_large`` (refused before any checkpoint or
         output is touched).
     OutputError
-        An output is an input (``checks.check_run_paths``), or another run
+        An output is an input (``check_run_paths``), or another run
         holds the output's lock (``OutputLock``).
     KernelsUnavailableError
         The compiled kernels are missing or older than their sources (one
         line, before any work).
     """
     started = time.perf_counter()
-    check_run_paths(record)
+    paths = check_run_paths(record)
     compiled_kernels()  # a missing or stale module: one line before any work, and loaded before any pool forks
     hooks = {"on_start": on_start, "on_chunk": on_chunk, "on_resume": on_resume, "on_estimate": on_estimate,
              "on_sampled": on_sampled}
-    output = Path(record.output.path)
-    with pair_locks(output):  # one writer per file: a second run (or sample) is refused, naming this one's pid
-        check_pair_replaceable(output)
+    with pair_locks(paths):  # one writer per file: a second run (or sample) is refused, naming this one's pid
+        check_pair_replaceable(paths)
         if record.output.quality:
             from .rated import write_rated_run  # the quality stage: only for enumerate --quality
 
-            return write_rated_run(record, started, hooks, on_enumerated, quality_hooks)
-        return write_run(record, started, hooks)
+            return write_rated_run(record, paths, started, hooks, on_enumerated, quality_hooks)
+        return write_run(record, paths, started, hooks)
+
+
+def check_run_paths(record: RunRecord) -> PairPaths:
+    """The run's outputs, named once, refused before any work where they would destroy an input or be misread.
+
+    The inputs (the mesh or the contacts file) are checked first; the
+    outputs are the grasps file, its contacts file, its checkpoint folder
+    and its lock files (``io.paths.check_run_outputs``).
+
+    Raises
+    ------
+    OutputError
+        One line naming the output and the input it would destroy, or an
+        output name longer than a file name may be.
+    InvalidInputError
+        The output's name does not end in .parquet.
+    MeshError, ContactsError
+        The mesh or the contacts file is missing or no regular file: said
+        before anything about the output.
+    """
+    source = record.source
+    if source.contacts is not None:
+        check_contacts_input(source.contacts)
+    else:
+        check_object_input(source.mesh)
+    inputs = {"mesh": source.mesh, "contacts file": source.contacts}
+    return check_run_outputs(record.output.path, inputs, checkpoint=record.output.checkpoint)

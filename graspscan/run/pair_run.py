@@ -1,7 +1,8 @@
 """One run written to its grasps file and contacts file, once the pair is locked.
 
 ``write_run`` draws the contacts (``object_contacts``), plans the
-enumeration, refuses a run too large to start unconfirmed, continues from
+enumeration, refuses a run too large to start unconfirmed
+(``check_run_size``), continues from
 the checkpoint (``--resume``) or starts one, writes every chunk's rows as
 they come and, at the end, the metadata: the record as the run applied it
 (``record.record_metadata``) and what the run found. The chunk workers skip
@@ -16,19 +17,22 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from ..errors import InvalidInputError
 from ..io.files import contacts_sha256
-from ..io.paths import checkpoint_path_for, contacts_path_for
+from ..io.paths import PairPaths
 from ..io.schema import record_batch
 from ..io.writer import GraspFileWriter
 from ..record import Counts, RunRecord, record_identity, record_metadata, with_facts
-from ..record.lengths import skipped_text
 from .checkpoint import Checkpoint
-from .checks import LARGE_RUN_GRASPS, check_run_size
 from .enumeration import GraspEnumeration
 from .object_contacts import ObjectContacts, object_contacts
-from .wording import sampling_lines, warn_if_every_grasp_skipped
+from .wording import sampling_lines, skipped_words
 
-__all__ = ["RunSummary", "write_run"]
+__all__ = ["LARGE_RUN_GRASPS", "RunSummary", "check_run_size", "write_run"]
+
+#: A run of more grasps than this starts only when confirmed (``ExecutionOptions.confirm_large``, the
+#: CLI's ``--yes``): C(1000, 4) ~ 4e10 takes days on two cores, 1e12 months.
+LARGE_RUN_GRASPS = 10**12
 
 
 @dataclass(frozen=True)
@@ -37,7 +41,7 @@ class RunSummary:
 
     ``rated`` is the quality phase's summary (``analysis.quality_files.QualitySummary``)
     of ``enumerate --quality``, None otherwise; ``skipped`` the grasps skipped before the filter, in
-    words (``record.lengths.skipped_text``).
+    words (``wording.skipped_words``).
     """
 
     output: Path
@@ -56,14 +60,27 @@ class RunSummary:
         return evaluated / self.elapsed_s if self.elapsed_s > 0 else math.inf
 
 
+def check_run_size(total: int, confirmed: bool, described: str | None = None) -> None:
+    """Refuse, in one line, a run of more than ``LARGE_RUN_GRASPS`` grasps that was not confirmed.
+
+    ``described`` says the run's size and time (``RunEstimate.describe``; default its grasps).
+    """
+    if total <= LARGE_RUN_GRASPS or confirmed:
+        return
+    what = described or f"{total:,} grasps"
+    limit = f"{LARGE_RUN_GRASPS:.0e}".replace("e+", "e")
+    raise InvalidInputError(f"{what}: more than {limit} grasps, so give --yes to start it (or --ranks A:B for a part)")
+
+
 def write_run(
-    record: RunRecord, started: float, hooks: dict, *, written_to: Path | None = None, keep_checkpoint: bool = False,
+    record: RunRecord, paths: PairPaths, started: float, hooks: dict, *, written_to: tuple[Path, Path] | None = None,
+    keep_checkpoint: bool = False,
 ) -> RunSummary:
-    """The run of ``record`` once its pair is locked and checked (``driver.run_enumerate``).
+    """The run of ``record`` once its pair (``paths``, as ``driver.check_run_paths`` named them) is locked and checked.
 
     ``hooks``: ``run_enumerate``'s callbacks. ``written_to``: the grasps file
-    the pair is written as (default the output; the checkpoint stays the
-    output's). ``keep_checkpoint``: the finished run's checkpoint is left for
+    and contacts file the pair is written as (default the output's; the
+    checkpoint stays the output's). ``keep_checkpoint``: the finished run's checkpoint is left for
     the caller to remove once its output is in place.
     """
     found = object_contacts(record.source)
@@ -72,7 +89,7 @@ def write_run(
         fingertips=found.source.sampling.fingertip_limits(), execution=record.execution,
     )
     try:
-        return _write(record, started, hooks, found, enumeration, written_to or Path(record.output.path), keep_checkpoint)
+        return _write(record, paths, started, hooks, found, enumeration, written_to, keep_checkpoint)
     finally:
         enumeration.close()  # the pool the estimate started, if no chunk ever took it
 
@@ -97,9 +114,10 @@ def run_identity(record: RunRecord, found: ObjectContacts, enumeration: GraspEnu
     }
 
 
-def _write(record, started, hooks, found: ObjectContacts, enumeration: GraspEnumeration, written_to: Path,
-           keep_checkpoint: bool) -> RunSummary:
+def _write(record, paths: PairPaths, started, hooks, found: ObjectContacts, enumeration: GraspEnumeration,
+           written_to: tuple[Path, Path] | None, keep_checkpoint: bool) -> RunSummary:
     """``write_run`` once its contacts are drawn and its enumeration planned."""
+    grasps_path, contacts_path = (paths.grasps, paths.contacts) if written_to is None else written_to
     confirmed = record.execution.confirm_large
     on_estimate = hooks.get("on_estimate")
     estimate = enumeration.estimate() if on_estimate or (enumeration.total > LARGE_RUN_GRASPS and not confirmed) else None
@@ -108,11 +126,12 @@ def _write(record, started, hooks, found: ObjectContacts, enumeration: GraspEnum
     checkpoint = None
     if output.checkpoint:
         checkpoint = Checkpoint.start(
-            checkpoint_path_for(output.path), run_identity(record, found, enumeration), enumeration.schema,
+            paths.checkpoint, run_identity(record, found, enumeration), enumeration.schema,
             resume=output.resume, **({} if output.checkpoint_interval_s is None else {"interval_s": output.checkpoint_interval_s}),
         )
     try:
-        writer = GraspFileWriter(written_to, enumeration.schema, temporary_folder=checkpoint.folder if checkpoint else None)
+        writer = GraspFileWriter(grasps_path, enumeration.schema, temporary_folder=checkpoint.folder if checkpoint else None,
+                                 contacts_path=contacts_path)
     except BaseException:
         if checkpoint:
             checkpoint.close()  # nothing finished yet: the folder goes
@@ -149,10 +168,8 @@ def _write(record, started, hooks, found: ObjectContacts, enumeration: GraspEnum
         writer.finish(run_metadata(record, found, enumeration, elapsed, resumed), found.contacts)
     if checkpoint and not keep_checkpoint:
         checkpoint.remove()
-    sampling = found.source.sampling
-    warn_if_every_grasp_skipped(enumeration.counts, sampling)
-    return RunSummary(written_to, contacts_path_for(written_to), enumeration.total, enumeration.counts, elapsed, resumed,
-                      skipped=skipped_text(sampling, enumeration.counts))
+    skipped = skipped_words(enumeration.counts, found.source.sampling)
+    return RunSummary(grasps_path, contacts_path, enumeration.total, enumeration.counts, elapsed, resumed, skipped=skipped)
 
 
 def run_metadata(record: RunRecord, found: ObjectContacts, enumeration: GraspEnumeration, elapsed_s: float,

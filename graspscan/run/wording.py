@@ -10,8 +10,8 @@ they start, from the source as applied and the facts about the object
     1,234 candidates rejected: 1,000 near an edge, 234 unreachable
 
 ``resume_hint`` and ``out_of_memory_error`` finish the line of a run that
-stopped; ``warn_if_every_grasp_skipped`` says why a run with fingertips
-wrote nothing. The library prints none of them: the command line does.
+stopped; ``skipped_words`` says what a run skipped before the filter, and
+warns when that was every grasp. The library prints none of them: the command line does.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from ..record import Counts, ObjectSource, RunRecord, SamplingOptions
 from ..record.lengths import extents_text, skipping_lengths
 from ..surface.admissible import Rejections
 
-__all__ = ["out_of_memory_error", "resume_hint", "sampling_lines", "warn_if_every_grasp_skipped"]
+__all__ = ["out_of_memory_error", "resume_hint", "sampling_lines", "skipped_words"]
 
 #: How each admissibility test's refusals read in the run's line.
 _REJECTED_LABELS = {"edge": "near an edge", "reach": "unreachable"}
@@ -96,13 +96,19 @@ def out_of_memory_error(record: RunRecord | None) -> GraspscanError:
     return GraspscanError(f"out of memory{size}; nothing was written")
 
 
-def warn_if_every_grasp_skipped(counts: Counts, sampling: SamplingOptions) -> None:
-    """Warn when every grasp was skipped (by the applied ``sampling``'s lengths: fingertips that overlap, a span too
-    wide...): the run wrote nothing, and not for want of force closure."""
-    if not counts.grasps or counts.skipped != counts.grasps:
-        return
-    skipping = [pair for given in skipping_lengths(sampling, counts).values() for pair in given]
-    why = " or ".join(rule.because.format(value=value) for rule, value in skipping)
-    fix = " or ".join(rule.relax for rule, _ in skipping)
-    warnings.warn(f"every one of the {counts.grasps:,} grasps was skipped because {why}: no grasp can be written; give {fix}",
-                  GraspscanWarning, stacklevel=3)
+def skipped_words(counts: Counts, sampling: SamplingOptions) -> tuple[str, ...]:
+    """``1,405 with overlapping fingertips``, ``12 wider than --max-span``: the grasps skipped before the filter, in
+    the words of the applied ``sampling``'s lengths that skipped them (``record.lengths.LengthRule``).
+
+    Warns (``GraspscanWarning``) when they were every grasp: the run wrote
+    nothing, and not for want of force closure.
+    """
+    skipping = skipping_lengths(sampling, counts)
+    if counts.grasps and counts.skipped == counts.grasps:
+        given = [pair for pairs in skipping.values() for pair in pairs]
+        why = " or ".join(rule.because.format(value=value) for rule, value in given)
+        fix = " or ".join(rule.relax for rule, _ in given)
+        warnings.warn(f"every one of the {counts.grasps:,} grasps was skipped because {why}: no grasp can be written; "
+                      f"give {fix}", GraspscanWarning, stacklevel=3)
+    return tuple(f"{getattr(counts, count):,} {' or '.join(rule.skipped for rule, _ in given)}"
+                 for count, given in skipping.items())

@@ -127,7 +127,6 @@ def load_object(
     MeshWarning
         As ``load_mesh``.
     """
-    check_scale(scale)
     if object_kind(path) == "mesh":
         if normals in ("given", "estimate") or neighbors is not None:
             option = "--neighbors" if neighbors is not None else f"--normals {normals}"

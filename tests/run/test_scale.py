@@ -32,7 +32,7 @@ from graspscan.contacts import Contacts
 from graspscan.io.contacts_file import write_contacts_parquet
 from graspscan.run.enumeration import GraspEnumeration, RunEstimate, duration_text, enumerate_grasps, grasps_text
 from graspscan.errors import InvalidInputError
-from graspscan.run.checks import LARGE_RUN_GRASPS, check_run_size
+from graspscan.run.pair_run import LARGE_RUN_GRASPS, check_run_size
 from tests.common import BOX, ROOT, find_cycle, import_graph, reachable, runner
 
 
