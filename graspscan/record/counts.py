@@ -40,7 +40,8 @@ class Counts:
     force_closure: int = 0
     undecided: int = _later("grasps the exact stage left undecided")
     clarabel: int = _later("exact checks that went to Clarabel (--exact auto: those the compiled stage left)")
-    rejected_fingers: int = _later("grasps skipped because two of their fingertips would overlap, or are closer than --min-spacing (filter.fingers)")
+    rejected_fingers: int = _later(
+        "grasps skipped because two of their fingertips would overlap, or are closer than --min-spacing (filter.fingers)")
     rejected_span: int = _later("grasps skipped because their fingertips span more than --max-span (fingertips)", sparse=True)
 
     def add(self, other: Counts) -> None:

@@ -31,7 +31,9 @@ from ..errors import InvalidInputError, OptionConflictError
 from ..ranks import FINGERS
 from ..constants import MAX_SPAN_TIMES_SIZE
 from ..validation import Length, check_mu, check_not_both, check_scale, friction_angle_deg
-from .fields import BOOLEAN, INTEGER, LIST, NONE, NUMBER, TEXT, Recorded, flag_of, recorded, unrecorded  # noqa: F401 - this module's interface
+from .fields import (  # noqa: F401 - this module's interface
+    BOOLEAN, INTEGER, LIST, NONE, NUMBER, TEXT, Recorded, flag_of, recorded, unrecorded,
+)
 from .lengths import FingertipLimits, LengthRule, fingertip_limits, parse_lengths
 
 #: The exact stage's methods (``exact.decide``): the compiled one with Clarabel for what it leaves, or Clarabel alone.
@@ -71,7 +73,8 @@ class SamplingOptions:
         Lengths in object units or % of its size (text ``D`` / ``D%`` is
         parsed; each field's ``lengths.LengthRule`` says how it is checked
         against the object and what the chunk worker skips by it,
-        ``fingertip_limits``): no contact within ``edge_clearance`` of a sharp edge (faces
+        ``fingertip_limits``): no contact within ``edge_clearance`` of a
+        sharp edge (faces
         meeting at more than ``edge_angle`` degrees; meshes only); only
         contacts a fingertip of radius ``finger_radius`` reaches moving in
         over ``approach_length``. The chunk worker skips a grasp whose

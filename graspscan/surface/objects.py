@@ -206,9 +206,10 @@ def sample_object(
     only contacts a fingertip sphere of radius R reaches, moving in along
     the normal over ``approach_length`` (default 0: the sphere alone)
     without meeting the object (``reach.py``). Every length is resolved and
-    checked here (``record.lengths.resolve_lengths``), those the sampling
-    does not use for the chunk worker (``SamplingOptions.fingertip_limits``).
-    Refused candidates are drawn again (``admissible.py``). ``report`` is filled in with the object's
+    checked here (``record.lengths.resolve_lengths``); those the sampling
+    does not use are the chunk worker's (``SamplingOptions.fingertip_limits``).
+    Refused candidates are drawn again (``admissible.py``). ``report`` is
+    filled in with the object's
     extents and size, the choices made and the candidates refused
     (``SamplingReport.applied``: the options as applied). ``rng``, a
     generator, is drawn from instead of one seeded with ``sampling.seed``
