@@ -156,6 +156,18 @@ ENTRY_POINTS: tuple[Entry, ...] = (
          ("tolerance", F8), ("dependent", F8)),
         I8,
     ),
+    # A hand's inverse-kinematics run towards its centres and pads, every step in the kernel.
+    Entry(
+        "solve_pose", "graspscan.hand.ik_kernels",
+        (("start", f8(1)), ("targets", f8(2)), ("normals", f8(2)), ("body_ints", i8(2)), ("body_frames", f8(2)),
+         ("joint_ints", i8(2)), ("joint_frames", f8(2)), ("tips", f8(2)), ("fingers", i8(1)), ("free_qpos", I8),
+         ("free_dof", I8), ("active", i8(1)), ("dof_qpos", i8(1)), ("limits", f8(2)), ("coupling", f8(2)),
+         ("coupling_limits", f8(2)), ("max_iterations", I8), ("pad_aim", F8), ("pad_met", F8), ("aim_centre", F8),
+         ("pad_weight", F8), ("first_damping", F8), ("least_damping", F8), ("max_damping", F8), ("shrink", F8),
+         ("goal_cost", F8), ("stall_steps", I8), ("stall_fraction", F8), ("patience", I8),
+         ("active_set_tolerance", F8), ("dependent_rows", F8), ("qpos", f8(1, True))),
+        (I8, B1, F8),
+    ),
 )
 
 #: The files the compiled module is made of (relative to the folder that holds the package).
@@ -176,6 +188,7 @@ SOURCES = (
     "graspscan/exact/critical_kernels.py",
     "graspscan/surface/closest.py",
     "graspscan/hand/step_kernels.py",
+    "graspscan/hand/ik_kernels.py",
 )
 
 

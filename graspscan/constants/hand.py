@@ -113,9 +113,6 @@ HAND_STEP_LENGTH = 0.5
 HAND_PAD_WEIGHT = 0.5
 HAND_COLLISION_WEIGHT = 4.0
 
-#: Geom pairs closer than this (metres) enter the collision term of a step.
-HAND_COLLISION_MARGIN_M = 5e-3
-
 #: A hand more than this many times the object's size, or less than its
 #: inverse, is refused: a unit mismatch between the hand file's ``unit`` and
 #: the object's (a model in millimetres called metres is 1000 times too big).

@@ -80,8 +80,9 @@ def check_pose(mujoco, hand_model, data, qpos, targets, normals, pairs, pads: bo
     ----------
     targets, normals : (4, 3) float
         By finger, model units.
-    pairs : (p, 2) int
-        The geom pairs to measure (``collisions.checked_pairs``).
+    pairs : (p, 2) int or None
+        The geom pairs to measure (``collisions.checked_pairs``); None: no overlap is measured (depth 0),
+        the centres, pads and limits alone (cheaper: for a pose whose other measures already rule it out).
     pads : bool
         Test the pads too (the pre-grasp pose tests positions and overlaps only).
     """
@@ -91,7 +92,7 @@ def check_pose(mujoco, hand_model, data, qpos, targets, normals, pairs, pads: bo
     misses = np.linalg.norm(centres - targets, axis=1)
     angles = np.degrees(np.arccos(np.clip(np.einsum("fi,fi->f", pad_directions, normals), -1.0, 1.0)))
     tolerance = tol_hand.penetration_m / hand_model.hand.metres
-    depth = pair_distances(mujoco, model, data, pairs, 2.0 * tolerance).depth
+    depth = 0.0 if pairs is None else pair_distances(mujoco, model, data, pairs, 2.0 * tolerance).depth
     limits_ok = limits_hold(structure, qpos)
     ok = bool(
         limits_ok and np.all(misses <= tol_hand.centre * structure.radii) and depth <= tolerance

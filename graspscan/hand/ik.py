@@ -28,6 +28,11 @@ Non-Linear Least Squares Problems, 2004, section 3.2).
 A run ends when it meets its aims, after ``max_iterations`` steps, when its
 cost has stalled (``HAND_STALL_STEPS``, ``HAND_STALL_FRACTION``) or lambda
 passes ``HAND_MAX_DAMPING``.
+
+A run without the collision term, the most of them, is one call of the
+compiled kernel ``ik_kernels.solve_pose``: this loop, step for step, on the
+chain's own kinematics (``chain``); one with it runs here, on MuJoCo's
+kinematics and ``mj_geomDistance`` (``run_in_mujoco``).
 """
 
 from __future__ import annotations
@@ -38,11 +43,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import (
-    HAND_COLLISION_MARGIN_M, HAND_COLLISION_WEIGHT, HAND_FIRST_DAMPING, HAND_LEAST_DAMPING, HAND_MAX_DAMPING,
+    HAND_COLLISION_WEIGHT, HAND_FIRST_DAMPING, HAND_LEAST_DAMPING, HAND_MAX_DAMPING,
     HAND_PAD_WEIGHT, HAND_PATIENCE, HAND_STALL_FRACTION, HAND_STALL_STEPS, HAND_STEP_ANGLE, HAND_STEP_LENGTH,
     tol_hand,
 )
+from ..compiled.loader import compiled_kernels
 from .bounded_step import bounded_least_squares
+from .chain import kinematic_chain
 from .collisions import pair_distances
 from .kinematics import fingertip_jacobians, fingertips, set_pose
 
@@ -86,7 +93,7 @@ class IKSolver:
         metres = hand_model.hand.metres
         self.radius = float(np.mean(s.radii))
         self.aim_depth = tol_hand.aim_penetration_m / metres
-        self.margin = HAND_COLLISION_MARGIN_M / metres
+        self.margin = self.aim_depth  # a pair whose bounding spheres do not overlap cannot be deeper than this
         free = np.arange(s.free_dof, s.free_dof + 6)
         is_free = np.isin(self.active, free)
         is_slide = np.isin(self.active, s.joint_dofs[[self._is_slide(d) for d in s.joint_dofs]]) if len(s.joint_dofs) else False
@@ -108,6 +115,11 @@ class IKSolver:
         self._inverse_radii = (1.0 / s.radii)[:, None, None]
         self._positional = np.zeros((4, 3, self.model.nv))
         self._rotational = np.zeros((4, 3, self.model.nv))
+        self.chain = kinematic_chain(mujoco, self.model, s)
+        self._limits = np.ascontiguousarray(np.column_stack((self.lower, self.upper, self.step_bound)))
+        self._coupling_limits = np.ascontiguousarray(np.column_stack((self.coupling_lower, self.coupling_upper)).reshape(-1, 2))
+        self._coupling_rows = np.ascontiguousarray(self.coupling.reshape(-1, self.model.nv), dtype=np.float64)
+        self._active = np.ascontiguousarray(self.active, dtype=np.int64)
 
     def _is_slide(self, dof: int) -> bool:
         return int(self.model.jnt_type[int(self.model.dof_jntid[dof])]) == int(self.mujoco.mjtJoint.mjJNT_SLIDE)
@@ -212,6 +224,9 @@ class IKSolver:
     def run(self, qpos, targets, normals, *, max_iterations: int, collisions: bool = False, pairs=None) -> IKRun:
         """Damped least squares from ``qpos`` towards the targets (module docstring).
 
+        Without ``collisions`` the run is the compiled kernel ``ik_kernels.solve_pose`` (the same steps);
+        with them, this module's loop on MuJoCo's kinematics (``run_in_mujoco``).
+
         Parameters
         ----------
         qpos : (nq,) float
@@ -222,6 +237,32 @@ class IKSolver:
         collisions : bool
             Push overlapping geom ``pairs`` ((p, 2) int) apart too.
         """
+        if collisions:
+            return self.run_in_mujoco(qpos, targets, normals, max_iterations=max_iterations, collisions=True, pairs=pairs)
+        return self.run_compiled(qpos, targets, normals, max_iterations=max_iterations)
+
+    def run_compiled(self, qpos, targets, normals, *, max_iterations: int, solve_pose=None) -> IKRun:
+        """``run`` without collisions, as one call of ``ik_kernels.solve_pose`` (``solve_pose``: another form of it,
+        e.g. its Python source for the tests); the pose it ends at left in ``self.data``."""
+        chain = self.chain
+        solve_pose = compiled_kernels().solve_pose if solve_pose is None else solve_pose
+        start = np.ascontiguousarray(qpos, dtype=np.float64)
+        out = np.empty_like(start)
+        iterations, met, cost = solve_pose(
+            start, np.ascontiguousarray(targets, dtype=np.float64), np.ascontiguousarray(normals, dtype=np.float64),
+            chain.body_ints, chain.body_frames, chain.joint_ints, chain.joint_frames, chain.tips, chain.fingers,
+            chain.free_qpos, chain.free_dof, self._active, chain.dof_qpos, self._limits, self._coupling_rows,
+            self._coupling_limits, int(max_iterations), self.pad_aim, self.pad_met, tol_hand.aim_centre, HAND_PAD_WEIGHT,
+            HAND_FIRST_DAMPING, HAND_LEAST_DAMPING, HAND_MAX_DAMPING, _SHRINK, _GOAL_COST, HAND_STALL_STEPS,
+            HAND_STALL_FRACTION, HAND_PATIENCE, tol_hand.active_set, tol_hand.dependent_rows, out,
+        )
+        if iterations < 0:
+            raise np.linalg.LinAlgError("the step's matrix is not positive definite")
+        set_pose(self.mujoco, self.model, self.data, out)
+        return IKRun(out, int(iterations), bool(met), float(cost))
+
+    def run_in_mujoco(self, qpos, targets, normals, *, max_iterations: int, collisions: bool = False, pairs=None) -> IKRun:
+        """``run`` on MuJoCo's kinematics, step by step in Python (the collision term needs MuJoCo's distances)."""
         mujoco, model, data = self.mujoco, self.model, self.data
         qpos = np.array(qpos, dtype=np.float64)
         set_pose(mujoco, model, data, qpos)

@@ -178,7 +178,8 @@ class HandReacher:
                 placed = turn @ rotation
                 position = turn @ (translation - centre) + centre
                 start = place_root(self.structure, self.structure.rest_qpos, position, quaternion_of(self.mujoco, placed))
-                attempt, steps, passed = self._attempt(start, targets, normals[contact_of], assignment)
+                beaten = math.inf if closest is None else closest.violation
+                attempt, steps, passed = self._attempt(start, targets, normals[contact_of], assignment, beaten)
                 runs, iterations = runs + 1, iterations + steps
                 if passed:
                     return self._answer(attempt, points, forces, normals, runs, iterations)
@@ -189,17 +190,27 @@ class HandReacher:
         answer.max_grip = math.nan
         return answer
 
-    def _attempt(self, start, targets, normals, assignment) -> tuple[_Attempt, int, bool]:
-        """One start of one assignment: grasp pose, collision term, pre-grasp pose (module docstring)."""
+    def _attempt(self, start, targets, normals, assignment, beaten: float) -> tuple[_Attempt, int, bool]:
+        """One start of one assignment: grasp pose, collision term, pre-grasp pose (module docstring).
+
+        ``beaten``: the closest attempt's violation so far. A pose off its centres or pads whose violation
+        without its overlaps is already no smaller cannot be closer whatever its overlaps: they are not
+        measured (its penetration NaN), the answer is the same.
+        """
         mujoco, hand_model, solver = self.mujoco, self.hand_model, self.solver
         budget = self.max_iterations
         run = solver.run(start, targets, normals, max_iterations=budget)
         used = run.iterations
-        check = check_pose(mujoco, hand_model, self.data, run.qpos, targets, normals, self.pairs)
         qpos = run.qpos
+        check = check_pose(mujoco, hand_model, self.data, qpos, targets, normals, None)
         reached = check.limits_ok and bool(np.all(check.misses <= tol_hand.centre * self.structure.radii)) and bool(
             np.all(check.pad_angles <= tol_hand.pad_angle_deg)
         )
+        violation = check.violation(self.structure.radii, hand_model.hand.metres)
+        if not reached and violation >= beaten:
+            attempt = _Attempt(violation, assignment, qpos, float(check.misses.max()), float(check.pad_angles.max()), math.nan)
+            return attempt, used, False
+        check = check_pose(mujoco, hand_model, self.data, qpos, targets, normals, self.pairs)
         if reached and check.depth > self.tolerance and used < budget:  # on target but overlapping: push apart
             run = solver.run(qpos, targets, normals, max_iterations=budget - used, collisions=True, pairs=self.pairs)
             used += run.iterations

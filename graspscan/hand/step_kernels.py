@@ -8,7 +8,8 @@ multipliers, and p = x* - x - Z_w mu the step towards its solution (a row
 of Z is made when its constraint first enters the working set, S_ww from
 those rows: most constraints never enter). S_ww is
 factored by Cholesky; a guessed working set whose rows are dependent (a
-pivot at rounding level) is started afresh from the empty set. Plain Python
+pivot at rounding level, or more rows than unknowns) is started afresh from
+the empty set. Plain Python
 at run time (the readable reference the tests run), compiled when the
 package is built.
 """
@@ -104,10 +105,11 @@ def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
         scale = max(scale, abs(g[i]))
         size = max(size, abs(unconstrained[i]))
     w = np.empty(k, dtype=np.int64)
-    sub = np.empty((k, k))
-    sub_low = np.zeros((k, k))
-    rhs = np.empty(k)
-    multipliers = np.empty(k)
+    most = min(k, n)  # independent rows of n unknowns: at most n of them
+    sub = np.empty((most, most))
+    sub_low = np.zeros((most, most))
+    rhs = np.empty(most)
+    multipliers = np.empty(most)
     towards = np.empty(n)
     p = np.empty(n)
     rates = np.empty(k)
@@ -121,6 +123,11 @@ def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
         for i in range(n):
             towards[i] = unconstrained[i] - x[i]
             p[i] = towards[i]
+        if m > most:  # more rows than unknowns: dependent, start afresh
+            for j in range(k):
+                working[j] = False
+            at_minimum = False
+            continue
         if m > 0:
             for a in range(m):
                 if not made[w[a]]:

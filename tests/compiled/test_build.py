@@ -28,7 +28,7 @@ def test_every_entry_point_of_the_registry_is_in_the_module_and_nothing_else():
     exported = {name for name in dir(module) if not name.startswith("_")}
     assert {entry.name for entry in registry.ENTRY_POINTS} | {registry.MANIFEST_FUNCTION} == exported
     assert manifest()["entries"] == [entry.name for entry in registry.ENTRY_POINTS]
-    assert 6 <= len(registry.ENTRY_POINTS) <= 9  # a few entry points, not one per helper and argument kind
+    assert 6 <= len(registry.ENTRY_POINTS) <= 10  # a few entry points, not one per helper and argument kind
 
 
 def test_the_manifest_holds_every_source_and_this_tree_is_what_was_built():
