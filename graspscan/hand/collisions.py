@@ -57,6 +57,6 @@ def pair_distances(mujoco, model, data, pairs: np.ndarray, margin: float) -> Pai
     near = pairs[gaps < margin]
     distances = np.empty(len(near))
     segments = np.zeros((len(near), 6))
-    for index, (a, b) in enumerate(near):
-        distances[index] = mujoco.mj_geomDistance(model, data, int(a), int(b), margin, segments[index])
+    for index, (a, b) in enumerate(near.tolist()):  # Python ints: a numpy row per pair costs more than the distance
+        distances[index] = mujoco.mj_geomDistance(model, data, a, b, margin, segments[index])
     return PairDistances(near, distances, segments)
