@@ -26,6 +26,7 @@ LAYERS = {
     "graspscan.ranks": 0,
     "graspscan._version": 0,
     "graspscan.workers": 0,
+    "graspscan.machine": 0,
     "graspscan.grasp_arrays": 0,
     "graspscan.fingertips": 0,
     "graspscan.compiled": 0,

@@ -341,6 +341,13 @@ AUTO_SAMPLER_FACET_SPREAD = FACET_AREA_SPREAD_ADVICE
 #: them is refused with the rejected counts.
 ADMISSIBLE_REDRAW_ROUNDS = 400
 
+#: The memory sampling takes per contact, at its peak (bytes): 132 with the
+#: facet sampler, 197 with the area sampler and smooth normals, 188 with an
+#: edge clearance (peak RSS over n = 1e6 .. 4e6 on the bundled box, AMD EPYC,
+#: 2026-12-25), with room for other meshes. A count whose sampling would need
+#: more than the machine has available is refused before any is taken.
+SAMPLING_BYTES_PER_CONTACT = 250
+
 #: A fingertip radius, approach length or edge clearance of at least this share
 #: of the object's largest extent (its bounding box's longest side) is refused:
 #: it is almost always a length in other units than the object's (a 20 mm

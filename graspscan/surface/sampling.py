@@ -40,6 +40,7 @@ import trimesh
 from .. import constants
 from ..contacts import MAX_CONTACT_IDS, Contacts
 from ..errors import InvalidInputError, SamplingAdvice
+from ..machine import available_memory
 from .admissible import Admissibility, Rejections, screen
 from .bodies import Bodies
 from .facet_table import facet_table
@@ -255,6 +256,12 @@ def _check_count(n) -> int:
     if count > MAX_CONTACT_IDS:  # refused before any memory is taken for them
         raise InvalidInputError(
             f"n (number of contacts) must be at most {MAX_CONTACT_IDS:,} (contact ids are uint32), got {count:,}"
+        )
+    needed, available = count * constants.SAMPLING_BYTES_PER_CONTACT, available_memory()
+    if available is not None and needed > available:  # refused, not left to the kernel's out-of-memory killer
+        raise InvalidInputError(
+            f"n = {count:,} contacts need about {needed / 1e9:.3g} GB to sample; this machine has "
+            f"{available / 1e9:.3g} GB available: give a smaller n"
         )
     return count
 

@@ -140,6 +140,24 @@ def test_sampling_1e10_contacts_was_a_memory_error_traceback(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_count_the_machine_cannot_hold_is_refused_before_sampling(tmp_path, monkeypatch):
+    """1e9 contacts fit the uint32 ids but not 24 GiB: refused in one line, not killed by the OOM killer."""
+    from graspscan.surface import sampling
+
+    monkeypatch.setattr(sampling, "available_memory", lambda: 10**9)
+    for command in ("sample", "enumerate"):
+        one_error_line(invoke(command, BOX, "-n", 5_000_000, "-o", tmp_path / "c.parquet"),
+                       "n = 5,000,000 contacts need about 1.25 GB to sample; this machine has 1 GB available")
+    assert list(tmp_path.iterdir()) == []
+    assert invoke("sample", BOX, "-n", 1_000, "-o", tmp_path / "c.parquet").exit_code == 0
+
+
+def test_the_available_memory_is_known_here():
+    from graspscan.machine import available_memory
+
+    assert 0 < available_memory() < 2**50
+
+
 def test_running_out_of_memory_in_any_command_is_one_line(tmp_path, monkeypatch):
     """The edge says "out of memory" for every command, not only for enumerate."""
     from graspscan.run import object_contacts
