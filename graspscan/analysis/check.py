@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -48,17 +48,25 @@ class CheckTarget:
         records none (a text file, or contacts that ``sample`` wrote).
     place : str
         Where a grasp named by ``best`` stands ("best 0 of 1,000 by p_fc"), else ''.
-    finger_radius, max_span : float or None
-        The fingertip radius and the largest span the file records (its
-        run's, in the object's units), None if it records none.
+    lengths : dict
+        The fingertip lengths the file records (its run's, in the object's
+        units: ``SamplingOptions`` field name -> value; a length it does not
+        record is absent).
     """
 
     contacts: Contacts
     ids: tuple[int, int, int, int]
     run_mu: float | None
     place: str = ""
-    finger_radius: float | None = None
-    max_span: float | None = None
+    lengths: dict = field(default_factory=dict)
+
+    @property
+    def finger_radius(self) -> float | None:
+        return self.lengths.get("finger_radius")
+
+    @property
+    def max_span(self) -> float | None:
+        return self.lengths.get("max_span")
 
 
 def _is_grasps_file(path: Path) -> bool:
@@ -137,7 +145,7 @@ def check_target(
 
             by, first = run.order_by, direction(run.order_by).split()[0]
             place = f"best {best:,} of {len(run.margins):,} by {by} (0 = {first}; {by} {run.order_value(row):.6g})"
-            return CheckTarget(contacts, tuple(int(c) for c in run.ids[row]), run_mu, place if by else "", **lengths)
+            return CheckTarget(contacts, tuple(int(c) for c in run.ids[row]), run_mu, place if by else "", lengths=lengths)
     else:
         if best is not None:
             from ..io.metadata import parquet_file_problem
@@ -161,16 +169,21 @@ def check_target(
         if not 0 <= rank < total:
             raise InvalidInputError(f"rank {rank} is out of range: {n} contacts have {total:,} grasps (ranks 0..{total - 1:,})")
         chosen = combinations_from_ranks(np.array([rank]), n)[0]
-        return CheckTarget(contacts, tuple(int(c) for c in chosen), run_mu, **lengths)
+        return CheckTarget(contacts, tuple(int(c) for c in chosen), run_mu, lengths=lengths)
     chosen = [int(c) for c in ids]
     if len(chosen) != FINGERS or len(set(chosen)) != FINGERS or min(chosen) < 0 or max(chosen) >= n:
         raise InvalidInputError(f"contact ids must be 4 distinct ids in 0..{n - 1}, got {chosen}")
-    return CheckTarget(contacts, tuple(chosen), run_mu, **lengths)
+    return CheckTarget(contacts, tuple(chosen), run_mu, lengths=lengths)
 
 
-def _recorded_lengths(metadata: dict) -> dict[str, float | None]:
-    """The fingertip radius and the largest span a file's metadata records (object units), None for each it does not."""
-    return {name: None if metadata.get(name) is None else float(metadata[name]) for name in ("finger_radius", "max_span")}
+def _recorded_lengths(metadata: dict) -> dict[str, float]:
+    """The fingertip lengths a file's metadata records (object units), by ``SamplingOptions`` field name."""
+    from ..record.lengths import length_fields
+    from ..record.parts import SamplingOptions
+
+    keys = {item.name: item.metadata["recorded"].key for item in fields(SamplingOptions)}
+    recorded = {name: metadata.get(keys[name]) for name, rule in length_fields(SamplingOptions).items() if rule.fingertips}
+    return {name: float(value) for name, value in recorded.items() if value is not None}
 
 
 def overlapping_fingertips(points: np.ndarray, normals: np.ndarray, ids, radius: float) -> tuple[tuple[int, int, float], ...]:
@@ -231,9 +244,10 @@ class CheckResult:
         The grasp's fingertip centres, approach directions and span
         (``fingertips.grasp_fingertips``, K = 1; the centres are the contacts
         without a radius).
-    max_span : float or None
-        The run's largest span (None: any); a run with it skips the grasp
-        when its span is larger (``rejected_span``, ``too_wide``).
+    skips : tuple of (str, str)
+        Each of the run's lengths that skips this grasp (its radius, its
+        largest span, its least spacing, ...): the count it goes to and
+        why (``record.lengths.fingertip_skips``); empty: the run tests it.
     """
 
     ids: tuple[int, int, int, int]
@@ -246,12 +260,7 @@ class CheckResult:
     finger_radius: float | None = None
     overlapping: tuple[tuple[int, int, float], ...] = ()
     fingertips: GraspFingertips | None = None
-    max_span: float | None = None
-
-    @property
-    def too_wide(self) -> bool:
-        """The run's largest span skips this grasp (its fingertips fit, but its span is larger)."""
-        return self.max_span is not None and not self.overlapping and bool(self.fingertips.span[0] > self.max_span)
+    skips: tuple[tuple[str, str], ...] = ()
 
     @property
     def runs_mu(self) -> bool:
@@ -328,9 +337,11 @@ def check_grasp(
     overlapping = () if radius is None else overlapping_fingertips(
         target.contacts.points, target.contacts.normals, target.ids, radius
     )
+    tips = grasp_fingertips(target.contacts.points[chosen][None], target.contacts.normals[chosen][None], radius)
+    from ..record.lengths import fingertip_skips
+    from ..record.parts import SamplingOptions
+
     return CheckResult(
         target.ids, friction, target.run_mu, tuple(zip(names, outcomes)), float(decided.margin[0]), int(decided.verdict[0]),
-        target.place, radius, overlapping,
-        grasp_fingertips(target.contacts.points[chosen][None], target.contacts.normals[chosen][None], radius),
-        target.max_span,
+        target.place, radius, overlapping, tips, fingertip_skips(SamplingOptions, target.lengths, tips.centres[0]),
     )

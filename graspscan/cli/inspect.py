@@ -68,16 +68,14 @@ def check(
         application.out.print(f"finger {finger} (contact {contact}): centre ({centre}), approach direction ({direction})",
                               highlight=False, markup=False)
     application.out.print(span_text(float(tips.span[0]), result.finger_radius), highlight=False, markup=False)
-    if result.too_wide:
-        application.out.print(f"wider than the run's --max-span {result.max_span:.6g}: the run skips this grasp (rejected_span)",
-                              highlight=False, markup=False)
     if result.overlapping:
         pairs = ", ".join(f"{a} and {b} (centres {d:.6g} apart)" for a, b, d in result.overlapping)
         application.out.print(
             f"fingertips of radius {result.finger_radius:.6g} overlap (centres closer than {2 * result.finger_radius:.6g}): "
-            f"contacts {pairs}; the run skips this grasp (rejected_fingers)",
-            highlight=False, markup=False,
+            f"contacts {pairs}", highlight=False, markup=False,
         )
+    for count, why in result.skips:
+        application.out.print(f"the run skips this grasp ({count}): {why}", highlight=False, markup=False)
     if result.unsound:  # would be a soundness bug: say so loudly
         application.err.print("[red]filter rejected a force-closure grasp: please report this[/]")
         raise typer.Exit(code=1)

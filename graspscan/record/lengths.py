@@ -35,7 +35,7 @@ from .fields import flag_of
 
 __all__ = [
     "FingertipLimits", "LengthRule", "bounding_extents", "counted_options", "extents_text", "fingertip_limits",
-    "length_fields", "parse_lengths", "resolve_lengths",
+    "fingertip_skips", "length_fields", "parse_lengths", "resolve_lengths",
 ]
 
 
@@ -210,6 +210,29 @@ def fingertip_limits(part) -> FingertipLimits:
         closest=max(found["closest"], default=None),
         widest=min(found["widest"], default=None),
     )
+
+
+def fingertip_skips(part_class, lengths: dict, centres: np.ndarray) -> tuple[tuple[str, str], ...]:
+    """(count, why) for each of a run's lengths that skips a grasp with these fingertip centres.
+
+    Parameters
+    ----------
+    part_class : the record part the lengths are fields of (``parts.SamplingOptions``)
+    lengths : field name -> value in the contacts' units (the run's; absent or None: not given)
+    centres : (4, 3) float
+        The grasp's fingertip centres (p - R n with the run's radius).
+    """
+    gaps = [float(np.linalg.norm(centres[a] - centres[b])) for a in range(4) for b in range(a + 1, 4)]
+    closest, widest = min(gaps), max(gaps)
+    skips = []
+    for name, rule in length_fields(part_class).items():
+        value = lengths.get(name)
+        if value is None or rule.counted is None:
+            continue
+        if any((limit == "closest" and closest < times * value) or (limit == "widest" and widest > times * value)
+               for limit, times in rule.fingertips):  # the chunk worker's rules (filter.fingers, fingertips)
+            skips.append((rule.counted, rule.because.format(value=value)))
+    return tuple(skips)
 
 
 def skipping_lengths(part, counts) -> dict[str, list[tuple[LengthRule, float]]]:

@@ -117,7 +117,7 @@ class SamplingOptions:
                           least_reason="fingertips that do not overlap are at least that far apart, "
                           "so every grasp would be skipped",
                           fingertips=(("widest", 1.0),), counted="rejected_span", skipped="wider than --max-span",
-                          because="its fingertips span more than --max-span", relax="a larger --max-span"),
+                          because="its fingertips span more than --max-span ({value:.6g})", relax="a larger --max-span"),
     )
     min_spacing: Length | None = recorded(
         None, "min_spacing", types=NUMBER, later=True,

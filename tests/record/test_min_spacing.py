@@ -109,3 +109,18 @@ def test_a_spacing_that_does_nothing_or_is_in_other_units_is_refused(tmp_path, o
     result = invoke("enumerate", BOX, "-n", 8, "-o", tmp_path / "r.parquet", *options)
     assert result.exit_code == 1 and words in one_error_line(result), result.output
     assert not (tmp_path / "r.parquet").exists()
+
+
+def test_check_says_when_the_run_skips_a_grasp_for_its_spacing(tmp_path):
+    """``check`` names every length that skips a grasp, this one included, from the length's own rule."""
+    out = tmp_path / "spaced.parquet"
+    assert invoke("enumerate", BOX, "-n", 12, "--min-spacing", "0.5", "-o", out, "--workers", 1, "-q").exit_code == 0
+    points = read_contacts(out.with_name("spaced.contacts.parquet")).points
+    closest = {ids: min(np.linalg.norm(points[a] - points[b]) for a, b in itertools.combinations(ids, 2))
+               for ids in itertools.combinations(range(12), 4)}
+    near = next(ids for ids, d in closest.items() if d < 0.5)
+    far = next(ids for ids, d in closest.items() if d >= 0.5)
+    said = invoke("check", out, *near)
+    assert said.exit_code == 0
+    assert "the run skips this grasp (rejected_fingers): two of its fingertips are closer than --min-spacing (0.5)" in said.output
+    assert "skips" not in invoke("check", out, *far).output

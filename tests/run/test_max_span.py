@@ -149,7 +149,8 @@ def test_check_says_when_the_run_skips_a_grasp_for_its_span(runs):
     grasps, _, too_wide, widest = brute_force(contacts_path_for(runs["span"]), RADIUS, SPAN)
     wide, narrow = grasps[np.flatnonzero(too_wide)[0]], grasps[np.flatnonzero(~too_wide)[0]]
     said = invoke("check", runs["span"], *wide)
-    assert said.exit_code == 0 and f"wider than the run's --max-span {SPAN:g}: the run skips this grasp (rejected_span)" in said.output
+    assert said.exit_code == 0
+    assert f"the run skips this grasp (rejected_span): its fingertips span more than --max-span ({SPAN:g})" in said.output
     assert "rejected_span" not in invoke("check", runs["span"], *narrow).output
 
 
