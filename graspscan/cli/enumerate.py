@@ -235,7 +235,7 @@ def run_with_progress(record, quiet: bool):
 
     def between(summary) -> None:  # the run's bar goes, its summary is said, the rating's bar comes
         shown.close()
-        print_run_summary(summary, quiet)
+        print_run_summary(summary, quiet, written=False)  # nothing is at the output until the rating ends
         if rating is not None:
             shown.enter_context(rating)
 
@@ -246,8 +246,8 @@ def run_with_progress(record, quiet: bool):
         )
 
 
-def print_run_summary(summary, quiet: bool) -> None:
-    """The run's summary: its grasps, what rejected them, the force-closure ones and the files written."""
+def print_run_summary(summary, quiet: bool, written: bool = True) -> None:
+    """The run's summary: its grasps, what rejected them, the force-closure ones and (``written``) the files written."""
     if quiet:
         return
     counts = summary.counts
@@ -258,6 +258,7 @@ def print_run_summary(summary, quiet: bool) -> None:
         f"{plural(summary.total, 'grasp')}{resumed}: {fingers}{counts.rejected_force + counts.rejected_torque:,} rejected by the filter "
         f"({counts.rejected_force:,} force, {counts.rejected_torque:,} torque), {counts.exact_checks:,} exact checks, "
         f"[green]{counts.force_closure:,} force closure[/]{undecided} in {summary.elapsed_s:.2f} s "
-        f"({summary.grasps_per_second:,.0f} grasps/s)\nwrote {summary.output} and {summary.contacts_output}",
+        f"({summary.grasps_per_second:,.0f} grasps/s)"
+        + (f"\nwrote {summary.output} and {summary.contacts_output}" if written else "; rating them"),
         highlight=False,
     )
