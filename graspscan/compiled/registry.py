@@ -188,6 +188,7 @@ SOURCES = (
     "graspscan/exact/critical_kernels.py",
     "graspscan/surface/closest.py",
     "graspscan/hand/step_kernels.py",
+    "graspscan/hand/box_step_kernels.py",
     "graspscan/hand/ik_kernels.py",
 )
 

@@ -3,7 +3,8 @@
 ``solve_pose`` is ``ik.IKSolver.run`` without the collision term, on the
 hand's kinematic chain (``chain.KinematicChain``) instead of MuJoCo's data:
 the same residual (each centre's miss over its radius, each pad's angle past
-its aim), the same Jacobians, the same bounded step (``step_kernels``) and
+its aim), the same Jacobians, the same bounded step (the method of ``step_kernels``,
+specialised to its box bounds in ``box_step_kernels``) and
 the same damping and stopping rules (``ik``'s docstring), step for step.
 
 ``forward_kinematics`` follows MuJoCo's ``mj_kinematics`` for the joints a
@@ -38,7 +39,7 @@ import math
 import numpy as np
 
 from ..compiled.marks import inlined, kernel
-from .step_kernels import active_set_step
+from .box_step_kernels import box_step, box_step_space
 
 __all__ = ["HINGE", "SLIDE", "fingertip_jacobians", "forward_kinematics", "solve_pose"]
 
@@ -354,7 +355,8 @@ def solve_pose(
     max_iterations : int
     pad_aim, pad_met, aim_centre, pad_weight, first_damping, least_damping, max_damping, shrink, goal_cost,
     stall_steps, stall_fraction, patience : ``ik``'s settings (``constants``)
-    active_set_tolerance, dependent_rows : ``step_kernels.active_set_step``'s tolerances
+    active_set_tolerance, dependent_rows : ``step_kernels.active_set_step``'s tolerances (``box_step``, the same
+        method, decides a working set dependent as that kernel does in effect, without ``dependent_rows``)
     qpos : (nq,) float64
         Out: the pose the run ends at.
 
@@ -376,15 +378,13 @@ def solve_pose(
     positional, rotational = np.empty((4, 3, nv)), np.empty((4, 3, nv))
     jacobian = np.empty((_ROWS, n_active))
     normal, h, gradient = np.empty((n_active, n_active)), np.empty((n_active, n_active)), np.empty(n_active)
-    k = 2 * n_active + 2 * n_rows
-    c = np.zeros((k, n_active))
+    k = 2 * n_active + 2 * n_rows  # the step's rows: upper, lower bounds, then the tendons' upper, lower (box_step)
+    rows = np.empty((n_rows, n_active))
+    for r in range(n_rows):
+        for a in range(n_active):
+            rows[r, a] = coupling[r, active[a]]
     d = np.empty(k)
-    for a in range(n_active):
-        c[a, a] = 1.0
-        c[n_active + a, a] = -1.0
-        for r in range(n_rows):
-            c[2 * n_active + r, a] = coupling[r, active[a]]
-            c[2 * n_active + n_rows + r, a] = -coupling[r, active[a]]
+    space = box_step_space(n_active, n_rows)
     working, warm = np.zeros(k, dtype=np.bool_), np.zeros(k, dtype=np.bool_)
     has_warm = False
     step, trial = np.empty(n_active), np.empty(start.shape[0])
@@ -420,7 +420,7 @@ def solve_pose(
             d[2 * n_active + n_rows + r] = max(-(coupling_limits[r, 0] - length), 0.0)
         for j in range(k):
             working[j] = has_warm and warm[j] and d[j] <= active_set_tolerance
-        if active_set_step(h, gradient, c, d, working, step, active_set_tolerance, dependent_rows) < 0:
+        if box_step(h, gradient, rows, d, working, step, active_set_tolerance, space) < 0:
             return -1, False, cost
         predicted = cost
         for r in range(_ROWS):

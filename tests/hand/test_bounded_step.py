@@ -91,3 +91,72 @@ def test_the_compiled_step_is_its_python_source(seed):
         assert steps == compiled_steps > 0 and np.array_equal(working, compiled_working)
         assert np.allclose(x, compiled_x, rtol=0, atol=1e-13)
         guess = working
+
+
+def box_problem(rng: np.random.Generator, n: int, m: int, degenerate: bool):
+    """A step's problem in ``box_step``'s layout: bounds on every unknown, then m two-sided rows.
+
+    ``degenerate``: about a third of the bounds at 0 (the pose on a limit) and a row twice another (dependent).
+    """
+    j = rng.normal(size=(n + 4, n))
+    h = j.T @ j + 1e-3 * np.eye(n)
+    g = 3.0 * rng.normal(size=n)
+    rows = rng.normal(size=(m, n))
+    d = np.concatenate([rng.uniform(0.0, 0.5, size=2 * n), rng.uniform(0.0, 0.3, size=2 * m)])
+    if degenerate:
+        rows[1] = 2.0 * rows[0]
+        d[rng.random(len(d)) < 0.3] = 0.0
+    eye = np.eye(n)
+    return h, g, rows, np.vstack([eye, -eye, rows, -rows]), d
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_box_step_is_the_general_step(seed):
+    """``box_step`` takes the general method's iterations to the same working set and the same step, bit for bit,
+    cold and then warm from the working set found (with the bounds moved, as the next step's are)."""
+    from graspscan.constants import tol_hand
+    from graspscan.hand.box_step_kernels import box_step, box_step_space
+    from graspscan.hand.step_kernels import active_set_step
+
+    rng = np.random.default_rng(seed)
+    n, m = int(rng.integers(3, 12)), int(rng.integers(2, 4))
+    h, g, rows, c, d = box_problem(rng, n, m, degenerate=seed % 2 == 1)
+    guess, space = np.zeros(len(d), dtype=bool), box_step_space(n, m)
+    for _ in range(3):
+        general_working, box_working = guess & (d <= tol_hand.active_set), guess & (d <= tol_hand.active_set)
+        general_x, box_x = np.empty(n), np.empty(n)
+        steps = active_set_step(h, g, c, d, general_working, general_x, tol_hand.active_set, tol_hand.dependent_rows)
+        assert box_step(h, g, rows, d, box_working, box_x, tol_hand.active_set, space) == steps > 0
+        assert np.array_equal(box_working, general_working) and np.array_equal(box_x, general_x)
+        guess = general_working
+        d = np.where(guess, d, d * rng.uniform(0.5, 1.5, size=len(d)))
+
+
+def test_the_box_step_restarts_a_dependent_working_set_as_the_general_step_does(monkeypatch):
+    """A guessed working set holding a row and its double (dependent): both methods refuse its S_ww, start afresh
+    and end at one answer."""
+    from graspscan.constants import tol_hand
+    from graspscan.hand import box_step_kernels, step_kernels
+    from graspscan.hand.box_step_kernels import box_step, box_step_space
+    from graspscan.hand.step_kernels import active_set_step
+
+    refused, factor = [], step_kernels._cholesky
+
+    def counted(a, n, low):
+        factored = factor(a, n, low)
+        refused.append(not factored)
+        return factored
+
+    monkeypatch.setattr(step_kernels, "_cholesky", counted)
+    monkeypatch.setattr(box_step_kernels, "_cholesky", counted)
+
+    h, g, rows, c, d = box_problem(np.random.default_rng(7), 6, 2, degenerate=True)
+    n = len(g)
+    d[2 * n:2 * n + 2] = 0.0
+    guess = np.zeros(len(d), dtype=bool)
+    guess[2 * n:2 * n + 2] = True
+    general_working, box_working, general_x, box_x = guess.copy(), guess.copy(), np.empty(n), np.empty(n)
+    steps = active_set_step(h, g, c, d, general_working, general_x, tol_hand.active_set, tol_hand.dependent_rows)
+    assert box_step(h, g, rows, d, box_working, box_x, tol_hand.active_set, box_step_space(n, 2)) == steps > 0
+    assert np.array_equal(box_working, general_working) and np.array_equal(box_x, general_x)
+    assert sum(refused) == 2 and np.all(rows @ box_x <= d[2 * n:2 * n + 2] + 1e-12)

@@ -1,0 +1,247 @@
+"""The bounded step's active-set method on box bounds and a few two-sided rows, as a kernel (``compiled``).
+
+``box_step`` is ``step_kernels.active_set_step`` for the constraints of a
+step of ``ik_kernels.solve_pose``, in the rows that run lays out (k = 2n + 2C):
+
+    row i           x_i <= d[i]                 (i < n)
+    row n + i      -x_i <= d[n + i]
+    row 2n + r      A_r x <= d[2n + r]          (r < C)
+    row 2n + C + r -A_r x <= d[2n + C + r]
+
+The same method, working sets and tolerances, and the same floating-point
+operations in the same order except products with an exact zero, which
+change no sum: so the same step to the last bit. A bound row's rate is
++-p_i, its entries of S = C H^-1 C^T are +-z_b[i], its right-hand side
++-towards_i, its slack d - (+-x_i) (its row of C x is +-x, summed in the
+same order), its row of Z = H^-1 C^T a column of H^-1 whose forward
+substitution starts at row i; a two-sided row's negative half is its
+positive half negated (exact), so its rate and its row of C x are made
+once. Only a coupling row's products cost O(n). The arrays the method
+works in are made once per run (``box_step_space``), none per call or
+iteration.
+
+A guessed working set is dependent, and started afresh, exactly when
+``active_set_step`` finds it so: when S_ww's Cholesky factorisation meets a
+pivot <= 0 (that kernel's further test of each pivot against ``dependent``
+multiplies the bound by its own just-cleared flag, so it never fires; the
+two methods stay equal by keeping that). Plain Python at run time (the
+readable reference the tests run), compiled when the package is built.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..compiled.marks import inlined
+from .step_kernels import _cholesky, _cholesky_solve
+
+__all__ = ["box_step", "box_step_space"]
+
+
+@inlined
+def box_step_space(n, c):
+    """The arrays ``box_step`` works in, for n unknowns and c two-sided rows (made once per run).
+
+    Returns
+    -------
+    space : tuple
+        low (n, n), z (2n + 2c, n), sub and sub_low (n, n), vectors (5, n)
+        (the unconstrained minimiser, towards, p, the right-hand side, the
+        multipliers), made (2n + 2c,) bool, w (2n + 2c,) int64, row_values
+        (3, c) (each row's A_r x, |A_r|_1, its rate).
+    """
+    k = 2 * n + 2 * c
+    return (
+        np.zeros((n, n)), np.zeros((k, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros((5, n)),
+        np.zeros(k, dtype=np.bool_), np.zeros(k, dtype=np.int64), np.zeros((3, c)),
+    )
+
+
+@inlined
+def _bound_column(low, n, i, sign, out) -> None:
+    """out = sign H^-1 e_i, H = low low^T: ``_cholesky_solve`` of +-e_i without its products with zeros."""
+    for j in range(i):
+        out[j] = 0.0
+    out[i] = 1.0 / low[i, i]
+    for j in range(i + 1, n):
+        total = 0.0
+        for q in range(i, j):
+            total -= low[j, q] * out[q]
+        out[j] = total / low[j, j]
+    for j in range(n - 1, -1, -1):
+        total = out[j]
+        for q in range(j + 1, n):
+            total -= low[q, j] * out[q]
+        out[j] = total / low[j, j]
+    if sign < 0.0:
+        for j in range(n):
+            out[j] = -out[j]
+
+
+@inlined
+def _row_sign(j, n, c):
+    """Row j's unknown (a bound row) or two-sided row (a coupling row), and its sign."""
+    if j < n:
+        return j, 1.0
+    if j < 2 * n:
+        return j - n, -1.0
+    if j < 2 * n + c:
+        return j - 2 * n, 1.0
+    return j - 2 * n - c, -1.0
+
+
+@inlined
+def box_step(h, g, rows, d, working, x, tolerance, space) -> int:
+    """``active_set_step`` on box bounds and the two-sided rows ``rows`` (module docstring), from x = 0.
+
+    Parameters
+    ----------
+    h : (n, n) float64
+        Positive definite.
+    g : (n,) float64
+    rows : (C, n) float64
+        A: the two-sided rows.
+    d : (2n + 2C,) float64
+        >= 0: the rows' bounds in the module docstring's order.
+    working : (2n + 2C,) bool
+        In: the first guess of the working set (rows with d = 0); out: the final one.
+    x : (n,) float64
+        Out: the minimiser.
+    tolerance : float
+        ``tol_hand.active_set``.
+    space : tuple
+        ``box_step_space(n, C)``.
+
+    Returns
+    -------
+    steps : int
+        The method's iterations; -1 if ``h`` is not positive definite (x is then 0).
+    """
+    low, z, sub, sub_low, vectors, made, w, row_values = space
+    unconstrained, towards, p, rhs, multipliers = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
+    row_cx, row_size, row_rate = row_values[0], row_values[1], row_values[2]
+    n, n_rows = g.shape[0], rows.shape[0]
+    k = 2 * n + 2 * n_rows
+    for i in range(n):
+        x[i] = 0.0
+    for j in range(k):
+        made[j] = False
+    if not _cholesky(h, n, low):
+        return -1
+    _cholesky_solve(low, n, g, unconstrained)
+    for r in range(n_rows):
+        row_cx[r] = 0.0
+        total = 0.0
+        for i in range(n):
+            total += abs(rows[r, i])
+        row_size[r] = total
+    scale, size = 1.0, 1.0
+    for i in range(n):
+        scale = max(scale, abs(g[i]))
+        size = max(size, abs(unconstrained[i]))
+    most = n  # independent rows of n unknowns: at most n of them (k > n)
+    at_minimum = False
+    for steps in range(4 * (k + n) + 8):
+        m = 0
+        for j in range(k):
+            if working[j]:
+                w[m] = j
+                m += 1
+        for i in range(n):
+            towards[i] = unconstrained[i] - x[i]
+            p[i] = towards[i]
+        if m > most:  # more rows than unknowns: dependent, start afresh
+            for j in range(k):
+                working[j] = False
+            at_minimum = False
+            continue
+        if m > 0:
+            for a in range(m):
+                j = w[a]
+                if not made[j]:
+                    index, sign = _row_sign(j, n, n_rows)
+                    if j < 2 * n:
+                        _bound_column(low, n, index, sign, z[j])
+                    else:
+                        _cholesky_solve(low, n, rows[index], z[j])
+                        if sign < 0.0:
+                            for i in range(n):
+                                z[j, i] = -z[j, i]
+                    made[j] = True
+            largest_diagonal = 0.0
+            for a in range(m):
+                index, sign = _row_sign(w[a], n, n_rows)
+                if w[a] < 2 * n:
+                    for b in range(a, m):
+                        total = sign * z[w[b], index]
+                        sub[a, b] = total
+                        sub[b, a] = total
+                    rhs[a] = sign * towards[index]
+                else:
+                    for b in range(a, m):
+                        total = 0.0
+                        for i in range(n):
+                            total += rows[index, i] * z[w[b], i]
+                        if sign < 0.0:
+                            total = -total
+                        sub[a, b] = total
+                        sub[b, a] = total
+                    total = 0.0
+                    for i in range(n):
+                        total += rows[index, i] * towards[i]
+                    rhs[a] = -total if sign < 0.0 else total
+                largest_diagonal = max(largest_diagonal, sub[a, a])
+            if not _cholesky(sub, m, sub_low):  # a guessed working set with dependent rows: start it afresh
+                for j in range(k):
+                    working[j] = False
+                at_minimum = False
+                continue
+            _cholesky_solve(sub_low, m, rhs, multipliers)
+            for a in range(m):
+                for i in range(n):
+                    p[i] -= z[w[a], i] * multipliers[a]
+        largest = 0.0
+        for i in range(n):
+            largest = max(largest, abs(p[i]))
+        if at_minimum or largest <= tolerance * size:
+            most_negative, drop = -tolerance * scale, -1
+            for a in range(m):
+                if multipliers[a] < most_negative:
+                    most_negative, drop = multipliers[a], w[a]
+            if drop < 0:
+                return steps + 1
+            working[drop] = False
+            at_minimum = False
+            continue
+        step, hit = 1.0, -1
+        blocking = tolerance * largest  # a bound row's |row|_1 is 1
+        for j in range(2 * n):
+            i = j if j < n else j - n
+            rate = p[i] if j < n else -p[i]
+            if not working[j] and rate > blocking:
+                slack = d[j] - x[i] if j < n else d[j] + x[i]
+                ratio = max(slack, 0.0) / rate
+                if ratio < step:
+                    step, hit = ratio, j
+        for r in range(n_rows):
+            total = 0.0
+            for i in range(n):
+                total += rows[r, i] * p[i]
+            row_rate[r] = total
+        for j in range(2 * n, k):
+            r, sign = _row_sign(j, n, n_rows)
+            rate = sign * row_rate[r]
+            if not working[j] and rate > tolerance * row_size[r] * largest:
+                ratio = max(d[j] - sign * row_cx[r], 0.0) / rate
+                if ratio < step:
+                    step, hit = ratio, j
+        for i in range(n):
+            x[i] += step * p[i]
+        for r in range(n_rows):
+            row_cx[r] += step * row_rate[r]
+        if hit >= 0:
+            working[hit] = True
+        at_minimum = hit < 0
+    return 4 * (k + n) + 8
