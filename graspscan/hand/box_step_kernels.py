@@ -16,9 +16,10 @@ change no sum: so the same step to the last bit. A bound row's rate is
 same order), its row of Z = H^-1 C^T a column of H^-1 whose forward
 substitution starts at row i; a two-sided row's negative half is its
 positive half negated (exact), so its rate and its row of C x are made
-once. Only a coupling row's products cost O(n). The arrays the method
-works in are made once per run (``box_step_space``), none per call or
-iteration.
+once. Only a coupling row's products cost O(n). The rows of Z made in one
+iteration are back-substituted four side by side (independent chains of
+the same subtractions). The arrays the method works in are made once per
+run (``box_step_space``), none per call or iteration.
 
 A guessed working set is dependent, and started afresh, exactly when
 ``active_set_step`` finds it so: when S_ww's Cholesky factorisation meets a
@@ -49,35 +50,83 @@ def box_step_space(n, c):
     space : tuple
         low (n, n), z (2n + 2c, n), sub and sub_low (n, n), vectors (5, n)
         (the unconstrained minimiser, towards, p, the right-hand side, the
-        multipliers), made (2n + 2c,) bool, w (2n + 2c,) int64, row_values
-        (3, c) (each row's A_r x, |A_r|_1, its rate).
+        multipliers), made (2n + 2c,) bool, w (2n + 2c,) and pending (n,)
+        int64, row_values (3, c) (each row's A_r x, |A_r|_1, its rate).
     """
     k = 2 * n + 2 * c
     return (
         np.zeros((n, n)), np.zeros((k, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros((5, n)),
-        np.zeros(k, dtype=np.bool_), np.zeros(k, dtype=np.int64), np.zeros((3, c)),
+        np.zeros(k, dtype=np.bool_), np.zeros(k, dtype=np.int64), np.zeros(n, dtype=np.int64), np.zeros((3, c)),
     )
 
 
 @inlined
-def _bound_column(low, n, i, sign, out) -> None:
-    """out = sign H^-1 e_i, H = low low^T: ``_cholesky_solve`` of +-e_i without its products with zeros."""
-    for j in range(i):
-        out[j] = 0.0
-    out[i] = 1.0 / low[i, i]
-    for j in range(i + 1, n):
-        total = 0.0
-        for q in range(i, j):
-            total -= low[j, q] * out[q]
-        out[j] = total / low[j, j]
+def _forward(low, n, first, x) -> None:
+    """x <- L^-1 x, x zero before entry ``first`` (``_cholesky_solve``'s first half without its products with zeros)."""
+    for j in range(first, n):
+        total = x[j]
+        for q in range(first, j):
+            total -= low[j, q] * x[q]
+        x[j] = total / low[j, j]
+
+
+@inlined
+def _backward(low, n, x) -> None:
+    """x <- L^-T x (``_cholesky_solve``'s second half)."""
     for j in range(n - 1, -1, -1):
-        total = out[j]
+        total = x[j]
         for q in range(j + 1, n):
-            total -= low[q, j] * out[q]
-        out[j] = total / low[j, j]
-    if sign < 0.0:
-        for j in range(n):
-            out[j] = -out[j]
+            total -= low[q, j] * x[q]
+        x[j] = total / low[j, j]
+
+
+@inlined
+def _backward_four(low, n, z, r0, r1, r2, r3) -> None:
+    """``_backward`` on rows r0..r3 of z side by side: four independent chains of the same subtractions, where one
+    chain alone waits on each subtraction in turn."""
+    for j in range(n - 1, -1, -1):
+        t0, t1, t2, t3 = z[r0, j], z[r1, j], z[r2, j], z[r3, j]
+        for q in range(j + 1, n):
+            entry = low[q, j]
+            t0 -= entry * z[r0, q]
+            t1 -= entry * z[r1, q]
+            t2 -= entry * z[r2, q]
+            t3 -= entry * z[r3, q]
+        pivot = low[j, j]
+        z[r0, j], z[r1, j], z[r2, j], z[r3, j] = t0 / pivot, t1 / pivot, t2 / pivot, t3 / pivot
+
+
+@inlined
+def _make_rows(low, n, rows, z, made, w, m, pending) -> None:
+    """The rows of Z = H^-1 C^T of the working rows ``w[:m]`` not made yet, as ``_cholesky_solve`` makes them:
+    +-H^-1 e_i for a bound row (its forward substitution from entry i), +-H^-1 A_r^T for a two-sided row."""
+    count = 0
+    for a in range(m):
+        j = w[a]
+        if made[j]:
+            continue
+        index, sign = _row_sign(j, n, rows.shape[0])
+        if j < 2 * n:
+            for i in range(n):
+                z[j, i] = 0.0
+            z[j, index] = 1.0
+            _forward(low, n, index, z[j])
+        else:
+            for i in range(n):
+                z[j, i] = rows[index, i]
+            _forward(low, n, 0, z[j])
+        pending[count] = j
+        count += 1
+        made[j] = True
+    blocks = count // 4
+    for b in range(blocks):
+        _backward_four(low, n, z, pending[4 * b], pending[4 * b + 1], pending[4 * b + 2], pending[4 * b + 3])
+    for t in range(4 * blocks, count):
+        _backward(low, n, z[pending[t]])
+    for t in range(count):
+        if _row_sign(pending[t], n, rows.shape[0])[1] < 0.0:  # the solve of -c: the same operations negated
+            for i in range(n):
+                z[pending[t], i] = -z[pending[t], i]
 
 
 @inlined
@@ -119,7 +168,7 @@ def box_step(h, g, rows, d, working, x, tolerance, space) -> int:
     steps : int
         The method's iterations; -1 if ``h`` is not positive definite (x is then 0).
     """
-    low, z, sub, sub_low, vectors, made, w, row_values = space
+    low, z, sub, sub_low, vectors, made, w, pending, row_values = space
     unconstrained, towards, p, rhs, multipliers = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
     row_cx, row_size, row_rate = row_values[0], row_values[1], row_values[2]
     n, n_rows = g.shape[0], rows.shape[0]
@@ -158,18 +207,7 @@ def box_step(h, g, rows, d, working, x, tolerance, space) -> int:
             at_minimum = False
             continue
         if m > 0:
-            for a in range(m):
-                j = w[a]
-                if not made[j]:
-                    index, sign = _row_sign(j, n, n_rows)
-                    if j < 2 * n:
-                        _bound_column(low, n, index, sign, z[j])
-                    else:
-                        _cholesky_solve(low, n, rows[index], z[j])
-                        if sign < 0.0:
-                            for i in range(n):
-                                z[j, i] = -z[j, i]
-                    made[j] = True
+            _make_rows(low, n, rows, z, made, w, m, pending)
             largest_diagonal = 0.0
             for a in range(m):
                 index, sign = _row_sign(w[a], n, n_rows)
