@@ -73,7 +73,7 @@ def limits_hold(structure, qpos: np.ndarray) -> bool:
     return bool(np.all(lengths >= structure.coupling_lower - tol_hand.limit) and np.all(lengths <= structure.coupling_upper + tol_hand.limit))
 
 
-def check_pose(mujoco, hand_model, data, qpos, targets, normals, pairs, pads: bool = True) -> PoseCheck:
+def check_pose(mujoco, hand_model, data, qpos, targets, normals, pairs, pads: bool = True, deep_enough=None) -> PoseCheck:
     """Measure ``qpos`` against the targets (module docstring).
 
     Parameters
@@ -85,6 +85,9 @@ def check_pose(mujoco, hand_model, data, qpos, targets, normals, pairs, pads: bo
         the centres, pads and limits alone (cheaper: for a pose whose other measures already rule it out).
     pads : bool
         Test the pads too (the pre-grasp pose tests positions and overlaps only).
+    deep_enough : callable, optional
+        ``collisions.pair_distances``': the overlaps stop being measured at the first as deep as it asks (the
+        depth is then at least that, not necessarily the deepest).
     """
     model, structure = hand_model.model, hand_model.structure
     set_pose(mujoco, model, data, qpos)
@@ -92,7 +95,7 @@ def check_pose(mujoco, hand_model, data, qpos, targets, normals, pairs, pads: bo
     misses = np.linalg.norm(centres - targets, axis=1)
     angles = np.degrees(np.arccos(np.clip(np.einsum("fi,fi->f", pad_directions, normals), -1.0, 1.0)))
     tolerance = tol_hand.penetration_m / hand_model.hand.metres
-    depth = 0.0 if pairs is None else pair_distances(mujoco, model, data, pairs, 2.0 * tolerance).depth
+    depth = 0.0 if pairs is None else pair_distances(mujoco, model, data, pairs, 2.0 * tolerance, deep_enough).depth
     limits_ok = limits_hold(structure, qpos)
     ok = bool(
         limits_ok and np.all(misses <= tol_hand.centre * structure.radii) and depth <= tolerance

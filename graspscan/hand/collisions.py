@@ -6,11 +6,14 @@ segment between their nearest (deepest) points, whatever the model's
 collision flags say (a model may leave hand-hand pairs out of its collision
 pipeline altogether). A pair is measured only when its bounding spheres
 (``geom_rbound`` about ``geom_xpos``) come within ``margin``; the others are
-at least that far apart.
+at least that far apart. A caller that needs only to know whether the
+deepest overlap reaches some measure (``deep_enough``) has the measuring
+stop at the first pair that does.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,7 +43,9 @@ def checked_pairs(hand_model) -> np.ndarray:
     return np.concatenate((against_object, structure.hand_pairs)).astype(np.int64)
 
 
-def pair_distances(mujoco, model, data, pairs: np.ndarray, margin: float) -> PairDistances:
+def pair_distances(
+    mujoco, model, data, pairs: np.ndarray, margin: float, deep_enough: Callable[[float], bool] | None = None
+) -> PairDistances:
     """``mj_geomDistance`` of the ``pairs`` whose bounding spheres come within ``margin`` (module docstring).
 
     Parameters
@@ -49,6 +54,9 @@ def pair_distances(mujoco, model, data, pairs: np.ndarray, margin: float) -> Pai
         Geom ids; the poses in ``data`` (after ``mj_kinematics``).
     margin : float
         Model units, > 0: distances above it are not measured.
+    deep_enough : callable, optional
+        Of an overlap's depth (> 0, model units): True stops the measuring there; the pairs measured so far are
+        returned, and their depth is then at least that overlap, not necessarily the deepest.
     """
     positions = np.asarray(data.geom_xpos)
     radii = np.asarray(model.geom_rbound)
@@ -58,5 +66,8 @@ def pair_distances(mujoco, model, data, pairs: np.ndarray, margin: float) -> Pai
     distances = np.empty(len(near))
     segments = np.zeros((len(near), 6))
     for index, (a, b) in enumerate(near.tolist()):  # Python ints: a numpy row per pair costs more than the distance
-        distances[index] = mujoco.mj_geomDistance(model, data, a, b, margin, segments[index])
+        distance = mujoco.mj_geomDistance(model, data, a, b, margin, segments[index])
+        distances[index] = distance
+        if deep_enough is not None and distance < 0.0 and deep_enough(-distance):
+            return PairDistances(near[:index + 1], distances[:index + 1], segments[:index + 1])
     return PairDistances(near, distances, segments)

@@ -195,7 +195,8 @@ class HandReacher:
 
         ``beaten``: the closest attempt's violation so far. A pose off its centres or pads whose violation
         without its overlaps is already no smaller cannot be closer whatever its overlaps: they are not
-        measured (its penetration NaN), the answer is the same.
+        measured (its penetration NaN), the answer is the same. Nor can one with an overlap whose measure
+        reaches ``beaten``: its overlaps stop being measured there (its penetration that overlap's depth).
         """
         mujoco, hand_model, solver = self.mujoco, self.hand_model, self.solver
         budget = self.max_iterations
@@ -210,7 +211,9 @@ class HandReacher:
         if not reached and violation >= beaten:
             attempt = _Attempt(violation, assignment, qpos, float(check.misses.max()), float(check.pad_angles.max()), math.nan)
             return attempt, used, False
-        check = check_pose(mujoco, hand_model, self.data, qpos, targets, normals, self.pairs)
+        metres = hand_model.hand.metres
+        cannot_beat = None if reached else lambda depth: depth * metres / tol_hand.penetration_m >= beaten  # violation's term
+        check = check_pose(mujoco, hand_model, self.data, qpos, targets, normals, self.pairs, deep_enough=cannot_beat)
         if reached and check.depth > self.tolerance and used < budget:  # on target but overlapping: push apart
             run = solver.run(qpos, targets, normals, max_iterations=budget - used, collisions=True, pairs=self.pairs)
             used += run.iterations

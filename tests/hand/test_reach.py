@@ -149,3 +149,50 @@ def test_overlaps_are_measured_whatever_the_collision_flags(tmp_path, hand_model
         assert measured[0] == measured[1]
         depths.append(measured[0])
     assert max(depths) > tol_hand.penetration_m
+
+
+def test_measuring_stops_at_the_first_overlap_deep_enough(hand_model):
+    """With ``deep_enough`` the pairs measured are those measured without it up to the first that satisfies it."""
+    from graspscan.hand.collisions import pair_distances
+
+    rng, data, pairs, stopped = np.random.default_rng(12), hand_model.new_data(), checked_pairs(hand_model), 0
+    for _ in range(20):
+        set_pose(mujoco, hand_model.model, data, random_pose(hand_model, rng, mujoco))
+        every = pair_distances(mujoco, hand_model.model, data, pairs, 1.0)
+        if every.depth == 0.0:
+            continue
+        enough = 0.5 * every.depth
+        some = pair_distances(mujoco, hand_model.model, data, pairs, 1.0, lambda depth: depth >= enough)
+        count = len(some.distances)
+        assert np.array_equal(some.pairs, every.pairs[:count]) and np.array_equal(some.distances, every.distances[:count])
+        assert -some.distances[-1] >= enough and np.all(-some.distances[:-1] < enough)
+        stopped += count < len(every.distances)
+    assert stopped > 0
+
+
+def test_an_unreached_grasp_has_the_same_answer_when_hopeless_overlaps_stop_early(hand_model, poses, monkeypatch):
+    """Contacts spread 20% wider than the pose they came from are not reached: their closest attempts, statuses and
+    every reported measure are those of the same reach measuring every overlap, and the early stop happens."""
+    import graspscan.hand.reach as reach_module
+
+    stops, every = [], []
+
+    def counted(*args, deep_enough=None, **kwargs):
+        stop = None if deep_enough is None else lambda depth: stops.append(deep_enough(depth)) or stops[-1]
+        return check_pose(*args, deep_enough=stop, **kwargs)
+
+    def measuring_all(*args, deep_enough=None, **kwargs):
+        return check_pose(*args, **kwargs)
+
+    for check in (counted, measuring_all):
+        monkeypatch.setattr(reach_module, "check_pose", check)
+        reacher = HandReacher(hand_model, starts=2)
+        every.append([
+            reacher.reach((0, 1, 2, 3 + k), 1.2 * points - 0.2 * points.mean(axis=0), normals)
+            for k, (_, points, normals) in enumerate(poses[:4])
+        ])
+    for early, full in zip(*every):
+        assert early.status == full.status != REACHED
+        for name in ("finger_of", "root_pos", "root_quat", "qpos", "error", "pad_angle", "penetration", "starts", "iterations"):
+            assert np.array_equal(getattr(early, name), getattr(full, name), equal_nan=True), name
+    assert any(stops)
