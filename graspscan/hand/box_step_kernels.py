@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from ..compiled.marks import inlined
-from .step_kernels import _cholesky, _cholesky_solve
+from .step_kernels import _cholesky, _cholesky_solve, _row_to_drop, _subtract_rows
 
 __all__ = ["box_step", "box_step_space"]
 
@@ -208,7 +208,6 @@ def box_step(h, g, rows, d, working, x, tolerance, space) -> int:
             continue
         if m > 0:
             _make_rows(low, n, rows, z, made, w, m, pending)
-            largest_diagonal = 0.0
             for a in range(m):
                 index, sign = _row_sign(w[a], n, n_rows)
                 if w[a] < 2 * n:
@@ -230,24 +229,18 @@ def box_step(h, g, rows, d, working, x, tolerance, space) -> int:
                     for i in range(n):
                         total += rows[index, i] * towards[i]
                     rhs[a] = -total if sign < 0.0 else total
-                largest_diagonal = max(largest_diagonal, sub[a, a])
             if not _cholesky(sub, m, sub_low):  # a guessed working set with dependent rows: start it afresh
                 for j in range(k):
                     working[j] = False
                 at_minimum = False
                 continue
             _cholesky_solve(sub_low, m, rhs, multipliers)
-            for a in range(m):
-                for i in range(n):
-                    p[i] -= z[w[a], i] * multipliers[a]
+            _subtract_rows(p, z, w, m, multipliers, n)
         largest = 0.0
         for i in range(n):
             largest = max(largest, abs(p[i]))
         if at_minimum or largest <= tolerance * size:
-            most_negative, drop = -tolerance * scale, -1
-            for a in range(m):
-                if multipliers[a] < most_negative:
-                    most_negative, drop = multipliers[a], w[a]
+            drop = _row_to_drop(multipliers, w, m, -tolerance * scale)
             if drop < 0:
                 return steps + 1
             working[drop] = False

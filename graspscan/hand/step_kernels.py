@@ -58,6 +58,24 @@ def _cholesky_solve(low, n, b, x) -> None:
         x[j] = total / low[j, j]
 
 
+@inlined
+def _subtract_rows(p, z, w, m, multipliers, n) -> None:
+    """p -= Z_w mu: the working rows' rows of Z (``w[:m]``) times their multipliers, row by row."""
+    for a in range(m):
+        for i in range(n):
+            p[i] -= z[w[a], i] * multipliers[a]
+
+
+@inlined
+def _row_to_drop(multipliers, w, m, bound) -> int:
+    """The working row (of ``w[:m]``) whose multiplier is most negative below ``bound`` (< 0); -1 if none."""
+    most_negative, drop = bound, -1
+    for a in range(m):
+        if multipliers[a] < most_negative:
+            most_negative, drop = multipliers[a], w[a]
+    return drop
+
+
 @kernel
 def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
     """The minimiser of 1/2 x^T h x - g^T x subject to c x <= d, from x = 0 (feasible: d >= 0).
@@ -157,17 +175,12 @@ def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
                 at_minimum = False
                 continue
             _cholesky_solve(sub_low, m, rhs, multipliers)
-            for a in range(m):
-                for i in range(n):
-                    p[i] -= z[w[a], i] * multipliers[a]
+            _subtract_rows(p, z, w, m, multipliers, n)
         largest = 0.0
         for i in range(n):
             largest = max(largest, abs(p[i]))
         if at_minimum or largest <= tolerance * size:
-            most_negative, drop = -tolerance * scale, -1
-            for a in range(m):
-                if multipliers[a] < most_negative:
-                    most_negative, drop = multipliers[a], w[a]
+            drop = _row_to_drop(multipliers, w, m, -tolerance * scale)
             if drop < 0:
                 return steps + 1
             working[drop] = False
