@@ -22,11 +22,11 @@ the same subtractions). The arrays the method works in are made once per
 run (``box_step_space``), none per call or iteration.
 
 A guessed working set is dependent, and started afresh, exactly when
-``active_set_step`` finds it so: when S_ww's Cholesky factorisation meets a
-pivot <= 0 (that kernel's further test of each pivot against ``dependent``
-multiplies the bound by its own just-cleared flag, so it never fires; the
-two methods stay equal by keeping that). Plain Python at run time (the
-readable reference the tests run), compiled when the package is built.
+``active_set_step`` finds it so (``step_kernels._dependent_rows``: S_ww's
+factorisation meets a pivot that is not positive, or one whose square is at
+most ``dependent`` times S_ww's largest diagonal entry). Plain Python at run
+time (the readable reference the tests run), compiled when the package is
+built.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from ..compiled.marks import inlined
-from .step_kernels import _cholesky, _cholesky_solve, _row_to_drop, _subtract_rows
+from .step_kernels import _cholesky, _cholesky_solve, _dependent_rows, _row_to_drop, _subtract_rows
 
 __all__ = ["box_step", "box_step_space"]
 
@@ -142,7 +142,7 @@ def _row_sign(j, n, c):
 
 
 @inlined
-def box_step(h, g, rows, d, working, x, tolerance, space) -> int:
+def box_step(h, g, rows, d, working, x, tolerance, dependent, space) -> int:
     """``active_set_step`` on box bounds and the two-sided rows ``rows`` (module docstring), from x = 0.
 
     Parameters
@@ -160,6 +160,8 @@ def box_step(h, g, rows, d, working, x, tolerance, space) -> int:
         Out: the minimiser.
     tolerance : float
         ``tol_hand.active_set``.
+    dependent : float
+        ``tol_hand.dependent_rows`` (``active_set_step``).
     space : tuple
         ``box_step_space(n, C)``.
 
@@ -208,6 +210,7 @@ def box_step(h, g, rows, d, working, x, tolerance, space) -> int:
             continue
         if m > 0:
             _make_rows(low, n, rows, z, made, w, m, pending)
+            largest_diagonal = 0.0
             for a in range(m):
                 index, sign = _row_sign(w[a], n, n_rows)
                 if w[a] < 2 * n:
@@ -229,7 +232,8 @@ def box_step(h, g, rows, d, working, x, tolerance, space) -> int:
                     for i in range(n):
                         total += rows[index, i] * towards[i]
                     rhs[a] = -total if sign < 0.0 else total
-            if not _cholesky(sub, m, sub_low):  # a guessed working set with dependent rows: start it afresh
+                largest_diagonal = max(largest_diagonal, sub[a, a])
+            if _dependent_rows(sub, m, sub_low, largest_diagonal, dependent):  # a guessed set: start it afresh
                 for j in range(k):
                     working[j] = False
                 at_minimum = False

@@ -355,8 +355,7 @@ def solve_pose(
     max_iterations : int
     pad_aim, pad_met, aim_centre, pad_weight, first_damping, least_damping, max_damping, shrink, goal_cost,
     stall_steps, stall_fraction, patience : ``ik``'s settings (``constants``)
-    active_set_tolerance, dependent_rows : ``step_kernels.active_set_step``'s tolerances (``box_step``, the same
-        method, decides a working set dependent as that kernel does in effect, without ``dependent_rows``)
+    active_set_tolerance, dependent_rows : the bounded step's tolerances (``box_step``, ``step_kernels.active_set_step``)
     qpos : (nq,) float64
         Out: the pose the run ends at.
 
@@ -420,7 +419,7 @@ def solve_pose(
             d[2 * n_active + n_rows + r] = max(-(coupling_limits[r, 0] - length), 0.0)
         for j in range(k):
             working[j] = has_warm and warm[j] and d[j] <= active_set_tolerance
-        if box_step(h, gradient, rows, d, working, step, active_set_tolerance, space) < 0:
+        if box_step(h, gradient, rows, d, working, step, active_set_tolerance, dependent_rows, space) < 0:
             return -1, False, cost
         predicted = cost
         for r in range(_ROWS):

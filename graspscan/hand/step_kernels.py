@@ -76,6 +76,18 @@ def _row_to_drop(multipliers, w, m, bound) -> int:
     return drop
 
 
+@inlined
+def _dependent_rows(sub, m, sub_low, largest_diagonal, dependent) -> bool:
+    """Whether the working set's rows are dependent: S_ww (its leading m x m block) is not positive definite,
+    or a pivot of its factor (into ``sub_low``), squared, is at most ``dependent`` times its largest diagonal entry."""
+    if not _cholesky(sub, m, sub_low):
+        return True
+    for a in range(m):
+        if sub_low[a, a] * sub_low[a, a] <= dependent * largest_diagonal:
+            return True
+    return False
+
+
 @kernel
 def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
     """The minimiser of 1/2 x^T h x - g^T x subject to c x <= d, from x = 0 (feasible: d >= 0).
@@ -164,12 +176,7 @@ def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
                 for i in range(n):
                     total += c[w[a], i] * towards[i]
                 rhs[a] = total
-            dependent = not _cholesky(sub, m, sub_low)
-            if not dependent:
-                for a in range(m):
-                    if sub_low[a, a] * sub_low[a, a] <= dependent * largest_diagonal:
-                        dependent = True
-            if dependent:  # a guessed working set with dependent rows: start it afresh
+            if _dependent_rows(sub, m, sub_low, largest_diagonal, dependent):  # a guessed set: start it afresh
                 for j in range(k):
                     working[j] = False
                 at_minimum = False

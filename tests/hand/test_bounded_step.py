@@ -126,7 +126,7 @@ def test_the_box_step_is_the_general_step(seed):
         general_working, box_working = guess & (d <= tol_hand.active_set), guess & (d <= tol_hand.active_set)
         general_x, box_x = np.empty(n), np.empty(n)
         steps = active_set_step(h, g, c, d, general_working, general_x, tol_hand.active_set, tol_hand.dependent_rows)
-        assert box_step(h, g, rows, d, box_working, box_x, tol_hand.active_set, space) == steps > 0
+        assert box_step(h, g, rows, d, box_working, box_x, tol_hand.active_set, tol_hand.dependent_rows, space) == steps > 0
         assert np.array_equal(box_working, general_working) and np.array_equal(box_x, general_x)
         guess = general_working
         d = np.where(guess, d, d * rng.uniform(0.5, 1.5, size=len(d)))
@@ -157,6 +157,19 @@ def test_the_box_step_restarts_a_dependent_working_set_as_the_general_step_does(
     guess[2 * n:2 * n + 2] = True
     general_working, box_working, general_x, box_x = guess.copy(), guess.copy(), np.empty(n), np.empty(n)
     steps = active_set_step(h, g, c, d, general_working, general_x, tol_hand.active_set, tol_hand.dependent_rows)
-    assert box_step(h, g, rows, d, box_working, box_x, tol_hand.active_set, box_step_space(n, 2)) == steps > 0
+    assert box_step(h, g, rows, d, box_working, box_x, tol_hand.active_set, tol_hand.dependent_rows, box_step_space(n, 2)) == steps > 0
     assert np.array_equal(box_working, general_working) and np.array_equal(box_x, general_x)
     assert sum(refused) == 2 and np.all(rows @ box_x <= d[2 * n:2 * n + 2] + 1e-12)
+
+
+def test_a_nearly_dependent_working_set_is_dependent_by_the_tolerance():
+    """Regression: the pivot test against ``tol_hand.dependent_rows`` compared with a flag that had overwritten the
+    tolerance (0 * the largest diagonal), so only a pivot <= 0 made a working set dependent."""
+    from graspscan.constants import tol_hand
+    from graspscan.hand.step_kernels import _dependent_rows
+
+    low = np.zeros((2, 2))
+    for gap, dependent in ((1e-15, True), (1e-3, False)):
+        sub = np.array([[1.0, 1.0], [1.0, 1.0 + gap]])  # positive definite: its factor exists, its last pivot is sqrt(gap)
+        assert _dependent_rows(sub, 2, low, 1.0 + gap, tol_hand.dependent_rows) is dependent
+    assert _dependent_rows(np.array([[1.0, 1.0], [1.0, 1.0]]), 2, low, 1.0, tol_hand.dependent_rows)
