@@ -1,6 +1,6 @@
 """Time per grasp of ``graspscan.reach_with_hand`` on the Shadow hand, one core, pruning included.
 
-    python examples/bench_hand.py [--starts 16] [--top 100] [-n 30] [--against 64]
+    python examples/bench_hand.py [--starts 16] [--top 100] [-n 30] [--against 64] [--profile K]
 
 Needs the sim extra and gymnasium-robotics. On the bundled box scaled to 8 x 6 x 5 cm (metres):
 enumerate n contacts, rate every force-closure grasp's epsilon, then reach the top grasps by
@@ -9,6 +9,7 @@ epsilon with the bundled Shadow hand file in this process (one worker), timing e
 the model is built once, before the clock starts).
 Prints the mean and median seconds per grasp, for the grasps reached and the others, and the
 machine's load average before and after (a figure is a quiet machine's only when both are low).
+``--profile K``: instead, the first K grasps under cProfile and each part's share of their time.
 ``--against S``: the same grasps again at S starts, and how many points of the reached share the
 extra starts add (counts: load-independent).
 """
@@ -38,6 +39,8 @@ def main() -> None:
     parser.add_argument("--top", type=int, default=100)
     parser.add_argument("-n", type=int, default=30)
     parser.add_argument("--against", type=int, default=None, help="Also reach the grasps at this many starts.")
+    parser.add_argument("--profile", type=int, default=None, metavar="K",
+                        help="Instead: reach the first K grasps under cProfile and print where their time goes.")
     arguments = parser.parse_args()
     from graspscan.cli import app
     from typer.testing import CliRunner
@@ -59,6 +62,9 @@ def main() -> None:
 
         shape = mesh_object(graspscan.load_mesh(folder / "box.stl"))
         proofs = graspscan.decide(points, normals, float(grasps.metadata["mu"])).forces
+        if arguments.profile is not None:
+            profiled(shape, points, normals, ids, proofs, arguments.starts, arguments.profile)
+            return
         seconds, reached = timed(shape, points, normals, ids, proofs, arguments.starts)
         if arguments.against is not None:
             _, more = timed(shape, points, normals, ids, proofs, arguments.against)
@@ -88,6 +94,33 @@ def timed(shape, points, normals, ids, proofs, starts: int) -> tuple[list, list]
         seconds.append(time.perf_counter() - started)
         reached.append(answer.ok)
     return seconds, reached
+
+
+#: Where a grasp's time goes: the compiled runs, the runs with the collision term, the acceptance checks.
+PARTS = (("solve_pose", "compiled runs towards the centres and pads (ik_kernels.solve_pose)"),
+         ("run_in_mujoco", "runs with the collision term, in Python on MuJoCo (IKSolver.run_in_mujoco)"),
+         ("check_pose", "acceptance checks (checks.check_pose)"))
+
+
+def profiled(shape, points, normals, ids, proofs, starts: int, count: int) -> None:
+    """The first ``count`` grasps reached under cProfile: each part's share of their time (``PARTS``)."""
+    import cProfile
+    import pstats
+
+    from graspscan.hand.run import prepare_hand
+
+    _, reacher = prepare_hand("shadow_hand", shape, "m", points, starts=starts, max_iterations=200, seed=0)
+    profile = cProfile.Profile()
+    profile.enable()
+    for k in range(min(count, len(ids))):
+        reacher.reach(ids[k], points[k], normals[k], proofs[k])
+    profile.disable()
+    stats = pstats.Stats(profile).stats
+    total = sum(c for (_, _, name), (_, _, _, c, _) in stats.items() if name == "reach")
+    print(f"{min(count, len(ids))} grasps under cProfile, {total:.2f} s in all:")
+    for function, words in PARTS:
+        seconds = sum(c for (_, _, name), (_, _, _, c, _) in stats.items() if function in name)
+        print(f"  {100 * seconds / total:4.1f}%  {words}")
 
 
 if __name__ == "__main__":
