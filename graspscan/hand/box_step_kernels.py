@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from ..compiled.marks import inlined
-from .step_kernels import _cholesky, _cholesky_solve, _dependent_rows, _row_to_drop, _subtract_rows
+from .step_kernels import _at_minimum, _cholesky, _cholesky_solve, _list_working, _restart, _towards_working_solution
 
 __all__ = ["box_step", "box_step_space"]
 
@@ -195,17 +195,12 @@ def box_step(h, g, rows, d, working, x, tolerance, dependent, space) -> int:
     most = n  # independent rows of n unknowns: at most n of them (k > n)
     at_minimum = False
     for steps in range(4 * (k + n) + 8):
-        m = 0
-        for j in range(k):
-            if working[j]:
-                w[m] = j
-                m += 1
+        m = _list_working(working, k, w)
         for i in range(n):
             towards[i] = unconstrained[i] - x[i]
             p[i] = towards[i]
         if m > most:  # more rows than unknowns: dependent, start afresh
-            for j in range(k):
-                working[j] = False
+            _restart(working, k)
             at_minimum = False
             continue
         if m > 0:
@@ -233,21 +228,14 @@ def box_step(h, g, rows, d, working, x, tolerance, dependent, space) -> int:
                         total += rows[index, i] * towards[i]
                     rhs[a] = -total if sign < 0.0 else total
                 largest_diagonal = max(largest_diagonal, sub[a, a])
-            if _dependent_rows(sub, m, sub_low, largest_diagonal, dependent):  # a guessed set: start it afresh
-                for j in range(k):
-                    working[j] = False
+            if not _towards_working_solution(sub, m, sub_low, largest_diagonal, dependent, rhs, multipliers, p, z, w, n):
+                _restart(working, k)  # a guessed working set with dependent rows: start it afresh
                 at_minimum = False
                 continue
-            _cholesky_solve(sub_low, m, rhs, multipliers)
-            _subtract_rows(p, z, w, m, multipliers, n)
-        largest = 0.0
-        for i in range(n):
-            largest = max(largest, abs(p[i]))
-        if at_minimum or largest <= tolerance * size:
-            drop = _row_to_drop(multipliers, w, m, -tolerance * scale)
-            if drop < 0:
-                return steps + 1
-            working[drop] = False
+        outcome, largest = _at_minimum(p, n, size, tolerance, at_minimum, multipliers, w, m, scale, working)
+        if outcome > 0:
+            return steps + 1
+        if outcome == 0:
             at_minimum = False
             continue
         step, hit = 1.0, -1

@@ -88,6 +88,52 @@ def _dependent_rows(sub, m, sub_low, largest_diagonal, dependent) -> bool:
     return False
 
 
+@inlined
+def _list_working(working, k, w) -> int:
+    """The working set's rows into w, ascending; how many."""
+    m = 0
+    for j in range(k):
+        if working[j]:
+            w[m] = j
+            m += 1
+    return m
+
+
+@inlined
+def _restart(working, k) -> None:
+    """Empty the working set: a guessed one with dependent rows starts afresh."""
+    for j in range(k):
+        working[j] = False
+
+
+@inlined
+def _towards_working_solution(sub, m, sub_low, largest_diagonal, dependent, rhs, multipliers, p, z, w, n) -> bool:
+    """p (x* - x on entry) becomes the step towards the working set's equality solution, x* - x - Z_w mu, with S_ww
+    (``sub``) mu = rhs; False, p untouched, when the working set's rows are dependent (``_dependent_rows``)."""
+    if _dependent_rows(sub, m, sub_low, largest_diagonal, dependent):
+        return False
+    _cholesky_solve(sub_low, m, rhs, multipliers)
+    _subtract_rows(p, z, w, m, multipliers, n)
+    return True
+
+
+@inlined
+def _at_minimum(p, n, size, tolerance, at_minimum, multipliers, w, m, scale, working):
+    """At the working set's solution (``at_minimum``, or a step p negligible against ``size``): 1 when every
+    multiplier is non-negative (the minimiser), 0 when the most negative one's row was dropped from the working set;
+    -1 when not there (the step is to be taken). And the largest |p_i|."""
+    largest = 0.0
+    for i in range(n):
+        largest = max(largest, abs(p[i]))
+    if at_minimum or largest <= tolerance * size:
+        drop = _row_to_drop(multipliers, w, m, -tolerance * scale)
+        if drop < 0:
+            return 1, largest
+        working[drop] = False
+        return 0, largest
+    return -1, largest
+
+
 @kernel
 def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
     """The minimiser of 1/2 x^T h x - g^T x subject to c x <= d, from x = 0 (feasible: d >= 0).
@@ -145,17 +191,12 @@ def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
     rates = np.empty(k)
     at_minimum = False
     for steps in range(4 * (k + n) + 8):
-        m = 0
-        for j in range(k):
-            if working[j]:
-                w[m] = j
-                m += 1
+        m = _list_working(working, k, w)
         for i in range(n):
             towards[i] = unconstrained[i] - x[i]
             p[i] = towards[i]
         if m > most:  # more rows than unknowns: dependent, start afresh
-            for j in range(k):
-                working[j] = False
+            _restart(working, k)
             at_minimum = False
             continue
         if m > 0:
@@ -176,21 +217,14 @@ def active_set_step(h, g, c, d, working, x, tolerance, dependent) -> int:
                 for i in range(n):
                     total += c[w[a], i] * towards[i]
                 rhs[a] = total
-            if _dependent_rows(sub, m, sub_low, largest_diagonal, dependent):  # a guessed set: start it afresh
-                for j in range(k):
-                    working[j] = False
+            if not _towards_working_solution(sub, m, sub_low, largest_diagonal, dependent, rhs, multipliers, p, z, w, n):
+                _restart(working, k)  # a guessed working set with dependent rows: start it afresh
                 at_minimum = False
                 continue
-            _cholesky_solve(sub_low, m, rhs, multipliers)
-            _subtract_rows(p, z, w, m, multipliers, n)
-        largest = 0.0
-        for i in range(n):
-            largest = max(largest, abs(p[i]))
-        if at_minimum or largest <= tolerance * size:
-            drop = _row_to_drop(multipliers, w, m, -tolerance * scale)
-            if drop < 0:
-                return steps + 1
-            working[drop] = False
+        outcome, largest = _at_minimum(p, n, size, tolerance, at_minimum, multipliers, w, m, scale, working)
+        if outcome > 0:
+            return steps + 1
+        if outcome == 0:
             at_minimum = False
             continue
         step, hit = 1.0, -1
