@@ -51,6 +51,7 @@ from ..compiled.loader import compiled_kernels
 from .bounded_step import bounded_least_squares
 from .chain import kinematic_chain
 from .collisions import pair_distances
+from .ik_kernels import cost_stalled, pad_turn_axis
 from .kinematics import fingertip_jacobians, fingertips, set_pose
 
 __all__ = ["IKRun", "IKSolver"]
@@ -158,11 +159,9 @@ class IKSolver:
         )
         rows = [(positional * self._inverse_radii).reshape(-1, model.nv)]
         pad_rows = np.zeros((4, model.nv))
+        axis = np.empty(3)
         for f in np.flatnonzero(state.over):
-            (a1, a2, a3), (b1, b2, b3) = state.pads[f], normals[f]
-            axis = np.array((a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1))
-            length = math.sqrt(axis @ axis)
-            axis = axis / length if length > 0 else _perpendicular(state.pads[f])
+            pad_turn_axis(state.pads, normals, f, axis)
             pad_rows[f] = -HAND_PAD_WEIGHT * axis @ rotational[f]
         rows.append(pad_rows)
         if len(state.deep):
@@ -208,18 +207,6 @@ class IKSolver:
         moved = np.array(qpos)
         self.mujoco.mj_integratePos(self.model, moved, velocity, 1.0)
         return moved
-
-    @staticmethod
-    def _stalled(history: list, remaining: int) -> bool:
-        """Whether the cost, at its pace over the last ``HAND_STALL_STEPS`` taken steps, would not come down to
-        ``_GOAL_COST`` within ``HAND_PATIENCE`` more steps (nor within those left): a positive-residual minimum."""
-        if len(history) <= HAND_STALL_STEPS or history[-1] <= _GOAL_COST:
-            return False
-        pace = (history[-1] / history[-1 - HAND_STALL_STEPS]) ** (1.0 / HAND_STALL_STEPS)
-        if pace >= 1.0 - HAND_STALL_FRACTION:
-            return True
-        needed = math.log(_GOAL_COST / history[-1]) / math.log(pace)
-        return needed > min(HAND_PATIENCE, remaining)
 
     def run(self, qpos, targets, normals, *, max_iterations: int, collisions: bool = False, pairs=None) -> IKRun:
         """Damped least squares from ``qpos`` towards the targets (module docstring).
@@ -289,7 +276,8 @@ class IKSolver:
                 jacobian = self._jacobian(state, normals)
                 normal, gradient = jacobian.T @ jacobian, -jacobian.T @ state.residual
                 history.append(state.cost)
-                if self._stalled(history, max_iterations - iterations):
+                if cost_stalled(history, len(history), max_iterations - iterations, _GOAL_COST, HAND_STALL_STEPS,
+                                HAND_STALL_FRACTION, HAND_PATIENCE):
                     break
             else:
                 damping, growth = damping * growth, growth * 2.0
@@ -309,10 +297,3 @@ class _State:
     over: np.ndarray
     measured: object
     deep: np.ndarray
-
-
-def _perpendicular(vector: np.ndarray) -> np.ndarray:
-    """A unit vector perpendicular to ``vector`` (a pad pointing straight away: any turn axis will do)."""
-    trial = np.eye(3)[int(np.argmin(np.abs(vector)))]
-    axis = np.cross(vector, trial)
-    return axis / np.linalg.norm(axis)

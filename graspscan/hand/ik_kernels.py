@@ -41,7 +41,7 @@ import numpy as np
 from ..compiled.marks import inlined, kernel
 from .box_step_kernels import box_step, box_step_space
 
-__all__ = ["HINGE", "SLIDE", "fingertip_jacobians", "forward_kinematics", "solve_pose"]
+__all__ = ["HINGE", "SLIDE", "cost_stalled", "fingertip_jacobians", "forward_kinematics", "pad_turn_axis", "solve_pose"]
 
 #: ``joint_ints`` type codes.
 HINGE = 0
@@ -251,6 +251,29 @@ def _residual(targets, normals, tips, fingers, xpos, xmat, centres, pads, over, 
 
 
 @inlined
+def pad_turn_axis(pads, normals, f, axis) -> None:
+    """axis (3,) = the unit axis a = d x n / |d x n| about which finger f's pad d turns towards its normal n (a
+    turn w of its body changes their angle by -a . w); any axis perpendicular to d when d points straight away."""
+    axis[0] = pads[f, 1] * normals[f, 2] - pads[f, 2] * normals[f, 1]
+    axis[1] = pads[f, 2] * normals[f, 0] - pads[f, 0] * normals[f, 2]
+    axis[2] = pads[f, 0] * normals[f, 1] - pads[f, 1] * normals[f, 0]
+    length = math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+    if not length > 0.0:
+        smallest = 0  # the axis of d's smallest component, crossed with d
+        for i in range(1, 3):
+            if abs(pads[f, i]) < abs(pads[f, smallest]):
+                smallest = i
+        e = np.zeros(3)
+        e[smallest] = 1.0
+        axis[0] = pads[f, 1] * e[2] - pads[f, 2] * e[1]
+        axis[1] = pads[f, 2] * e[0] - pads[f, 0] * e[2]
+        axis[2] = pads[f, 0] * e[1] - pads[f, 1] * e[0]
+        length = math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+    for i in range(3):
+        axis[i] = axis[i] / length
+
+
+@inlined
 def _residual_jacobian(tips, pads, normals, over, pad_weight, active, positional, rotational, jacobian) -> None:
     """jacobian (16, a): the residual's rows over the active dofs (``ik.IKSolver._jacobian``)."""
     axis = np.empty(3)
@@ -261,26 +284,7 @@ def _residual_jacobian(tips, pads, normals, over, pad_weight, active, positional
         for c in range(active.shape[0]):
             jacobian[12 + f, c] = 0.0
         if over[f] > 0.0:
-            axis[0] = pads[f, 1] * normals[f, 2] - pads[f, 2] * normals[f, 1]
-            axis[1] = pads[f, 2] * normals[f, 0] - pads[f, 0] * normals[f, 2]
-            axis[2] = pads[f, 0] * normals[f, 1] - pads[f, 1] * normals[f, 0]
-            length = math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
-            if length > 0.0:
-                for i in range(3):
-                    axis[i] = axis[i] / length
-            else:  # the pad points straight away: any axis perpendicular to it will do
-                smallest = 0
-                for i in range(1, 3):
-                    if abs(pads[f, i]) < abs(pads[f, smallest]):
-                        smallest = i
-                e = np.zeros(3)
-                e[smallest] = 1.0
-                axis[0] = pads[f, 1] * e[2] - pads[f, 2] * e[1]
-                axis[1] = pads[f, 2] * e[0] - pads[f, 0] * e[2]
-                axis[2] = pads[f, 0] * e[1] - pads[f, 1] * e[0]
-                length = math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
-                for i in range(3):
-                    axis[i] = axis[i] / length
+            pad_turn_axis(pads, normals, f, axis)
             for c in range(active.shape[0]):
                 dof = active[c]
                 jacobian[12 + f, c] = -pad_weight * (axis[0] * rotational[f, 0, dof] + axis[1] * rotational[f, 1, dof] + axis[2] * rotational[f, 2, dof])
@@ -314,8 +318,10 @@ def _integrate(qpos, step, active, dof_qpos, free_qpos, free_dof, out, turn, mov
 
 
 @inlined
-def _stalled(history, count, remaining, goal_cost, stall_steps, stall_fraction, patience) -> bool:
-    """``ik.IKSolver._stalled`` on the first ``count`` taken steps' costs."""
+def cost_stalled(history, count, remaining, goal_cost, stall_steps, stall_fraction, patience) -> bool:
+    """Whether a run's cost, at its pace over the last ``stall_steps`` of its ``count`` taken steps' costs
+    (``history``), would not come down to ``goal_cost`` within ``patience`` more steps (nor within the ``remaining``
+    ones): a positive-residual minimum (``ik``'s docstring)."""
     last = history[count - 1]
     if count <= stall_steps or last <= goal_cost:
         return False
@@ -453,7 +459,7 @@ def solve_pose(
             _normal_equations(jacobian, residual, normal, gradient)
             history[taken] = cost
             taken += 1
-            if _stalled(history, taken, max_iterations - iterations, goal_cost, stall_steps, stall_fraction, patience):
+            if cost_stalled(history, taken, max_iterations - iterations, goal_cost, stall_steps, stall_fraction, patience):
                 break
         else:
             damping, growth = damping * growth, growth * 2.0
