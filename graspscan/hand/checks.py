@@ -18,7 +18,7 @@ collision shape makes the assignment impossible whatever the hand does.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from ..constants import tol_hand
 from .collisions import pair_distances
 from .kinematics import fingertips, set_pose
 
-__all__ = ["PoseCheck", "check_pose", "fingertip_inside"]
+__all__ = ["PoseCheck", "check_pose", "fingertip_inside", "with_overlaps"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,8 @@ class PoseCheck:
     depth : float
         The deepest overlap of a checked pair, >= 0.
     limits_ok : bool
+    on_target : bool
+        Every test but the overlaps passes: centres, limits, and pads when ``pads``.
     ok : bool
         Every test of the module docstring passes (pads only when ``pads``).
     """
@@ -50,6 +52,7 @@ class PoseCheck:
     pad_angles: np.ndarray
     depth: float
     limits_ok: bool
+    on_target: bool
     ok: bool
 
     def violation(self, radii: np.ndarray, metres: float) -> float:
@@ -94,14 +97,21 @@ def check_pose(mujoco, hand_model, data, qpos, targets, normals, pairs, pads: bo
     centres, pad_directions = fingertips(structure, data)
     misses = np.linalg.norm(centres - targets, axis=1)
     angles = np.degrees(np.arccos(np.clip(np.einsum("fi,fi->f", pad_directions, normals), -1.0, 1.0)))
-    tolerance = tol_hand.penetration_m / hand_model.hand.metres
-    depth = 0.0 if pairs is None else pair_distances(mujoco, model, data, pairs, 2.0 * tolerance, deep_enough).depth
     limits_ok = limits_hold(structure, qpos)
-    ok = bool(
-        limits_ok and np.all(misses <= tol_hand.centre * structure.radii) and depth <= tolerance
+    on_target = bool(
+        limits_ok and np.all(misses <= tol_hand.centre * structure.radii)
         and (not pads or np.all(angles <= tol_hand.pad_angle_deg))
     )
-    return PoseCheck(misses, angles, depth, limits_ok, ok)
+    check = PoseCheck(misses, angles, 0.0, limits_ok, on_target, on_target)
+    return check if pairs is None else with_overlaps(mujoco, hand_model, data, check, pairs, deep_enough)
+
+
+def with_overlaps(mujoco, hand_model, data, check: PoseCheck, pairs, deep_enough=None) -> PoseCheck:
+    """``check`` of the pose in ``data`` (``check_pose`` measured it without overlaps) with its overlaps measured
+    (``check_pose``'s ``pairs`` and ``deep_enough``): the pose is not computed again."""
+    tolerance = tol_hand.penetration_m / hand_model.hand.metres
+    depth = pair_distances(mujoco, hand_model.model, data, pairs, 2.0 * tolerance, deep_enough).depth
+    return replace(check, depth=depth, ok=check.on_target and depth <= tolerance)
 
 
 def fingertip_inside(mujoco, hand_model, data, points, normals) -> np.ndarray:

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..constants import HAND_MAX_ITERATIONS, HAND_SEED, HAND_STARTS, tol_hand
 from .bounds import feasible_assignments, reach_bounds, targets_of
-from .checks import check_pose, fingertip_inside
+from .checks import check_pose, fingertip_inside, with_overlaps
 from .collisions import checked_pairs
 from .grip import max_grip, world_forces
 from .ik import IKSolver
@@ -204,16 +204,14 @@ class HandReacher:
         used = run.iterations
         qpos = run.qpos
         check = check_pose(mujoco, hand_model, self.data, qpos, targets, normals, None)
-        reached = check.limits_ok and bool(np.all(check.misses <= tol_hand.centre * self.structure.radii)) and bool(
-            np.all(check.pad_angles <= tol_hand.pad_angle_deg)
-        )
+        reached = check.on_target
         violation = check.violation(self.structure.radii, hand_model.hand.metres)
         if not reached and violation >= beaten:
             attempt = _Attempt(violation, assignment, qpos, float(check.misses.max()), float(check.pad_angles.max()), math.nan)
             return attempt, used, False
         metres = hand_model.hand.metres
         cannot_beat = None if reached else lambda depth: depth * metres / tol_hand.penetration_m >= beaten  # violation's term
-        check = check_pose(mujoco, hand_model, self.data, qpos, targets, normals, self.pairs, deep_enough=cannot_beat)
+        check = with_overlaps(mujoco, hand_model, self.data, check, self.pairs, cannot_beat)  # self.data still at qpos
         if reached and check.depth > self.tolerance and used < budget:  # on target but overlapping: push apart
             run = solver.run(qpos, targets, normals, max_iterations=budget - used, collisions=True, pairs=self.pairs)
             used += run.iterations

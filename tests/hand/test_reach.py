@@ -10,7 +10,7 @@ import pytest
 import trimesh
 
 from graspscan.constants import tol_hand
-from graspscan.hand.checks import check_pose
+from graspscan.hand.checks import check_pose, with_overlaps
 from graspscan.hand.collisions import checked_pairs
 from graspscan.hand.kinematics import pad_points, set_pose
 from graspscan.hand.reach import BEYOND_REACH, FINGERTIP_INSIDE, REACHED, STATUS_NAMES, HandReacher
@@ -177,15 +177,15 @@ def test_an_unreached_grasp_has_the_same_answer_when_hopeless_overlaps_stop_earl
 
     stops, every = [], []
 
-    def counted(*args, deep_enough=None, **kwargs):
+    def counted(mujoco, model, data, check, pairs, deep_enough=None):
         stop = None if deep_enough is None else lambda depth: stops.append(deep_enough(depth)) or stops[-1]
-        return check_pose(*args, deep_enough=stop, **kwargs)
+        return with_overlaps(mujoco, model, data, check, pairs, stop)
 
-    def measuring_all(*args, deep_enough=None, **kwargs):
-        return check_pose(*args, **kwargs)
+    def measuring_all(mujoco, model, data, check, pairs, deep_enough=None):
+        return with_overlaps(mujoco, model, data, check, pairs)
 
-    for check in (counted, measuring_all):
-        monkeypatch.setattr(reach_module, "check_pose", check)
+    for measure in (counted, measuring_all):
+        monkeypatch.setattr(reach_module, "with_overlaps", measure)
         reacher = HandReacher(hand_model, starts=2)
         every.append([
             reacher.reach((0, 1, 2, 3 + k), 1.2 * points - 0.2 * points.mean(axis=0), normals)
