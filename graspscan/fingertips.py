@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["GraspFingertips", "fingertip_centres", "grasp_fingertips", "span_limit", "span_of_centres", "span_text"]
+__all__ = ["GraspFingertips", "closest_of_centres", "fingertip_centres", "grasp_fingertips", "span_limit", "span_of_centres", "span_text"]
 
 
 def fingertip_centres(points, normals, radius: float | None) -> np.ndarray:
@@ -55,6 +55,18 @@ def span_of_centres(centres) -> np.ndarray:
             d = centres[:, a] - centres[:, b]
             span = np.maximum(span, np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]))
     return span
+
+
+def closest_of_centres(centres) -> np.ndarray:
+    """(K,) float64: the least distance between two of each grasp's four fingertip centres ``centres`` (K, 4, 3).
+
+    Each distance is ``np.linalg.norm`` over the last axis, as the chunk
+    worker's close pairs measure it (``filter.fingers.close_pairs``: a grasp
+    is skipped when it is below the least spacing).
+    """
+    centres = np.asarray(centres, dtype=np.float64).reshape(-1, 4, 3)
+    first, second = np.triu_indices(4, k=1)
+    return np.linalg.norm(centres[:, first] - centres[:, second], axis=2).min(axis=1)
 
 
 def span_limit(max_span: float) -> float:

@@ -24,7 +24,7 @@ from ..constants import RECORDED_FRICTION_RTOL
 from ..contacts import Contacts
 from ..io.contacts_file import read_contacts, read_contacts_metadata
 from ..errors import InvalidInputError, OutputError
-from ..fingertips import GraspFingertips, fingertip_centres, grasp_fingertips
+from ..fingertips import GraspFingertips, closest_of_centres, fingertip_centres, grasp_fingertips
 from ..validation import check_grasps, friction_coefficient
 from ..codes import Verdict
 
@@ -343,5 +343,6 @@ def check_grasp(
 
     return CheckResult(
         target.ids, friction, target.run_mu, tuple(zip(names, outcomes)), float(decided.margin[0]), int(decided.verdict[0]),
-        target.place, radius, overlapping, tips, fingertip_skips(SamplingOptions, target.lengths, tips.centres[0]),
+        target.place, radius, overlapping, tips,
+        fingertip_skips(SamplingOptions, target.lengths, float(closest_of_centres(tips.centres)[0]), float(tips.span[0])),
     )

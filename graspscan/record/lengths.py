@@ -212,18 +212,17 @@ def fingertip_limits(part) -> FingertipLimits:
     )
 
 
-def fingertip_skips(part_class, lengths: dict, centres: np.ndarray) -> tuple[tuple[str, str], ...]:
-    """(count, why) for each of a run's lengths that skips a grasp with these fingertip centres.
+def fingertip_skips(part_class, lengths: dict, closest: float, widest: float) -> tuple[tuple[str, str], ...]:
+    """(count, why) for each of a run's lengths that skips a grasp whose fingertip centres are these far apart.
 
     Parameters
     ----------
     part_class : the record part the lengths are fields of (``parts.SamplingOptions``)
     lengths : field name -> value in the contacts' units (the run's; absent or None: not given)
-    centres : (4, 3) float
-        The grasp's fingertip centres (p - R n with the run's radius).
+    closest, widest : float
+        The least and the largest distance between two of the grasp's fingertip centres (p - R n with the
+        run's radius), as the chunk worker measures them (``fingertips.closest_of_centres``, ``span_of_centres``).
     """
-    gaps = [float(np.linalg.norm(centres[a] - centres[b])) for a in range(4) for b in range(a + 1, 4)]
-    closest, widest = min(gaps), max(gaps)
     skips = []
     for name, rule in length_fields(part_class).items():
         value = lengths.get(name)
