@@ -51,8 +51,9 @@ from ..compiled.loader import compiled_kernels
 from .bounded_step import bounded_least_squares
 from .chain import kinematic_chain
 from .collisions import pair_distances
-from .ik_kernels import cost_stalled, pad_turn_axis
-from .kinematics import fingertip_jacobians, fingertips, set_pose
+from . import ik_kernels
+from .ik_kernels import cost_stalled
+from .kinematics import fingertip_jacobians, set_pose
 
 __all__ = ["IKRun", "IKSolver"]
 
@@ -113,7 +114,6 @@ class IKSolver:
         self._joint_dofs = np.flatnonzero(self._joint_dof_qpos >= 0)
         self._joint_qpos = self._joint_dof_qpos[self._joint_dofs]
         self._active_coupling = self.coupling[:, self.active] if len(self.coupling) else None
-        self._inverse_radii = (1.0 / s.radii)[:, None, None]
         self._positional = np.zeros((4, 3, self.model.nv))
         self._rotational = np.zeros((4, 3, self.model.nv))
         self.chain = kinematic_chain(mujoco, self.model, s)
@@ -132,41 +132,39 @@ class IKSolver:
         return values
 
     def _evaluate(self, targets, normals, collisions: bool, pairs) -> "_State":
-        """The residual at the pose in ``self.data`` and what its Jacobian needs; whether the aims are met."""
-        s = self.structure
-        centres, pads = fingertips(s, self.data)
-        miss = (centres - targets) / s.radii[:, None]
-        angles = np.arccos(np.clip(np.einsum("fi,fi->f", pads, normals), -1.0, 1.0))
-        over = np.maximum(angles - self.pad_aim, 0.0)
-        parts = [miss.ravel(), HAND_PAD_WEIGHT * over]
-        measured = pair_distances(self.mujoco, self.model, self.data, pairs, self.margin) if collisions else None
+        """The residual at the pose in ``self.data`` and what its Jacobian needs; whether the aims are met.
+
+        The centres' and pads' rows are the compiled run's own (``ik_kernels.fingertip_residual``, on MuJoCo's
+        body poses), the collision rows follow them."""
+        s, data = self.structure, self.data
+        tips = np.empty(ik_kernels.RESIDUAL_ROWS), np.empty((4, 3)), np.empty((4, 3)), np.empty(4)
+        residual, centres, pads, over = tips
+        _, met = ik_kernels.fingertip_residual(
+            targets, normals, self.chain.tips, s.finger_bodies, np.asarray(data.xpos), np.asarray(data.xmat).reshape(-1, 3, 3),
+            centres, pads, over, residual, self.pad_aim, self.pad_met, tol_hand.aim_centre, HAND_PAD_WEIGHT,
+        )
+        measured = pair_distances(self.mujoco, self.model, data, pairs, self.margin) if collisions else None
         deep = np.zeros(0, dtype=np.int64)
         if measured is not None:
             deep = np.flatnonzero(-measured.distances > self.aim_depth)
-            parts.append(HAND_COLLISION_WEIGHT * (-measured.distances[deep] - self.aim_depth) / self.radius)
-        residual = np.concatenate(parts)
-        met = bool(
-            np.all(np.linalg.norm(miss, axis=1) <= tol_hand.aim_centre) and np.all(angles <= self.pad_met)
-            and (measured is None or measured.depth <= self.met_depth)
-        )
-        return _State(residual, float(residual @ residual), met, centres, pads, over, measured, deep)
+            residual = np.concatenate((residual, HAND_COLLISION_WEIGHT * (-measured.distances[deep] - self.aim_depth) / self.radius))
+            met = met and measured.depth <= self.met_depth
+        return _State(residual, float(residual @ residual), bool(met), centres, pads, over, measured, deep)
 
     def _jacobian(self, state: "_State", normals) -> np.ndarray:
-        """(r, a) d(residual)/d(active dofs) at the pose ``state`` was evaluated at (still in ``self.data``)."""
-        mujoco, model, s = self.mujoco, self.model, self.structure
+        """(r, a) d(residual)/d(active dofs) at the pose ``state`` was evaluated at (still in ``self.data``).
+
+        The centres' and pads' rows are the compiled run's own (``ik_kernels.residual_jacobian``, on MuJoCo's
+        Jacobians)."""
         positional, rotational = fingertip_jacobians(
-            mujoco, model, self.data, s, state.centres, self._positional, self._rotational
+            self.mujoco, self.model, self.data, self.structure, state.centres, self._positional, self._rotational
         )
-        rows = [(positional * self._inverse_radii).reshape(-1, model.nv)]
-        pad_rows = np.zeros((4, model.nv))
-        axis = np.empty(3)
-        for f in np.flatnonzero(state.over):
-            pad_turn_axis(state.pads, normals, f, axis)
-            pad_rows[f] = -HAND_PAD_WEIGHT * axis @ rotational[f]
-        rows.append(pad_rows)
-        if len(state.deep):
-            rows.append(self._collision_rows(state.measured, state.deep))
-        return np.concatenate(rows)[:, self.active]
+        rows = np.empty((ik_kernels.RESIDUAL_ROWS, len(self._active)))
+        ik_kernels.residual_jacobian(self.chain.tips, state.pads, normals, state.over, HAND_PAD_WEIGHT, self._active,
+                                     positional, rotational, rows)
+        if not len(state.deep):
+            return rows
+        return np.concatenate((rows, self._collision_rows(state.measured, state.deep)[:, self.active]))
 
     def _collision_rows(self, measured, deep: np.ndarray) -> np.ndarray:
         """d(depth)/dq of each deep pair, times the collision weight over the mean radius."""

@@ -41,14 +41,17 @@ import numpy as np
 from ..compiled.marks import inlined, kernel
 from .box_step_kernels import box_step, box_step_space
 
-__all__ = ["HINGE", "SLIDE", "cost_stalled", "fingertip_jacobians", "forward_kinematics", "pad_turn_axis", "solve_pose"]
+__all__ = [
+    "HINGE", "RESIDUAL_ROWS", "SLIDE", "cost_stalled", "fingertip_jacobians", "fingertip_residual", "forward_kinematics",
+    "pad_turn_axis", "residual_jacobian", "solve_pose",
+]
 
 #: ``joint_ints`` type codes.
 HINGE = 0
 SLIDE = 1
 
 #: Residual rows: 3 per fingertip centre, then 1 per pad.
-_ROWS = 16
+RESIDUAL_ROWS = 16
 
 
 @inlined
@@ -225,8 +228,10 @@ def fingertip_jacobians(body_ints, joint_ints, free_dof, fingers, centres, xpos,
 
 
 @inlined
-def _residual(targets, normals, tips, fingers, xpos, xmat, centres, pads, over, residual, pad_aim, pad_met, aim_centre, pad_weight):
-    """``ik``'s residual at the placed pose into ``residual`` (16,) and ``over`` (4,); its cost, whether the aims are met."""
+def fingertip_residual(targets, normals, tips, fingers, xpos, xmat, centres, pads, over, residual, pad_aim, pad_met, aim_centre, pad_weight):
+    """``ik``'s centre and pad rows at a placed pose (bodies ``fingers`` of ``xpos`` (B, 3), ``xmat`` (B, 3, 3): the
+    chain's, or MuJoCo's) into ``residual`` (16,), the centres and pads (4, 3) and ``over`` (4,); their cost and
+    whether the centres' and pads' aims are met."""
     met = True
     centre, pad = np.empty(3), np.empty(3)
     for f in range(4):
@@ -245,7 +250,7 @@ def _residual(targets, normals, tips, fingers, xpos, xmat, centres, pads, over, 
         if not (math.sqrt(miss) <= aim_centre and angle <= pad_met):
             met = False
     cost = 0.0
-    for r in range(_ROWS):
+    for r in range(RESIDUAL_ROWS):
         cost += residual[r] * residual[r]
     return cost, met
 
@@ -274,8 +279,9 @@ def pad_turn_axis(pads, normals, f, axis) -> None:
 
 
 @inlined
-def _residual_jacobian(tips, pads, normals, over, pad_weight, active, positional, rotational, jacobian) -> None:
-    """jacobian (16, a): the residual's rows over the active dofs (``ik.IKSolver._jacobian``)."""
+def residual_jacobian(tips, pads, normals, over, pad_weight, active, positional, rotational, jacobian) -> None:
+    """jacobian (16, a): the centre and pad rows' derivatives over the ``active`` dofs, from each fingertip's
+    ``positional`` and ``rotational`` Jacobians (4, 3, nv) (the chain's, or MuJoCo's)."""
     axis = np.empty(3)
     for f in range(4):
         for i in range(3):
@@ -378,10 +384,10 @@ def solve_pose(
     xanchor, xaxis = np.empty((n_joints, 3)), np.empty((n_joints, 3))
     turn, moved, vector = np.empty(4), np.empty(4), np.empty(3)
     centres, pads, over = np.empty((4, 3)), np.empty((4, 3)), np.empty(4)
-    residual, trial_residual = np.empty(_ROWS), np.empty(_ROWS)
+    residual, trial_residual = np.empty(RESIDUAL_ROWS), np.empty(RESIDUAL_ROWS)
     trial_centres, trial_pads, trial_over = np.empty((4, 3)), np.empty((4, 3)), np.empty(4)
     positional, rotational = np.empty((4, 3, nv)), np.empty((4, 3, nv))
-    jacobian = np.empty((_ROWS, n_active))
+    jacobian = np.empty((RESIDUAL_ROWS, n_active))
     normal, h, gradient = np.empty((n_active, n_active)), np.empty((n_active, n_active)), np.empty(n_active)
     k = 2 * n_active + 2 * n_rows  # the step's rows: upper, lower bounds, then the tendons' upper, lower (box_step)
     rows = np.empty((n_rows, n_active))
@@ -398,9 +404,9 @@ def solve_pose(
     for i in range(start.shape[0]):
         qpos[i] = start[i]
     forward_kinematics(qpos, body_ints, body_frames, joint_ints, joint_frames, free_qpos, xpos, xquat, xmat, xanchor, xaxis)
-    cost, met = _residual(targets, normals, tips, fingers, xpos, xmat, centres, pads, over, residual, pad_aim, pad_met, aim_centre, pad_weight)
+    cost, met = fingertip_residual(targets, normals, tips, fingers, xpos, xmat, centres, pads, over, residual, pad_aim, pad_met, aim_centre, pad_weight)
     fingertip_jacobians(body_ints, joint_ints, free_dof, fingers, centres, xpos, xmat, xanchor, xaxis, positional, rotational)
-    _residual_jacobian(tips, pads, normals, over, pad_weight, active, positional, rotational, jacobian)
+    residual_jacobian(tips, pads, normals, over, pad_weight, active, positional, rotational, jacobian)
     _normal_equations(jacobian, residual, normal, gradient)
     damping, growth = first_damping, 2.0
     history[0] = cost
@@ -428,14 +434,14 @@ def solve_pose(
         if box_step(h, gradient, rows, d, working, step, active_set_tolerance, dependent_rows, space) < 0:
             return -1, False, cost
         predicted = cost
-        for r in range(_ROWS):
+        for r in range(RESIDUAL_ROWS):
             value = residual[r]
             for a in range(n_active):
                 value += jacobian[r, a] * step[a]
             predicted -= value * value
         _integrate(qpos, step, active, dof_qpos, free_qpos, free_dof, trial, turn, moved)
         forward_kinematics(trial, body_ints, body_frames, joint_ints, joint_frames, free_qpos, xpos, xquat, xmat, xanchor, xaxis)
-        trial_cost, trial_met = _residual(
+        trial_cost, trial_met = fingertip_residual(
             targets, normals, tips, fingers, xpos, xmat, trial_centres, trial_pads, trial_over, trial_residual, pad_aim,
             pad_met, aim_centre, pad_weight,
         )
@@ -447,7 +453,7 @@ def solve_pose(
                 warm[j] = working[j]
             for i in range(start.shape[0]):
                 qpos[i] = trial[i]
-            for r in range(_ROWS):
+            for r in range(RESIDUAL_ROWS):
                 residual[r] = trial_residual[r]
             for f in range(4):
                 over[f] = trial_over[f]
@@ -455,7 +461,7 @@ def solve_pose(
                     centres[f, i], pads[f, i] = trial_centres[f, i], trial_pads[f, i]
             cost, met = trial_cost, trial_met
             fingertip_jacobians(body_ints, joint_ints, free_dof, fingers, centres, xpos, xmat, xanchor, xaxis, positional, rotational)
-            _residual_jacobian(tips, pads, normals, over, pad_weight, active, positional, rotational, jacobian)
+            residual_jacobian(tips, pads, normals, over, pad_weight, active, positional, rotational, jacobian)
             _normal_equations(jacobian, residual, normal, gradient)
             history[taken] = cost
             taken += 1
